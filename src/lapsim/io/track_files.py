@@ -1,0 +1,406 @@
+"""Readers for track files: centerline + widths CSV and paired boundary points CSV.
+
+Formats (metres; see ``docs/conventions.md``):
+
+- centerline + widths: ``x_m,y_m,w_tr_right_m,w_tr_left_m`` (note: right width first), with or
+  without one header line, which may start with ``#`` (TUM racetrack-database) or be plain
+  (EPFL ``x,y,right_width,left_width``). A header naming ``left``/``right`` columns is used to
+  find them; otherwise the order above is assumed.
+- boundary points: ``x_left_m,y_left_m,x_right_m,y_right_m``, one gate (pair of boundary
+  points) per row, in driving order.
+
+Both take ``closed=None`` to decide from the data: closed when the gap from the last point to
+the first is under 3 times the median spacing (a repeated first point is dropped). Errors are
+:class:`~lapsim.errors.TrackError` naming the file and the 1-based line number.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path as FilePath
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial import cKDTree
+
+from lapsim.errors import TrackError
+from lapsim.track import geometry
+from lapsim.track.path import check_points
+from lapsim.track.track import Track, default_step
+
+CENTERLINE_COLUMNS = ("x_m", "y_m", "w_tr_right_m", "w_tr_left_m")
+BOUNDARY_COLUMNS = ("x_left_m", "y_left_m", "x_right_m", "y_right_m")
+FS_WIDTH_LIMIT = 6.0  # [m] a file whose median total width is below this is an FS course
+
+
+def read_text(path: str | os.PathLike) -> tuple[str, str]:
+    """Return ``(file name, text)``; a missing or unreadable file is a TrackError."""
+    path = FilePath(path)
+    try:
+        return path.name, path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise TrackError(f"{path.name}: file not found ({path})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TrackError(f"{path.name}: cannot read the file ({exc})") from None
+
+
+def _is_number(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _column_order(header: list[str] | None, columns: tuple[str, ...]) -> list[int]:
+    """Indices of ``columns`` in ``header`` when it names them all, else 0, 1, 2, ..."""
+    default = list(range(len(columns)))
+    if not header:
+        return default
+    names = [h.strip().lstrip("#").strip().lower() for h in header]
+    if columns == CENTERLINE_COLUMNS:
+        wanted = [
+            lambda h: h in ("x", "x_m"),
+            lambda h: h in ("y", "y_m"),
+            lambda h: "right" in h,
+            lambda h: "left" in h,
+        ]
+    else:
+        wanted = [lambda h, c=c: h == c or h == c.removesuffix("_m") for c in columns]
+    found = [[i for i, h in enumerate(names) if match(h)] for match in wanted]
+    if all(len(f) == 1 for f in found) and len({f[0] for f in found}) == len(columns):
+        return [f[0] for f in found]
+    return default
+
+
+def read_table(name: str, text: str, columns: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Parse a numeric CSV table with an optional header line.
+
+    Parameters
+    ----------
+    name : str
+        File name, for messages.
+    text : str
+        File content.
+    columns : tuple of str
+        Column names wanted, in the default order (used in messages).
+
+    Returns
+    -------
+    values : ndarray, shape (m, len(columns))
+    rows : ndarray of int, shape (m,)
+        1-based line number of each row in the file.
+    """
+    header: list[str] | None = None
+    values, rows = [], []
+    order: list[int] | None = None
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line:
+            continue
+        tokens = [t.strip() for t in line.split(",")]
+        if line.startswith("#") or (not values and header is None and not _is_number(tokens[0])):
+            if not values and header is None:
+                header = [t.lstrip("#").strip() for t in line.lstrip("#").split(",")]
+            continue
+        if order is None:
+            order = _column_order(header, columns)
+        if len(tokens) <= max(order):
+            raise TrackError(
+                f"{name} row {lineno}: expected {max(order) + 1} values "
+                f"({', '.join(columns)}), got {len(tokens)}"
+            )
+        row = []
+        for col, idx in zip(columns, order):
+            token = tokens[idx]
+            if token == "":
+                raise TrackError(f"{name} row {lineno}: {col} is missing")
+            try:
+                value = float(token)
+            except ValueError:
+                raise TrackError(f"{name} row {lineno}: {col} must be a number, got {token!r}") from None
+            if not np.isfinite(value):
+                raise TrackError(f"{name} row {lineno}: {col} must be a finite number, got {token!r}")
+            row.append(value)
+        values.append(row)
+        rows.append(lineno)
+    if not values:
+        raise TrackError(f"{name}: no data rows found (expected columns {', '.join(columns)})")
+    return np.array(values, dtype=float), np.array(rows, dtype=int)
+
+
+def decide_closed(points: np.ndarray, closed: bool | None) -> tuple[np.ndarray, bool]:
+    """Apply the closing rule; returns the points (a repeated first point dropped) and closed.
+
+    ``closed=None``: closed when the gap from the last point to the first is under 3 times
+    the median spacing of consecutive points.
+    """
+    repeated = len(points) > 1 and np.hypot(*(points[-1] - points[0])) < 1e-6
+    if closed is None:
+        spacing = geometry.segment_lengths(points, closed=False)
+        gap = np.hypot(*(points[-1] - points[0]))
+        closed = bool(len(points) > 3 and gap < 3.0 * np.median(spacing))
+    if closed and repeated:
+        points = points[:-1]
+    return points, bool(closed)
+
+
+def _check_rows(name: str, points: np.ndarray, rows: np.ndarray, closed: bool, what: str = "") -> None:
+    if len(points) < 4:
+        raise TrackError(f"{name}: need at least 4 points, got {len(points)}")
+    seg = geometry.segment_lengths(points, closed)
+    bad = np.flatnonzero(seg < 1e-6)
+    if len(bad):
+        i = bad[0]
+        j = (i + 1) % len(points)
+        raise TrackError(
+            f"{name} rows {rows[i]} and {rows[j]}: repeated consecutive {what}point "
+            f"({points[i, 0]:.6g}, {points[i, 1]:.6g}); consecutive points must differ"
+        )
+
+
+def _infer_kind(total_width: np.ndarray, kind: str | None) -> str:
+    if kind is not None:
+        return kind
+    return "fs" if float(np.median(total_width)) < FS_WIDTH_LIMIT else "circuit"
+
+
+def read_centerline_csv(
+    path: str | os.PathLike, *, step: float | None = None, closed: bool | None = None,
+    name: str | None = None, source: str | None = None, kind: str | None = None,
+) -> Track:
+    """Read a centerline + widths CSV (``x_m,y_m,w_tr_right_m,w_tr_left_m``).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file.
+    step : float, optional
+        Station spacing; default 2 m for circuits, 0.5 m for FS courses. [m]
+    closed : bool, optional
+        Default: decided by the closing rule (see the module docstring).
+    name, source, kind : str, optional
+        Default: the file stem, the file name, and ``"fs"`` when the median total width is
+        under 6 m, else ``"circuit"``.
+    """
+    fname, text = read_text(path)
+    values, rows = read_table(fname, text, CENTERLINE_COLUMNS)
+    for col in (2, 3):
+        bad = np.flatnonzero(values[:, col] <= 0)
+        if len(bad):
+            i = bad[0]
+            raise TrackError(
+                f"{fname} row {rows[i]}: {CENTERLINE_COLUMNS[col]} must be > 0 m, got {values[i, col]:g}"
+            )
+    points, closed = decide_closed(values[:, :2], closed)
+    values, rows = values[: len(points)], rows[: len(points)]
+    _check_rows(fname, points, rows, closed)
+    kind = _infer_kind(values[:, 2] + values[:, 3], kind)
+    return track_from_centerline(
+        points[:, 0], points[:, 1], values[:, 3], values[:, 2], closed=closed,
+        step=step or default_step(kind), name=name or FilePath(path).stem,
+        source=source or fname, kind=kind, label=fname,
+    )
+
+
+def track_from_centerline(
+    x, y, width_left, width_right, *, closed: bool, step: float, name: str,
+    source: str = "", kind: str = "circuit", label: str | None = None,
+) -> Track:
+    """Build a Track from (possibly sparse) reference-line points with widths.
+
+    A cubic spline (periodic when closed) is fitted through the points and resampled at
+    ``step`` [m]; widths [m] are interpolated linearly along the arc length.
+    """
+    label = label or name
+    points = check_points(x, y, closed, label, min_points=4)
+    try:
+        w_left, w_right = np.asarray(width_left, dtype=float), np.asarray(width_right, dtype=float)
+        step = float(step)
+    except (TypeError, ValueError):
+        raise TrackError(f"{label}: widths and step must be numbers") from None
+    if not (w_left.shape == w_right.shape == (len(points),)):
+        raise TrackError(f"{label}: need one width_left and width_right per point")
+    if not (np.isfinite(step) and step > 0):
+        raise TrackError(f"{label}: step must be > 0 m, got {step}")
+    res = geometry.resample_points(points, closed, step)
+    period = res.length if closed else None
+    return Track(
+        name=name, closed=closed, step=step, x=res.points[:, 0], y=res.points[:, 1],
+        width_left=np.interp(res.distance, res.knot_distance, w_left, period=period),
+        width_right=np.interp(res.distance, res.knot_distance, w_right, period=period),
+        source=source, kind=kind, label=label,
+    )
+
+
+def read_boundary_points_csv(
+    path: str | os.PathLike, *, step: float | None = None, closed: bool | None = None,
+    name: str | None = None, source: str | None = None, kind: str | None = None,
+) -> Track:
+    """Read paired left/right boundary points (``x_left_m,y_left_m,x_right_m,y_right_m``).
+
+    Each side is joined by a cubic spline (periodic, C2 at the seam, when closed); the
+    reference line is the spline through the gate midpoints; widths are measured along its
+    normal to each boundary spline. Parameters as :func:`read_centerline_csv`.
+    """
+    fname, text = read_text(path)
+    values, rows = read_table(fname, text, BOUNDARY_COLUMNS)
+    left, right = values[:, :2], values[:, 2:]
+    mid = 0.5 * (left + right)
+    mid_kept, closed = decide_closed(mid, closed)
+    n = len(mid_kept)
+    left, right, rows = left[:n], right[:n], rows[:n]
+    for what, pts in (("left ", left), ("right ", right), ("gate mid", 0.5 * (left + right))):
+        _check_rows(fname, pts, rows, closed, what)
+    gate = np.hypot(*(right - left).T)
+    bad = np.flatnonzero(gate < 1e-6)
+    if len(bad):
+        raise TrackError(f"{fname} row {rows[bad[0]]}: the left and right points coincide")
+    kind = _infer_kind(gate, kind)
+    step = step or default_step(kind)
+    ahead = np.roll(mid_kept, -1, axis=0) - np.roll(mid_kept, 1, axis=0)
+    if not closed:
+        ahead[0], ahead[-1] = mid_kept[1] - mid_kept[0], mid_kept[-1] - mid_kept[-2]
+    side = ahead[:, 0] * (left - mid_kept)[:, 1] - ahead[:, 1] * (left - mid_kept)[:, 0]
+    bad = np.flatnonzero(side <= 0)
+    if len(bad):
+        raise TrackError(
+            f"{fname} row {rows[bad[0]]}: the left point lies right of the driving direction "
+            "(are x_left_m/y_left_m and x_right_m/y_right_m swapped, or the rows out of order?)"
+        )
+    return track_from_boundaries(
+        left, right, closed=closed, step=step, name=name or FilePath(path).stem,
+        source=source or fname, kind=kind, label=fname, midpoints=mid_kept,
+    )
+
+
+def _dense(points: np.ndarray, closed: bool, fine: float) -> np.ndarray:
+    return geometry.resample_points(points, closed, fine).points
+
+
+def track_from_boundaries(
+    left: np.ndarray, right: np.ndarray, *, closed: bool, step: float, name: str,
+    source: str = "", kind: str = "fs", label: str | None = None,
+    midpoints: np.ndarray | None = None, start: np.ndarray | None = None,
+    finish: np.ndarray | None = None, smoothing: float = 1.0,
+) -> Track:
+    """Build a Track from two ordered boundary polylines.
+
+    Parameters
+    ----------
+    left, right : ndarray, shape (m, 2) and (k, 2)
+        Boundary points in driving order (cones or digitized points); each side is joined
+        by a cubic spline, periodic when ``closed``. [m]
+    closed : bool
+        Circuit or open course.
+    step : float
+        Station spacing. [m]
+    name, source, kind, label : str
+        As for :class:`~lapsim.track.track.Track`.
+    midpoints : ndarray, shape (g, 2), optional
+        Gate midpoints: the reference line is the spline through them. Without them the
+        reference line is centred between the boundary splines (each station moved to the
+        middle of its normal's crossings with the two boundaries, twice).
+    start, finish : ndarray, shape (2,), optional
+        Start line point (closed: where s = 0; open: where the track begins) and finish line
+        point (open: where it ends), projected onto the reference line. [m]
+    smoothing : float
+        Without ``midpoints``: standard deviation of the Gaussian filter applied to the
+        centred line after each centring pass, so that kinks in the cone splines (two cones
+        close together) do not become curvature spikes; 0 turns it off. The widths are
+        measured afterwards, so the boundaries stay on the cone splines. [m]
+    """
+    label = label or name
+    left_line = _dense(left, closed, 0.1)
+    right_line = _dense(right, closed, 0.1)
+    left_tree, right_tree = cKDTree(left_line), cKDTree(right_line)
+    if midpoints is None:
+        _, j = right_tree.query(left_line[::5])
+        ref = _thin(0.5 * (left_line[::5] + right_line[j]), 0.5, closed)
+        for _ in range(3):
+            res = geometry.resample_points(ref, closed, step)
+            n = geometry.left_normal(res.heading)
+            d_left = geometry.distance_along_rays(res.points, n, left_line, closed, left_tree)
+            d_right = geometry.distance_along_rays(res.points, -n, right_line, closed, right_tree)
+            shift = np.nan_to_num(0.5 * (d_left - d_right))
+            centred = res.points + shift[:, None] * n
+            if smoothing > 0:
+                centred = _smooth(centred, smoothing / (res.length / len(centred)), closed)
+            ref = _thin(centred, 0.25 * step, closed)
+    else:
+        ref = midpoints
+    spline = geometry.fit_spline(ref, closed)
+    total = geometry.knot_arc_length(spline)[-1]
+    s0 = _project(spline, total, start) if start is not None else 0.0
+    if closed:
+        res = geometry.resample_spline(spline, step, True, start=s0 % total)
+    else:
+        s1 = _project(spline, total, finish) if finish is not None else total
+        for what, s in (("start", s0), ("finish", s1)):
+            if s < -0.05 or s > total + 0.05:
+                raise TrackError(
+                    f"{label}: the {what} line lies {min(abs(s), abs(s - total)):.2f} m beyond "
+                    "the end of the boundaries; they must reach it"
+                )
+        s0, s1 = max(s0, 0.0), min(s1, total)
+        if s1 <= s0 + step:
+            raise TrackError(f"{label}: the finish line is not ahead of the start line")
+        res = geometry.resample_spline(spline, step, False, start=s0, end=s1)
+    n = geometry.left_normal(res.heading)
+    d_left = geometry.distance_along_rays(res.points, n, left_line, closed, left_tree)
+    d_right = geometry.distance_along_rays(res.points, -n, right_line, closed, right_tree)
+    for side, d in (("left", d_left), ("right", d_right)):
+        bad = np.flatnonzero(~np.isfinite(d))
+        if len(bad):
+            s = res.distance[bad[0]] - s0
+            raise TrackError(
+                f"{label}: the normal of the reference line does not meet the {side} boundary "
+                f"at s = {s % total if closed else s:.1f} m; the boundaries cannot be paired there"
+            )
+    return Track(
+        name=name, closed=closed, step=step, x=res.points[:, 0], y=res.points[:, 1],
+        width_left=d_left, width_right=d_right, source=source, kind=kind, label=label,
+    )
+
+
+def _thin(points: np.ndarray, min_gap: float, closed: bool) -> np.ndarray:
+    """Drop points closer than ``min_gap`` [m] to the previously kept one (and, closed, to
+    the first one)."""
+    keep = [0]
+    for i in range(1, len(points)):
+        if np.hypot(*(points[i] - points[keep[-1]])) >= min_gap:
+            keep.append(i)
+    while closed and len(keep) > 4 and np.hypot(*(points[keep[-1]] - points[0])) < min_gap:
+        keep.pop()
+    return points[keep]
+
+
+def _project(spline, total: float, point: np.ndarray) -> float:
+    """Arc length of the spline point nearest to ``point``. [m]"""
+    res = geometry.resample_spline(spline, 0.05, closed=False, start=0.0, end=total)
+    rel = np.asarray(point, dtype=float) - res.points
+    i = int(np.argmin(np.hypot(*rel.T)))
+    along = rel[i, 0] * np.cos(res.heading[i]) + rel[i, 1] * np.sin(res.heading[i])
+    return float(res.distance[i] + along)
+
+
+def _smooth(points: np.ndarray, sigma: float, closed: bool) -> np.ndarray:
+    """Gaussian filter along the line (``sigma`` in samples); open lines are extended by
+    point reflection at both ends, so the ends stay put and straight lines stay straight."""
+    if closed:
+        return gaussian_filter1d(points, sigma, axis=0, mode="wrap")
+    pad = min(int(4 * sigma) + 1, len(points) - 1)
+    head = 2 * points[0] - points[pad:0:-1]
+    tail = 2 * points[-1] - points[-2 : -pad - 2 : -1]
+    padded = np.vstack([head, points, tail])
+    return gaussian_filter1d(padded, sigma, axis=0, mode="nearest")[pad : pad + len(points)]
+
+
+__all__ = [
+    "read_centerline_csv",
+    "read_boundary_points_csv",
+    "track_from_centerline",
+    "track_from_boundaries",
+    "read_table",
+    "decide_closed",
+]

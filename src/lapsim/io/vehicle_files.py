@@ -1,0 +1,530 @@
+"""Vehicle TOML files: load (with overrides), list the bundled presets, write back.
+
+A vehicle file is TOML whose tables mirror :class:`lapsim.vehicle.config.Vehicle`; values may
+carry units (``rev_limit = "7000 rpm"``), bare numbers are SI. Bundled presets live in
+``lapsim/data/vehicles/`` and are found by name, case-insensitively.
+
+Every problem becomes one :class:`~lapsim.errors.ConfigError` naming the file, the dotted key,
+the value and what was expected, e.g.::
+
+    engine.rev_limit must be between 100 and 3000 rad/s (about 955 to 28600 rpm), got 7100;
+    write '7100 rpm' for rpm (car.toml)
+
+>>> car = load_vehicle("fsae", ["mass=340kg", "tire.pressure=11psi"])  # doctest: +SKIP
+>>> car.mass                                                          # doctest: +SKIP
+340.0
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import tomllib
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from lapsim.errors import ConfigError
+from lapsim.units import describe_dimension, exact_number, format_exact, format_quantity
+from lapsim.vehicle.config import TorqueCurve, Vehicle
+
+__all__ = ["VehicleInfo", "load_vehicle", "list_vehicles", "dump_vehicle_toml", "preset_names"]
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleInfo:
+    """Summary of a bundled preset.
+
+    Attributes
+    ----------
+    name : str
+        Preset name to pass to :func:`load_vehicle`, e.g. ``"fsae"``.
+    title : str
+        The vehicle's display name.
+    description : str
+        One-line description.
+    mass : float
+        Mass with driver. [kg]
+    power_peak : float
+        Peak engine power. [W]
+    power_peak_speed : float
+        Engine speed of the peak power. [rad/s]
+    """
+
+    name: str
+    title: str
+    description: str
+    mass: float
+    power_peak: float
+    power_peak_speed: float
+
+
+# --- finding and reading files ---------------------------------------------------------------
+
+
+def _preset_dir() -> Any:
+    return resources.files("lapsim").joinpath("data", "vehicles")
+
+
+def _presets() -> dict[str, Any]:
+    return {
+        entry.name[: -len(".toml")].lower(): entry
+        for entry in _preset_dir().iterdir()
+        if entry.name.endswith(".toml")
+    }
+
+
+def preset_names() -> list[str]:
+    """Names of the bundled vehicle presets, sorted.
+
+    >>> "fsae" in preset_names()
+    True
+    """
+    return sorted(_presets())
+
+
+def _read_source(name_or_path: str | Path) -> tuple[str, str]:
+    """Return (text, label) of a preset or a file."""
+    if not isinstance(name_or_path, Path):
+        text = str(name_or_path).strip()
+        preset = _presets().get(text.lower())
+        looks_like_path = "/" in text or "\\" in text or text.lower().endswith(".toml")
+        if preset is not None and not looks_like_path:
+            return preset.read_text(encoding="utf-8"), preset.name
+        if not looks_like_path and not Path(text).is_file():
+            raise ConfigError(
+                f"unknown vehicle {text!r}: neither a file nor a bundled preset "
+                f"({', '.join(preset_names())})"
+            )
+        name_or_path = Path(text)
+    try:
+        return name_or_path.read_text(encoding="utf-8"), str(name_or_path)
+    except FileNotFoundError:
+        raise ConfigError(
+            f"vehicle file not found: {name_or_path} (bundled presets: "
+            f"{', '.join(preset_names())})"
+        ) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"cannot read vehicle file {name_or_path}: {exc}") from None
+
+
+_TOML_POSITION = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
+
+
+def _parse_toml(text: str, label: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        message = str(exc)
+        match = _TOML_POSITION.search(message)
+        if match:
+            reason = message[: match.start()]
+            where = f"line {match.group(1)}, column {match.group(2)}"
+        else:
+            reason, where = message.replace(" (at end of document)", ""), "the end of the file"
+        raise ConfigError(f"{label}: invalid TOML at {where}: {reason}") from None
+
+
+# --- the schema, walked by key ---------------------------------------------------------------
+
+
+def _models_in(annotation: Any) -> list[type[BaseModel]]:
+    """The pydantic models a field annotation can hold (through Annotated, Optional, unions)."""
+    origin = typing.get_origin(annotation)
+    if origin is typing.Annotated:
+        return _models_in(typing.get_args(annotation)[0])
+    if origin is typing.Union or origin is types.UnionType:
+        return [m for arg in typing.get_args(annotation) for m in _models_in(arg)]
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    return []
+
+
+def _fields(model: type[BaseModel]) -> dict[str, tuple[str, Any]]:
+    """File key -> (attribute name, FieldInfo) of a model."""
+    return {(info.alias or name): (name, info) for name, info in model.model_fields.items()}
+
+
+def _valid_keys(models: Sequence[type[BaseModel]]) -> list[str]:
+    keys: list[str] = []
+    for model in models:
+        names = sorted(_fields(model), key=lambda k: k != "kind")  # a union's tag first
+        for key in [*names, *getattr(model, "INPUT_KEYS", ())]:
+            if key not in keys:
+                keys.append(key)
+    return keys
+
+
+def _pick(models: list[type[BaseModel]], tag: Any) -> list[type[BaseModel]]:
+    """Narrow a discriminated union to the member whose ``kind`` is ``tag``."""
+    if len(models) < 2:
+        return models
+    chosen = [m for m in models if "kind" in m.model_fields and m.model_fields["kind"].default == tag]
+    return chosen or models
+
+
+def _walk(loc: Sequence[Any]) -> tuple[str, list[type[BaseModel]], Any]:
+    """Dotted key of an error location, the models at its end and the last FieldInfo."""
+    models: list[type[BaseModel]] = [Vehicle]
+    text, info = "", None
+    for part in loc:
+        if isinstance(part, int):
+            text += f"[{part}]"
+            continue
+        if len(models) > 1 and all(part not in _fields(m) for m in models):
+            models = _pick(models, part)  # a discriminator tag inside the location
+            if len(models) == 1:
+                continue
+        field = next((_fields(m)[part] for m in models if part in _fields(m)), None)
+        text = f"{text}.{part}" if text else str(part)
+        if field is None:
+            models, info = [], None
+        else:
+            info = field[1]
+            models = _models_in(info.annotation)
+    return text, models, info
+
+
+# --- pydantic errors -> one ConfigError ------------------------------------------------------
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _describe_error(error: Mapping[str, Any]) -> tuple[str, str]:
+    """(dotted key, message) of one pydantic error."""
+    kind, loc, ctx = error["type"], list(error["loc"]), error.get("ctx") or {}
+    if kind == "lapsim" and ctx.get("key"):
+        loc += ctx["key"].split(".")
+    key, models, info = _walk(loc)
+    value = error.get("input")
+    if kind == "lapsim":
+        message = ctx["message"]
+    elif kind == "extra_forbidden":
+        parent = key.rpartition(".")[0]
+        _, parent_models, _ = _walk(loc[:-1])
+        where = f"[{parent}]" if parent else "the top level"
+        return key, f"is not a known key; valid keys in {where}: {', '.join(_valid_keys(parent_models))}"
+    elif kind == "missing":
+        if models:
+            message = f"is missing: add a [{key}] table"
+        elif info is not None and isinstance(info.json_schema_extra, dict):
+            unit = info.json_schema_extra["unit"]
+            message = f"is missing: expected {describe_dimension(unit)}"
+        else:
+            message = "is missing"
+    elif kind == "union_tag_invalid":
+        return f"{key}.kind", f"must be one of {ctx['expected_tags']}, got {ctx['tag']!r}"
+    elif kind == "union_tag_not_found":
+        tags = "', '".join(str(m.model_fields["kind"].default) for m in models)
+        return f"{key}.kind", f"is missing: expected one of '{tags}'"
+    elif kind == "literal_error":
+        message = f"must be {ctx['expected']}, got {_short(value)}"
+    elif kind in ("model_type", "model_attributes_type", "dict_type"):
+        message = f"must be a table ([{key}] or {{ ... }}), got {_short(value)}"
+    elif kind in ("tuple_type", "list_type"):
+        message = f"must be a list such as [1, 2], got {_short(value)}"
+    elif kind in ("too_long", "too_short"):
+        message = f"has the wrong number of items: {error['msg'].lower()}"
+    elif kind == "string_type":
+        message = f"must be a string in quotes, got {_short(value)}"
+    elif kind in ("bool_type", "bool_parsing"):
+        message = f"must be true or false, got {_short(value)}"
+    else:
+        message = f"{error['msg'][:1].lower()}{error['msg'][1:]}, got {_short(value)}"
+    return key, message
+
+
+_PREDICATES = ("must ", "is ", "= ", "needs ", "has ", "does ", "ends ", "cannot ")
+
+
+def _join(key: str, message: str) -> str:
+    """'engine.rev_limit must be ...' for predicates, 'key: message' otherwise."""
+    if not key:
+        return message
+    return f"{key} {message}" if message.startswith(_PREDICATES) else f"{key}: {message}"
+
+
+def _config_error(exc: ValidationError, label: str, overridden: Mapping[str, str]) -> ConfigError:
+    parts = []
+    for error in exc.errors():
+        key, message = _describe_error(error)
+        text = _join(key, message)
+        for path, item in overridden.items():
+            if key == path or key.startswith(path + ".") or key.startswith(path + "["):
+                text += f" (set by override {item})"
+                break
+        parts.append(text)
+    return ConfigError(f"{'; '.join(parts)} ({label})")
+
+
+# --- overrides ---------------------------------------------------------------------------------
+
+
+def _override_items(overrides: Mapping[str, Any] | Sequence[str]) -> list[tuple[str, Any, str]]:
+    """(dotted path, parsed value, original text) of each override."""
+    if isinstance(overrides, str):
+        overrides = [overrides]
+    if isinstance(overrides, Mapping):
+        pairs = [(str(k), v) for k, v in overrides.items()]
+    else:
+        pairs = []
+        for item in overrides:
+            key, sep, text = str(item).partition("=")
+            if not sep:
+                raise ConfigError(f"override {item!r} must look like key=value, e.g. mass=1450kg")
+            pairs.append((key, text))
+    items = []
+    for key, raw in pairs:
+        key = key.strip()
+        if not key or any(not p for p in key.split(".")):
+            raise ConfigError(f"override key {key!r} must be a dotted path such as engine.rev_limit")
+        items.append((key, _override_value(raw) if isinstance(raw, str) else raw, f"{key}={raw}"))
+    return items
+
+
+def _override_value(text: str) -> Any:
+    """A TOML value if the text is one (``1450``, ``[3.5, 2.4]``, ``true``), else the text."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text.strip()
+
+
+def _apply_override(raw: dict[str, Any], path: str, value: Any) -> None:
+    parts = path.split(".")
+    models: list[type[BaseModel]] = [Vehicle]
+    node = raw
+    for depth, part in enumerate(parts):
+        prefix = ".".join(parts[:depth])
+        candidates = _pick(models, node.get("kind"))
+        if part not in _valid_keys(candidates):
+            where = f"[{prefix}]" if prefix else "the top level"
+            raise ConfigError(
+                f"unknown override key '{path}': {where} has no key '{part}'; valid keys: "
+                f"{', '.join(_valid_keys(candidates))}"
+            )
+        if depth == len(parts) - 1:
+            node[part] = value
+            return
+        field = next((_fields(m)[part] for m in candidates if part in _fields(m)), None)
+        sub = _models_in(field[1].annotation) if field else []
+        if not sub:
+            raise ConfigError(f"override key '{path}': '{prefix + '.' if prefix else ''}{part}' "
+                              "is a value, not a table")
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise ConfigError(f"override key '{path}': '{part}' in the file is not a table")
+        node, models = child, sub
+
+
+# --- public API ---------------------------------------------------------------------------------
+
+
+def load_vehicle(
+    name_or_path: str | Path, overrides: Mapping[str, Any] | Sequence[str] = ()
+) -> Vehicle:
+    """Load a bundled preset or a vehicle TOML file, with optional overrides.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A preset name such as ``"subaru-wrx-sti-2010"``, ``"fsae"`` or ``"formula"``
+        (case-insensitive), or the path of a ``.toml`` file.
+    overrides : mapping or sequence of str, optional
+        Dotted keys set on the raw file before validation, so units and checks apply:
+        ``["engine.rev_limit=7100rpm", "mass=1450kg", "transmission.gear_ratios=[3.5,2.4]"]``
+        or ``{"tire.pressure": "30 psi"}``. Values are read as TOML values when they are
+        (numbers, lists, booleans, quoted strings), otherwise as strings.
+
+    Returns
+    -------
+    Vehicle
+
+    Raises
+    ------
+    ConfigError
+        Unknown preset or missing file, invalid TOML (with line and column), an unknown key
+        (listing the valid keys), an unknown override key, or any invalid value (naming the
+        file, the dotted key, the value and what was expected; several joined with "; ").
+    """
+    text, label = _read_source(name_or_path)
+    raw = _parse_toml(text, label)
+    overridden: dict[str, str] = {}
+    for path, value, item in _override_items(overrides):
+        _apply_override(raw, path, value)
+        overridden[path] = item
+    try:
+        return Vehicle.model_validate(raw)
+    except ValidationError as exc:
+        raise _config_error(exc, label, overridden) from None
+
+
+def list_vehicles() -> list[VehicleInfo]:
+    """Summaries of the bundled presets, sorted by name.
+
+    Returns
+    -------
+    list of VehicleInfo
+    """
+    infos = []
+    for name in preset_names():
+        car = load_vehicle(name)
+        infos.append(VehicleInfo(
+            name=name, title=car.name, description=car.description, mass=car.mass,
+            power_peak=car.engine.power_peak, power_peak_speed=car.engine.power_peak_speed,
+        ))
+    return infos
+
+
+def dump_vehicle_toml(vehicle: Vehicle) -> str:
+    """Write the fully resolved vehicle as TOML that :func:`load_vehicle` reads back equal.
+
+    Every key is written (keys that are not set appear as comments), each quantity as a string
+    in a convenient unit (rpm for engine speeds, psi for pressures, kW for power) with the SI
+    value in a comment. Numbers are written with the fewest digits that convert back to the
+    identical float, so the round trip is exact.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+
+    Returns
+    -------
+    str
+        TOML text.
+    """
+    lines = [
+        f"# {vehicle.name}: vehicle file written by lapsim (dump_vehicle_toml).",
+        "# Quantities are strings with units; the SI value lapsim uses follows in a comment.",
+        "",
+    ]
+    _emit(vehicle, "", lines)
+    return "\n".join(lines) + "\n"
+
+
+# --- writing -----------------------------------------------------------------------------------
+
+
+def _number(x: float, unit: str = "1", si_unit: str = "1") -> str:
+    text = exact_number(x, unit, si_unit=si_unit)
+    return text if text is not None else repr(float(x))
+
+
+# Display units tried for each SI unit, preferred first; the one needing the fewest digits
+# for an exact round trip is written ("305 hp" rather than "227.43846083259243 kW").
+_DISPLAY_CHOICES = {
+    "kg": ("kg", "lb"),
+    "m": ("m", "mm", "in"),
+    "N": ("N", "kN", "lbf"),
+    "Pa": ("psi", "kPa", "bar"),
+    "m/s": ("m/s", "km/h", "mph"),
+    "rad/s": ("rpm",),
+    "N*m": ("N*m", "lbf*ft"),
+    "W": ("kW", "hp", "PS"),
+    "s": ("s", "ms"),
+    "m/s^2": ("m/s^2", "g0"),
+}
+
+
+def _digits(text: str) -> int:
+    return len(text.lstrip("-").replace(".", "").strip("0")) or 1
+
+
+def _quantity_texts(values: Sequence[float], unit: str, display: str) -> list[str]:
+    """Each value as an exact string with a unit, all in the display unit needing fewest digits."""
+    best: tuple[int, list[str]] | None = None
+    for rank, choice in enumerate(dict.fromkeys((display, *_DISPLAY_CHOICES.get(unit, ())))):
+        numbers = [exact_number(x, choice, si_unit=unit) for x in values]
+        if any(n is None for n in numbers):
+            continue
+        cost = sum(_digits(n) for n in numbers) + (2 if rank else 0)  # favour the usual unit
+        if best is None or cost < best[0]:
+            best = (cost, [f"{n} {choice}" for n in numbers])
+    if best is None:
+        return [format_exact(x, display, si_unit=unit) for x in values]
+    return best[1]
+
+
+def _render(value: Any, info: Any) -> tuple[str, str]:
+    """(TOML value, comment) of one field value."""
+    extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else None
+    if isinstance(value, bool):
+        return ("true" if value else "false"), ""
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False), ""
+    if extra is None:
+        return repr(value), ""
+    unit, display, shape = extra["unit"], extra["display_unit"], extra["shape"]
+    if shape == "matrix":
+        rows = ("[" + ", ".join(_number(c) for c in row) + "]" for row in value)
+        return "[" + ", ".join(rows) + "]", ""
+    items = [value] if shape == "scalar" else list(value)
+    if unit == "1":
+        texts, comment = [_number(x) for x in items], ""
+    else:
+        texts = [json.dumps(t) for t in _quantity_texts(items, unit, display)]
+        comment = ", ".join(f"{x!r}" for x in items) + f" {unit}"
+        if all(t.endswith(f' {unit}"') for t in texts):
+            comment = ""
+    text = texts[0] if shape == "scalar" else "[" + ", ".join(texts) + "]"
+    return text, comment
+
+
+def _line(key: str, value: str, comment: str) -> str:
+    line = f"{key} = {value}"
+    return f"{line}  # = {comment}" if comment else line
+
+
+def _emit(model: BaseModel, prefix: str, lines: list[str]) -> None:
+    tables: list[tuple[str, BaseModel]] = []
+    if isinstance(model, TorqueCurve):
+        _emit_torque_curve(model, lines)
+        if model.synthesize is not None:
+            tables.append(("synthesize", model.synthesize))
+    else:
+        fields = type(model).model_fields
+        for name in sorted(fields, key=lambda n: n != "kind"):  # a union's tag first
+            info = fields[name]
+            key = info.alias or name
+            value = getattr(model, name)
+            if isinstance(value, BaseModel):
+                tables.append((key, value))
+            elif value is None:
+                lines.append(f"# {key}: not set")
+            else:
+                lines.append(_line(key, *_render(value, info)))
+    for key, sub in tables:
+        lines.extend(["", f"[{prefix}{key}]"])
+        _emit(sub, f"{prefix}{key}.", lines)
+
+
+def _emit_torque_curve(curve: TorqueCurve, lines: list[str]) -> None:
+    lines.append(f"synthetic = {'true' if curve.synthetic else 'false'}")
+    lines.append(f"note = {json.dumps(curve.note, ensure_ascii=False)}")
+    pairs = list(zip(curve.speed, curve.torque, strict=True))
+    if curve.synthesize is not None:
+        lines.append("# resolved table (rpm: N*m), rebuilt from [synthesize] on load:")
+        cells = [f"{format_quantity(w, 'rpm', digits=5).split()[0]}: {t:.1f}" for w, t in pairs]
+        for start in range(0, len(cells), 8):
+            lines.append("#   " + ", ".join(cells[start:start + 8]))
+        return
+    for key, name, unit, si_unit, values in (
+        ("speed_unit", "speed", "rpm", "rad/s", curve.speed),
+        ("torque_unit", "torque", "N*m", "N*m", curve.torque),
+    ):
+        numbers = [exact_number(x, unit, si_unit=si_unit) for x in values]
+        if all(n is not None for n in numbers):  # bare numbers in the table's unit
+            lines.append(f"{key} = {json.dumps(unit)}")
+            lines.append(f"{name} = [" + ", ".join(numbers) + "]")
+        else:  # some value has no exact decimal in that unit: write each with its unit
+            texts = [json.dumps(format_exact(x, unit, si_unit=si_unit)) for x in values]
+            lines.append(f"{name} = [" + ", ".join(texts) + "]")

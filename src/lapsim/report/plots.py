@@ -1,0 +1,118 @@
+"""Plots of a simulated lap. Every ``plot_*`` takes an optional ``ax`` and returns it.
+
+Matplotlib is imported inside the functions so that importing lapsim stays quick.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from lapsim.simulate.result import LapResult
+    from lapsim.track.track import Track
+
+_MPS_TO_KMH = 3.6
+
+
+def _new_axes(ax: Axes | None, figsize: tuple[float, float]) -> Axes:
+    if ax is not None:
+        return ax
+    import matplotlib.pyplot as plt
+
+    _, ax = plt.subplots(figsize=figsize, layout="constrained")
+    return ax
+
+
+def gear_changes(lap: LapResult) -> np.ndarray:
+    """Indices of the points where a new gear is engaged."""
+    return np.flatnonzero(np.diff(lap.gear)) + 1
+
+
+def plot_track_speed(lap: LapResult, track: Track | None = None, ax: Axes | None = None) -> Axes:
+    """The driven line coloured by speed, with the track boundaries and the gear changes.
+
+    Parameters
+    ----------
+    lap : LapResult
+        The simulated lap.
+    track : Track, optional
+        Draws its boundaries when given.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure when omitted.
+    """
+    from matplotlib.collections import LineCollection
+
+    ax = _new_axes(ax, (8.0, 7.0))
+    if track is not None:
+        for b in (track.left_boundary, track.right_boundary):
+            xb = np.append(b[:, 0], b[0, 0]) if track.closed else b[:, 0]
+            yb = np.append(b[:, 1], b[0, 1]) if track.closed else b[:, 1]
+            ax.plot(xb, yb, color="0.45", lw=0.8)
+    x, y = lap.x, lap.y
+    if lap.closed:
+        x, y = np.append(x, x[0]), np.append(y, y[0])
+    pts = np.column_stack([x, y]).reshape(-1, 1, 2)
+    segs = np.concatenate([pts[:-1], pts[1:]], axis=1)
+    speed_kmh = lap.speed * _MPS_TO_KMH
+    lc = LineCollection(segs, cmap="viridis", linewidths=2.5)
+    lc.set_array(speed_kmh[: len(segs)])
+    ax.add_collection(lc)
+    ax.figure.colorbar(lc, ax=ax, label="speed [km/h]", shrink=0.8)
+    idx = gear_changes(lap)
+    if idx.size:
+        ax.scatter(lap.x[idx], lap.y[idx], s=18, color="crimson", zorder=3, label="gear change")
+        for i in idx:
+            ax.annotate(str(int(lap.gear[i])), (lap.x[i], lap.y[i]), fontsize=7,
+                        xytext=(3, 3), textcoords="offset points", color="crimson")
+        ax.legend(loc="best", fontsize=8)
+    ax.plot(lap.x[0], lap.y[0], marker="s", color="k", ms=6, label="start")
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{lap.track or 'line'} - {lap.vehicle}: {lap.lap_time:.3f} s")
+    return ax
+
+
+def plot_speed(lap: LapResult, ax: Axes | None = None) -> Axes:
+    """Speed and the vehicle-dynamics bound against distance, with the gear on a second axis.
+
+    Returns the speed axis; the gear axis is ``ax.gear_axis``.
+    """
+    ax = _new_axes(ax, (11.0, 4.5))
+    d = lap.distance
+    bound = np.minimum(lap.speed_bound, 1.25 * lap.speed.max()) * _MPS_TO_KMH
+    ax.plot(d, bound, color="0.6", lw=1.0, label="vehicle-dynamics bound")
+    ax.plot(d, lap.speed * _MPS_TO_KMH, color="C0", lw=1.6, label="speed")
+    ax.set_xlabel("distance [m]")
+    ax.set_ylabel("speed [km/h]")
+    ax.set_xlim(d[0], d[-1])
+    ax.set_ylim(0.0, 1.3 * lap.speed.max() * _MPS_TO_KMH)
+    ax.grid(alpha=0.3)
+    gear_ax = ax.twinx()
+    gear_ax.step(d, lap.gear, where="post", color="C3", lw=1.0, alpha=0.8, label="gear")
+    gear_ax.set_ylabel("gear [-]")
+    gear_ax.set_ylim(0.0, 2.0 * max(int(lap.gear.max()), 1) + 0.5)
+    gear_ax.set_yticks(range(1, int(lap.gear.max()) + 1))
+    lines = ax.get_legend_handles_labels()
+    lines2 = gear_ax.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="upper right", fontsize=8)
+    ax.set_title(f"{lap.track or 'line'} - {lap.vehicle}: {lap.lap_time:.3f} s")
+    ax.gear_axis = gear_ax  # type: ignore[attr-defined]
+    return ax
+
+
+def save_figure(ax: Axes, path) -> None:
+    """Save the figure of ``ax`` atomically and close it."""
+    import matplotlib.pyplot as plt
+
+    from lapsim.io.atomic import atomic_path
+
+    fig = ax.figure
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=130, format=str(path).rsplit(".", 1)[-1])
+    plt.close(fig)

@@ -1,0 +1,160 @@
+"""The public entry point of the lap simulation: :func:`simulate_lap`."""
+
+from __future__ import annotations
+
+import warnings
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from lapsim.errors import ConvergenceWarning, SimulationError
+from lapsim.simulate import kernel
+from lapsim.simulate.params import PackedVehicle, pack_vehicle
+from lapsim.simulate.result import LapResult
+
+if TYPE_CHECKING:
+    from lapsim.track.path import Path
+    from lapsim.track.track import Track
+    from lapsim.vehicle.config import Vehicle
+
+_PACK_CACHE: dict[int, tuple[Any, PackedVehicle]] = {}
+
+
+def packed(vehicle: Vehicle) -> PackedVehicle:
+    """The kernel arrays of a vehicle, cached per (immutable) vehicle object."""
+    hit = _PACK_CACHE.get(id(vehicle))
+    if hit is not None and hit[0] is vehicle:
+        return hit[1]
+    pv = pack_vehicle(vehicle)
+    if len(_PACK_CACHE) > 32:
+        _PACK_CACHE.clear()
+    _PACK_CACHE[id(vehicle)] = (vehicle, pv)
+    return pv
+
+
+def _resolve_path(where: Track | Path, line: Any) -> tuple[Path, str]:
+    from lapsim.track.track import Track
+
+    if isinstance(where, Track):
+        name = where.name
+        if line is None:
+            return where.centerline, name
+        arr = np.asarray(line, dtype=float)
+        if arr.ndim == 1:
+            return where.line(arr), name
+        if arr.ndim == 2 and arr.shape[1] == 2:
+            return where.line_from_xy(arr[:, 0], arr[:, 1]), name
+        raise SimulationError(
+            f"line must be one lambda per gate ({len(where.x)} values) or an (n, 2) array of "
+            f"x/y points, got an array of shape {arr.shape}"
+        )
+    if line is not None:
+        raise SimulationError("a line can only be given together with a Track, not a Path")
+    return where, ""
+
+
+def simulate_lap(
+    where: Track | Path,
+    vehicle: Vehicle,
+    *,
+    line: Any = None,
+    sectors: int = 3,
+) -> LapResult:
+    """Fastest speed profile a car can drive along a line, with its powertrain state.
+
+    Parameters
+    ----------
+    where : Track or Path
+        A track (its centerline is driven unless ``line`` is given) or a ready path. Closed
+        paths are driven as a flying lap (the speed at the start equals the speed at the end);
+        open paths from a standing start.
+    vehicle : Vehicle
+        A validated vehicle (see :func:`lapsim.load_vehicle`).
+    line : array_like, optional
+        With a Track: one lambda per gate (0 = left boundary, 1 = right) or an (n, 2) array of
+        x/y points of the line to drive.
+    sectors : int
+        Number of sectors of equal length for :attr:`LapResult.sector_times`.
+
+    Returns
+    -------
+    LapResult
+    """
+    if sectors < 1:
+        raise SimulationError(f"sectors must be >= 1, got {sectors}")
+    path, name = _resolve_path(where, line)
+    if path.x.shape[0] < 3:
+        raise SimulationError(f"a path needs at least 3 points, got {path.x.shape[0]}")
+    pv = packed(vehicle)
+    curvature = np.ascontiguousarray(path.curvature, dtype=float)
+    seg = np.ascontiguousarray(path.segment_length, dtype=float)
+    if not path.closed:
+        seg = np.append(seg, 0.0)
+    (bound, _back, speed, gear, engine, throttle, brake, limit, shift_dir, shift_elapsed,
+     torque, dt, status, passes) = kernel.simulate(
+        pv.params, curvature, seg, bool(path.closed), pv.ratios, pv.curve_speed,
+        pv.curve_torque, pv.grip_speed, pv.grip_value,
+    )
+    if status == kernel.STATUS_STALLED:
+        i = int(np.argmax(dt == 0.0))
+        raise SimulationError(
+            f"the car cannot move at s = {path.distance[i]:.1f} m of {name or 'the path'}: no drive "
+            "force at standstill (check the torque curve, launch speed and first gear)"
+        )
+    if status == kernel.STATUS_NOT_PERIODIC:
+        warnings.warn(
+            f"flying lap of {name or 'the path'}: the speed at the start still changed after "
+            f"{passes} laps; the lap time may be off slightly",
+            ConvergenceWarning,
+            stacklevel=2,
+        )
+    return _build_result(path, vehicle, name, sectors, bound, speed, gear, engine, throttle,
+                         brake, limit, shift_dir, shift_elapsed, torque, dt, passes, seg)
+
+
+def _build_result(path, vehicle, name, sectors, bound, speed, gear, engine, throttle, brake,
+                  limit, shift_dir, shift_elapsed, torque, dt, passes, seg) -> LapResult:
+    n = speed.shape[0]
+    time = np.concatenate(([0.0], np.cumsum(dt[:-1]))) if n > 1 else np.zeros(1)
+    lap_time = float(dt.sum())
+    length = float(path.length)
+    distance = np.asarray(path.distance, dtype=float)
+    if path.closed:
+        v_next = np.roll(speed, -1)
+        accel_long = (v_next**2 - speed**2) / (2.0 * seg)
+    else:
+        accel_long = np.empty(n)
+        accel_long[:-1] = (speed[1:] ** 2 - speed[:-1] ** 2) / (2.0 * seg[:-1])
+        accel_long[-1] = accel_long[-2]
+    d_ext = np.append(distance, length) if path.closed else distance
+    t_ext = np.append(time, lap_time) if path.closed else time
+    marks = np.interp(np.linspace(0.0, length, sectors + 1), d_ext, t_ext)
+    marks[-1] = lap_time
+    curvature = np.asarray(path.curvature, dtype=float)
+    return LapResult(
+        distance=distance,
+        time=time,
+        x=np.asarray(path.x, dtype=float),
+        y=np.asarray(path.y, dtype=float),
+        curvature=curvature,
+        speed=speed,
+        speed_bound=bound,
+        accel_long=accel_long,
+        accel_lat=speed**2 * curvature,
+        gear=gear + 1,
+        engine_speed=engine,
+        throttle=throttle,
+        brake=brake,
+        steering=np.arctan(vehicle.chassis.wheelbase * curvature),
+        limit=limit,
+        shift=shift_dir,
+        shift_elapsed=shift_elapsed,
+        engine_torque=torque,
+        lap_time=lap_time,
+        sector_times=tuple(float(t) for t in np.diff(marks)),
+        length=length,
+        closed=bool(path.closed),
+        track=name,
+        vehicle=vehicle.name,
+        passes=int(passes),
+    )

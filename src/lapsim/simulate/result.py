@@ -1,0 +1,130 @@
+"""The result of a lap simulation."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from lapsim.io.atomic import atomic_path
+
+if TYPE_CHECKING:
+    import os
+
+    import pandas as pd
+
+#: Names of the limit codes of :attr:`LapResult.limit`, by code.
+LIMIT_NAMES = ("cornering", "traction", "power", "rev limit", "braking", "shift")
+
+_RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class LapResult:
+    """A simulated lap (or open run); every array is sampled at :attr:`distance`.
+
+    Arrays are SI; :meth:`to_dataframe` and :meth:`to_csv` add unit suffixes and show the
+    engine speed in rpm.
+    """
+
+    distance: np.ndarray  # [m] from the start line
+    time: np.ndarray  # [s] since the start line
+    x: np.ndarray  # [m]
+    y: np.ndarray  # [m]
+    curvature: np.ndarray  # [1/m], > 0 turning left
+    speed: np.ndarray  # [m/s]
+    speed_bound: np.ndarray  # [m/s] vehicle-dynamics bound (steady cornering, capped at top speed)
+    accel_long: np.ndarray  # [m/s^2]
+    accel_lat: np.ndarray  # [m/s^2], > 0 to the left
+    gear: np.ndarray  # [-] 1 = first gear
+    engine_speed: np.ndarray  # [rad/s]
+    throttle: np.ndarray  # [-] 0..1, share of the full-load torque at this engine speed
+    brake: np.ndarray  # [-] 0..1, share of the maximum brake force
+    steering: np.ndarray  # [rad] kinematic road-wheel angle atan(L kappa)
+    limit: np.ndarray  # [-] code into LIMIT_NAMES
+    shift: np.ndarray  # [-] +1 up-shift in progress, -1 down-shift, 0 none
+    shift_elapsed: np.ndarray  # [s] time since the shift in progress began
+    engine_torque: np.ndarray  # [N m] delivered engine torque
+    lap_time: float  # [s]
+    sector_times: tuple[float, ...]  # [s]
+    length: float  # [m]
+    closed: bool
+    track: str = ""
+    vehicle: str = ""
+    passes: int = 1  # forward passes needed for the flying lap to repeat
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_points(self) -> int:
+        """Number of points. [-]"""
+        return int(self.distance.shape[0])
+
+    @property
+    def limit_names(self) -> list[str]:
+        """What limits the car at each point, as words."""
+        return [LIMIT_NAMES[c] for c in self.limit]
+
+    @property
+    def rpm(self) -> np.ndarray:
+        """Engine speed in revolutions per minute (for display). [rpm]"""
+        return self.engine_speed * _RAD_S_TO_RPM
+
+    def to_dataframe(self) -> pd.DataFrame:
+        """Per-point table with unit-suffixed columns (``speed_mps``, ``rpm``, ...)."""
+        import pandas as pd
+
+        return pd.DataFrame(
+            {
+                "distance_m": self.distance,
+                "time_s": self.time,
+                "x_m": self.x,
+                "y_m": self.y,
+                "curvature_1pm": self.curvature,
+                "speed_mps": self.speed,
+                "speed_bound_mps": self.speed_bound,
+                "accel_long_mps2": self.accel_long,
+                "accel_lat_mps2": self.accel_lat,
+                "gear": self.gear,
+                "rpm": self.rpm,
+                "throttle": self.throttle,
+                "brake": self.brake,
+                "steering_rad": self.steering,
+                "limit": self.limit_names,
+                "shift": self.shift,
+                "shift_elapsed_s": self.shift_elapsed,
+                "engine_torque_Nm": self.engine_torque,
+            }
+        )
+
+    def to_csv(self, path: str | os.PathLike[str]) -> None:
+        """Write :meth:`to_dataframe` as CSV, atomically."""
+        with atomic_path(path) as tmp:
+            self.to_dataframe().to_csv(tmp, index=False, float_format="%.10g")
+
+    def summary(self) -> dict[str, Any]:
+        """Headline figures, JSON-ready."""
+        shifts = int(np.count_nonzero(np.diff(self.gear)))
+        return {
+            "lap_time_s": float(self.lap_time),
+            "track": self.track,
+            "car": self.vehicle,
+            "closed": bool(self.closed),
+            "length_m": float(self.length),
+            "n_points": self.n_points,
+            "sector_times_s": [float(t) for t in self.sector_times],
+            "speed_max_mps": float(self.speed.max()),
+            "speed_min_mps": float(self.speed.min()),
+            "speed_mean_mps": float(self.length / self.lap_time),
+            "accel_lat_max_mps2": float(np.abs(self.accel_lat).max()),
+            "accel_long_max_mps2": float(self.accel_long.max()),
+            "accel_long_min_mps2": float(self.accel_long.min()),
+            "rpm_max": float(self.rpm.max()),
+            "gear_changes": shifts,
+            "full_throttle_share": float(np.mean(self.throttle >= 0.999)),
+            "braking_share": float(np.mean(self.brake > 0.0)),
+            "limit_share": {
+                name: float(np.mean(self.limit == code)) for code, name in enumerate(LIMIT_NAMES)
+            },
+        }

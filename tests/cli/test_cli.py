@@ -1,0 +1,144 @@
+"""The command line, run as a user would (a subprocess), and in-process for speed."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from lapsim.cli import main
+
+COLUMNS = [
+    "distance_m", "time_s", "x_m", "y_m", "curvature_1pm", "speed_mps", "speed_bound_mps",
+    "accel_long_mps2", "accel_lat_mps2", "gear", "rpm", "throttle", "brake", "steering_rad",
+    "limit",
+]
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "lapsim.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def run_inprocess(monkeypatch, capsys, *args: str) -> tuple[int, str, str]:
+    monkeypatch.setattr(sys, "argv", ["lapsim", *args])
+    code = 0
+    try:
+        main()
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_version():
+    res = run("--version")
+    assert res.returncode == 0
+    assert res.stdout.startswith("lapsim 0.")
+
+
+def test_simulate_writes_lap_summary_and_plots(tmp_path):
+    out = tmp_path / "run"
+    res = run("simulate", "--track", "Monza", "--car", "subaru-wrx-sti-2010", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr
+    df = pd.read_csv(out / "lap.csv")
+    assert list(df.columns[: len(COLUMNS)]) == COLUMNS
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("lap_time_s", "track", "car", "length_m", "n_points", "sector_times_s",
+                "speed_max_mps", "speed_min_mps"):
+        assert key in summary
+    assert summary["n_points"] == len(df)
+    assert summary["lap_time_s"] == pytest.approx(sum(summary["sector_times_s"]))
+    assert (out / "track_speed.png").stat().st_size > 10_000
+    assert (out / "speed.png").stat().st_size > 10_000
+    assert not list(out.glob(".*"))  # no temporary files left behind
+
+
+def test_set_overrides_change_the_result(tmp_path, monkeypatch, capsys):
+    base, heavy = tmp_path / "base", tmp_path / "heavy"
+    args = ("simulate", "--track", "fsg", "--car", "fsae", "--no-plots")
+    assert run_inprocess(monkeypatch, capsys, *args, "--out", str(base))[0] == 0
+    code, _, err = run_inprocess(
+        monkeypatch, capsys, *args, "--out", str(heavy), "--set", "mass=400kg",
+        "--set", "engine.rev_limit=12000rpm",
+    )
+    assert code == 0, err
+    t0 = json.loads((base / "summary.json").read_text())["lap_time_s"]
+    t1 = json.loads((heavy / "summary.json").read_text())["lap_time_s"]
+    assert t1 > t0
+
+
+def test_resimulating_a_saved_line_gives_the_same_lap(tmp_path, monkeypatch, capsys):
+    first = tmp_path / "a"
+    args = ("--track", "Budapest", "--car", "formula", "--no-plots")
+    assert run_inprocess(monkeypatch, capsys, "simulate", *args, "--out", str(first))[0] == 0
+    lap = pd.read_csv(first / "lap.csv")
+    line = tmp_path / "line.csv"
+    lap[["distance_m", "x_m", "y_m"]].to_csv(line, index=False)
+    second = tmp_path / "b"
+    code, _, err = run_inprocess(
+        monkeypatch, capsys, "simulate", *args, "--line", str(line), "--out", str(second)
+    )
+    assert code == 0, err
+    t0 = json.loads((first / "summary.json").read_text())["lap_time_s"]
+    t1 = json.loads((second / "summary.json").read_text())["lap_time_s"]
+    assert t1 == pytest.approx(t0, rel=2e-3)
+
+
+def test_tracks_and_cars_lists(monkeypatch, capsys):
+    code, out, _ = run_inprocess(monkeypatch, capsys, "tracks")
+    assert code == 0
+    for name in ("Monza", "berlin_2018", "oval"):
+        assert name.lower() in out.lower()
+    code, out, _ = run_inprocess(monkeypatch, capsys, "cars")
+    assert code == 0
+    for name in ("subaru-wrx-sti-2010", "fsae", "formula"):
+        assert name in out
+
+
+def test_cars_show_prints_a_file_that_loads_back(tmp_path, monkeypatch, capsys):
+    from lapsim.io.vehicle_files import load_vehicle
+
+    code, out, _ = run_inprocess(monkeypatch, capsys, "cars", "--show", "subaru-wrx-sti-2010")
+    assert code == 0
+    assert "rpm" in out
+    f = tmp_path / "sti.toml"
+    f.write_text(out)
+    assert load_vehicle(f) == load_vehicle("subaru-wrx-sti-2010")
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (("simulate", "--track", "Nowhere", "--car", "fsae", "--out", "x"), "Nowhere"),
+        (("simulate", "--track", "fsg", "--car", "nocar", "--out", "x"), "nocar"),
+        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--set", "mass=-3kg"), "mass"),
+        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--set", "wings=2"), "wings"),
+        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--set", "mass"), "--set"),
+        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--step-m", "-1"), "--step-m"),
+        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--line", "nofile.csv"),
+         "nofile.csv"),
+        (("cars", "--show", "nocar"), "nocar"),
+    ],
+)
+def test_bad_input_gives_one_line_and_nonzero_exit(args, needle, monkeypatch, capsys, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_inprocess(monkeypatch, capsys, *args)
+    assert code != 0
+    assert needle in err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_bad_input_in_a_subprocess_has_no_traceback(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("# x_m,y_m,w_tr_right_m,w_tr_left_m\n0,0,5,5\n10,0,5,abc\n20,5,5,5\n")
+    res = run("simulate", "--track", str(bad), "--car", "fsae", "--out", str(tmp_path / "o"))
+    assert res.returncode == 2
+    assert "Traceback" not in res.stderr
+    assert "bad.csv" in res.stderr

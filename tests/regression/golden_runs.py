@@ -1,0 +1,61 @@
+"""Golden runs: real circuits and cars whose results are stored in ``golden/``.
+
+Regenerate on purpose only (after a deliberate model change), and say why in the commit:
+
+    .venv/bin/python -m tests.regression.golden_runs
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+GOLDEN = Path(__file__).parent / "golden"
+#: (track, car, step) of each golden run.
+RUNS = [
+    ("Monza", "subaru-wrx-sti-2010", 2.0),
+    ("Silverstone", "formula", 2.0),
+    ("fsg", "fsae", 0.5),
+]
+#: Spacing of the stored speed trace. [m]
+TRACE_STEP = 25.0
+
+
+def golden_name(track: str, car: str) -> str:
+    return f"{track}__{car}.json"
+
+
+def compute(track: str, car: str, step: float) -> dict:
+    from lapsim.io.vehicle_files import load_vehicle
+    from lapsim.simulate.lap import simulate_lap
+    from lapsim.track.catalog import load_track
+
+    lap = simulate_lap(load_track(track, step=step), load_vehicle(car))
+    trace_d = np.arange(0.0, lap.length, TRACE_STEP)
+    return {
+        "track": track,
+        "car": car,
+        "step_m": step,
+        "lap_time_s": lap.lap_time,
+        "sector_times_s": list(lap.sector_times),
+        "length_m": lap.length,
+        "speed_max_mps": float(lap.speed.max()),
+        "speed_min_mps": float(lap.speed.min()),
+        "gear_changes": int(np.count_nonzero(np.diff(lap.gear))),
+        "trace_distance_m": trace_d.tolist(),
+        "trace_speed_mps": np.interp(trace_d, lap.distance, lap.speed).tolist(),
+    }
+
+
+def main() -> None:
+    GOLDEN.mkdir(exist_ok=True)
+    for track, car, step in RUNS:
+        data = compute(track, car, step)
+        (GOLDEN / golden_name(track, car)).write_text(json.dumps(data, indent=1) + "\n")
+        print(f"{track} / {car}: {data['lap_time_s']:.3f} s")
+
+
+if __name__ == "__main__":
+    main()
