@@ -117,17 +117,18 @@ def simulate(
 def tracks() -> None:
     """List the bundled tracks with length, width range and source."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     from lapsim.track.catalog import list_tracks
 
     table = Table(title="bundled tracks")
     for col in ("name", "kind", "layout", "length [m]", "width [m]", "source"):
-        table.add_column(col, justify="right" if "[m]" in col else "left")
+        table.add_column(escape(col), justify="right" if "[m]" in col else "left")
     for info in list_tracks():
         table.add_row(
             info.name, info.kind, "closed" if info.closed else "open", f"{info.length_m:.0f}",
-            f"{info.width_min_m:.1f}-{info.width_max_m:.1f}", info.source,
+            f"{info.width_min_m:.1f}-{info.width_max_m:.1f}", escape(info.source),
         )
     Console(width=160).print(table)
 
@@ -148,13 +149,16 @@ def cars(
         typer.echo(dump_vehicle_toml(load_vehicle(show, overrides=_parse_sets(set_ or []))), nl=False)
         return
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     table = Table(title="bundled cars")
     for col in ("name", "mass [kg]", "peak power [kW]", "description"):
-        table.add_column(col, justify="right" if "[" in col else "left")
+        table.add_column(escape(col), justify="right" if "[" in col else "left")
     for info in list_vehicles():
-        table.add_row(info.name, f"{info.mass:.0f}", f"{info.power_peak / 1000:.0f}", info.description)
+        table.add_row(
+            info.name, f"{info.mass:.0f}", f"{info.power_peak / 1000:.0f}", escape(info.description)
+        )
     Console(width=160).print(table)
 
 
