@@ -24,6 +24,8 @@ _LAZY = {
     "load_vehicle": ("lapsim.io.vehicle_files", "load_vehicle"),
     "Vehicle": ("lapsim.vehicle.config", "Vehicle"),
     "simulate_lap": ("lapsim.simulate.lap", "simulate_lap"),
+    "optimize_line": ("lapsim.optimize.api", "optimize_line"),
+    "LineResult": ("lapsim.optimize.result", "LineResult"),
     "LapResult": ("lapsim.simulate.result", "LapResult"),
     "LapsimError": ("lapsim.errors", "LapsimError"),
     "ConfigError": ("lapsim.errors", "ConfigError"),

@@ -59,6 +59,7 @@ def simulate_lap(
     *,
     line: Any = None,
     sectors: int = 3,
+    name: str | None = None,
 ) -> LapResult:
     """Fastest speed profile a car can drive along a line, with its powertrain state.
 
@@ -75,6 +76,8 @@ def simulate_lap(
         x/y points of the line to drive.
     sectors : int
         Number of sectors of equal length for :attr:`LapResult.sector_times`.
+    name : str, optional
+        Track name for the result (default: the track's name, or empty for a bare path).
 
     Returns
     -------
@@ -82,7 +85,8 @@ def simulate_lap(
     """
     if sectors < 1:
         raise SimulationError(f"sectors must be >= 1, got {sectors}")
-    path, name = _resolve_path(where, line)
+    path, where_name = _resolve_path(where, line)
+    name = where_name if name is None else name
     if path.x.shape[0] < 3:
         raise SimulationError(f"a path needs at least 3 points, got {path.x.shape[0]}")
     pv = packed(vehicle)

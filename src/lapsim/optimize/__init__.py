@@ -1,0 +1,11 @@
+"""Racing-line optimization.
+
+Methods (all through :func:`lapsim.optimize.api.optimize_line`):
+
+- ``centerline``: lambda = 0.5 at every gate, the baseline;
+- ``shortest``: the shortest path through the gates (a QP);
+- ``mincurv``: the minimum-curvature line (a QP, re-linearized until the curvature error is small);
+- ``gates``: lambda per gate as design variables, lap time from the lap simulation, gradient
+  descent with an Armijo line search, multi-start;
+- ``mintime``: minimum-lap-time optimal control with CasADi and IPOPT.
+"""

@@ -1,0 +1,77 @@
+"""The result of a racing-line optimization."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from lapsim.simulate.result import LapResult
+    from lapsim.track.path import Path
+
+#: Values of :attr:`LineResult.status`.
+STATUSES = (
+    "converged",  # the method's own convergence test holds
+    "max_iterations",  # stopped at the iteration limit; the best line so far is returned
+    "interrupted",  # Ctrl-C or a callback asked to stop; the best line so far is returned
+    "solver_failed",  # the QP/NLP solver reported failure; the best line so far is returned
+    "not_improved",  # finished, but no better than the starting line
+)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class LineResult:
+    """A racing line found by one method, and the lap simulated on it.
+
+    A failed or interrupted solve still returns the best line found, with ``success=False``
+    and a ``status``/``message`` that say what happened.
+    """
+
+    method: str
+    success: bool
+    status: str
+    message: str
+    iterations: int
+    solve_time: float  # [s] wall-clock time of the whole method, imports excluded
+    history: np.ndarray  # [s] lap time per iteration where it applies (else empty)
+    lam: np.ndarray  # [-] lambda per gate of the track (0 = left boundary, 1 = right)
+    path: Path  # the line, resampled at the track's step
+    lap: LapResult  # the lap simulation on ``path``
+    extra: dict[str, Any] = field(default_factory=dict)  # method-specific figures
+
+    @property
+    def lap_time(self) -> float:
+        """Lap time of the lap simulation on the line. [s]"""
+        return float(self.lap.lap_time)
+
+    def line_dataframe(self, track) -> pd.DataFrame:
+        """The line at the gates: ``distance_m, x_m, y_m, lambda`` (distance along the line)."""
+        import pandas as pd
+
+        pts = track.gate_point(self.lam)
+        seg = np.hypot(*np.diff(np.vstack([pts, pts[:1]]) if track.closed else pts, axis=0).T)
+        distance = np.concatenate([[0.0], np.cumsum(seg)])[: len(pts)]
+        return pd.DataFrame(
+            {"distance_m": distance, "x_m": pts[:, 0], "y_m": pts[:, 1], "lambda": self.lam}
+        )
+
+    def summary(self) -> dict[str, Any]:
+        """Headline figures, JSON-ready."""
+        out = {
+            "method": self.method,
+            "lap_time_s": self.lap_time,
+            "success": bool(self.success),
+            "status": self.status,
+            "message": self.message,
+            "iterations": int(self.iterations),
+            "solve_time_s": float(self.solve_time),
+            "history_s": [float(t) for t in self.history],
+            "line_length_m": float(self.path.length),
+        }
+        for key, value in self.extra.items():
+            out[key] = value
+        return out
