@@ -113,6 +113,142 @@ def simulate(
     )
 
 
+def _parse_options(values: list[str]) -> dict:
+    import ast
+
+    out = {}
+    for item in values:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            raise LapsimError(f"--option takes KEY=VALUE (e.g. max_iter=50), got {item!r}")
+        try:
+            out[key.strip()] = ast.literal_eval(raw.strip())
+        except (ValueError, SyntaxError):
+            out[key.strip()] = raw.strip()
+    return out
+
+
+def _write_line_outputs(result, trk, out: Path, plots: bool) -> dict:
+    import numpy as np
+
+    from lapsim.io.atomic import atomic_path, write_text_atomic
+
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out / "line.csv") as tmp:
+        result.line_dataframe(trk).to_csv(tmp, index=False, float_format="%.10g")
+    result.lap.to_csv(out / "lap.csv")
+    summary = result.summary()
+    summary.update({k: v for k, v in result.lap.summary().items() if k not in summary})
+    summary["step_m"] = float(trk.step)
+    summary["lambda_min"] = float(np.min(result.lam))
+    summary["lambda_max"] = float(np.max(result.lam))
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
+    if plots:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from lapsim.report.plots import plot_convergence, plot_line, plot_speed, save_figure
+
+        save_figure(plot_line(result, trk), out / "track_line.png")
+        save_figure(plot_convergence(result), out / "convergence.png")
+        save_figure(plot_speed(result.lap), out / "speed.png")
+    return summary
+
+
+@app.command()
+def optimize(
+    track: Annotated[str, typer.Option("--track", "-t", help="Bundled track name or file.")],
+    car: Annotated[str, typer.Option("--car", "-c", help="Bundled car name or TOML file.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for line.csv, lap.csv, plots.")],
+    method: Annotated[
+        str,
+        typer.Option("--method", "-m", help="centerline, shortest, mincurv, gates, mintime or all."),
+    ] = "mincurv",
+    step_m: Annotated[
+        float | None, typer.Option("--step-m", help="Gate spacing [m] (default 2 / 0.5 FS).")
+    ] = None,
+    margin_m: Annotated[
+        float | None, typer.Option("--margin-m", help="Clearance to the edges [m], default 0.25.")
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Override a car field: KEY=VALUE with units, repeatable."),
+    ] = None,
+    option: Annotated[
+        list[str] | None,
+        typer.Option("--option", help="Method option KEY=VALUE (e.g. max_iter=50), repeatable."),
+    ] = None,
+    plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write the PNG plots.")] = True,
+) -> None:
+    """Find the fastest line (or compare every method with --method all)."""
+    from rich.console import Console
+
+    from lapsim.io.vehicle_files import load_vehicle
+    from lapsim.optimize.api import METHODS, optimize_line
+    from lapsim.track.catalog import load_track
+
+    if step_m is not None and not step_m > 0:
+        raise LapsimError(f"--step-m must be > 0 m, got {step_m}")
+    if margin_m is not None and margin_m < 0:
+        raise LapsimError(f"--margin-m must be >= 0 m, got {margin_m}")
+    methods = list(METHODS) if method == "all" else [method]
+    if method != "all" and method not in METHODS:
+        raise LapsimError(f"unknown --method {method!r}; expected one of {', '.join(METHODS)} or all")
+    options = _parse_options(option or [])
+    if options and len(methods) > 1:
+        raise LapsimError("--option applies to one method; give --method too")
+    vehicle = load_vehicle(car, overrides=_parse_sets(set_ or []))
+    trk = load_track(track, step=step_m)
+    console = Console(stderr=True)
+    rows = []
+    for name in methods:
+        with console.status(f"{name}: starting", spinner="dots") as status:
+
+            def progress(info: dict, _name: str = name, _status=status) -> None:
+                lap = info.get("lap_time")
+                text = f"{_name}: iteration {info.get('iteration', '?')}"
+                if lap is not None:
+                    text += f", lap {lap:.3f} s"
+                if info.get("message"):
+                    text += f" ({info['message']})"
+                _status.update(text)
+
+            result = optimize_line(trk, vehicle, name, margin=margin_m, progress=progress, **options)
+        folder = out / name if len(methods) > 1 else out
+        summary = _write_line_outputs(result, trk, folder, plots)
+        rows.append(summary)
+        flag = "" if result.success else f" [{result.status}: {result.message}]"
+        typer.echo(
+            f"{trk.name} / {vehicle.name} / {name}: lap {result.lap_time:.3f} s, "
+            f"{result.iterations} iterations, {result.solve_time:.2f} s{flag} -> {folder}"
+        )
+    if len(methods) > 1:
+        _write_comparison(rows, out)
+
+
+def _write_comparison(rows: list[dict], out: Path) -> None:
+    import pandas as pd
+    from rich.console import Console
+    from rich.table import Table
+
+    from lapsim.io.atomic import atomic_path, write_text_atomic
+
+    cols = ["method", "lap_time_s", "success", "status", "iterations", "solve_time_s"]
+    df = pd.DataFrame([{c: r.get(c) for c in cols} for r in rows])
+    base = df.loc[df["method"] == "centerline", "lap_time_s"]
+    if len(base):
+        df["delta_to_centerline_s"] = df["lap_time_s"] - float(base.iloc[0])
+    with atomic_path(out / "comparison.csv") as tmp:
+        df.to_csv(tmp, index=False, float_format="%.6f")
+    write_text_atomic(out / "comparison.json", json.dumps(rows, indent=2, default=float) + "\n")
+    table = Table(title="racing-line methods")
+    for c in df.columns:
+        table.add_column(c.replace("_s", " s").replace("_", " "))
+    for _, r in df.iterrows():
+        table.add_row(*[f"{v:.3f}" if isinstance(v, float) else str(v) for v in r])
+    Console(width=140).print(table)
+
+
 @app.command()
 def tracks() -> None:
     """List the bundled tracks with length, width range and source."""

@@ -90,3 +90,15 @@ def test_speed_never_exceeds_the_bound_on_any_line(track, car, data):
     assert np.all((lap.brake >= 0) & (lap.brake <= 1))
     assert np.all(lap.rpm <= _car(car).engine.rev_limit * 60 / (2 * np.pi) * (1 + 1e-9))
     assert np.all(~((lap.throttle > 0) & (lap.brake > 0)))
+
+
+@settings(max_examples=8, deadline=None, derandomize=True)
+@given(track=st.sampled_from(TRACKS), car=st.sampled_from(CARS), seed=st.integers(0, 2**16))
+def test_a_tiny_change_of_the_line_changes_the_lap_time_only_a_little(track, car, seed):
+    # rounding-level changes must not flip the powertrain logic (optimizers rely on it)
+    trk = _track(track)
+    lam0 = 0.5 + 0.0 * trk.x
+    rng = np.random.default_rng(seed)
+    base = simulate_lap(trk, _car(car), line=lam0).lap_time
+    nudged = simulate_lap(trk, _car(car), line=lam0 + 1e-9 * rng.standard_normal(len(lam0)))
+    assert nudged.lap_time == pytest.approx(base, abs=1e-4)

@@ -116,3 +116,46 @@ def save_figure(ax: Axes, path) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=130, format=str(path).rsplit(".", 1)[-1])
     plt.close(fig)
+
+
+def plot_line(result, track: Track, ax: Axes | None = None, gate_every: int | None = None) -> Axes:
+    """An optimized line coloured by speed, over the track with its gates.
+
+    Parameters
+    ----------
+    result : LineResult
+        The optimization result (its lap gives the speed along the line).
+    track : Track
+        The track: boundaries and gates are drawn.
+    gate_every : int, optional
+        Draw every k-th gate (default: about 150 gates in all).
+    """
+    ax = plot_track_speed(result.lap, track, ax=ax)
+    n = len(track.x)
+    k = gate_every or max(1, n // 150)
+    left, right = track.gate_left[::k], track.gate_right[::k]
+    from matplotlib.collections import LineCollection
+
+    gates = np.stack([left, right], axis=1)
+    ax.add_collection(LineCollection(gates, colors="0.75", linewidths=0.5, zorder=0))
+    ax.set_title(
+        f"{track.name} - {result.lap.vehicle}: {result.method} line, {result.lap_time:.3f} s"
+    )
+    return ax
+
+
+def plot_convergence(result, ax: Axes | None = None) -> Axes:
+    """Lap time against iteration of an optimization (empty axes if it keeps no history)."""
+    ax = _new_axes(ax, (7.0, 4.0))
+    hist = np.asarray(result.history, dtype=float)
+    if hist.size:
+        ax.plot(np.arange(hist.size), hist, marker="o", ms=3, lw=1.2)
+        ax.set_xlim(0, max(hist.size - 1, 1))
+    else:
+        ax.text(0.5, 0.5, f"{result.method}: no iterations to show", ha="center",
+                transform=ax.transAxes)
+    ax.set_xlabel("iteration [-]")
+    ax.set_ylabel("lap time [s]")
+    ax.grid(alpha=0.3)
+    ax.set_title(f"{result.method}: {result.status}, {result.lap_time:.3f} s")
+    return ax

@@ -454,6 +454,7 @@ def _forward_lap(
     hold = p[P_GEAR_HOLD]
     hyst = p[P_GEAR_HYSTERESIS]
     n_gears = ratios.shape[0]
+    force_tol = 1e-9 * mass * p[P_GRAVITY]  # below this a force is rounding noise [N]
     v = state[0]
     gear = int(state[1])
     t_del = state[2]
@@ -558,25 +559,26 @@ def _forward_lap(
             if rev_binds:
                 limit = LIMIT_REV
             else:
-                limit = LIMIT_BRAKING if f_req < 0.0 else LIMIT_CORNERING
+                limit = LIMIT_BRAKING if f_req < -force_tol else LIMIT_CORNERING
         else:
             f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
         # --- pedals and delivered torque ----------------------------------------------------
         throttle = 0.0
         brake = 0.0
-        if f_req >= 0.0 and not shifting:
-            t_used = f_req * radius / (ratio * eff)
+        t_used = 0.0
+        if f_req < -force_tol:
+            brake = min(-f_req / p[P_BRAKE_FORCE], 1.0)
+            if not shifting:
+                t_del = 0.0
+        elif not shifting:
+            # driving (or coasting, f_req ~ 0); during a shift the torque before it is kept,
+            # so that it comes back as it was once the new gear is in
+            t_used = max(f_req, 0.0) * radius / (ratio * eff)
             if limit == LIMIT_POWER:
                 throttle = 1.0  # pedal floored; the delivered torque may still be building up
             elif t_full > 0.0:
                 throttle = min(max(t_used / t_full, 0.0), 1.0)
             t_del = t_used
-        elif f_req < 0.0:
-            brake = min(-f_req / p[P_BRAKE_FORCE], 1.0)
-            t_used = 0.0
-            t_del = 0.0
-        else:
-            t_used = 0.0
         if v + v_next <= 1e-9:
             status = STATUS_STALLED
             dt = 0.0
@@ -615,6 +617,21 @@ def _forward_lap(
 
 
 @njit(cache=True)
+def _same_state(a, b, hold):
+    """Whether two powertrain states at the start line lead to the same lap."""
+    if abs(a[0] - b[0]) > 1e-9 * max(a[0], 1.0):  # speed
+        return False
+    if int(a[1]) != int(b[1]) or int(a[4]) != int(b[4]) or int(a[7]) != int(b[7]):
+        return False  # gear, shift direction, direction of the last shift
+    if abs(a[2] - b[2]) > 1e-6 * max(abs(a[2]), 1.0):  # delivered torque
+        return False
+    if abs(max(a[3], 0.0) - max(b[3], 0.0)) > 1e-9:  # shift time remaining
+        return False
+    # the time since the last shift matters only until the hold time has passed
+    return abs(min(a[6], hold) - min(b[6], hold)) <= 1e-9
+
+
+@njit(cache=True)
 def simulate(p, curvature, seg, closed, ratios, curve_speed, curve_torque, grip_speed, grip_value):
     """Run the whole lap simulation; see the module docstring.
 
@@ -650,6 +667,7 @@ def simulate(p, curvature, seg, closed, ratios, curve_speed, curve_torque, grip_
     state[2] = engine_torque(w0, curve_speed, curve_torque)
     state[8] = 0.1
     passes = 0
+    previous = state.copy()
     for _ in range(MAX_FLYING_PASSES):
         passes += 1
         _forward_lap(
@@ -659,14 +677,13 @@ def simulate(p, curvature, seg, closed, ratios, curve_speed, curve_torque, grip_
         )
         if not closed or state[9] != STATUS_OK:
             break
-        # flying lap: repeat from the end state until the start speed and gear repeat
-        if abs(state[0] - v0) <= 1e-9 * max(v0, 1.0) and int(state[1]) == g0:
+        # flying lap: repeat from the end state until the whole powertrain state repeats
+        if _same_state(previous, state, p[P_GEAR_HOLD]):
             break
         if passes == MAX_FLYING_PASSES:
             state[9] = STATUS_NOT_PERIODIC
             break
-        v0 = state[0]
-        g0 = int(state[1])
+        previous[:] = state
     if not closed:
         speed[n - 1] = state[0]
         gear[n - 1] = gear[n - 2]
