@@ -438,12 +438,16 @@ def _braking_ahead(back, seg, start, speed, distance, closed):
 def _forward_lap(
     p, curvature, seg, back, closed, ratios, curve_speed, curve_torque, grip_speed, grip_value,
     start, state, speed, gear_out, engine_out, throttle_out, brake_out, limit_out,
-    shift_dir_out, shift_elapsed_out, torque_out, dt_out,
+    shift_dir_out, shift_elapsed_out, torque_out, dt_out, record, compare,
 ):
     """One pass of the forward integration; ``state`` is updated in place.
 
     state = [speed, gear, delivered torque, shift remaining, shift direction, shift elapsed,
     time since the last shift, direction of the last shift, previous dt, status]
+
+    ``record[i]`` keeps the state at the start of step i. With ``compare`` (a repeat pass of a
+    flying lap) the pass stops as soon as its state equals the previous pass's state at the
+    same point: from there on that pass's results stand. Returns True when it stopped so.
     """
     n = back.shape[0]
     mass = p[P_MASS]
@@ -469,6 +473,24 @@ def _forward_lap(
     i = start
     for _ in range(steps):
         j = i + 1 if i + 1 < n else 0
+        rec = record[i]
+        since_clipped = min(since_shift, hold)
+        if compare and (
+            abs(rec[0] - v) <= 1e-12 * max(v, 1.0) and int(rec[1]) == gear
+            and abs(rec[2] - t_del) <= 1e-9 * max(abs(t_del), 1.0)
+            and abs(max(rec[3], 0.0) - max(shift_rem, 0.0)) <= 1e-12
+            and int(rec[4]) == shift_dir and abs(rec[5] - since_clipped) <= 1e-12
+            and int(rec[6]) == last_dir and abs(rec[7] - dt_prev) <= 1e-12 * dt_prev
+        ):
+            return True
+        rec[0] = v
+        rec[1] = gear
+        rec[2] = t_del
+        rec[3] = shift_rem
+        rec[4] = shift_dir
+        rec[5] = since_clipped
+        rec[6] = last_dir
+        rec[7] = dt_prev
         ds = seg[i]
         kappa = curvature[i]
         gfac = grip_factor(v, grip_speed, grip_value)
@@ -613,7 +635,7 @@ def _forward_lap(
     state[7] = last_dir
     state[8] = dt_prev
     state[9] = status
-    return i
+    return False
 
 
 @njit(cache=True)
@@ -667,18 +689,20 @@ def simulate(p, curvature, seg, closed, ratios, curve_speed, curve_torque, grip_
     state[2] = engine_torque(w0, curve_speed, curve_torque)
     state[8] = 0.1
     passes = 0
+    record = np.zeros((n, 8))
     previous = state.copy()
     for _ in range(MAX_FLYING_PASSES):
         passes += 1
-        _forward_lap(
+        synced = _forward_lap(
             p, curvature, seg, back, closed, ratios, curve_speed, curve_torque, grip_speed,
             grip_value, start, state, speed, gear, engine, throttle, brake, limit, shift_dir,
-            shift_elapsed, torque, dt,
+            shift_elapsed, torque, dt, record, passes > 1,
         )
         if not closed or state[9] != STATUS_OK:
             break
         # flying lap: repeat from the end state until the whole powertrain state repeats
-        if _same_state(previous, state, p[P_GEAR_HOLD]):
+        # (or the repeat pass runs into the previous pass's trajectory)
+        if synced or _same_state(previous, state, p[P_GEAR_HOLD]):
             break
         if passes == MAX_FLYING_PASSES:
             state[9] = STATUS_NOT_PERIODIC
