@@ -185,6 +185,7 @@ def optimize(
 
     from lapsim.io.vehicle_files import load_vehicle
     from lapsim.optimize.api import METHODS, optimize_line
+    from lapsim.optimize.common import lateral_limits
     from lapsim.track.catalog import load_track
 
     if step_m is not None and not step_m > 0:
@@ -199,6 +200,7 @@ def optimize(
         raise LapsimError("--option applies to one method; give --method too")
     vehicle = load_vehicle(car, overrides=_parse_sets(set_ or []))
     trk = load_track(track, step=step_m)
+    lateral_limits(trk, vehicle, margin_m)  # a car that does not fit fails here, for any method
     console = Console(stderr=True)
     rows = []
     for name in methods:

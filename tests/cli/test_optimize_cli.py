@@ -1,0 +1,57 @@
+"""`lapsim optimize`: files written, the comparison table, bad input."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from tests.cli.test_cli import run_inprocess
+
+
+def test_optimize_writes_line_lap_summary_and_plots(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "opt"
+    code, stdout, err = run_inprocess(
+        monkeypatch, capsys, "optimize", "--track", "fsg", "--car", "fsae", "--method",
+        "centerline", "--out", str(out),
+    )
+    assert code == 0, err
+    line = pd.read_csv(out / "line.csv")
+    assert list(line.columns) == ["distance_m", "x_m", "y_m", "lambda"]
+    assert line["lambda"].between(0, 1).all()
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("lap_time_s", "method", "success", "status", "iterations", "solve_time_s"):
+        assert key in summary
+    assert summary["method"] == "centerline" and summary["success"] is True
+    for name in ("track_line.png", "convergence.png", "speed.png", "lap.csv"):
+        assert (out / name).stat().st_size > 1000
+    # the saved line re-simulates to the same lap
+    again = tmp_path / "again"
+    code, _, err = run_inprocess(
+        monkeypatch, capsys, "simulate", "--track", "fsg", "--car", "fsae", "--line",
+        str(out / "line.csv"), "--out", str(again), "--no-plots",
+    )
+    assert code == 0, err
+    t = json.loads((again / "summary.json").read_text())["lap_time_s"]
+    assert t == pytest.approx(summary["lap_time_s"], rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (("--method", "fastest"), "fastest"),
+        (("--method", "centerline", "--option", "nokey"), "--option"),
+        (("--method", "centerline", "--option", "iterations=3"), "iterations"),
+        (("--method", "centerline", "--margin-m", "-1"), "--margin-m"),
+        (("--method", "centerline", "--margin-m", "3"), "narrower"),
+    ],
+)
+def test_optimize_bad_input(extra, needle, tmp_path, monkeypatch, capsys):
+    code, _, err = run_inprocess(
+        monkeypatch, capsys, "optimize", "--track", "fsg", "--car", "fsae", "--out",
+        str(tmp_path / "o"), "--no-plots", *extra,
+    )
+    assert code == 2
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1
