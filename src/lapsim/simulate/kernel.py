@@ -313,14 +313,24 @@ def _ellipse_at(p, speed, curvature, gfac):
 
 
 @njit(cache=True)
-def brake_capacity(p, speed, curvature, gfac):
-    """Largest brake force: brakes, front/rear lock-up with load transfer, friction ellipse. [N]"""
+def _longitudinal_grip(p, speed, curvature, gfac):
+    """Axle loads, resistance and the longitudinal friction left by the ellipse per axle.
+
+    Returns ``(front, rear, resistance, mu_front, mu_rear)``. [N], [N], [N], [-], [-]
+    """
     e = _ellipse_at(p, speed, curvature, gfac)
     front, rear = axle_loads(p, speed)
-    res = resistance(p, speed)
-    hl = p[P_H_OVER_L]
+    res = drag_force(speed, p[P_DRAG_AREA], p[P_AIR_DENSITY]) + p[P_ROLLING] * (front + rear)
     mu_f = e * _tire_mu(p, p[P_MU_LONG] * gfac, 0.5 * front)
     mu_r = e * _tire_mu(p, p[P_MU_LONG] * gfac, 0.5 * rear)
+    return front, rear, res, mu_f, mu_r
+
+
+@njit(cache=True)
+def brake_capacity(p, speed, curvature, gfac):
+    """Largest brake force: brakes, front/rear lock-up with load transfer, friction ellipse. [N]"""
+    front, rear, res, mu_f, mu_r = _longitudinal_grip(p, speed, curvature, gfac)
+    hl = p[P_H_OVER_L]
     bias = p[P_BRAKE_FRONT]
     force = p[P_BRAKE_FORCE]
     # front: bias F <= mu_f (Fz_f + (F + R) h/L)
@@ -336,12 +346,8 @@ def brake_capacity(p, speed, curvature, gfac):
 @njit(cache=True)
 def traction_capacity(p, speed, curvature, gfac):
     """Largest drive force the driven axle can put down (load transfer, ellipse). [N]"""
-    e = _ellipse_at(p, speed, curvature, gfac)
-    front, rear = axle_loads(p, speed)
-    res = resistance(p, speed)
+    front, rear, res, mu_f, mu_r = _longitudinal_grip(p, speed, curvature, gfac)
     hl = p[P_H_OVER_L]
-    mu_f = e * _tire_mu(p, p[P_MU_LONG] * gfac, 0.5 * front)
-    mu_r = e * _tire_mu(p, p[P_MU_LONG] * gfac, 0.5 * rear)
     driven = int(p[P_DRIVEN])
     total = mu_f * front + mu_r * rear
     if driven == DRIVEN_ALL:
