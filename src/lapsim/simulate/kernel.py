@@ -31,7 +31,8 @@ import numpy as np
 from numba import njit
 
 from lapsim.vehicle.aero import downforce, drag_force
-from lapsim.vehicle.powertrain import engine_torque, wheel_force
+from lapsim.vehicle.brakes import brake_force_limit
+from lapsim.vehicle.powertrain import engine_torque, traction_limit, wheel_force
 from lapsim.vehicle.tire import ellipse_factor
 
 # Layout of the parameter vector (all SI).
@@ -330,36 +331,16 @@ def _longitudinal_grip(p, speed, curvature, gfac):
 def brake_capacity(p, speed, curvature, gfac):
     """Largest brake force: brakes, front/rear lock-up with load transfer, friction ellipse. [N]"""
     front, rear, res, mu_f, mu_r = _longitudinal_grip(p, speed, curvature, gfac)
-    hl = p[P_H_OVER_L]
-    bias = p[P_BRAKE_FRONT]
-    force = p[P_BRAKE_FORCE]
-    # front: bias F <= mu_f (Fz_f + (F + R) h/L)
-    denom = bias - mu_f * hl
-    if denom > 0.0:
-        force = min(force, mu_f * (front + res * hl) / denom)
-    # rear: (1 - bias) F <= mu_r (Fz_r - (F + R) h/L)
-    limit_rear = mu_r * (rear - res * hl) / ((1.0 - bias) + mu_r * hl)
-    force = min(force, max(limit_rear, 0.0))
-    return max(force, 0.0)
+    return brake_force_limit(
+        p[P_BRAKE_FORCE], p[P_BRAKE_FRONT], mu_f, mu_r, front, rear, res, p[P_H_OVER_L]
+    )
 
 
 @njit(cache=True)
 def traction_capacity(p, speed, curvature, gfac):
     """Largest drive force the driven axle can put down (load transfer, ellipse). [N]"""
     front, rear, res, mu_f, mu_r = _longitudinal_grip(p, speed, curvature, gfac)
-    hl = p[P_H_OVER_L]
-    driven = int(p[P_DRIVEN])
-    total = mu_f * front + mu_r * rear
-    if driven == DRIVEN_ALL:
-        return total
-    if driven == DRIVEN_REAR:
-        # F <= mu_r (Fz_r + (F - R) h/L)
-        denom = 1.0 - mu_r * hl
-        if denom <= 0.0:
-            return total
-        return max(min(mu_r * (rear - res * hl) / denom, total), 0.0)
-    # front: F <= mu_f (Fz_f - (F - R) h/L)
-    return max(min(mu_f * (front + res * hl) / (1.0 + mu_f * hl), total), 0.0)
+    return traction_limit(int(p[P_DRIVEN]), mu_f, mu_r, front, rear, res, p[P_H_OVER_L])
 
 
 @njit(cache=True)

@@ -97,3 +97,46 @@ def wheel_force(engine_torque_value, overall_ratio, efficiency, wheel_radius):
     3000.0
     """
     return engine_torque_value * overall_ratio * efficiency / wheel_radius
+
+
+@njit(cache=True)
+def traction_limit(driven, mu_front, mu_rear, load_front, load_rear, resistance, h_over_l):
+    """Largest drive force the driven axle can put down, with longitudinal load transfer.
+
+    Accelerating moves ``(F - R) h / L`` from the front to the rear axle (``R`` drag plus rolling
+    resistance): a rear-driven car gains grip as it pulls, a front-driven one loses it; with all
+    wheels driven the sum of both axles' friction holds.
+
+    Parameters
+    ----------
+    driven : int
+        0 front, 1 rear, 2 all wheels.
+    mu_front, mu_rear : float
+        Longitudinal friction left on each axle (after the friction ellipse). [-]
+    load_front, load_rear : float
+        Axle loads before the load transfer (weight and downforce). [N]
+    resistance : float
+        Drag plus rolling resistance. [N]
+    h_over_l : float
+        Centre-of-gravity height over wheelbase. [-]
+
+    Returns
+    -------
+    float
+        Drive force, >= 0. [N]
+
+    >>> round(traction_limit(1, 1.0, 1.0, 5000.0, 5000.0, 0.0, 0.2), 1)
+    6250.0
+    """
+    total = mu_front * load_front + mu_rear * load_rear
+    if driven == 2:
+        return total
+    if driven == 1:
+        # F <= mu_r (Fz_r + (F - R) h/L)
+        denom = 1.0 - mu_rear * h_over_l
+        if denom <= 0.0:
+            return total
+        return max(min(mu_rear * (load_rear - resistance * h_over_l) / denom, total), 0.0)
+    # front: F <= mu_f (Fz_f - (F - R) h/L)
+    return max(min(mu_front * (load_front + resistance * h_over_l) / (1.0 + mu_front * h_over_l),
+                   total), 0.0)
