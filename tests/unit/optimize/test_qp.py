@@ -1,0 +1,309 @@
+"""Shortest-path and minimum-curvature lines (lapsim.optimize.qp): known optima on a ring, real
+circuits against the centerline and TUM's published race line, statuses and options."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+from scipy import sparse
+from scipy.spatial import cKDTree
+from scipy.sparse.linalg import spsolve
+
+from lapsim.errors import LapsimError
+from lapsim.io.track_files import track_from_centerline
+from lapsim.io.vehicle_files import load_vehicle
+from lapsim.optimize import qp
+from lapsim.optimize.api import optimize_line
+from lapsim.optimize.common import DEFAULT_MARGIN, lambda_limits, lambda_to_offset, lateral_limits
+from lapsim.track import geometry
+from lapsim.track.catalog import data_path, load_track
+from lapsim.track.track import Track
+
+RING_RADIUS = 50.0  # [m]
+RING_WIDTH = 12.0  # [m]
+
+
+def ring(clockwise: bool = False) -> Track:
+    """An annulus: closed circle of radius 50 m, 6 m to either side, a station per metre."""
+    n = int(round(2 * np.pi * RING_RADIUS))
+    theta = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    sign = -1.0 if clockwise else 1.0
+    half = np.full(n, 0.5 * RING_WIDTH)
+    return Track(name="ring", closed=True, step=1.0, x=RING_RADIUS * np.cos(theta),
+                 y=sign * RING_RADIUS * np.sin(theta), width_left=half, width_right=half)
+
+
+@pytest.fixture(scope="module")
+def formula():
+    return load_vehicle("formula")
+
+
+# --- known optima on a ring ---------------------------------------------------------------------
+@pytest.mark.parametrize("clockwise", [False, True], ids=["ccw", "cw"])
+@pytest.mark.parametrize("method, edge", [("shortest", "inner"), ("mincurv", "outer")])
+def test_ring_optimum_hugs_the_expected_edge(formula, clockwise, method, edge):
+    track = ring(clockwise)
+    n_min, n_max = lateral_limits(track, formula)
+    # left is the inside when driving counter-clockwise
+    inner, outer = (n_min, n_max) if clockwise else (n_max, n_min)
+    result = optimize_line(track, formula, method)
+    assert result.status == "converged", result.message
+    offset = lambda_to_offset(track, result.lam)
+    np.testing.assert_allclose(offset, inner if edge == "inner" else outer, atol=0.01)
+    clearance = 0.5 * formula.chassis.width + DEFAULT_MARGIN
+    radius = RING_RADIUS + (-1 if edge == "inner" else 1) * (0.5 * RING_WIDTH - clearance)
+    np.testing.assert_allclose(np.hypot(result.path.x, result.path.y), radius, atol=0.01)
+
+
+def test_mincurv_on_a_ring_takes_one_step(formula):
+    result = qp.mincurv(ring(), formula)
+    assert result.iterations == 1
+    assert len(result.history) == 1 and result.extra["curvature_error"][0] < qp.DEFAULT_TOL
+    # the outer edge has the smallest curvature there is on the ring
+    expected = 1.0 / (RING_RADIUS + 0.5 * RING_WIDTH - 0.5 * formula.chassis.width - DEFAULT_MARGIN)
+    assert result.extra["curvature_rms_1pm"] == pytest.approx(expected, rel=1e-4)
+
+
+# --- real circuits ------------------------------------------------------------------------------
+CIRCUITS = {  # name: (car, step [m]; None: the default, 2 m for circuits, 0.5 m for FS courses)
+    "Monza": ("formula", None),
+    "Silverstone": ("formula", 3.0),
+    "berlin_2018": ("formula", 3.0),
+    "fsg": ("fsae", None),
+}
+
+
+@functools.cache
+def solved(name: str) -> dict:
+    """Track, car and the centerline, mincurv and shortest results, computed once."""
+    car_name, step = CIRCUITS[name]
+    track, car = load_track(name, step=step), load_vehicle(car_name)
+    out = {"track": track, "car": car}
+    for method in ("centerline", "mincurv", "shortest"):
+        out[method] = optimize_line(track, car, method)
+    return out
+
+
+@pytest.fixture(scope="module", params=list(CIRCUITS))
+def circuit(request):
+    return solved(request.param)
+
+
+def test_mincurv_beats_the_centerline(circuit):
+    res, base = circuit["mincurv"], circuit["centerline"]
+    assert res.success, res.message
+    assert res.lap_time < base.lap_time
+    assert res.extra["curvature_rms_1pm"] < np.sqrt(np.mean(base.path.curvature**2))
+    assert len(res.history) == res.iterations == len(res.extra["curvature_error"])
+    assert res.extra["curvature_error"][-1] < qp.DEFAULT_TOL
+
+
+def test_shortest_is_shorter_than_the_centerline(circuit):
+    res = circuit["shortest"]
+    assert res.status == "converged", res.message
+    assert res.message.startswith("OSQP: solved")
+    assert res.path.length < circuit["centerline"].path.length
+    assert res.path.length < circuit["mincurv"].path.length
+
+
+@pytest.mark.parametrize("method", ["mincurv", "shortest"])
+def test_line_keeps_the_car_inside_the_track(circuit, method):
+    track, car, res = circuit["track"], circuit["car"], circuit[method]
+    lo, hi = lambda_limits(track, car)
+    assert np.all(res.lam >= lo - 1e-9) and np.all(res.lam <= hi + 1e-9)
+    # Distance of the resampled line to the edges. The clearance holds along the gates; the
+    # gates are not perpendicular to an edge where the width changes (noisy widths), and the
+    # spline bulges a little between gates: measured at most 0.11 m closer (shortest on
+    # berlin_2018). The car itself must stay on the track with room to spare.
+    half = 0.5 * car.chassis.width
+    for edge in (track.gate_left, track.gate_right):
+        dense = geometry.resample_points(edge, track.closed, 0.05).points
+        distance, _ = cKDTree(dense).query(res.path.points)
+        assert distance.min() > half + DEFAULT_MARGIN - 0.15
+
+
+def test_mincurv_is_near_tums_race_line():
+    """Mean distance to TUM's minimum-curvature race line for Monza (same frame).
+
+    Measured with the formula car: mean 0.78 m, median 0.51 m, 95th percentile 2.7 m. TUM's
+    line comes within about 0.45 m of the edges (this one 1.25 m), and their linearization
+    freezes the heading, which biases the line towards shorter ones (see the module
+    docstring), so some stretches differ by a few metres. Tolerances: about 1.5x measured.
+    """
+    tum = np.loadtxt(data_path("racetrack-database/racelines/Monza.csv"), delimiter=",")
+    line = geometry.resample_points(solved("Monza")["mincurv"].path.points, True, 0.1).points
+    distance, _ = cKDTree(line).query(tum)
+    assert np.mean(distance) < 1.2
+    assert np.median(distance) < 0.8
+
+
+def test_coarser_optimization_step_stays_close(formula):
+    monza = solved("Monza")
+    track = monza["track"]
+    res = qp.mincurv(track, formula, step=10.0)
+    assert res.extra["optimized_gates"] == pytest.approx(len(track) / 5, abs=2)
+    lo, hi = lambda_limits(track, formula)
+    assert np.all(res.lam >= lo - 1e-9) and np.all(res.lam <= hi + 1e-9)
+    # measured 83.77 s against 83.74 s on every gate
+    assert res.lap_time == pytest.approx(monza["mincurv"].lap_time, abs=0.5)
+
+
+# --- an open course -----------------------------------------------------------------------------
+def test_open_s_curve(formula):
+    s = np.arange(0.0, 400.0, 2.0)
+    track = track_from_centerline(s, 20.0 * np.sin(s / 40.0), np.full(s.size, 5.0),
+                                  np.full(s.size, 5.0), closed=False, step=2.0, name="s-curve")
+    base = optimize_line(track, formula, "centerline")
+    lo, hi = lambda_limits(track, formula)
+    for method in ("shortest", "mincurv"):
+        res = optimize_line(track, formula, method)
+        assert res.status == "converged", res.message
+        assert np.all(res.lam >= lo - 1e-9) and np.all(res.lam <= hi + 1e-9)
+    assert res.lap_time < base.lap_time
+    assert np.mean(res.path.curvature**2) < np.mean(base.path.curvature**2)
+
+
+# --- the linearization and the QP solver --------------------------------------------------------
+@pytest.mark.parametrize("closed", [True, False])
+def test_curvature_model_is_exact_to_first_order(closed):
+    track = load_track("Monza", step=6.0)
+    gate = track.gate_right - track.gate_left
+    gate_dir = gate / np.hypot(gate[:, 0], gate[:, 1])[:, None]
+    points = track.gate_left + 0.4 * gate
+    model = qp.curvature_model(points, gate_dir, closed)
+    n = len(points)
+    kappa0 = geometry.curvature_from_derivatives(*_knot_derivatives(points, closed))
+    np.testing.assert_allclose(qp.KAPPA_SCALE * (model.L @ model.z0 - model.ell), kappa0,
+                               atol=1e-12)
+    rng = np.random.default_rng(1)
+    move = 0.05 * np.sin(np.arange(n) / 5.0) + 0.01 * rng.standard_normal(n)
+    errors = []
+    for scale in (1.0, 0.5):
+        u = scale * move
+        z = np.concatenate([u, spsolve(model.E[:, n:].tocsc(), model.r - model.E[:, :n] @ u)])
+        linear = qp.KAPPA_SCALE * (model.L @ z - model.ell)
+        actual = geometry.curvature_from_derivatives(
+            *_knot_derivatives(points + u[:, None] * gate_dir, closed))
+        errors.append(np.max(np.abs(linear - actual)))
+    assert errors[1] / errors[0] == pytest.approx(0.25, abs=0.03)  # the error is second order
+
+
+def _knot_derivatives(points, closed):
+    spline = geometry.fit_spline(points, closed)
+    t = spline.x[: len(points)]
+    return spline(t, 1), spline(t, 2)
+
+
+class _Dense:
+    """A dense stand-in for the banded factorization."""
+
+    def __init__(self, K):
+        self.K = K.toarray()
+
+    def factor(self, index, add):
+        self.M = self.K.copy()
+        self.M[index, index] += add
+        return True
+
+    def solve(self, f):
+        return np.linalg.solve(self.M, f)
+
+
+def test_interior_point_small_qp():
+    # min (z0 - 3)^2 + (z1 - 3)^2  s.t.  z0 - z1 = 0,  -1 <= z0 <= 1  ->  z = (1, 1)
+    P = sparse.diags([2.0, 2.0])
+    q = np.array([-6.0, -6.0])
+    E = sparse.csr_matrix([[1.0, -1.0]])
+    K = sparse.bmat([[P, E.T], [E, None]])
+    sol = qp.interior_point(P, q, E, np.zeros(1), np.array([-1.0]), np.array([1.0]), _Dense(K))
+    assert sol.solved, sol.status
+    np.testing.assert_allclose(sol.z, [1.0, 1.0], atol=1e-7)
+    assert sol.y_hi[0] == pytest.approx(8.0, rel=1e-6)  # d objective / d bound = 2 * 2 * 2
+
+
+# --- statuses, progress and options --------------------------------------------------------------
+@pytest.fixture(scope="module")
+def small_track():
+    return load_track("berlin_2018", step=6.0)
+
+
+def test_line_is_the_same_from_another_start_and_in_the_mirror(small_track, formula):
+    base = qp.mincurv(small_track, formula)
+    mirrored = qp.mincurv(small_track.mirrored(), formula)
+    np.testing.assert_allclose(1.0 - mirrored.lam, base.lam, atol=1e-8)
+    k = 37  # stations
+    shifted = qp.mincurv(small_track.shifted_start(k * small_track.length / len(small_track)),
+                         formula)
+    np.testing.assert_allclose(shifted.lam, np.roll(base.lam, -k), atol=1e-8)
+    assert shifted.lap_time == pytest.approx(base.lap_time, abs=0.01)
+
+
+def test_progress_is_called_once_per_iteration(small_track, formula):
+    calls = []
+    res = qp.mincurv(small_track, formula, progress=calls.append, iterations=3, tol=1e-12)
+    assert res.status == "max_iterations" and not res.success
+    assert [c["iteration"] for c in calls] == [1, 2, 3]
+    assert [c["lap_time"] for c in calls] == pytest.approx(list(res.history))
+    assert {"curvature_error", "step_length", "newton_iterations", "message"} <= set(calls[0])
+
+
+def test_interrupt_returns_the_best_line_so_far(small_track, formula):
+    def stop_at_second(info):
+        if info["iteration"] == 2:
+            raise KeyboardInterrupt
+
+    res = qp.mincurv(small_track, formula, progress=stop_at_second)
+    assert res.status == "interrupted" and not res.success
+    assert res.iterations == 2
+    assert res.lap_time == pytest.approx(min(res.history), abs=1e-9)
+
+
+def test_solver_failure_returns_the_best_line_so_far(small_track, formula, monkeypatch):
+    real = qp.interior_point
+    calls = []
+
+    def fail_second(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            return qp.IpmSolution(None, None, None, "singular Newton matrix at iteration 3", 3)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(qp, "interior_point", fail_second)
+    res = qp.mincurv(small_track, formula, tol=1e-12)
+    assert res.status == "solver_failed" and not res.success
+    assert "singular Newton matrix" in res.message and "re-linearization 2" in res.message
+    assert res.iterations == 1 and res.lap_time == pytest.approx(res.history[0], abs=1e-9)
+
+
+def test_solver_failure_before_any_line_returns_the_reference_line(small_track, formula,
+                                                                   monkeypatch):
+    monkeypatch.setattr(qp, "interior_point",
+                        lambda *a, **k: qp.IpmSolution(None, None, None, "diverged", 1))
+    res = qp.mincurv(small_track, formula)
+    lo, hi = lambda_limits(small_track, formula)
+    reference = np.clip(small_track.width_left / small_track.width, lo, hi)  # offset 0
+    assert res.status == "solver_failed" and res.iterations == 0
+    np.testing.assert_allclose(res.lam, reference)
+
+
+def test_shortest_reports_osqp_failure(small_track, formula, monkeypatch):
+    monkeypatch.setitem(qp.OSQP_SETTINGS, "max_iter", 1)
+    res = qp.shortest(small_track, formula)
+    assert res.status == "solver_failed" and not res.success
+    assert "maximum iterations reached" in res.message
+
+
+@pytest.mark.parametrize("options, word", [
+    ({"iterations": 0}, "iterations"),
+    ({"iterations": 2.5}, "iterations"),
+    ({"tol": -1.0}, "tol"),
+    ({"tol": "small"}, "tol"),
+    ({"step": 0.0}, "step"),
+    ({"step": "coarse"}, "step"),
+    ({"smoothing": 1.0}, "smoothing"),
+])
+def test_bad_options_are_errors_that_name_them(small_track, formula, options, word):
+    with pytest.raises(LapsimError, match=word):
+        optimize_line(small_track, formula, "mincurv", **options)
