@@ -50,8 +50,8 @@ a finite-difference gradient costs two simulations per gate). Against central di
 a small step it agrees to a cosine of 0.9999 and a norm ratio within 1-2 % (fsg, Monza; see
 ``tests/unit/optimize/test_gates.py``). The lap time is only piecewise smooth, so differences
 with steps of 1e-4..1e-3 in lambda straddle gear switches and do not agree with anything.
-The replay reproduces the kernel's speeds bit for bit (:attr:`GradientInfo.replay_error`); if
-the kernel's forward step changes, :func:`_drive_step` must follow it (a test checks).
+The replay calls the kernel's own step (:func:`lapsim.simulate.kernel.drive_step`) and so
+reproduces the kernel's speeds bit for bit (:attr:`GradientInfo.replay_error`, tested).
 
 Between design gates
 --------------------
@@ -79,10 +79,10 @@ from scipy import sparse
 
 from lapsim.simulate import kernel
 from lapsim.simulate.kernel import (
-    P_EFFICIENCY, P_GRAVITY, P_LAUNCH, P_MASS, P_REV_LIMIT, P_SPEED_CAP, P_THROTTLE_TAU, P_WHEEL_RADIUS,
-    brake_capacity, grip_factor, lateral_capacity, resistance, traction_capacity,
+    P_LAUNCH, P_MASS, P_SPEED_CAP, P_WHEEL_RADIUS, brake_capacity, grip_factor, lateral_capacity,
+    resistance,
 )
-from lapsim.vehicle.powertrain import engine_torque, wheel_force
+from lapsim.vehicle.powertrain import engine_torque
 
 #: Entries of the spline's influence matrix ``Z`` below this share of their column's largest
 #: are dropped (they decay by 0.27 per knot, so about 16 knots each side are kept). [-]
@@ -301,7 +301,6 @@ def build_spline(track, gates, lam_ref, sample_step: float | None = None) -> Gat
     ref = left + np.asarray(lam_ref, dtype=float)[:, None] * span
     nxt = np.roll(ref, -1, axis=0) if closed else ref[1:]
     h = np.hypot(*(nxt - ref[: len(nxt)]).T)
-    m = len(gates)
     knots = np.concatenate([[0.0], np.cumsum(h)])
     step = sample_step or track.length / (len(track) if closed else len(track) - 1)
     count = np.maximum(1, np.rint(h / step).astype(np.int64))
@@ -414,60 +413,20 @@ def geometry_adjoint(spline: GateSpline, geom: LineGeometry, g_kappa, g_seg) -> 
 # --- adjoint of the lap simulation -------------------------------------------------------------
 @njit(cache=True)
 def _drive_step(p, x, ratio, first, shifting, cs, ct, gs, gv, out):
-    """One forward step of the kernel after its gear decision.
+    """One forward step of the kernel after its gear decision, as a vector function.
 
     ``x = [speed, delivered torque, previous dt, curvature, segment length, backward-profile
     speed at the next point]``; ``out = [dt, next speed, next delivered torque, next previous
-    dt]``. Mirrors the body of :func:`lapsim.simulate.kernel._forward_lap` (the delivered
-    torque is kept through a shift).
+    dt]``. A thin wrapper of :func:`lapsim.simulate.kernel.drive_step`, the very step the lap
+    simulation runs, so that the replay is the simulation.
     """
-    v, t_del, dt_prev, kappa, ds, v_back = x[0], x[1], x[2], x[3], x[4], x[5]
-    mass = p[P_MASS]
-    radius = p[P_WHEEL_RADIUS]
-    eff = p[P_EFFICIENCY]
-    rev = p[P_REV_LIMIT]
-    tau = p[P_THROTTLE_TAU]
-    gfac = grip_factor(v, gs, gv)
-    w = v / radius * ratio
-    if first:
-        w = max(w, p[P_LAUNCH])
-    t_full = engine_torque(min(w, rev), cs, ct)
-    f_traction = traction_capacity(p, v, kappa, gfac)
-    res = resistance(p, v)
-    lagging = (not shifting) and tau > 0.0 and t_del < t_full
-    dt_est = dt_prev
-    v_next = 0.0
-    for _it in range(2 if lagging else 1):
-        if shifting:
-            t_avail = 0.0
-        elif lagging:
-            t_avail = t_del + (t_full - t_del) * (1.0 - math.exp(-dt_est / tau))
-        else:
-            t_avail = t_full
-        f_engine = wheel_force(t_avail, ratio, eff, radius)
-        f_drive = min(f_engine, f_traction)
-        v2 = v * v + 2.0 * ds * (f_drive - res) / mass
-        v_next = math.sqrt(v2) if v2 > 0.0 else 0.0
-        if v + v_next > 1e-9:
-            dt_est = 2.0 * ds / (v + v_next)
-    v_cap = v_back
-    if not shifting:
-        v_rev = rev * radius / ratio
-        if v_rev <= v_cap:
-            v_cap = v_rev
-    if v_next >= v_cap:
-        v_next = v_cap
-    f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
-    if not shifting:
-        if f_req < -1e-9 * mass * p[P_GRAVITY]:
-            t_del = 0.0
-        else:
-            t_del = max(f_req, 0.0) * radius / (ratio * eff)
-    dt = 2.0 * ds / (v + v_next) if v + v_next > 1e-9 else 0.0
+    v_next, t_del, dt, _limit, _throttle, _brake, _used, _w = kernel.drive_step(
+        p, x[0], x[1], x[2], x[3], x[4], x[5], ratio, first, shifting, cs, ct, gs, gv
+    )
     out[0] = dt
     out[1] = v_next
     out[2] = t_del
-    out[3] = dt if dt > 0.0 else dt_prev
+    out[3] = dt if dt > 0.0 else x[2]
 
 
 @njit(cache=True)

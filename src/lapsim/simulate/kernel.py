@@ -422,6 +422,95 @@ def _braking_ahead(back, seg, start, speed, distance, closed):
 
 
 @njit(cache=True)
+def drive_step(p, v, t_del, dt_prev, kappa, ds, v_back_next, ratio, first, shifting,
+               curve_speed, curve_torque, grip_speed, grip_value):
+    """One step of the forward pass, once the gear for it is chosen.
+
+    Parameters are the state at the start of the segment: speed ``v`` [m/s], delivered engine
+    torque ``t_del`` [N m], the previous step's time ``dt_prev`` [s] (first estimate for the
+    throttle lag), the segment's curvature [1/m] and length [m], the backward profile at its
+    end [m/s], the overall ratio of the gear, whether it is first gear (clutch slip at launch)
+    and whether a shift is in progress (no drive torque).
+
+    Returns ``(v_next, t_del_next, dt, limit, throttle, brake, t_used, engine_speed)``. The
+    racing-line gradient (:mod:`lapsim.optimize.gates_gradient`) differentiates this function.
+    """
+    mass = p[P_MASS]
+    radius = p[P_WHEEL_RADIUS]
+    eff = p[P_EFFICIENCY]
+    rev = p[P_REV_LIMIT]
+    tau = p[P_THROTTLE_TAU]
+    force_tol = 1e-9 * mass * p[P_GRAVITY]  # below this a force is rounding noise [N]
+    gfac = grip_factor(v, grip_speed, grip_value)
+    w = v / radius * ratio
+    if first:
+        w = max(w, p[P_LAUNCH])
+    # at the rev limiter the engine can hold the limit (the speed is capped below)
+    t_full = engine_torque(min(w, rev), curve_speed, curve_torque)
+    # --- what the car can reach -------------------------------------------------------------
+    f_traction = traction_capacity(p, v, kappa, gfac)
+    res = resistance(p, v)
+    lagging = (not shifting) and tau > 0.0 and t_del < t_full
+    dt_est = dt_prev
+    v_next = 0.0
+    f_engine = 0.0
+    for _it in range(2 if lagging else 1):
+        if shifting:
+            t_avail = 0.0
+        elif lagging:
+            t_avail = t_del + (t_full - t_del) * (1.0 - math.exp(-dt_est / tau))
+        else:
+            t_avail = t_full
+        f_engine = wheel_force(t_avail, ratio, eff, radius)
+        f_drive = min(f_engine, f_traction)
+        v2 = v * v + 2.0 * ds * (f_drive - res) / mass
+        v_next = math.sqrt(v2) if v2 > 0.0 else 0.0
+        if v + v_next > 1e-9:
+            dt_est = 2.0 * ds / (v + v_next)
+    if shifting:
+        limit = LIMIT_SHIFT
+    elif f_traction < f_engine:
+        limit = LIMIT_TRACTION
+    else:
+        limit = LIMIT_POWER
+    v_cap = v_back_next
+    rev_binds = False
+    if not shifting:
+        v_rev = rev * radius / ratio
+        if v_rev <= v_cap:
+            v_cap = v_rev
+            rev_binds = True
+    if v_next >= v_cap:
+        v_next = v_cap
+        f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
+        if rev_binds:
+            limit = LIMIT_REV
+        else:
+            limit = LIMIT_BRAKING if f_req < -force_tol else LIMIT_CORNERING
+    else:
+        f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
+    # --- pedals and delivered torque --------------------------------------------------------
+    throttle = 0.0
+    brake = 0.0
+    t_used = 0.0
+    if f_req < -force_tol:
+        brake = min(-f_req / p[P_BRAKE_FORCE], 1.0)
+        if not shifting:
+            t_del = 0.0
+    elif not shifting:
+        # driving (or coasting, f_req ~ 0); during a shift the torque before it is kept,
+        # so that it comes back as it was once the new gear is in
+        t_used = max(f_req, 0.0) * radius / (ratio * eff)
+        if limit == LIMIT_POWER:
+            throttle = 1.0  # pedal floored; the delivered torque may still be building up
+        elif t_full > 0.0:
+            throttle = min(max(t_used / t_full, 0.0), 1.0)
+        t_del = t_used
+    dt = 2.0 * ds / (v + v_next) if v + v_next > 1e-9 else 0.0
+    return v_next, t_del, dt, limit, throttle, brake, t_used, w
+
+
+@njit(cache=True)
 def _forward_lap(
     p, curvature, seg, back, closed, ratios, curve_speed, curve_torque, grip_speed, grip_value,
     start, state, speed, gear_out, engine_out, throttle_out, brake_out, limit_out,
@@ -437,15 +526,11 @@ def _forward_lap(
     same point: from there on that pass's results stand. Returns True when it stopped so.
     """
     n = back.shape[0]
-    mass = p[P_MASS]
     radius = p[P_WHEEL_RADIUS]
-    eff = p[P_EFFICIENCY]
     rev = p[P_REV_LIMIT]
-    tau = p[P_THROTTLE_TAU]
     hold = p[P_GEAR_HOLD]
     hyst = p[P_GEAR_HYSTERESIS]
     n_gears = ratios.shape[0]
-    force_tol = 1e-9 * mass * p[P_GRAVITY]  # below this a force is rounding noise [N]
     v = state[0]
     gear = int(state[1])
     t_del = state[2]
@@ -480,7 +565,6 @@ def _forward_lap(
         rec[7] = dt_prev
         ds = seg[i]
         kappa = curvature[i]
-        gfac = grip_factor(v, grip_speed, grip_value)
         # --- gear choice: most drive force, one gear at a time, no quick reversal -----------
         if shift_rem <= 0.0:
             shift_dir = 0
@@ -523,76 +607,12 @@ def _forward_lap(
                 last_dir = shift_dir
                 since_shift = 0.0
         shifting = shift_rem > 0.0
-        ratio = ratios[gear]
-        w = v / radius * ratio
-        if gear == 0:
-            w = max(w, p[P_LAUNCH])
-        # at the rev limiter the engine can hold the limit (the speed is capped below)
-        t_full = engine_torque(min(w, rev), curve_speed, curve_torque)
-        # --- what the car can reach ---------------------------------------------------------
-        f_traction = traction_capacity(p, v, kappa, gfac)
-        res = resistance(p, v)
-        lagging = (not shifting) and tau > 0.0 and t_del < t_full
-        dt_est = dt_prev
-        v_next = 0.0
-        f_engine = 0.0
-        for _it in range(2 if lagging else 1):
-            if shifting:
-                t_avail = 0.0
-            elif lagging:
-                t_avail = t_del + (t_full - t_del) * (1.0 - math.exp(-dt_est / tau))
-            else:
-                t_avail = t_full
-            f_engine = wheel_force(t_avail, ratio, eff, radius)
-            f_drive = min(f_engine, f_traction)
-            v2 = v * v + 2.0 * ds * (f_drive - res) / mass
-            v_next = math.sqrt(v2) if v2 > 0.0 else 0.0
-            if v + v_next > 1e-9:
-                dt_est = 2.0 * ds / (v + v_next)
-        if shifting:
-            limit = LIMIT_SHIFT
-        elif f_traction < f_engine:
-            limit = LIMIT_TRACTION
-        else:
-            limit = LIMIT_POWER
-        v_cap = back[j]
-        rev_binds = False
-        if not shifting:
-            v_rev = rev * radius / ratio
-            if v_rev <= v_cap:
-                v_cap = v_rev
-                rev_binds = True
-        if v_next >= v_cap:
-            v_next = v_cap
-            f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
-            if rev_binds:
-                limit = LIMIT_REV
-            else:
-                limit = LIMIT_BRAKING if f_req < -force_tol else LIMIT_CORNERING
-        else:
-            f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
-        # --- pedals and delivered torque ----------------------------------------------------
-        throttle = 0.0
-        brake = 0.0
-        t_used = 0.0
-        if f_req < -force_tol:
-            brake = min(-f_req / p[P_BRAKE_FORCE], 1.0)
-            if not shifting:
-                t_del = 0.0
-        elif not shifting:
-            # driving (or coasting, f_req ~ 0); during a shift the torque before it is kept,
-            # so that it comes back as it was once the new gear is in
-            t_used = max(f_req, 0.0) * radius / (ratio * eff)
-            if limit == LIMIT_POWER:
-                throttle = 1.0  # pedal floored; the delivered torque may still be building up
-            elif t_full > 0.0:
-                throttle = min(max(t_used / t_full, 0.0), 1.0)
-            t_del = t_used
+        (v_next, t_del, dt, limit, throttle, brake, t_used, w) = drive_step(
+            p, v, t_del, dt_prev, kappa, ds, back[j], ratios[gear], gear == 0, shifting,
+            curve_speed, curve_torque, grip_speed, grip_value,
+        )
         if v + v_next <= 1e-9:
             status = STATUS_STALLED
-            dt = 0.0
-        else:
-            dt = 2.0 * ds / (v + v_next)
         speed[i] = v
         gear_out[i] = gear
         engine_out[i] = w
