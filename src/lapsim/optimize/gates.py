@@ -604,7 +604,7 @@ def optimize_gates(
     >>> res.lap_time < 23.6                                    # doctest: +SKIP
     True
     """
-    from lapsim.simulate.lap import packed, simulate_lap
+    from lapsim.simulate.lap import packed
 
     started = time.perf_counter()
     opts = _check_options(track, gate_step, starts, max_iter, tol, step_tol, max_time, direction,
