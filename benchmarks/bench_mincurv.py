@@ -7,8 +7,9 @@ and of ``shortest``, each the best of several repeats, and the lap times on the 
 the shortest path and the minimum-curvature line. Since the machines are noisy, every time is
 also given as a ratio to two baselines measured in the same run on the same track: one
 ``simulate_lap`` on the centerline, and a plain dense ``numpy.linalg.solve`` of one
-n-by-n system (n the number of gates). The import time of osqp (used by ``shortest`` only)
-and of lapsim's optimizer are measured separately in a fresh process.
+n-by-n system (n the number of gates). The import times of clarabel (``mincurv``'s QP
+solver), of osqp (used by ``shortest`` only) and of lapsim's optimizer are measured separately
+in a fresh process.
 
 Target: mincurv on a 5 km circuit at a 3 m step in under 1 s in all.
 """
@@ -26,13 +27,15 @@ REPEATS = 5
 
 def import_cost() -> None:
     code = (
-        "import time; t0 = time.perf_counter(); import osqp; t1 = time.perf_counter();"
-        "import lapsim.optimize.qp, lapsim.optimize.api; t2 = time.perf_counter();"
-        "print(f'{t1 - t0:.4f} {t2 - t1:.4f}')"
+        "import time; t0 = time.perf_counter(); import clarabel; t1 = time.perf_counter();"
+        "import osqp; t2 = time.perf_counter();"
+        "import lapsim.optimize.qp, lapsim.optimize.api; t3 = time.perf_counter();"
+        "print(f'{t1 - t0:.4f} {t2 - t1:.4f} {t3 - t2:.4f}')"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    t_osqp, t_lapsim = (float(v) for v in out.stdout.split())
-    print(f"imports in a fresh process: osqp {t_osqp * 1e3:.0f} ms; lapsim.optimize.qp + api "
+    t_clarabel, t_osqp, t_lapsim = (float(v) for v in out.stdout.split())
+    print(f"imports in a fresh process: clarabel {t_clarabel * 1e3:.0f} ms, osqp "
+          f"{t_osqp * 1e3:.0f} ms; lapsim.optimize.qp + api "
           f"(numpy, scipy, the track and vehicle modules) {t_lapsim * 1e3:.0f} ms")
 
 
@@ -75,7 +78,7 @@ def bench_track(name: str, car) -> None:
           f"({t_sim * 1e3:.2f} ms), {t_mincurv / t_dense:5.1f} x dense solve {n}x{n} "
           f"({t_dense * 1e3:.1f} ms)   [target < 1000 ms: {'met' if t_mincurv < 1.0 else 'MISSED'}]")
     print(f"           {res.iterations} re-linearizations ({res.status}), "
-          f"{res.extra['newton_iterations']} interior-point Newton steps, QP set-up + solve "
+          f"{res.extra['newton_iterations']} Clarabel iterations, QP set-up + solve "
           f"{res.extra['qp_time_s'] * 1e3:.0f} ms ({per_iteration * 1e3:.0f} ms per QP) in the "
           f"fastest run; curvature error {', '.join(f'{e:.1e}' for e in res.extra['curvature_error'])}"
           " 1/m")

@@ -36,12 +36,12 @@ the margin away from each edge) and return a :class:`~lapsim.optimize.result.Lin
     spline through the points: 0.24 s slower on Silverstone with the formula car, measured with
     the frozen linearization.)
 
-    The QP is solved by a primal-dual interior-point method (Mehrotra's predictor-corrector)
-    whose Newton systems are banded, one block of five unknowns per gate, the first gate of a
-    loop eliminated as a border. OSQP, a first-order method, needs thousands of iterations on
-    it, because its reduced Hessian has a condition number growing like the fourth power of
-    the number of gates (8000 ADMM iterations, 1.5 s, for one QP on Silverstone at a 3 m
-    step); the interior-point method needs 10 to 25 Newton steps of a few milliseconds.
+    The QP is solved by Clarabel, an interior-point solver with a sparse direct (LDL')
+    factorization of its Newton systems: the equalities ``E z = r`` in its zero cone, the
+    two sides of each gate's bound in its nonnegative cone. OSQP, a first-order method, needs
+    thousands of iterations on it, because its reduced Hessian has a condition number growing
+    like the fourth power of the number of gates (8000 ADMM iterations, 1.5 s, for one QP on
+    Silverstone at a 3 m step); Clarabel needs 15 to 20 iterations of a few milliseconds.
 
 References
 ----------
@@ -51,7 +51,9 @@ A. Heilmeier et al., "Minimum curvature trajectory planning and control for an a
 car", Vehicle System Dynamics 58 (2020) 1497-1527 (the linearized curvature QP, iterated).
 C. de Boor, "A Practical Guide to Splines", Springer 1978, ch. IV (the cubic-spline system).
 J. Nocedal, S. Wright, "Numerical Optimization", 2nd ed., Springer 2006, sec. 3.1 (Armijo),
-10.3 (Gauss-Newton), 16.6 (interior-point methods for QPs, after Mehrotra 1992).
+10.3 (Gauss-Newton).
+P. J. Goulart, Y. Chen, "Clarabel: An interior-point solver for conic programs with quadratic
+objectives", arXiv:2405.12762 (2024).
 B. Stellato et al., "OSQP: an operator splitting solver for quadratic programs", Mathematical
 Programming Computation 12 (2020) 637-672.
 """
@@ -59,7 +61,6 @@ Programming Computation 12 (2020) 637-672.
 from __future__ import annotations
 
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -67,7 +68,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy import sparse
 from scipy.interpolate import CubicSpline
-from scipy.linalg import LinAlgWarning, lapack, lu_factor, lu_solve
 from scipy.ndimage import maximum_filter1d, uniform_filter1d
 
 from lapsim.errors import LapsimError
@@ -79,7 +79,7 @@ if TYPE_CHECKING:
     from lapsim.track.track import Track
     from lapsim.vehicle.config import Vehicle
 
-__all__ = ["shortest", "mincurv", "curvature_model", "interior_point"]
+__all__ = ["shortest", "mincurv", "curvature_model"]
 
 Progress = Callable[[dict[str, Any]], None]
 
@@ -91,11 +91,12 @@ OSQP_SETTINGS = {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter":
 KAPPA_SCALE = 0.01  # [1/m] the curvature unknowns of the QP are in units of this
 DEFAULT_ITERATIONS = 10  # 3 on most circuits, up to 10 where the line moves far (see mincurv)
 DEFAULT_TOL = 1e-3  # [1/m] largest |linearized - actual| curvature at the gates
-IPM_MAX_ITER = 80
-IPM_TOL = 1e-8  # [-] relative residuals and complementarity of the interior-point method
+#: Clarabel settings for ``mincurv``'s QPs: its default tolerances (1e-8, relative to the
+#: problem's scale) already put a ring's line on its bound to well under a millimetre.
+CLARABEL_SETTINGS = {"verbose": False, "max_iter": 100, "tol_gap_abs": 1e-8,
+                     "tol_gap_rel": 1e-8, "tol_feas": 1e-8}
 LINE_SEARCH_HALVINGS = 8
 MIN_GAP = 1e-6  # [m] bounds closer than this are opened to it (the move is clipped after)
-_BLOCK = 5  # unknowns per gate in the Newton system: u, a, tau and two multipliers
 
 
 # --- shortest path (OSQP) -----------------------------------------------------------------------
@@ -361,74 +362,11 @@ def _curvature_model(state: _SplineState, points, gate_dir, closed: bool) -> Cur
     return CurvatureModel(E, r, L, L @ z0 - kappa / KAPPA_SCALE, z0)
 
 
-# --- the interior-point solver ------------------------------------------------------------------
-class _BorderedBand:
-    """LU of a sparse matrix that is banded once a few unknowns (the border) are set apart:
-    ``band`` lists the others in band order (LAPACK ``dgbtrf``), the border is eliminated by
-    its Schur complement. ``factor`` adds values to some diagonal entries first."""
-
-    def __init__(self, K: sparse.spmatrix, band: np.ndarray, border: np.ndarray):
-        K = sparse.coo_matrix(sparse.csr_matrix(K))  # duplicates summed
-        self.pos = np.full(K.shape[0], -1)
-        self.pos[band] = np.arange(len(band))
-        self.bpos = np.full(K.shape[0], -1)
-        self.bpos[border] = np.arange(len(border))
-        rb, cb, v = self.pos[K.row], self.pos[K.col], K.data
-        rx, cx = self.bpos[K.row], self.bpos[K.col]
-        inner = (rb >= 0) & (cb >= 0)
-        self.kl = int(np.max(np.abs(rb[inner] - cb[inner])))
-        self.base = np.zeros((3 * self.kl + 1, len(band)), order="F")
-        self.base[2 * self.kl + rb[inner] - cb[inner], cb[inner]] = v[inner]
-        self.C = np.zeros((len(band), len(border)), order="F")
-        self.Ct = np.zeros((len(border), len(band)))
-        self.K00 = np.zeros((len(border), len(border)))
-        for out, rr, cc in ((self.C, rb, cx), (self.Ct, rx, cb), (self.K00, rx, cx)):
-            mask = (rr >= 0) & (cc >= 0)
-            out[rr[mask], cc[mask]] = v[mask]
-        self.band, self.border = band, border
-        self._factors = None
-
-    def factor(self, index: np.ndarray, add: np.ndarray) -> bool:
-        """Factor with ``add`` added to the diagonal at unknowns ``index``; False if singular."""
-        ab = self.base.copy(order="F")
-        p, bp = self.pos[index], self.bpos[index]
-        ab[2 * self.kl, p[p >= 0]] += add[p >= 0]
-        K00 = self.K00.copy()
-        K00[bp[bp >= 0], bp[bp >= 0]] += add[bp >= 0]
-        lu, piv, info = lapack.dgbtrf(ab, self.kl, self.kl, overwrite_ab=1)
-        if info != 0:
-            return False
-        X, schur = None, None
-        if len(self.border):
-            X, _ = lapack.dgbtrs(lu, self.kl, self.kl, self.C, piv)
-            S = K00 - self.Ct @ X
-            if not np.all(np.isfinite(S)):
-                return False
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", LinAlgWarning)  # singularity checked below
-                schur = lu_factor(S, check_finite=False)
-            if np.any(np.diag(schur[0]) == 0.0):
-                return False
-        self._factors = (lu, piv, X, schur)
-        return True
-
-    def solve(self, f: np.ndarray) -> np.ndarray:
-        """Solve with the last factorization."""
-        lu, piv, X, schur = self._factors
-        y, _ = lapack.dgbtrs(lu, self.kl, self.kl, f[self.band], piv)
-        out = np.empty_like(f)
-        if schur is not None:
-            x0 = lu_solve(schur, f[self.border] - self.Ct @ y, check_finite=False)
-            y = y - X @ x0
-            out[self.border] = x0
-        out[self.band] = y
-        return out
-
-
+# --- the QP solver (Clarabel) -------------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
-class IpmSolution:
-    """An interior-point solve: ``z`` and bound multipliers ``y_lo``, ``y_hi`` (None if it
-    failed), ``status`` text and Newton ``iterations``."""
+class _QpSolution:
+    """A Clarabel solve: ``z`` and the bound multipliers ``y_lo``, ``y_hi`` (None unless
+    "Solved" or "AlmostSolved"), Clarabel's ``status`` text and its ``iterations``."""
 
     z: np.ndarray | None
     y_lo: np.ndarray | None
@@ -441,111 +379,41 @@ class IpmSolution:
         return self.z is not None
 
 
-def _to_boundary(v: np.ndarray, dv: np.ndarray) -> float:
-    neg = dv < 0
-    return min(1.0, float(np.min(-v[neg] / dv[neg]))) if np.any(neg) else 1.0
+def _solve_bounded_qp(P, q, E, r, lo, hi, settings: dict[str, Any] | None = None) -> _QpSolution:
+    """Minimize ``0.5 z'Pz + q'z`` subject to ``E z = r`` and ``lo <= z[:nb] <= hi`` with
+    Clarabel (``settings`` default :data:`CLARABEL_SETTINGS`).
 
-
-def interior_point(P, q, E, r, lo, hi, factorization, warm=None) -> IpmSolution:
-    """Minimize ``0.5 z'Pz + q'z`` subject to ``E z = r`` and ``lo <= z[:nb] <= hi``.
-
-    Mehrotra's predictor-corrector primal-dual method (Nocedal & Wright sec. 16.6); the
-    Newton matrix ``[[P + D, E'], [E, 0]]`` (``D`` the barrier terms of the bounded unknowns)
-    is factored by ``factorization``, built on that matrix's pattern.
-
-    Parameters
-    ----------
-    P : scipy.sparse matrix, shape (k, k)
-        Positive semidefinite Hessian.
-    q : ndarray, shape (k,)
-    E : scipy.sparse matrix, shape (m, k)
-        Equality constraints, full row rank.
-    r : ndarray, shape (m,)
-    lo, hi : ndarray, shape (nb,)
-        Bounds of the first ``nb`` unknowns, ``lo < hi``.
-    factorization : object
-        ``factor(index, add) -> bool`` and ``solve(f)`` for the Newton matrix with unknowns
-        ``[z, multipliers of E]``.
-    warm : tuple of ndarray, optional
-        ``(y_lo, y_hi)`` of a similar problem whose solution is at ``z[:nb] = 0``.
-
-    Returns
-    -------
-    IpmSolution
+    In Clarabel's form ``A z + s = b``: the rows of ``E`` with ``s`` in the zero cone, then
+    ``z[:nb] + s = hi`` and ``-z[:nb] + s = -lo`` with ``s >= 0``. Its dual ``y`` of those
+    rows satisfies ``P z + q + A'y = 0``; ``y_hi``, ``y_lo`` are the bound parts of it.
     """
-    k, nb = len(q), len(lo)
-    P, E = sparse.csr_matrix(P), sparse.csr_matrix(E)
-    Et = E.T.tocsr()
-    gap = hi - lo
-    z, lam = np.zeros(k), np.zeros(E.shape[0])
-    push = 0.25 if warm is None else 0.01  # start inside the bounds by this part of the gap
-    z[:nb] = np.clip(0.0, lo + push * gap, hi - push * gap)
-    y_lo, y_hi = (np.ones(nb), np.ones(nb)) if warm is None else (
-        np.maximum(warm[0], 1e-2), np.maximum(warm[1], 1e-2))
-    index, r_scale = np.arange(nb), 1.0 + float(np.max(np.abs(r)))
-    for it in range(1, IPM_MAX_ITER + 1):
-        s_lo, s_hi = z[:nb] - lo, hi - z[:nb]
-        Pz = P @ z
-        rd = Pz + q + Et @ lam
-        rd[:nb] += y_hi - y_lo
-        rp = E @ z - r
-        mu = float(s_lo @ y_lo + s_hi @ y_hi) / (2 * nb)
-        d_scale = 1.0 + max(float(np.max(np.abs(Pz))), float(np.max(np.abs(q))))
-        if (mu < IPM_TOL and np.max(np.abs(rd)) < IPM_TOL * d_scale
-                and np.max(np.abs(rp)) < IPM_TOL * r_scale):
-            return IpmSolution(z, y_lo, y_hi, f"solved in {it - 1} Newton iterations", it - 1)
-        if not np.isfinite(mu) or not factorization.factor(index, y_lo / s_lo + y_hi / s_hi):
-            return IpmSolution(None, None, None, f"singular Newton matrix at iteration {it}", it)
+    import clarabel
 
-        def newton(c_lo, c_hi):  # y_lo du + s_lo dy_lo = c_lo;  -y_hi du + s_hi dy_hi = c_hi
-            g = -rd
-            g[:nb] += c_lo / s_lo - c_hi / s_hi
-            sol = factorization.solve(np.concatenate([g, -rp]))
-            du = sol[:nb]
-            return sol[:k], sol[k:], (c_lo - y_lo * du) / s_lo, (c_hi + y_hi * du) / s_hi
-
-        def step(dz, dy_lo, dy_hi):
-            du = dz[:nb]
-            return min(_to_boundary(s_lo, du), _to_boundary(s_hi, -du),
-                       _to_boundary(y_lo, dy_lo), _to_boundary(y_hi, dy_hi))
-
-        dz, dlam, dy_lo, dy_hi = newton(-s_lo * y_lo, -s_hi * y_hi)  # predictor
-        a, du = step(dz, dy_lo, dy_hi), dz[:nb]
-        mu_aff = float((s_lo + a * du) @ (y_lo + a * dy_lo)
-                       + (s_hi - a * du) @ (y_hi + a * dy_hi)) / (2 * nb)
-        sigma = (mu_aff / mu) ** 3
-        dz, dlam, dy_lo, dy_hi = newton(sigma * mu - s_lo * y_lo - du * dy_lo,  # corrector
-                                        sigma * mu - s_hi * y_hi + du * dy_hi)
-        a = min(1.0, 0.995 * step(dz, dy_lo, dy_hi))
-        z += a * dz
-        lam += a * dlam
-        y_lo += a * dy_lo
-        y_hi += a * dy_hi
-        if not np.all(np.isfinite(z)):
-            return IpmSolution(None, None, None, f"diverged at iteration {it}", it)
-    return IpmSolution(None, None, None, f"no convergence in {IPM_MAX_ITER} Newton iterations",
-                       IPM_MAX_ITER)
+    k, nb, m = len(q), len(lo), E.shape[0]
+    bound = sparse.eye(nb, k, format="csr")
+    A = sparse.vstack([sparse.csr_matrix(E), bound, -bound], format="csc")
+    b = np.concatenate([r, hi, -lo])
+    opts = clarabel.DefaultSettings()
+    for key, value in (CLARABEL_SETTINGS if settings is None else settings).items():
+        setattr(opts, key, value)
+    cones = [clarabel.ZeroConeT(m), clarabel.NonnegativeConeT(2 * nb)]
+    solver = clarabel.DefaultSolver(sparse.triu(P, format="csc"), np.asarray(q, dtype=float),
+                                    A, b, cones, opts)
+    sol = solver.solve()
+    status = str(sol.status)
+    x, y = np.array(sol.x, dtype=float), np.array(sol.z, dtype=float)
+    if status not in ("Solved", "AlmostSolved") or not np.all(np.isfinite(x)):
+        return _QpSolution(None, None, None, status, int(sol.iterations))
+    return _QpSolution(x, y[m + nb:], y[m:m + nb], status, int(sol.iterations))
 
 
-def _newton_layout(n: int, closed: bool) -> tuple[np.ndarray, np.ndarray]:
-    """``(band, border)`` unknowns of the Newton matrix (``[u, a, tau, multiplier_x,
-    multiplier_y]``, n each): gate by gate with a gate's five unknowns together; the first gate
-    (closed) or the first and last (open: the not-a-knot rows reach two gates on) are the
-    border."""
-    gates = np.arange(n)[:, None] + n * np.arange(_BLOCK)[None, :]
-    inner = np.arange(1, n) if closed else np.arange(1, n - 1)
-    return gates[inner].ravel(), gates[[0] if closed else [0, n - 1]].ravel()
-
-
-def _solve_curvature_qp(model: CurvatureModel, u_lo, u_hi, layout, warm) -> IpmSolution:
+def _solve_curvature_qp(model: CurvatureModel, u_lo, u_hi) -> _QpSolution:
     """``min |L z - ell|^2`` subject to ``E z = r`` and ``u_lo <= u <= u_hi`` [m]."""
     shut = u_hi - u_lo < MIN_GAP
     u_lo, u_hi = np.where(shut, u_lo - MIN_GAP, u_lo), np.where(shut, u_hi + MIN_GAP, u_hi)
     P = 2.0 * (model.L.T @ model.L)
     q = -2.0 * (model.L.T @ model.ell)
-    K = sparse.bmat([[P, model.E.T], [model.E, None]])
-    return interior_point(P, q, model.E, model.r, u_lo, u_hi, _BorderedBand(K, *layout),
-                          warm=warm)
+    return _solve_bounded_qp(P, q, model.E, model.r, u_lo, u_hi)
 
 
 # --- minimum curvature --------------------------------------------------------------------------
@@ -657,7 +525,8 @@ def mincurv(
         Clearance between the car's side and the edge, default 0.25 m. [m]
     progress : callable, optional
         Called after each re-linearization with ``iteration``, ``lap_time`` [s],
-        ``curvature_error`` [1/m], ``step_length`` [-], ``newton_iterations`` and ``message``.
+        ``curvature_error`` [1/m], ``step_length`` [-], ``newton_iterations`` (Clarabel's
+        interior-point iterations for that QP) and ``message``.
     iterations : int
         Most re-linearizations (QP solves), >= 1. Three are enough on most bundled circuits at
         the default ``tol``; where the line moves by metres for several iterations before it
@@ -679,7 +548,8 @@ def mincurv(
         ``history``: lap time after each re-linearization [s]. ``extra``:
         ``curvature_error`` [1/m], ``step_length`` [-] and ``max_move_m`` [m] per
         re-linearization, ``curvature_rms_1pm`` of the returned line [1/m], ``qp_time_s``
-        (set-up and solve of the QPs) [s], ``newton_iterations`` in all, ``optimized_gates``.
+        (set-up and solve of the QPs) [s], ``newton_iterations`` (Clarabel's iterations) in
+        all, ``optimized_gates``.
 
     Examples
     --------
@@ -695,7 +565,7 @@ def mincurv(
     iterations, tol = _check_options(track, iterations, tol)
     lo_all, hi_all = lambda_limits(track, vehicle, margin)
     idx = _gate_subset(track, step)
-    n, layout = len(idx), _newton_layout(len(idx), track.closed)
+    n = len(idx)
     lo, hi = lo_all[idx], hi_all[idx]
     left, gate = track.gate_left[idx], (track.gate_right - track.gate_left)[idx]
     width = np.hypot(gate[:, 0], gate[:, 1])
@@ -707,22 +577,21 @@ def mincurv(
     best_time = np.inf
     history, errors, steps, moves = [], [], [], []
     qp_time, newton, done = 0.0, 0, 0
-    status, message, warm = "max_iterations", "", None
+    status, message = "max_iterations", ""
     try:
         for it in range(1, iterations + 1):
             t0 = time.perf_counter()
             points = left + lam[:, None] * gate
             state = _spline_state(points, track.closed)
             model = _curvature_model(state, points, gate_dir, track.closed)
-            sol = _solve_curvature_qp(model, (lo - lam) * width, (hi - lam) * width, layout,
-                                      warm)
+            sol = _solve_curvature_qp(model, (lo - lam) * width, (hi - lam) * width)
             qp_time += time.perf_counter() - t0
             newton += sol.iterations
             if not sol.solved:
                 status = "solver_failed"
-                message = f"interior-point QP solver: {sol.status} at re-linearization {it}"
+                message = (f"Clarabel QP solver: {sol.status} after {sol.iterations} "
+                           f"iterations at re-linearization {it}")
                 break
-            warm = (sol.y_lo, sol.y_hi)
             d_kappa = KAPPA_SCALE * (model.L @ sol.z - model.ell) - state.curvature
             alpha, lam_new, kappa = _line_search(state.curvature, d_kappa, lam,
                                                  sol.z[:n] / width, lo, hi, left, gate,
@@ -744,7 +613,8 @@ def mincurv(
             if lap_time < best_time:
                 best_lam, best_path, best_time = last_lam, last_path, lap_time
             message = (f"re-linearization {it}: curvature error {error:.2e} 1/m (tol "
-                       f"{tol:.1e} 1/m), step {alpha:g}; QP {sol.status}")
+                       f"{tol:.1e} 1/m), step {alpha:g}; QP {sol.status} in "
+                       f"{sol.iterations} Clarabel iterations")
             if progress is not None:
                 progress({"iteration": it, "lap_time": lap_time, "curvature_error": error,
                           "step_length": alpha, "newton_iterations": sol.iterations,

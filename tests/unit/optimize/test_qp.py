@@ -196,31 +196,35 @@ def _knot_derivatives(points, closed):
     return spline(t, 1), spline(t, 2)
 
 
-class _Dense:
-    """A dense stand-in for the banded factorization."""
-
-    def __init__(self, K):
-        self.K = K.toarray()
-
-    def factor(self, index, add):
-        self.M = self.K.copy()
-        self.M[index, index] += add
-        return True
-
-    def solve(self, f):
-        return np.linalg.solve(self.M, f)
+# min (z0 - 3)^2 + (z1 - 3)^2  s.t.  z0 - z1 = 0,  -1 <= z0 <= 1  ->  z = (1, 1)
+SMALL_QP = (sparse.diags([2.0, 2.0]), np.array([-6.0, -6.0]), sparse.csr_matrix([[1.0, -1.0]]),
+            np.zeros(1), np.array([-1.0]), np.array([1.0]))
 
 
-def test_interior_point_small_qp():
-    # min (z0 - 3)^2 + (z1 - 3)^2  s.t.  z0 - z1 = 0,  -1 <= z0 <= 1  ->  z = (1, 1)
-    P = sparse.diags([2.0, 2.0])
-    q = np.array([-6.0, -6.0])
-    E = sparse.csr_matrix([[1.0, -1.0]])
-    K = sparse.bmat([[P, E.T], [E, None]])
-    sol = qp.interior_point(P, q, E, np.zeros(1), np.array([-1.0]), np.array([1.0]), _Dense(K))
-    assert sol.solved, sol.status
+def test_bounded_qp_solve_meets_the_kkt_conditions():
+    P, q, E, r, lo, hi = SMALL_QP
+    sol = qp._solve_bounded_qp(P, q, E, r, lo, hi)
+    assert sol.solved and sol.status == "Solved", sol.status
     np.testing.assert_allclose(sol.z, [1.0, 1.0], atol=1e-7)
     assert sol.y_hi[0] == pytest.approx(8.0, rel=1e-6)  # d objective / d bound = 2 * 2 * 2
+    assert sol.y_lo[0] == pytest.approx(0.0, abs=1e-6)  # inactive bound
+    # stationarity with the equality's multiplier: P z + q + E' y_eq + (y_hi - y_lo) e_0 = 0
+    grad = P @ sol.z + q
+    grad[0] += sol.y_hi[0] - sol.y_lo[0]
+    y_eq = -grad[1] / E[0, 1]
+    np.testing.assert_allclose(grad + E.T.toarray()[:, 0] * y_eq, 0.0, atol=1e-6)
+    assert sol.y_hi[0] * (hi[0] - sol.z[0]) == pytest.approx(0.0, abs=1e-6)  # complementarity
+
+
+def test_bounded_qp_failures_have_no_solution_and_name_the_status():
+    P, q, E, r, lo, hi = SMALL_QP
+    infeasible = qp._solve_bounded_qp(P, q, sparse.csr_matrix([[1.0, 0.0]]), np.array([5.0]),
+                                      lo, hi)  # z0 = 5 outside [-1, 1]
+    assert not infeasible.solved and infeasible.z is None
+    assert infeasible.status == "PrimalInfeasible"
+    stopped = qp._solve_bounded_qp(P, q, E, r, lo, hi,
+                                   settings={**qp.CLARABEL_SETTINGS, "max_iter": 1})
+    assert not stopped.solved and stopped.status == "MaxIterations"
 
 
 # --- statuses, progress and options --------------------------------------------------------------
@@ -261,30 +265,31 @@ def test_interrupt_returns_the_best_line_so_far(small_track, formula):
 
 
 def test_solver_failure_returns_the_best_line_so_far(small_track, formula, monkeypatch):
-    real = qp.interior_point
+    real = qp._solve_bounded_qp
     calls = []
 
-    def fail_second(*args, **kwargs):
+    def fail_second(*args, **kwargs):  # Clarabel stopped after one iteration in the 2nd QP
         calls.append(1)
         if len(calls) == 2:
-            return qp.IpmSolution(None, None, None, "singular Newton matrix at iteration 3", 3)
+            kwargs["settings"] = {**qp.CLARABEL_SETTINGS, "max_iter": 1}
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(qp, "interior_point", fail_second)
+    monkeypatch.setattr(qp, "_solve_bounded_qp", fail_second)
     res = qp.mincurv(small_track, formula, tol=1e-12)
     assert res.status == "solver_failed" and not res.success
-    assert "singular Newton matrix" in res.message and "re-linearization 2" in res.message
+    assert "Clarabel" in res.message and "MaxIterations" in res.message
+    assert "re-linearization 2" in res.message
     assert res.iterations == 1 and res.lap_time == pytest.approx(res.history[0], abs=1e-9)
 
 
 def test_solver_failure_before_any_line_returns_the_reference_line(small_track, formula,
                                                                    monkeypatch):
-    monkeypatch.setattr(qp, "interior_point",
-                        lambda *a, **k: qp.IpmSolution(None, None, None, "diverged", 1))
+    monkeypatch.setitem(qp.CLARABEL_SETTINGS, "max_iter", 1)
     res = qp.mincurv(small_track, formula)
     lo, hi = lambda_limits(small_track, formula)
     reference = np.clip(small_track.width_left / small_track.width, lo, hi)  # offset 0
     assert res.status == "solver_failed" and res.iterations == 0
+    assert "MaxIterations" in res.message and "re-linearization 1" in res.message
     np.testing.assert_allclose(res.lam, reference)
 
 
