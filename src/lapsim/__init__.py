@@ -4,10 +4,11 @@ The public facade is small and imports lazily, so that ``import lapsim`` (and th
 stays quick to start:
 
 >>> import lapsim
->>> track = lapsim.load_track("Monza")                      # doctest: +SKIP
->>> car = lapsim.load_vehicle("subaru-wrx-sti-2010")        # doctest: +SKIP
->>> lap = lapsim.simulate_lap(track, car)                   # doctest: +SKIP
->>> round(lap.lap_time, 1)                                  # doctest: +SKIP
+>>> track = lapsim.load_track("Monza")
+>>> car = lapsim.load_vehicle("subaru-wrx-sti-2010")
+>>> lap = lapsim.simulate_lap(track, car)
+>>> 150.0 < lap.lap_time < 165.0
+True
 """
 
 from __future__ import annotations

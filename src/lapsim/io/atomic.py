@@ -13,8 +13,12 @@ from pathlib import Path
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; move it over ``path`` only if the block succeeds.
 
-    >>> with atomic_path("out.txt") as tmp:          # doctest: +SKIP
-    ...     tmp.write_text("hello")
+    >>> import pathlib, tempfile
+    >>> target = pathlib.Path(tempfile.mkdtemp()) / "out.txt"
+    >>> with atomic_path(target) as tmp:
+    ...     _ = tmp.write_text("hello")
+    >>> target.read_text()
+    'hello'
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)

@@ -10,8 +10,8 @@ the value and what was expected, e.g.::
     engine.rev_limit must be between 100 and 3000 rad/s (about 955 to 28600 rpm), got 7100;
     write '7100 rpm' for rpm (car.toml)
 
->>> car = load_vehicle("fsae", ["mass=340kg", "tire.pressure=11psi"])  # doctest: +SKIP
->>> car.mass                                                          # doctest: +SKIP
+>>> car = load_vehicle("fsae", ["mass=340kg", "tire.pressure=11psi"])
+>>> car.mass
 340.0
 """
 
@@ -390,8 +390,9 @@ def dump_vehicle_toml(vehicle: Vehicle) -> str:
 
     Every key is written (keys that are not set appear as comments), each quantity as a string
     in a convenient unit (rpm for engine speeds, psi for pressures, kW for power) with the SI
-    value in a comment. Numbers are written with the fewest digits that convert back to the
-    identical float, so the round trip is exact.
+    value in a comment; quantities in kg*m^2 and rad are written as bare SI numbers, so that
+    reading the file back needs no unit parser. Numbers are written with the fewest digits
+    that convert back to the identical float, so the round trip is exact.
 
     Parameters
     ----------
@@ -435,6 +436,12 @@ _DISPLAY_CHOICES = {
 }
 
 
+# SI units that :func:`lapsim.units.to_si` reads only through pint (slow to import): values in
+# them are written as bare SI numbers, with the unit in the comment, so that loading a file
+# lapsim wrote never needs pint.
+_BARE_SI = ("kg*m^2", "rad")
+
+
 def _digits(text: str) -> int:
     return len(text.lstrip("-").replace(".", "").strip("0")) or 1
 
@@ -470,6 +477,9 @@ def _render(value: Any, info: Any) -> tuple[str, str]:
     items = [value] if shape == "scalar" else list(value)
     if unit == "1":
         texts, comment = [_number(x) for x in items], ""
+    elif unit in _BARE_SI:
+        texts = [_number(x) for x in items]
+        comment = ", ".join(f"{x!r}" for x in items) + f" {unit}"
     else:
         texts = [json.dumps(t) for t in _quantity_texts(items, unit, display)]
         comment = ", ".join(f"{x!r}" for x in items) + f" {unit}"

@@ -599,9 +599,9 @@ def optimize_gates(
 
     Examples
     --------
-    >>> from lapsim import load_track, load_vehicle          # doctest: +SKIP
-    >>> res = optimize_gates(load_track("fsg"), load_vehicle("fsae"), starts="centre")  # doctest: +SKIP
-    >>> res.lap_time < 23.6                                    # doctest: +SKIP
+    >>> from lapsim import load_track, load_vehicle
+    >>> res = optimize_gates(load_track("fsg"), load_vehicle("fsae"), starts="centre")
+    >>> res.lap_time < 23.6
     True
     """
     from lapsim.simulate.lap import packed

@@ -155,9 +155,9 @@ def shortest(
 
     Examples
     --------
-    >>> from lapsim.track.catalog import load_track                    # doctest: +SKIP
-    >>> from lapsim.io.vehicle_files import load_vehicle                # doctest: +SKIP
-    >>> shortest(load_track("Monza"), load_vehicle("formula")).status   # doctest: +SKIP
+    >>> from lapsim.track.catalog import load_track
+    >>> from lapsim.io.vehicle_files import load_vehicle
+    >>> shortest(load_track("Monza"), load_vehicle("formula")).status
     'converged'
     """
     started = time.perf_counter()
@@ -553,10 +553,10 @@ def mincurv(
 
     Examples
     --------
-    >>> from lapsim.track.catalog import load_track                          # doctest: +SKIP
-    >>> from lapsim.io.vehicle_files import load_vehicle                      # doctest: +SKIP
-    >>> res = mincurv(load_track("Monza", step=3.0), load_vehicle("formula"))  # doctest: +SKIP
-    >>> res.status, res.lap_time < 90.0                                      # doctest: +SKIP
+    >>> from lapsim.track.catalog import load_track
+    >>> from lapsim.io.vehicle_files import load_vehicle
+    >>> res = mincurv(load_track("Monza", step=3.0), load_vehicle("formula"))
+    >>> res.status, res.lap_time < 90.0
     ('converged', True)
     """
     from lapsim.simulate.lap import simulate_lap

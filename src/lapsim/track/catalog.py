@@ -1,7 +1,7 @@
 """The bundled tracks, and ``load_track`` for a bundled name or a file path.
 
->>> track = load_track("Monza", step=1.0)          # doctest: +SKIP
->>> [info.name for info in list_tracks()][:3]      # doctest: +SKIP
+>>> track = load_track("Monza", step=1.0)
+>>> [info.name for info in list_tracks()][:3]
 ['Austin', 'Budapest', 'Catalunya']
 
 Data sets, origins and licenses: ``lapsim/data/tracks/ATTRIBUTION.md``.
