@@ -32,8 +32,8 @@ from lapsim.units import describe_dimension, format_quantity, is_bare_number, to
 
 __all__ = [
     "Quantity", "QuantityList", "QuantityPair", "Vehicle", "Chassis", "Aero", "Tire",
-    "GripSurface", "PolynomialGripSurface", "TableGripSurface", "Engine", "TorqueCurve",
-    "TorqueSynthesis", "Transmission", "Brakes", "synthesize_torque_curve",
+    "GripSurface", "PolynomialGripSurface", "TableGripSurface", "MagicFormula", "Engine",
+    "TorqueCurve", "TorqueSynthesis", "Transmission", "Brakes", "synthesize_torque_curve",
 ]
 
 _log = logging.getLogger(__name__)
@@ -249,6 +249,13 @@ class Chassis(_Model):
     roll_stiffness_front : float or None
         Share of the lateral load transfer taken by the front axle, in (0, 1); None means
         ``weight_dist_front``. [-]
+    yaw_inertia : float or None
+        Moment of inertia about the vertical axis through the centre of gravity, for models
+        with yaw dynamics (the load-transfer model of ``mintime``); None means not given.
+        [kg m^2]
+    steer_max : float or None
+        Largest road-wheel steering angle, for models that steer (the load-transfer model of
+        ``mintime``); None means no limit. [rad]
     """
 
     wheelbase: Quantity("m", ge=0.5, le=6.0, **_LENGTH_HINTS)
@@ -258,6 +265,8 @@ class Chassis(_Model):
     track_rear: Quantity("m", ge=0.3, le=3.0, **_LENGTH_HINTS)
     width: Quantity("m", ge=0.3, le=3.5, **_LENGTH_HINTS)
     roll_stiffness_front: Quantity("1", gt=0, lt=1, hints=("%",), optional=True) = None
+    yaw_inertia: Quantity("kg*m^2", gt=0, le=1e6, optional=True) = None
+    steer_max: Quantity("rad", gt=0, le=1.5, optional=True) = None
 
     @model_validator(mode="after")
     def _check(self) -> "Chassis":
@@ -480,6 +489,36 @@ class TableGripSurface(_GripSurfaceBase):
 GripSurface = Annotated[PolynomialGripSurface | TableGripSurface, Field(discriminator="kind")]
 
 
+class MagicFormula(_Model):
+    """Shape of the lateral tyre force against slip angle, Pacejka's Magic Formula.
+
+    ``Fy = D sin(C atan(B a - E (B a - atan(B a))))`` with slip angle ``a`` [rad] and the peak
+    ``D = mu_lat(Fz) Fz`` from :class:`Tire` (load sensitivity included), so
+    ``D = mu Fz (1 + eps Fz / Fz0)`` in the notation of Christ et al. (2019). Used by models
+    with tyre slip (the load-transfer model of ``mintime``), not by the lap simulation.
+
+    Attributes
+    ----------
+    B : float
+        Stiffness factor. [-]
+    C : float
+        Shape factor. [-]
+    E : float
+        Curvature factor, <= 1. [-]
+
+    References
+    ----------
+    H. B. Pacejka, *Tire and Vehicle Dynamics*, 3rd ed., 2012, ch. 4.
+
+    >>> MagicFormula(B=10, C=2.5, E=1.0).C
+    2.5
+    """
+
+    B: Quantity("1", gt=0, le=100)
+    C: Quantity("1", gt=0, le=5)
+    E: Quantity("1", ge=-20, le=1)
+
+
 class Tire(_Model):
     """Tyre friction and geometry (one model for all four tyres).
 
@@ -502,6 +541,8 @@ class Tire(_Model):
         Tyre pressure used for this run. [Pa]
     grip_surface : PolynomialGripSurface or TableGripSurface or None
         Grip factor over pressure and speed; None means 1. [-]
+    magic_formula : MagicFormula or None
+        Lateral force against slip angle, for models with tyre slip; None means not given.
     """
 
     radius: Quantity("m", ge=0.1, le=1.0, **_LENGTH_HINTS)
@@ -512,6 +553,7 @@ class Tire(_Model):
     rolling_resistance: Quantity("1", ge=0, le=0.1) = 0.015
     pressure: Quantity("Pa", ge=20e3, le=1e6, **_PRESSURE)
     grip_surface: GripSurface | None = None
+    magic_formula: MagicFormula | None = None
 
     @model_validator(mode="after")
     def _check(self) -> "Tire":

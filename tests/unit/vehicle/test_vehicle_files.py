@@ -17,7 +17,7 @@ from lapsim.io.vehicle_files import (
 RPM = math.pi / 30.0
 HP = 745.6998715822702
 PSI = 6894.757293168361
-PRESETS = ["subaru-wrx-sti-2010", "fsae", "formula"]
+PRESETS = ["subaru-wrx-sti-2010", "fsae", "formula", "tum-research-car"]
 
 MINIMAL = """\
 name = "test car"
@@ -201,7 +201,8 @@ def test_invalid_override_value_is_attributed_to_the_override():
 
 
 def test_unknown_preset_and_missing_file(tmp_path):
-    assert "bundled preset (formula, fsae, subaru-wrx-sti-2010)" in _error("mazda-mx5")
+    assert "bundled preset (formula, fsae, subaru-wrx-sti-2010, tum-research-car)" in _error(
+        "mazda-mx5")
     assert "vehicle file not found" in _error(tmp_path / "nope.toml")
 
 
@@ -276,6 +277,7 @@ _REV_RANGES = {  # valid rev limits (rpm): above launch speed / power peak, with
     "subaru-wrx-sti-2010": (6000, 9000),
     "fsae": (8000, 12900),
     "formula": (10000, 15000),
+    "tum-research-car": (3200, 6684),  # within the table (up to 700 rad/s = 6684.5 rpm)
 }
 
 

@@ -1,0 +1,410 @@
+"""``mintime``: the minimum-lap-time racing line as an optimal control problem (CasADi, IPOPT).
+
+The car is described in curvilinear coordinates along the track's reference line (lateral
+offset ``n``, heading relative to the line ``xi``, speed ``v``, and for the load-transfer model
+side slip and yaw rate), with distance ``s`` as the independent variable, so the lap time is
+``integral of dt/ds ds``. :mod:`lapsim.optimize.ocp_nlp` transcribes it on a uniform ``s`` grid
+by the trapezoidal rule (periodic: a flying lap) and IPOPT solves it with the exact Hessian
+and MUMPS. The start is the ``mincurv`` line with the lap simulation's speed profile on it. A
+small penalty on the rate of change of the controls keeps them from chattering between
+stations (it changes the lap time by well under 0.1 %).
+
+The grid is the track resampled at ``step`` with its reference line lightly smoothed (the
+model integrates the reference curvature, which is noisy from station to station on real
+circuits); lines move between the grid and the track's gates as curves, by cutting the
+spline through a line's points with each gate, so the line the lap simulation drives is the
+line the optimizer saw.
+
+The models live in :mod:`lapsim.optimize.ocp_models`. ``"point_mass"`` is the lap simulation's
+own physics, so the re-simulated lap agrees with the optimal control lap to about 0.5 % (the
+lap simulation integrates with a first-order scheme that is that much optimistic at 2 m; at
+0.5 m they agree to 0.2 %). It ignores the time lost in gear shifts and the throttle lag,
+which the lap simulation has: a car with shifts re-simulates slower (the formula car by
+0.7 % on the Nuerburgring); cars without (the TUM research car) agree. ``"load_transfer"`` is
+a double-track model with yaw dynamics, load transfer and Magic-Formula tyres, solved from the
+point-mass solution on the same grid; its line re-simulated with the point-mass lap simulation
+is not expected to agree with its own lap time.
+
+References
+----------
+F. Christ, A. Wischnewski, A. Heilmeier and B. Lohmann, "Time-optimal trajectory planning for a
+race car considering variable tyre-road friction coefficients", Vehicle System Dynamics 59(4),
+2021. A. Wächter and L. T. Biegler, "On the implementation of an interior-point filter
+line-search algorithm for large-scale nonlinear programming", Math. Program. 106, 2006 (IPOPT).
+J. A. E. Andersson et al., "CasADi: a software framework for nonlinear optimization and optimal
+control", Math. Program. Comput. 11, 2019.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from lapsim.errors import LapsimError
+from lapsim.optimize.common import (
+    lambda_limits,
+    lateral_limits,
+    make_result,
+    offset_to_lambda,
+)
+
+if TYPE_CHECKING:
+    from lapsim.optimize.result import LineResult
+    from lapsim.track.track import Track
+    from lapsim.vehicle.config import Vehicle
+
+_log = logging.getLogger(__name__)
+
+MODELS = ("point_mass", "load_transfer")
+WARM_STARTS = ("mincurv", "centerline")
+#: Default optimization grid step of each model. [m]
+DEFAULT_STEP = {"point_mass": 2.0, "load_transfer": 3.0}
+#: Gaussian smoothing of the grid's reference line, in stations (see :func:`_grid`). [-]
+SMOOTHING = 1.0
+#: Step of the dense curve on which lines are cut with the gates. [m]
+CUT_STEP = 0.25
+#: Share of the point-mass speeds the load-transfer model starts from. [-]
+DOUBLE_TRACK_START = 0.95
+
+
+def optimize_mintime(
+    track: Track,
+    vehicle: Vehicle,
+    *,
+    margin: float | None = None,
+    progress=None,
+    model: str = "point_mass",
+    step: float | None = None,
+    warm_start: str = "mincurv",
+    max_iter: int = 1000,
+    tol: float = 1e-6,
+    verbose: bool = False,
+) -> LineResult:
+    """Minimum-lap-time line and speed profile by optimal control.
+
+    Parameters
+    ----------
+    track : Track
+        A closed circuit.
+    vehicle : Vehicle
+        The car. The load-transfer model needs ``chassis.yaw_inertia`` and
+        ``tire.magic_formula``.
+    margin : float, optional
+        Clearance between the car's side and the track edge, default 0.25 m. [m]
+    progress : callable, optional
+        Called after every IPOPT iteration with a dict: ``iteration``, ``lap_time`` (the
+        optimal control lap time of the iterate) [s], ``infeasibility`` (largest constraint
+        violation, scaled) [-], ``message``. Raising KeyboardInterrupt in it stops the solve
+        like Ctrl-C does.
+    model : {"point_mass", "load_transfer"}
+        The vehicle model, see :mod:`lapsim.optimize.ocp_models`.
+    step : float, optional
+        Station spacing of the optimization grid; default 2 m (point mass) or 3 m (load
+        transfer) on circuits, a quarter of that on Formula Student courses (see
+        :func:`default_grid_step`). [m]
+    warm_start : {"mincurv", "centerline"}
+        The starting line; its simulated speed profile is the starting speed.
+    max_iter : int
+        IPOPT iteration limit (both stages of the load-transfer model together); stopping
+        there gives status ``"max_iterations"``.
+    tol : float
+        IPOPT's convergence tolerance. [-]
+    verbose : bool
+        Show IPOPT's own output (silenced by default).
+
+    Returns
+    -------
+    LineResult
+        ``iterations`` counts IPOPT iterations; ``history`` is the optimal control lap time
+        of every iterate (each stage's start included) [s]. ``extra`` holds
+        ``lap_time_ocp_s`` (the optimal control lap time) and ``lap_time_sim_s`` (the lap
+        simulation on the line) [s], ``model``, ``ipopt_iterations``, ``ipopt_status``,
+        ``step_m``, ``warm_start``, ``lap_time_start_s`` and the times ``time_warm_start_s``,
+        ``time_build_s``, ``time_ipopt_s`` [s]; the load-transfer model adds
+        ``ipopt_iterations_point_mass`` and ``lap_time_ocp_point_mass_s``.
+
+        A stopped, failed or interrupted (Ctrl-C) solve returns ``success=False``, status
+        ``"max_iterations"``, ``"solver_failed"`` or ``"interrupted"`` and the fastest line by
+        lap simulation among the start and each stage's last and best feasible iterate. A
+        converged point-mass solve whose line re-simulates no faster than the start returns
+        the start with status ``"not_improved"``.
+
+    Raises
+    ------
+    LapsimError
+        An unknown option value, an open course, or (load transfer) a vehicle without
+        ``chassis.yaw_inertia`` or ``tire.magic_formula``.
+
+    Examples
+    --------
+    >>> from lapsim import load_track, load_vehicle, optimize_line
+    >>> car = load_vehicle("tum-research-car")
+    >>> res = optimize_line(load_track("berlin_2018"), car, "mintime")
+    >>> res.extra["lap_time_ocp_s"], res.lap_time
+    (84.82, 84.40)
+    """
+    started = time.perf_counter()
+    _check_options(track, model, step, warm_start, max_iter, tol)
+    step = default_grid_step(track, model) if step is None else float(step)
+    from lapsim.optimize import ocp_models
+    from lapsim.optimize.api import optimize_line
+    from lapsim.optimize.ocp_nlp import Problem
+
+    point_mass = ocp_models.PointMass.from_vehicle(vehicle)
+    ocp = point_mass if model == "point_mass" else ocp_models.DoubleTrack.from_vehicle(vehicle)
+    try:
+        start = optimize_line(track, vehicle, warm_start, margin=margin)
+    except KeyboardInterrupt:
+        lam = offset_to_lambda(track, np.zeros(len(track)))
+        return make_result(track, vehicle, "mintime", lam, status="interrupted",
+                           message=f"interrupted in the {warm_start} warm start; returning the "
+                           "reference line", iterations=0, started=started,
+                           extra={"model": model, "warm_start": warm_start})
+    timing = {"time_warm_start_s": time.perf_counter() - started}
+    stages = []
+    try:
+        grid = _grid(track, step)
+        n_min, n_max = lateral_limits(grid, vehicle, margin)
+        guess = _guess_on_grid(track, grid, start, n_min, n_max)
+        options = {"tol": tol, "verbose": verbose, "progress": progress}
+        if model == "load_transfer":
+            # the point mass on the same grid first: its line and speeds are a far better
+            # start for the double track than the mincurv line (about half the iterations)
+            stages.append(Problem(point_mass, grid, n_min, n_max, guess).solve(
+                max_iter=max_iter, **options))
+            if stages[0].status == "converged":
+                guess = _guess_from_point_mass(point_mass, grid, stages[0].values)
+        if not stages or stages[0].status in ("converged", "solver_failed"):
+            budget = max_iter - sum(stage.iterations for stage in stages)
+            stages.append(Problem(ocp, grid, n_min, n_max, guess).solve(
+                max_iter=max(budget, 0), **options))
+    except KeyboardInterrupt:  # while building a problem (IPOPT's own stop is handled there)
+        if not stages:
+            return make_result(track, vehicle, "mintime", start.lam, status="interrupted",
+                               message=f"interrupted before IPOPT started; returning the "
+                               f"{warm_start} start", iterations=0, started=started,
+                               extra={"model": model, "warm_start": warm_start, **timing})
+        stages[-1].status, stages[-1].message = "interrupted", "interrupted"
+    outcome = stages[-1]
+    timing["time_ipopt_s"] = sum(stage.solve_time for stage in stages)
+    timing["time_build_s"] = sum(stage.build_time for stage in stages)
+    iterations = sum(stage.iterations for stage in stages)
+    history = [t for stage in stages for t in stage.history]
+
+    def lam_of(values):
+        return _to_track_lambda(track, grid, vehicle, margin, values["n"])
+
+    lam = lam_of(outcome.values)
+    status, message = outcome.status, outcome.message
+    if len(stages) == 2:
+        message = f"point mass: {stages[0].message}; load transfer: {message}"
+    elif model == "load_transfer":
+        message = f"point-mass stage: {message}; the load-transfer model was not solved"
+    if status != "converged":
+        lam, which = _best_line(track, vehicle, stages, lam_of, start)
+        message += f"; returning {which}"
+    extra = {"model": model, "step_m": float(grid.length / len(grid)), "warm_start": warm_start,
+             "lap_time_ocp_s": outcome.lap_time, "ipopt_iterations": iterations,
+             "ipopt_status": outcome.ipopt_status, "lap_time_start_s": start.lap_time, **timing}
+    if model == "load_transfer":
+        extra["ipopt_iterations_point_mass"] = stages[0].iterations
+        extra["lap_time_ocp_point_mass_s"] = stages[0].lap_time
+    result = make_result(track, vehicle, "mintime", lam, status=status, message=message,
+                         iterations=iterations, started=started, history=history, extra=extra)
+    result.extra["lap_time_sim_s"] = result.lap_time
+    # the lap simulation judges lines with the point mass's physics: only there is a line that
+    # re-simulates slower than the start a worse line (the load-transfer model may rightly
+    # prefer a line the point mass drives more slowly)
+    if model == "point_mass" and status == "converged" and result.lap_time >= start.lap_time:
+        return make_result(
+            track, vehicle, "mintime", start.lam, status="not_improved",
+            message=(f"IPOPT converged, but the line re-simulates in {result.lap_time:.3f} s, not "
+                     f"faster than the {warm_start} start ({start.lap_time:.3f} s); returning the "
+                     "start"),
+            iterations=iterations, started=started, history=history,
+            extra=dict(result.extra, lap_time_sim_s=start.lap_time))
+    return result
+
+
+def default_grid_step(track: Track, model: str) -> float:
+    """The optimization grid step used when none is given: 2 m (point mass) or 3 m (load
+    transfer) on circuits, scaled by the track kind's station spacing elsewhere (0.5 m and
+    0.75 m on Formula Student courses, whose corners are a few metres in radius). [m]"""
+    from lapsim.track.track import default_step
+
+    return DEFAULT_STEP[model] * default_step(track.kind) / default_step("circuit")
+
+
+def _check_options(track, model, step, warm_start, max_iter, tol) -> None:
+    if model not in MODELS:
+        raise LapsimError(f"mintime: model must be one of {', '.join(MODELS)}, got {model!r}")
+    if warm_start not in WARM_STARTS:
+        raise LapsimError(
+            f"mintime: warm_start must be one of {', '.join(WARM_STARTS)}, got {warm_start!r}")
+    def positive(value) -> bool:
+        return (isinstance(value, (int, float, np.integer, np.floating))
+                and not isinstance(value, bool) and bool(np.isfinite(value)) and value > 0)
+
+    if step is not None and not positive(step):
+        raise LapsimError(f"mintime: step must be > 0 m, got {step!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
+        raise LapsimError(f"mintime: max_iter must be an integer >= 0, got {max_iter!r}")
+    if not positive(tol):
+        raise LapsimError(f"mintime: tol must be > 0, got {tol!r}")
+    if not track.closed:
+        raise LapsimError(f"mintime: {track.name} is an open course; mintime needs a closed "
+                          "circuit (a flying lap)")
+
+
+# --- the grid, the warm start and mapping lines between the grid and the track's gates -------
+
+
+def _grid(track: Track, step: float) -> Track:
+    """The track resampled at ``step`` with its reference line smoothed, widths kept.
+
+    The optimal control model integrates the curvature of the reference line; where that is
+    noisy from station to station (real circuits: the racetrack-database lines jitter by a few
+    millimetres) the trapezoidal rule averages the noise away, and a line drawn as offsets
+    from the noisy reference would carry the jitter the model never saw. So the grid's
+    reference line is a Gaussian-smoothed copy (``SMOOTHING`` stations), with the widths
+    measured again to the same boundaries; lines move between it and the track's gates as
+    curves (:func:`_cut`), not as offsets.
+    """
+    from scipy.ndimage import gaussian_filter1d
+
+    from lapsim.errors import TrackError
+    from lapsim.track.path import Path
+    from lapsim.track.track import Track as TrackType
+
+    base = track if abs(track.length / len(track) - step) < 1e-6 * step else track.resampled(step)
+    x = gaussian_filter1d(base.x, SMOOTHING, mode="wrap")
+    y = gaussian_filter1d(base.y, SMOOTHING, mode="wrap")
+    points = np.column_stack([x, y])
+    try:
+        normal = Path.from_samples(x, y, True).normal
+        width_left = np.einsum("ij,ij->i", base.left_boundary - points, normal)
+        width_right = np.einsum("ij,ij->i", points - base.right_boundary, normal)
+        return TrackType(name=base.name, closed=True, step=base.step, x=x, y=y,
+                         width_left=width_left, width_right=width_right, source=base.source,
+                         kind=base.kind)
+    except TrackError:  # pragma: no cover - smoothing a valid track keeps it valid
+        _log.info("%s: the smoothed reference line is not a valid track; using it unsmoothed",
+                  track.name)
+        return base
+
+
+def _cut(track: Track, points: np.ndarray) -> np.ndarray:
+    """Where the closed curve through ``points`` crosses each gate of ``track``, as the
+    distance from the gate's left end. [m]
+
+    The curve is the periodic cubic spline through the points (what the lap simulation fits
+    through a line's points); crossings are found on a dense polyline of it, then made exact
+    on the spline by Newton steps, so a line moved onto other gates keeps its shape.
+    """
+    from scipy.spatial import cKDTree
+
+    from lapsim.track.geometry import distance_along_rays, fit_spline
+
+    spline = fit_spline(np.asarray(points, dtype=float), True)
+    period = spline.x[-1]
+    t_dense = np.linspace(0.0, period, max(int(period / CUT_STEP), 8), endpoint=False)
+    dense = spline(t_dense)
+    left = track.left_boundary
+    span = track.right_boundary - left
+    width = np.hypot(span[:, 0], span[:, 1])
+    direction = span / width[:, None]
+    distance = distance_along_rays(left, direction, dense, True)
+    bad = ~np.isfinite(distance)
+    if bad.any():  # pragma: no cover - a line inside the track crosses every gate
+        good = np.flatnonzero(~bad)
+        distance[bad] = np.interp(np.flatnonzero(bad), good, distance[good], period=len(track))
+    t = t_dense[cKDTree(dense).query(left + distance[:, None] * direction)[1]]
+
+    def cross(a, b):
+        return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+
+    for _ in range(3):
+        offset = spline(t % period) - left
+        slope = cross(spline(t % period, 1), direction)
+        t = t - cross(offset, direction) / np.where(np.abs(slope) > 1e-12, slope, 1e-12)
+    exact = np.einsum("ij,ij->i", spline(t % period) - left, direction)
+    # keep the polyline result where Newton wandered off (never seen on real lines)
+    distance = np.where(np.abs(exact - distance) < 2.0 * CUT_STEP, exact, distance)
+    return np.clip(distance, 0.0, width)
+
+
+def _guess_on_grid(track, grid, start, n_min, n_max):
+    """The start line (lambda per track gate) and its simulated lap, on the grid stations."""
+    from lapsim.optimize.ocp_models import Guess
+
+    offset = np.clip(grid.width_left - _cut(grid, track.gate_point(start.lam)), n_min, n_max)
+    s = grid.distance
+    ds = np.roll(s, -1) - np.roll(s, 1)
+    ds[0] += grid.length
+    ds[-1] += grid.length
+    slope = (np.roll(offset, -1) - np.roll(offset, 1)) / ds
+    heading = np.arctan2(slope, 1.0 - offset * grid.curvature)
+    # where each station's point lies along the simulated path (chord length, scaled)
+    points = np.column_stack([grid.x, grid.y]) + offset[:, None] * grid.normal
+    chords = np.hypot(*np.diff(np.vstack([points, points[:1]]), axis=0).T)
+    along = np.concatenate([[0.0], np.cumsum(chords)[:-1]]) * (start.path.length / chords.sum())
+    lap, period = start.lap, start.path.length
+
+    def at(values):
+        return np.interp(along, lap.distance, values, period=period)
+
+    return Guess(offset=offset, heading=heading, speed=at(lap.speed),
+                 accel_long=at(lap.accel_long), accel_lat=at(lap.accel_lat),
+                 curvature=at(lap.curvature))
+
+
+def _guess_from_point_mass(point_mass, grid, values):
+    """A :class:`~lapsim.optimize.ocp_models.Guess` from the point-mass solution.
+
+    The speeds are scaled by ``DOUBLE_TRACK_START``: the point mass corners a few per cent
+    faster than the double track can (its tyres share one ellipse, no yaw balance), and IPOPT
+    gets on faster from a start inside the limits than from one beyond them (on the
+    handling_track 81 iterations instead of 147, for the same lap time to 0.03 %).
+    """
+    from lapsim.optimize.ocp_models import Guess, resistance
+
+    v = values["v"]
+    factor = DOUBLE_TRACK_START
+    return Guess(offset=values["n"], heading=values["xi"], speed=factor * v,
+                 accel_long=factor**2 * (values["fx"] - resistance(point_mass, v))
+                 / point_mass.mass, accel_lat=factor**2 * values["ay"],
+                 curvature=values["ay"] / (v * v))
+
+
+def _to_track_lambda(track, grid, vehicle, margin, offset):
+    """Lambda per track gate of the line with ``offset`` at the grid stations."""
+    points = np.column_stack([grid.x, grid.y]) + np.asarray(offset)[:, None] * grid.normal
+    lam = _cut(track, points) / track.width
+    lam_left, lam_right = lambda_limits(track, vehicle, margin)
+    return np.clip(lam, lam_left, lam_right)
+
+
+def _best_line(track, vehicle, stages, lam_of, start):
+    """The fastest, by lap simulation, of the start line and of every stage's last and best
+    feasible iterate (the lap simulation's point-mass physics is the common yardstick)."""
+    from lapsim.simulate.lap import simulate_lap
+
+    candidates = []
+    for stage in stages:
+        candidates.append((f"the last iterate of the {stage.model} stage", stage.values))
+        if stage.best_values is not None:
+            candidates.append((f"the best feasible iterate of the {stage.model} stage "
+                               f"(iteration {stage.best_iteration})", stage.best_values))
+    best_name, best_lam, best_time = f"the {start.method} start", start.lam, start.lap_time
+    for name, values in candidates:
+        lam = lam_of(values)
+        try:
+            lap_time = simulate_lap(track, vehicle, line=np.clip(lam, 0.0, 1.0)).lap_time
+        except LapsimError:
+            continue
+        if lap_time < best_time:
+            best_name, best_lam, best_time = name, lam, lap_time
+    return best_lam, f"{best_name}, the fastest line found ({best_time:.3f} s simulated)"

@@ -1,0 +1,328 @@
+"""``mintime``: the optimal control line, its physics against the lap simulation's, failures."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from lapsim.errors import LapsimError
+from lapsim.io.vehicle_files import load_vehicle
+from lapsim.optimize import ocp_models as om
+from lapsim.optimize.api import optimize_line
+from lapsim.optimize.common import lambda_limits, lambda_to_offset, lateral_limits
+from lapsim.simulate import kernel
+from lapsim.simulate.params import pack_vehicle
+from lapsim.track.catalog import load_track
+from lapsim.track.track import Track
+from lapsim.vehicle import loads
+from tests.conftest import GRAVITY, point_mass_car
+
+CARS = ["formula", "fsae", "subaru-wrx-sti-2010", "tum-research-car"]
+
+
+def _ring(radius=50.0, half_width=5.0, stations=157) -> Track:
+    theta = np.linspace(0.0, 2.0 * np.pi, stations, endpoint=False)
+    return Track(
+        name="ring", closed=True, step=2.0 * np.pi * radius / stations,
+        x=radius * np.cos(theta), y=radius * np.sin(theta),
+        width_left=np.full(stations, half_width), width_right=np.full(stations, half_width),
+    )
+
+
+def _numeric(expr_fn, *args):
+    """Evaluate a model function (CasADi expressions) at numbers."""
+    symbols = [ca.SX.sym(f"a{i}") for i in range(len(args))]
+    out = expr_fn(*symbols)
+    outs = list(out) if isinstance(out, (list, tuple)) else [out]
+    values = ca.Function("f", symbols, outs).call([float(a) for a in args])
+    return [float(v) for v in values]
+
+
+# --- the point-mass physics equals the kernel's --------------------------------------------
+
+
+@pytest.mark.parametrize("name", CARS)
+def test_point_mass_forces_equal_the_kernel(name):
+    car = load_vehicle(name)
+    pm = om.PointMass.from_vehicle(car)
+    p = pm.params
+    for v, kappa in [(8.0, 0.05), (25.0, 0.01), (45.0, -0.004), (60.0, 0.0015), (30.0, 0.0)]:
+        ay = v * v * kappa
+        front, rear = _numeric(lambda s: om.axle_loads(pm, s), v)
+        assert (front, rear) == pytest.approx(kernel.axle_loads(p, v), rel=1e-12)
+        assert _numeric(lambda s: om.resistance(pm, s), v)[0] == pytest.approx(
+            kernel.resistance(p, v), rel=1e-12)
+        cap = _numeric(lambda s, a: om.lateral_capacity(pm, s, a), v, ay)[0]
+        assert cap == pytest.approx(kernel.lateral_capacity(p, v, abs(ay), 1.0), rel=1e-12)
+        assert _numeric(lambda s, a: om.lateral_capacity(pm, s, a), v, -ay)[0] == pytest.approx(cap)
+        ellipse = kernel.ellipse_factor(pm.mass * abs(ay), cap)
+        # the ellipse constraint is active exactly at the kernel's ellipse factor
+        assert _numeric(lambda s, a, e: om.ellipse_constraint(pm, s, a, e), v, ay,
+                        ellipse)[0] == pytest.approx(0.0, abs=1e-9)
+
+        def worst(fx):  # largest longitudinal constraint value at force fx
+            return max(_numeric(lambda s, f, e: om.longitudinal_constraints(pm, s, f, e),
+                                v, fx, ellipse))
+
+        brake = min(kernel.brake_capacity(p, v, kappa, 1.0), pm.brake_force)
+        traction = kernel.traction_capacity(p, v, kappa, 1.0)
+        if brake > 1.0:
+            assert worst(-brake * (1 - 1e-6)) <= 0.0
+            if brake < pm.brake_force * (1 - 1e-9):  # else the variable's bound limits it
+                assert worst(-brake * (1 + 1e-4)) > 0.0
+        if traction > 1.0:
+            assert worst(traction * (1 - 1e-6)) <= 0.0 < worst(traction * (1 + 1e-4))
+
+
+@pytest.mark.parametrize("name", CARS)
+def test_drive_force_envelope_is_the_kernels_best_gear_force(name):
+    pv = pack_vehicle(load_vehicle(name))
+    p = pv.params
+    speed, force = om.drive_force_envelope(pv)
+    assert speed[-1] == pytest.approx(p[kernel.P_SPEED_CAP])
+    for v, f in zip(speed[5:-1:7], force[5:-1:7], strict=True):
+        g = kernel.best_gear(p, v, pv.ratios, pv.curve_speed, pv.curve_torque)
+        expected = kernel._gear_force(p, v, pv.ratios[g], g == 0, pv.curve_speed, pv.curve_torque)
+        assert f == pytest.approx(expected, rel=1e-9)
+    pm = om.PointMass.from_vehicle(load_vehicle(name))
+    spline = _numeric(pm.drive_force, float(speed[len(speed) // 2]))[0]
+    assert spline == pytest.approx(force[len(speed) // 2], rel=2e-3)
+
+
+def test_grip_factor_against_speed_follows_the_kernels():
+    car = load_vehicle("subaru-wrx-sti-2010")  # the one preset with a pressure/speed surface
+    pm = om.PointMass.from_vehicle(car)
+    assert not pm.constant_grip
+    for v in (5.0, 22.25, 40.0, 61.5):
+        expected = kernel.grip_factor(v, pm.grip_speed, pm.grip_value)
+        assert _numeric(pm.grip_factor, v)[0] == pytest.approx(expected, rel=1e-4)
+    assert om.PointMass.from_vehicle(load_vehicle("formula")).grip_factor(30.0) == 1.0
+
+
+def test_research_car_drive_force_is_tums_limit():
+    pm = om.PointMass.from_vehicle(load_vehicle("tum-research-car"))
+    v = pm.envelope_speed[1:]
+    expected = np.minimum(7000.0, 230e3 / v)
+    assert np.allclose(pm.envelope_force[1:], expected, rtol=5e-4)
+    assert pm.speed_cap == pytest.approx(70.0)
+
+
+# --- the load-transfer model's pieces ----------------------------------------------------------
+
+
+def test_wheel_loads_are_weight_downforce_and_the_kernels_load_transfer():
+    car = load_vehicle("tum-research-car")
+    model = om.DoubleTrack.from_vehicle(car)
+    p = model.pm.params
+    ch = car.chassis
+    for v, ax, ay in [(20.0, -8.0, 5.0), (50.0, 3.0, -12.0), (65.0, 0.0, 0.0)]:
+        fl, fr, rl, rr = _numeric(lambda *a: model.wheel_loads(*a), v, ax, ay)
+        front, rear = kernel.axle_loads(p, v)
+        shift = loads.longitudinal_load_transfer(car.mass, ax, ch.cg_height, ch.wheelbase)
+        assert fl + fr == pytest.approx(front - shift)
+        assert rl + rr == pytest.approx(rear + shift)
+        roll_f = loads.lateral_load_transfer(car.mass, ay, ch.cg_height, ch.track_front,
+                                             ch.lateral_transfer_front)
+        roll_r = loads.lateral_load_transfer(car.mass, ay, ch.cg_height, ch.track_rear,
+                                             1.0 - ch.lateral_transfer_front)
+        assert fr - fl == pytest.approx(2.0 * math.copysign(roll_f, ay))  # left turn: load right
+        assert rr - rl == pytest.approx(2.0 * math.copysign(roll_r, ay))
+
+
+def test_magic_formula_peak_is_tums_load_dependent_friction():
+    car = load_vehicle("tum-research-car")
+    model = om.DoubleTrack.from_vehicle(car)
+    mu_ref = car.tire.mu_lat
+    for load in (1500.0, 3000.0, 6000.0):
+        peak = _numeric(lambda f: om.tire_mu(model.pm, mu_ref, f) * f, load)[0]
+        assert peak == pytest.approx(1.0 * load * (1.0 - 0.1 * load / 3000.0), rel=1e-12)
+        slips = np.linspace(0.0, 0.3, 3001)
+        forces = [_numeric(lambda a: om.magic_formula(a, peak, 10.0, 2.5, 1.0), a)[0]
+                  for a in slips[::10]]
+        assert max(forces) == pytest.approx(peak, rel=1e-4)
+    for ratio in (0.1, 0.5, 0.9):
+        slip = om._magic_formula_slip(np.array([ratio]), 10.0, 2.5, 1.0)[0]
+        assert _numeric(lambda a: om.magic_formula(a, 1.0, 10.0, 2.5, 1.0), slip)[0] == (
+            pytest.approx(ratio, rel=1e-9))
+
+
+def test_the_vehicle_fields_of_the_load_transfer_model_are_validated():
+    from lapsim.errors import ConfigError
+
+    car = load_vehicle("tum-research-car", ["chassis.yaw_inertia=1.5e3 kg*m^2"])
+    assert car.chassis.yaw_inertia == 1500.0 and car.chassis.steer_max == 0.35
+    with pytest.raises(ConfigError, match="tire.magic_formula.E must be between -20 and 1"):
+        load_vehicle("tum-research-car", ["tire.magic_formula.E=1.5"])
+    with pytest.raises(ConfigError, match="chassis.yaw_inertia must be > 0"):
+        load_vehicle("tum-research-car", ["chassis.yaw_inertia=-3"])
+
+
+def test_research_car_and_its_dump_load_without_pint(tmp_path):
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent(f"""
+        import sys
+        from lapsim.io.vehicle_files import dump_vehicle_toml, load_vehicle
+        car = load_vehicle("tum-research-car")
+        path = {str(tmp_path / "car.toml")!r}
+        open(path, "w").write(dump_vehicle_toml(car))
+        print(load_vehicle(path) == car, "pint" in sys.modules)
+        """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["True", "False"]
+
+
+def test_load_transfer_model_names_the_missing_vehicle_keys():
+    with pytest.raises(LapsimError, match="chassis.yaw_inertia and tire.magic_formula"):
+        optimize_line(_ring(), load_vehicle("formula"), "mintime", model="load_transfer")
+
+
+# --- known optima ----------------------------------------------------------------------------
+
+
+def test_on_a_ring_the_point_mass_line_hugs_the_inner_edge():
+    ring = _ring()
+    car = point_mass_car()  # no aero, constant friction, power to spare
+    result = optimize_line(ring, car, "mintime")  # from the mincurv line, the outer edge
+    assert result.success, result.message
+    offset = lambda_to_offset(ring, result.lam)
+    inner = lateral_limits(ring, car)[1]
+    assert np.all(offset > inner - 0.01)
+    radius = 50.0 - inner[0]
+    expected = 2 * math.pi * math.sqrt(radius / (1.2 * GRAVITY))  # v = sqrt(mu g R)
+    assert result.extra["lap_time_ocp_s"] == pytest.approx(expected, rel=2e-3)
+    assert result.lap_time == pytest.approx(expected, rel=2e-3)
+
+
+def test_on_a_ring_the_load_transfer_line_hugs_the_inner_edge_a_little_slower():
+    ring = _ring()
+    car = load_vehicle("tum-research-car")
+    point_mass = optimize_line(ring, car, "mintime", warm_start="centerline")
+    result = optimize_line(ring, car, "mintime", warm_start="centerline", model="load_transfer")
+    assert result.success, result.message
+    offset = lambda_to_offset(ring, result.lam)
+    assert np.all(offset > lateral_limits(ring, car)[1] - 0.02)
+    assert result.extra["model"] == "load_transfer"
+    assert 0 < result.extra["ipopt_iterations_point_mass"] < result.iterations
+    assert len(result.history) == result.iterations + 2  # each stage records its start too
+    # the lateral transfer (roll stiffness shared 50/50, weight 47/53) and the drive force
+    # against drag and rolling resistance cost the double track a little grip on the circle
+    ocp, ocp_point_mass = result.extra["lap_time_ocp_s"], point_mass.extra["lap_time_ocp_s"]
+    assert ocp_point_mass < ocp < 1.03 * ocp_point_mass
+
+
+@pytest.fixture(scope="module")
+def berlin():
+    track = load_track("berlin_2018")
+    car = load_vehicle("tum-research-car")  # no shift time, no throttle lag
+    return track, car, optimize_line(track, car, "mintime")
+
+
+def test_mintime_beats_mincurv_beats_centerline(berlin):
+    track, car, result = berlin
+    assert result.success, result.message
+    mincurv = optimize_line(track, car, "mincurv")
+    centerline = optimize_line(track, car, "centerline")
+    assert result.lap_time < mincurv.lap_time < centerline.lap_time
+    assert result.extra["lap_time_start_s"] == pytest.approx(mincurv.lap_time)
+
+
+def test_point_mass_lap_time_agrees_with_the_lap_simulation(berlin):
+    _, _, result = berlin
+    ocp, sim = result.extra["lap_time_ocp_s"], result.extra["lap_time_sim_s"]
+    assert sim == pytest.approx(result.lap_time)
+    assert abs(sim / ocp - 1.0) < 0.01
+    assert result.extra["model"] == "point_mass"
+    assert result.extra["ipopt_iterations"] == result.iterations > 0
+    assert result.extra["ipopt_status"] == "Solve_Succeeded"
+    assert len(result.history) == result.iterations + 1  # the start and every iteration
+
+
+def test_line_stays_inside_the_track_minus_the_half_width(berlin):
+    track, car, result = berlin
+    lam_left, lam_right = lambda_limits(track, car)
+    assert np.all(result.lam >= lam_left - 1e-9) and np.all(result.lam <= lam_right + 1e-9)
+    # the driven path between the gates too, measured along the nearest station's normal,
+    # which on the tightest corners errs by a few centimetres
+    n_min, n_max = lateral_limits(track, car)
+    points = np.column_stack([result.path.x, result.path.y])
+    centre = np.column_stack([track.x, track.y])
+    nearest = np.argmin(((points[:, None, :] - centre[None, ::1, :]) ** 2).sum(-1), axis=1)
+    offset = np.einsum("ij,ij->i", points - centre[nearest], track.normal[nearest])
+    assert np.all(offset <= n_max[nearest] + 0.1) and np.all(offset >= n_min[nearest] - 0.1)
+
+
+@pytest.mark.slow
+def test_load_transfer_model_on_berlin():
+    track, car = load_track("berlin_2018"), load_vehicle("tum-research-car")
+    margin = 0.7  # TUM's width_opt = 3.4 m: the 2.0 m car plus 0.7 m each side
+    point_mass = optimize_line(track, car, "mintime", margin=margin)
+    result = optimize_line(track, car, "mintime", margin=margin, model="load_transfer")
+    assert result.success, result.message
+    assert result.extra["step_m"] == pytest.approx(3.0, rel=0.01)
+    lam_left, lam_right = lambda_limits(track, car, margin)
+    assert np.all(result.lam >= lam_left - 1e-9) and np.all(result.lam <= lam_right + 1e-9)
+    ocp = result.extra["lap_time_ocp_s"]
+    # slower than the point mass (the same grip, shared by four tyres with yaw balance), and
+    # near TUM's 85.8 s for its double-track model of this car (see benchmarks/bench_mintime)
+    assert point_mass.extra["lap_time_ocp_s"] < ocp < 1.05 * 85.8
+
+
+# --- stopping early ----------------------------------------------------------------------------
+
+
+def test_iteration_limit_returns_a_usable_line():
+    track, car = load_track("modena_2019"), load_vehicle("tum-research-car")
+    result = optimize_line(track, car, "mintime", warm_start="centerline", max_iter=3)
+    assert not result.success
+    assert result.status == "max_iterations"
+    assert "iteration limit" in result.message and "returning" in result.message
+    assert np.all((result.lam >= 0) & (result.lam <= 1))
+    assert np.isfinite(result.lap_time)
+    assert result.lap_time <= result.extra["lap_time_start_s"] + 1e-9
+
+
+@pytest.mark.parametrize("how", ["raise", "signal"])
+def test_ctrl_c_ends_in_status_interrupted_with_the_best_line(how):
+    track, car = load_track("modena_2019"), load_vehicle("tum-research-car")
+    seen = []
+
+    def progress(info):
+        seen.append(info)
+        if info["iteration"] == 4:
+            if how == "raise":
+                raise KeyboardInterrupt
+            os.kill(os.getpid(), signal.SIGINT)
+
+    result = optimize_line(track, car, "mintime", warm_start="centerline", progress=progress)
+    assert result.status == "interrupted" and not result.success
+    assert "interrupted" in result.message
+    assert [info["iteration"] for info in seen] == list(range(5))
+    assert {"lap_time", "infeasibility", "message"} <= set(seen[0])
+    assert np.isfinite(result.lap_time)
+    assert result.lap_time <= result.extra["lap_time_start_s"] + 1e-9
+
+
+# --- options -------------------------------------------------------------------------------
+
+
+def test_bad_options_are_errors_that_name_them():
+    ring = _ring()
+    car = point_mass_car()
+    with pytest.raises(LapsimError, match="model must be one of point_mass, load_transfer"):
+        optimize_line(ring, car, "mintime", model="bicycle")
+    with pytest.raises(LapsimError, match="warm_start"):
+        optimize_line(ring, car, "mintime", warm_start="gates")
+    with pytest.raises(LapsimError, match="step must be > 0"):
+        optimize_line(ring, car, "mintime", step=-1.0)
+    with pytest.raises(LapsimError, match="unexpected keyword argument"):
+        optimize_line(ring, car, "mintime", iterations=3)
+    with pytest.raises(LapsimError, match="open course"):
+        optimize_line(load_track("acceleration"), load_vehicle("fsae"), "mintime")
