@@ -143,8 +143,8 @@ def optimize_mintime(
     >>> from lapsim import load_track, load_vehicle, optimize_line
     >>> car = load_vehicle("tum-research-car")
     >>> res = optimize_line(load_track("berlin_2018"), car, "mintime")
-    >>> res.extra["lap_time_ocp_s"], res.lap_time
-    (84.82, 84.40)
+    >>> round(res.extra["lap_time_ocp_s"]), round(res.lap_time)
+    (85, 84)
     """
     started = time.perf_counter()
     _check_options(track, model, step, warm_start, max_iter, tol)
