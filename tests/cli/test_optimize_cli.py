@@ -55,3 +55,22 @@ def test_optimize_bad_input(extra, needle, tmp_path, monkeypatch, capsys):
     assert code == 2
     assert needle in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_optimize_all_methods_writes_a_comparison(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "all"
+    code, stdout, err = run_inprocess(
+        monkeypatch, capsys, "optimize", "--track", "fsg", "--car", "fsae", "--method", "all",
+        "--out", str(out), "--no-plots",
+    )
+    assert code == 0, err
+    table = pd.read_csv(out / "comparison.csv")
+    assert list(table["method"]) == ["centerline", "shortest", "mincurv", "gates", "mintime"]
+    times = dict(zip(table["method"], table["lap_time_s"]))
+    assert times["mincurv"] < times["centerline"]
+    assert times["gates"] < times["mincurv"]
+    assert times["mintime"] == min(times.values())
+    gates = json.loads((out / "gates" / "summary.json").read_text())
+    assert gates["local_minima"] and all("lap_time_s" in m for m in gates["local_minima"])
+    for method in times:
+        assert (out / method / "line.csv").is_file()
