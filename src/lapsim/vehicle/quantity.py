@@ -1,0 +1,208 @@
+"""Shared pydantic plumbing of the vehicle models: physical fields with units and ranges.
+
+:func:`Quantity`, :func:`QuantityList` and :func:`QuantityPair` declare a field in its SI unit
+with a plausible range; a bare number is taken as SI, a string may carry a unit
+(``"7000 rpm"``). :class:`_Model` is the frozen, strict base of every vehicle model. Used by
+:mod:`lapsim.vehicle.config`, :mod:`lapsim.vehicle.grip_surface` and
+:mod:`lapsim.vehicle.engine_curve`; the public names are re-exported by
+:mod:`lapsim.vehicle.config`.
+"""
+
+import math
+from collections.abc import Sequence
+from typing import Annotated, Any
+
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field
+from pydantic_core import PydanticCustomError
+
+from lapsim.errors import ConfigError
+from lapsim.units import is_bare_number, to_si, unit_factor
+
+__all__ = ["Quantity", "QuantityList", "QuantityPair"]
+
+
+def _fail(message: str, key: str = "") -> PydanticCustomError:
+    """An error for pydantic; ``key`` extends the location (e.g. "pressure" inside Tire)."""
+    return PydanticCustomError("lapsim", "{message}", {"message": message, "key": key})
+
+
+def _num(x: float) -> str:
+    """A number for messages: up to 6 significant digits, no exponent for ordinary sizes."""
+    if isinstance(x, float) and x.is_integer() and abs(x) < 1e15:
+        return str(int(x))
+    text = f"{x:.6g}"
+    return text
+
+
+def _about(x: float) -> str:
+    """A number rounded to 3 significant digits, for "about ... rpm"."""
+    if x == 0 or not math.isfinite(x):
+        return _num(x)
+    digits = 2 - int(math.floor(math.log10(abs(x))))
+    return _num(float(round(x, digits)))
+
+
+_HINT_NAMES = {"%": "percent", "ms": "milliseconds", "mm": "millimetres", "in": "inches"}
+
+
+class _QuantitySpec:
+    """Unit, range and unit hints of one physical field; validates one input value."""
+
+    def __init__(self, unit, gt, ge, lt, le, display, hints):
+        self.unit = unit
+        self.low, self.low_open = (gt, True) if gt is not None else (ge, False)
+        self.high, self.high_open = (lt, True) if lt is not None else (le, False)
+        self.display = display or unit
+        self.hints = tuple(hints)
+
+    def in_range(self, x: float) -> bool:
+        if self.low is not None and (x <= self.low if self.low_open else x < self.low):
+            return False
+        if self.high is not None and (x >= self.high if self.high_open else x > self.high):
+            return False
+        return True
+
+    def unit_text(self) -> str:
+        return "" if self.unit == "1" else f" {self.unit}"
+
+    def range_text(self) -> str:
+        lo, hi, u = self.low, self.high, self.unit_text()
+        if lo is not None and hi is not None and not (self.low_open or self.high_open):
+            text = f"between {_num(lo)} and {_num(hi)}{u}"
+        else:
+            parts = []
+            if lo is not None:
+                parts.append(f"{'>' if self.low_open else '>='} {_num(lo)}")
+            if hi is not None:
+                parts.append(f"{'<' if self.high_open else '<='} {_num(hi)}")
+            text = " and ".join(parts) + u
+        if self.display != self.unit and lo is not None and hi is not None:
+            lo_d = _about(lo / unit_factor(self.display, self.unit))
+            hi_d = _about(hi / unit_factor(self.display, self.unit))
+            text += f" (about {lo_d} to {hi_d} {self.display})"
+        return text
+
+    def __call__(self, value: Any, allow_none: bool = False) -> float | None:
+        if value is None and allow_none:
+            return None
+        try:
+            x = to_si(value, self.unit, where="")
+        except ConfigError as exc:
+            raise _fail(str(exc)) from None
+        if self.in_range(x):
+            return x
+        shown = repr(value) if isinstance(value, str) else _num(float(value))
+        message = f"must be {self.range_text()}, got {shown}"
+        if not is_bare_number(value):
+            message += f" (= {_num(x)}{self.unit_text()})"
+        else:
+            for hint in self.hints:
+                if self.in_range(x * unit_factor(hint, self.unit)):
+                    bare = str(value).strip()
+                    name = _HINT_NAMES.get(hint, hint)
+                    message += f"; write '{bare} {hint}' for {name}"
+                    break
+        raise _fail(message)
+
+
+def _extra(spec: _QuantitySpec, shape: str, description: str | None) -> Any:
+    return Field(
+        description=description,
+        json_schema_extra={"unit": spec.unit, "display_unit": spec.display, "shape": shape},
+    )
+
+
+def Quantity(  # noqa: N802  (used like a type)
+    unit: str,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    display: str | None = None,
+    hints: Sequence[str] = (),
+    optional: bool = False,
+    description: str | None = None,
+) -> Any:
+    """Annotated float type of a physical field stored in the SI unit ``unit``.
+
+    Parameters
+    ----------
+    unit : str
+        SI unit of the stored value (``"1"`` for dimensionless).
+    gt, ge, lt, le : float, optional
+        Plausible range in SI (exclusive or inclusive bounds).
+    display : str, optional
+        Unit used to show the value to people (files written by lapsim, range hints), e.g.
+        ``"rpm"`` for ``"rad/s"``.
+    hints : sequence of str
+        Units suggested when a bare number is out of range but would be in range in that unit.
+    optional : bool, default False
+        Accept None (field "not set").
+    description : str, optional
+        Field description for the JSON schema.
+
+    Returns
+    -------
+    typing.Annotated
+        ``Annotated[float, BeforeValidator(...), Field(json_schema_extra={"unit": unit, ...})]``.
+    """
+    spec = _QuantitySpec(unit, gt, ge, lt, le, display, hints)
+    if optional:
+        return Annotated[
+            float | None, BeforeValidator(lambda v: spec(v, True)), _extra(spec, "scalar", description)
+        ]
+    return Annotated[float, BeforeValidator(spec), _extra(spec, "scalar", description)]
+
+
+def _spec(unit: str, gt=None, ge=None, lt=None, le=None, display=None, hints=()) -> _QuantitySpec:
+    return _QuantitySpec(unit, gt, ge, lt, le, display, hints)
+
+
+def QuantityList(unit: str, *, optional: bool = False, description: str | None = None,  # noqa: N802
+                 **bounds: Any) -> Any:
+    """Annotated tuple-of-floats type, a list of values in ``unit``.
+
+    ``bounds`` are the keywords of :func:`Quantity` (``gt``, ``ge``, ``lt``, ``le``,
+    ``display``, ``hints``) and apply to every item.
+    """
+    spec = _spec(unit, **bounds)
+    item = Annotated[float, BeforeValidator(spec)]
+    base = tuple[item, ...] | None if optional else tuple[item, ...]
+    return Annotated[base, _extra(spec, "list", description)]
+
+
+def _ordered_pair(pair: tuple[float, float]) -> tuple[float, float]:
+    if not pair[0] < pair[1]:
+        raise _fail(f"must be [low, high] with low < high, got [{_num(pair[0])}, {_num(pair[1])}]")
+    return pair
+
+
+def QuantityPair(unit: str, *, description: str | None = None, **bounds: Any) -> Any:  # noqa: N802
+    """Annotated ``(low, high)`` type in ``unit`` with low < high; ``bounds`` as in :func:`Quantity`."""
+    spec = _spec(unit, **bounds)
+    item = Annotated[float, BeforeValidator(spec)]
+    return Annotated[
+        tuple[item, item], AfterValidator(_ordered_pair), _extra(spec, "pair", description)
+    ]
+
+
+_Fraction = _QuantitySpec("1", None, None, None, None, None, ())
+_Matrix = Annotated[
+    tuple[tuple[Annotated[float, BeforeValidator(_Fraction)], ...], ...],
+    Field(json_schema_extra={"unit": "1", "display_unit": "1", "shape": "matrix"}),
+]
+_Ratio = Quantity("1", gt=0, le=50)
+
+# Common ranges: speeds of rotation in rpm for people, pressures in psi.
+_ROTATION = {"display": "rpm", "hints": ("rpm",)}
+_PRESSURE = {"display": "psi", "hints": ("psi", "bar", "kPa")}
+_LENGTH_HINTS = {"hints": ("mm", "in")}
+
+
+def _strictly_increasing(values: Sequence[float]) -> bool:
+    return all(b > a for a, b in zip(values, values[1:], strict=False))
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
