@@ -313,7 +313,7 @@ def _ellipse_at(p, speed, curvature, gfac):
     return ellipse_factor(p[P_MASS] * accel_lat, capacity)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _longitudinal_grip(p, speed, curvature, gfac):
     """Axle loads, resistance and the longitudinal friction left by the ellipse per axle.
 
@@ -421,7 +421,7 @@ def _braking_ahead(back, seg, start, speed, distance, closed):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def drive_step(p, v, t_del, dt_prev, kappa, ds, v_back_next, ratio, first, shifting,
                curve_speed, curve_torque, grip_speed, grip_value):
     """One step of the forward pass, once the gear for it is chosen.
@@ -575,11 +575,6 @@ def _forward_lap(
             forced = False
             up_ok = last_dir >= 0 or since_shift >= hold
             down_ok = last_dir <= 0 or since_shift >= hold
-            # an up-shift pays only if the car keeps accelerating for a while after it
-            if gear + 1 < n_gears and up_ok:
-                up_ok = not _braking_ahead(
-                    back, seg, j, v, UPSHIFT_LOOKAHEAD * v * p[P_SHIFT_TIME], closed
-                )
             if gear + 1 < n_gears and up_ok:
                 if w_cur >= rev * (1.0 - 1e-6):
                     target = gear + 1  # on the limiter: up, unless that reverses a fresh shift
@@ -589,6 +584,13 @@ def _forward_lap(
                     if f_up > f_best:
                         target = gear + 1
                         f_best = f_up
+                # an up-shift pays only if the car keeps accelerating for a while after it
+                if target > gear and _braking_ahead(
+                    back, seg, j, v, UPSHIFT_LOOKAHEAD * v * p[P_SHIFT_TIME], closed
+                ):
+                    target = gear
+                    forced = False
+                    f_best = f_cur * (1.0 + hyst)
             if gear > 0 and not forced and down_ok:
                 w_down = v / radius * ratios[gear - 1]
                 if w_cur < p[P_IDLE]:
@@ -643,6 +645,29 @@ def _forward_lap(
     state[8] = dt_prev
     state[9] = status
     return False
+
+
+@njit(cache=True)
+def time_and_accel(speed, dt, seg, closed):
+    """Time at each point (from dt per segment) and the longitudinal acceleration per segment.
+
+    Returns ``(time, accel_long)``; for an open path the last point repeats the last segment's
+    acceleration. [s], [m s^-2]
+    """
+    n = speed.shape[0]
+    time = np.empty(n)
+    accel = np.empty(n)
+    t = 0.0
+    for i in range(n):
+        time[i] = t
+        t += dt[i]
+        if i + 1 < n:
+            accel[i] = (speed[i + 1] ** 2 - speed[i] ** 2) / (2.0 * seg[i])
+        elif closed:
+            accel[i] = (speed[0] ** 2 - speed[i] ** 2) / (2.0 * seg[i])
+        else:
+            accel[i] = accel[i - 1] if n > 1 else 0.0
+    return time, accel
 
 
 @njit(cache=True)

@@ -119,21 +119,21 @@ def simulate_lap(
 def _build_result(path, vehicle, name, sectors, bound, speed, gear, engine, throttle, brake,
                   limit, shift_dir, shift_elapsed, torque, dt, passes, seg) -> LapResult:
     n = speed.shape[0]
-    time = np.concatenate(([0.0], np.cumsum(dt[:-1]))) if n > 1 else np.zeros(1)
+    time, accel_long = kernel.time_and_accel(speed, dt, seg, bool(path.closed))
     lap_time = float(dt.sum())
     length = float(path.length)
     distance = np.asarray(path.distance, dtype=float)
-    if path.closed:
-        v_next = np.roll(speed, -1)
-        accel_long = (v_next**2 - speed**2) / (2.0 * seg)
-    else:
-        accel_long = np.empty(n)
-        accel_long[:-1] = (speed[1:] ** 2 - speed[:-1] ** 2) / (2.0 * seg[:-1])
-        accel_long[-1] = accel_long[-2]
-    d_ext = np.append(distance, length) if path.closed else distance
-    t_ext = np.append(time, lap_time) if path.closed else time
-    marks = np.interp(np.linspace(0.0, length, sectors + 1), d_ext, t_ext)
+    # sector boundaries: time at equal shares of the length (the lap ends at ``length``)
+    marks = np.empty(sectors + 1)
+    marks[0] = 0.0
     marks[-1] = lap_time
+    if sectors > 1:
+        at = np.linspace(0.0, length, sectors + 1)[1:-1]
+        k = np.clip(np.searchsorted(distance, at, side="right") - 1, 0, n - 1)
+        nxt_d = np.where(k + 1 < n, distance[np.minimum(k + 1, n - 1)], length)
+        nxt_t = np.where(k + 1 < n, time[np.minimum(k + 1, n - 1)], lap_time)
+        frac = (at - distance[k]) / np.maximum(nxt_d - distance[k], 1e-12)
+        marks[1:-1] = time[k] + frac * (nxt_t - time[k])
     curvature = np.asarray(path.curvature, dtype=float)
     return LapResult(
         distance=distance,
@@ -144,12 +144,10 @@ def _build_result(path, vehicle, name, sectors, bound, speed, gear, engine, thro
         speed=speed,
         speed_bound=bound,
         accel_long=accel_long,
-        accel_lat=speed**2 * curvature,
         gear=gear + 1,
         engine_speed=engine,
         throttle=throttle,
         brake=brake,
-        steering=np.arctan(vehicle.chassis.wheelbase * curvature),
         limit=limit,
         shift=shift_dir,
         shift_elapsed=shift_elapsed,
@@ -158,6 +156,7 @@ def _build_result(path, vehicle, name, sectors, bound, speed, gear, engine, thro
         sector_times=tuple(float(t) for t in np.diff(marks)),
         length=length,
         closed=bool(path.closed),
+        wheelbase=float(vehicle.chassis.wheelbase),
         track=name,
         vehicle=vehicle.name,
         passes=int(passes),

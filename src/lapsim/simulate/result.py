@@ -37,12 +37,10 @@ class LapResult:
     speed: np.ndarray  # [m/s]
     speed_bound: np.ndarray  # [m/s] vehicle-dynamics bound (steady cornering, capped at top speed)
     accel_long: np.ndarray  # [m/s^2]
-    accel_lat: np.ndarray  # [m/s^2], > 0 to the left
     gear: np.ndarray  # [-] 1 = first gear
     engine_speed: np.ndarray  # [rad/s]
     throttle: np.ndarray  # [-] 0..1, share of the full-load torque at this engine speed
     brake: np.ndarray  # [-] 0..1, share of the maximum brake force
-    steering: np.ndarray  # [rad] kinematic road-wheel angle atan(L kappa)
     limit: np.ndarray  # [-] code into LIMIT_NAMES
     shift: np.ndarray  # [-] +1 up-shift in progress, -1 down-shift, 0 none
     shift_elapsed: np.ndarray  # [s] time since the shift in progress began
@@ -51,6 +49,7 @@ class LapResult:
     sector_times: tuple[float, ...]  # [s]
     length: float  # [m]
     closed: bool
+    wheelbase: float  # [m], for the kinematic steering angle
     track: str = ""
     vehicle: str = ""
     passes: int = 1  # forward passes needed for the flying lap to repeat
@@ -65,6 +64,16 @@ class LapResult:
     def limit_names(self) -> list[str]:
         """What limits the car at each point, as words."""
         return [LIMIT_NAMES[c] for c in self.limit]
+
+    @property
+    def accel_lat(self) -> np.ndarray:
+        """Lateral acceleration v^2 kappa, positive to the left. [m s^-2]"""
+        return self.speed**2 * self.curvature
+
+    @property
+    def steering(self) -> np.ndarray:
+        """Kinematic road-wheel steering angle atan(L kappa), positive to the left. [rad]"""
+        return np.arctan(self.wheelbase * self.curvature)
 
     @property
     def rpm(self) -> np.ndarray:

@@ -15,7 +15,7 @@ from __future__ import annotations
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def brake_force_limit(max_force, bias_front, mu_front, mu_rear, load_front, load_rear,
                       resistance, h_over_l):
     """Largest total brake force before either axle locks or the brakes run out.

@@ -99,7 +99,7 @@ def wheel_force(engine_torque_value, overall_ratio, efficiency, wheel_radius):
     return engine_torque_value * overall_ratio * efficiency / wheel_radius
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def traction_limit(driven, mu_front, mu_rear, load_front, load_rear, resistance, h_over_l):
     """Largest drive force the driven axle can put down, with longitudinal load transfer.
 
