@@ -32,7 +32,12 @@ from numba import njit
 
 from lapsim.vehicle.aero import downforce, drag_force
 from lapsim.vehicle.brakes import brake_force_limit
-from lapsim.vehicle.powertrain import engine_torque, traction_limit, wheel_force
+from lapsim.vehicle.powertrain import (
+    engine_speed_from_road_speed,
+    engine_torque,
+    traction_limit,
+    wheel_force,
+)
 from lapsim.vehicle.tire import ellipse_factor
 
 # Layout of the parameter vector (all SI).
@@ -130,10 +135,16 @@ def axle_loads(p, speed):
 
 
 @njit(cache=True)
+def _resistance_on(p, speed, front, rear):
+    """Drag plus rolling resistance with the axle loads already known. [N]"""
+    return drag_force(speed, p[P_DRAG_AREA], p[P_AIR_DENSITY]) + p[P_ROLLING] * (front + rear)
+
+
+@njit(cache=True)
 def resistance(p, speed):
     """Drag plus rolling resistance. [N]"""
     front, rear = axle_loads(p, speed)
-    return drag_force(speed, p[P_DRAG_AREA], p[P_AIR_DENSITY]) + p[P_ROLLING] * (front + rear)
+    return _resistance_on(p, speed, front, rear)
 
 
 @njit(cache=True)
@@ -321,7 +332,7 @@ def _longitudinal_grip(p, speed, curvature, gfac):
     """
     e = _ellipse_at(p, speed, curvature, gfac)
     front, rear = axle_loads(p, speed)
-    res = drag_force(speed, p[P_DRAG_AREA], p[P_AIR_DENSITY]) + p[P_ROLLING] * (front + rear)
+    res = _resistance_on(p, speed, front, rear)
     mu_f = e * _tire_mu(p, p[P_MU_LONG] * gfac, 0.5 * front)
     mu_r = e * _tire_mu(p, p[P_MU_LONG] * gfac, 0.5 * rear)
     return front, rear, res, mu_f, mu_r
@@ -372,7 +383,7 @@ def backward_pass(p, curvature, seg, bound, closed, grip_speed, grip_value):
 @njit(cache=True)
 def _gear_force(p, speed, ratio, first, curve_speed, curve_torque):
     """Full-load drive force in one gear; 0 at or above the rev limit or below idle."""
-    w = speed / p[P_WHEEL_RADIUS] * ratio
+    w = engine_speed_from_road_speed(speed, ratio, p[P_WHEEL_RADIUS])
     if w >= p[P_REV_LIMIT] * (1.0 - 1e-9):
         return 0.0
     if first:
@@ -389,7 +400,7 @@ def best_gear(p, speed, ratios, curve_speed, curve_torque):
     best = -1
     best_force = -1.0
     for g in range(ratios.shape[0]):
-        w = speed / p[P_WHEEL_RADIUS] * ratios[g]
+        w = engine_speed_from_road_speed(speed, ratios[g], p[P_WHEEL_RADIUS])
         if w >= p[P_REV_LIMIT] * (1.0 - 1e-9):
             continue
         if g > 0 and w < p[P_IDLE]:
@@ -400,7 +411,7 @@ def best_gear(p, speed, ratios, curve_speed, curve_torque):
             best = g
     if best < 0:
         # over the rev limit in every gear (top gear) or below idle in every gear (first)
-        w_top = speed / p[P_WHEEL_RADIUS] * ratios[ratios.shape[0] - 1]
+        w_top = engine_speed_from_road_speed(speed, ratios[ratios.shape[0] - 1], p[P_WHEEL_RADIUS])
         best = ratios.shape[0] - 1 if w_top >= p[P_IDLE] else 0
     return best
 
@@ -442,7 +453,7 @@ def drive_step(p, v, t_del, dt_prev, kappa, ds, v_back_next, ratio, first, shift
     tau = p[P_THROTTLE_TAU]
     force_tol = 1e-9 * mass * p[P_GRAVITY]  # below this a force is rounding noise [N]
     gfac = grip_factor(v, grip_speed, grip_value)
-    w = v / radius * ratio
+    w = engine_speed_from_road_speed(v, ratio, radius)
     if first:
         w = max(w, p[P_LAUNCH])
     # at the rev limiter the engine can hold the limit (the speed is capped below)
@@ -568,7 +579,7 @@ def _forward_lap(
         # --- gear choice: most drive force, one gear at a time, no quick reversal -----------
         if shift_rem <= 0.0:
             shift_dir = 0
-            w_cur = v / radius * ratios[gear]
+            w_cur = engine_speed_from_road_speed(v, ratios[gear], radius)
             f_cur = _gear_force(p, v, ratios[gear], gear == 0, curve_speed, curve_torque)
             target = gear
             f_best = f_cur * (1.0 + hyst)
@@ -592,7 +603,7 @@ def _forward_lap(
                     forced = False
                     f_best = f_cur * (1.0 + hyst)
             if gear > 0 and not forced and down_ok:
-                w_down = v / radius * ratios[gear - 1]
+                w_down = engine_speed_from_road_speed(v, ratios[gear - 1], radius)
                 if w_cur < p[P_IDLE]:
                     target = gear - 1
                 elif w_down < DOWNSHIFT_REV_SHARE * rev:
@@ -717,7 +728,9 @@ def simulate(p, curvature, seg, closed, ratios, curve_speed, curve_torque, grip_
     g0 = best_gear(p, v0, ratios, curve_speed, curve_torque)
     state[0] = v0
     state[1] = g0
-    w0 = max(v0 / p[P_WHEEL_RADIUS] * ratios[g0], p[P_LAUNCH] if g0 == 0 else 0.0)
+    w0 = engine_speed_from_road_speed(v0, ratios[g0], p[P_WHEEL_RADIUS])
+    if g0 == 0:
+        w0 = max(w0, p[P_LAUNCH])
     state[2] = engine_torque(w0, curve_speed, curve_torque)
     state[8] = 0.1
     passes = 0
@@ -743,7 +756,9 @@ def simulate(p, curvature, seg, closed, ratios, curve_speed, curve_torque, grip_
     if not closed:
         speed[n - 1] = state[0]
         gear[n - 1] = gear[n - 2]
-        engine[n - 1] = state[0] / p[P_WHEEL_RADIUS] * ratios[gear[n - 1]]
+        engine[n - 1] = engine_speed_from_road_speed(
+            state[0], ratios[gear[n - 1]], p[P_WHEEL_RADIUS]
+        )
         throttle[n - 1] = throttle[n - 2]
         brake[n - 1] = brake[n - 2]
         limit[n - 1] = limit[n - 2]

@@ -31,12 +31,6 @@ class PackedVehicle:
     grip_speed: np.ndarray  # [m s^-1]
     grip_value: np.ndarray  # [-]
 
-    @property
-    def top_speed_rev_limited(self) -> float:
-        """Speed at the rev limit in top gear. [m s^-1]"""
-        p = self.params
-        return float(p[k.P_REV_LIMIT] * p[k.P_WHEEL_RADIUS] / self.ratios[-1])
-
 
 def pack_vehicle(vehicle) -> PackedVehicle:
     """Flatten a validated vehicle into a :class:`PackedVehicle`."""

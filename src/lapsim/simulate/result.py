@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -53,7 +53,6 @@ class LapResult:
     track: str = ""
     vehicle: str = ""
     passes: int = 1  # forward passes needed for the flying lap to repeat
-    extra: dict[str, Any] = field(default_factory=dict)
 
     @property
     def n_points(self) -> int:

@@ -13,7 +13,7 @@ from __future__ import annotations
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def engine_speed_from_road_speed(speed, overall_ratio, wheel_radius):
     """Engine speed with the clutch closed, ``v / r * i``.
 
