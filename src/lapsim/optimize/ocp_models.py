@@ -255,10 +255,14 @@ def resistance(pm: PointMass, v):
     return 0.5 * p[k.P_AIR_DENSITY] * p[k.P_DRAG_AREA] * v * v + p[k.P_ROLLING] * (front + rear)
 
 
-def tire_mu(pm: PointMass, mu, load):
-    """Load-sensitive friction of one tyre, :func:`lapsim.simulate.kernel._tire_mu`. [-]"""
+def tire_mu(pm: PointMass, mu, load, longitudinal: bool = False):
+    """Load-sensitive friction of one tyre, lateral or longitudinal. [-]
+
+    With ``longitudinal`` the kernel's :func:`~lapsim.simulate.kernel._tire_mu_long`; else the
+    lateral law of :func:`~lapsim.simulate.kernel.lateral_capacity`, per tyre.
+    """
     p = pm.params
-    sens = p[k.P_LOAD_SENS]
+    sens = p[k.P_LOAD_SENS_LONG if longitudinal else k.P_LOAD_SENS]
     return mu * (1.0 - sens + sens * p[k.P_INV_LOAD_REF] * load)
 
 
@@ -303,11 +307,11 @@ def ellipse_constraint(pm: PointMass, v, ay, ellipse, gfac=1.0):
 def _mu_bound(pm: PointMass) -> float:
     """An upper bound of the longitudinal friction of a tyre at any load and speed. [-]"""
     p = pm.params
-    sens = p[k.P_LOAD_SENS]
+    sens = p[k.P_LOAD_SENS_LONG]
     grip = float(np.max(pm.grip_value))
     if sens >= 0.0:  # grows with the load: bound at the largest axle load the car can see
         front, rear = axle_loads(pm, pm.speed_cap)
-        return float(tire_mu(pm, p[k.P_MU_LONG] * grip, 0.5 * max(front, rear)))
+        return float(tire_mu(pm, p[k.P_MU_LONG] * grip, 0.5 * max(front, rear), True))
     return float(p[k.P_MU_LONG] * grip * (1.0 - sens))
 
 
@@ -325,8 +329,8 @@ def longitudinal_constraints(pm: PointMass, v, fx, ellipse, gfac=1.0) -> list:
     res = resistance(pm, v)
     hl = p[k.P_H_OVER_L]
     mu_long = p[k.P_MU_LONG] * gfac
-    mu_f = ellipse * tire_mu(pm, mu_long, 0.5 * front)
-    mu_r = ellipse * tire_mu(pm, mu_long, 0.5 * rear)
+    mu_f = ellipse * tire_mu(pm, mu_long, 0.5 * front, longitudinal=True)
+    mu_r = ellipse * tire_mu(pm, mu_long, 0.5 * rear, longitudinal=True)
     mu_max = _mu_bound(pm)
     out = []
     brake = -fx
@@ -357,7 +361,7 @@ def longitudinal_constraints(pm: PointMass, v, fx, ellipse, gfac=1.0) -> list:
 def _mu_floor(pm: PointMass) -> float:
     """A lower bound of the longitudinal friction of a tyre at any load up to 2 m g. [-]"""
     p = pm.params
-    sens = p[k.P_LOAD_SENS]
+    sens = p[k.P_LOAD_SENS_LONG]
     grip = float(np.min(pm.grip_value))
     factor = 1.0 - sens + sens * p[k.P_INV_LOAD_REF] * (2.0 * pm.weight if sens < 0 else 0.0)
     return float(p[k.P_MU_LONG] * grip * max(factor, 0.05))
@@ -526,7 +530,7 @@ class DoubleTrack:
         for i in range(4):
             fz = loads[i]
             mu_lat = tire_mu(pm, p[k.P_MU_LAT] * gfac, fz) * fz
-            mu_long = tire_mu(pm, p[k.P_MU_LONG] * gfac, fz) * fz
+            mu_long = tire_mu(pm, p[k.P_MU_LONG] * gfac, fz, longitudinal=True) * fz
             fy = magic_formula(slips[i], mu_lat, self.b, self.c, self.e)
             fx = 0.5 * (long_share[i] * z["fd"] + brake_share[i] * z["fb"]) - p[k.P_ROLLING] * fz
             # no separate fz > 0: the ellipse divides by the load, so with drive or brake

@@ -76,7 +76,8 @@ P_INV_LOAD_REF = 30  # 1 / load_ref [1/N]
 P_H_OVER_L = 31  # cg_height / wheelbase [-]
 P_ROLL_ARM_FRONT = 32  # cg_height * roll share front / track front [-]
 P_ROLL_ARM_REAR = 33  # cg_height * roll share rear / track rear [-]
-N_PARAMS = 34
+P_LOAD_SENS_LONG = 34  # load sensitivity of the longitudinal friction [-]
+N_PARAMS = 35
 
 # Codes of what limits the car at a point (see lapsim.simulate.result.LIMIT_NAMES).
 LIMIT_CORNERING = 0
@@ -167,9 +168,10 @@ def _pair_capacity(mu, axle_load, transfer, inv_load_ref, load_sens):
 
 
 @njit(cache=True)
-def _tire_mu(p, mu, load):
-    """:func:`lapsim.vehicle.tire.friction_coefficient` without a division (tested equal)."""
-    k = p[P_LOAD_SENS]
+def _tire_mu_long(p, mu, load):
+    """Longitudinal friction of a tyre at ``load``: :func:`lapsim.vehicle.tire.friction_coefficient`
+    with the longitudinal load sensitivity, without a division (tested equal)."""
+    k = p[P_LOAD_SENS_LONG]
     factor = 1.0 - k + k * p[P_INV_LOAD_REF] * load
     return mu * (factor if factor > 0.05 else 0.05)
 
@@ -333,8 +335,8 @@ def _longitudinal_grip(p, speed, curvature, gfac):
     e = _ellipse_at(p, speed, curvature, gfac)
     front, rear = axle_loads(p, speed)
     res = _resistance_on(p, speed, front, rear)
-    mu_f = e * _tire_mu(p, p[P_MU_LONG] * gfac, 0.5 * front)
-    mu_r = e * _tire_mu(p, p[P_MU_LONG] * gfac, 0.5 * rear)
+    mu_f = e * _tire_mu_long(p, p[P_MU_LONG] * gfac, 0.5 * front)
+    mu_r = e * _tire_mu_long(p, p[P_MU_LONG] * gfac, 0.5 * rear)
     return front, rear, res, mu_f, mu_r
 
 

@@ -55,6 +55,7 @@ def pack_vehicle(vehicle) -> PackedVehicle:
     p[k.P_MU_LAT] = tire.mu_lat
     p[k.P_LOAD_REF] = tire.load_ref
     p[k.P_LOAD_SENS] = tire.load_sensitivity
+    p[k.P_LOAD_SENS_LONG] = tire.load_sensitivity_longitudinal
     p[k.P_ROLLING] = tire.rolling_resistance
     p[k.P_IDLE] = eng.idle_speed
     p[k.P_REV_LIMIT] = eng.rev_limit

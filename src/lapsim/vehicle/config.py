@@ -182,7 +182,8 @@ class Tire(_Model):
     """Tyre friction and geometry (one model for all four tyres).
 
     Friction per tyre: ``mu = mu_ref * (1 + load_sensitivity * (Fz / load_ref - 1))``, times the
-    grip factor of ``grip_surface`` at the set pressure and the road speed.
+    grip factor of ``grip_surface`` at the set pressure and the road speed. The longitudinal
+    friction may have a load sensitivity of its own (``load_sensitivity_long``).
 
     Attributes
     ----------
@@ -194,6 +195,11 @@ class Tire(_Model):
         Reference vertical load per tyre. [N]
     load_sensitivity : float, default 0
         Relative change of mu per relative change of load, typically -0.1 .. 0. [-]
+    load_sensitivity_long : float or None, default None
+        The same for ``mu_long`` alone; None means ``load_sensitivity``. Some tyre models keep
+        the longitudinal friction constant while the lateral peak falls with load (TUM's
+        research car: its Kamm circle is ``mu Fz``, its Magic-Formula peak
+        ``mu Fz (1 + eps Fz / Fz0)``). [-]
     rolling_resistance : float, default 0.015
         Rolling-resistance coefficient. [-]
     pressure : float
@@ -209,6 +215,7 @@ class Tire(_Model):
     mu_lat: Quantity("1", gt=0, le=4)
     load_ref: Quantity("N", ge=10, le=50e3)
     load_sensitivity: Quantity("1", ge=-1, le=1) = 0.0
+    load_sensitivity_long: Quantity("1", ge=-1, le=1) | None = None
     rolling_resistance: Quantity("1", ge=0, le=0.1) = 0.015
     pressure: Quantity("Pa", ge=20e3, le=1e6, **_PRESSURE)
     grip_surface: GripSurface | None = None
@@ -233,12 +240,20 @@ class Tire(_Model):
             return 1.0 if np.ndim(speed) == 0 else np.ones(np.shape(speed))
         return self.grip_surface.factor(self.pressure, speed)
 
-    def load_factor(self, load):
+    @property
+    def load_sensitivity_longitudinal(self) -> float:
+        """The load sensitivity of ``mu_long``: ``load_sensitivity_long`` if set. [-]"""
+        own = self.load_sensitivity_long
+        return self.load_sensitivity if own is None else own
+
+    def load_factor(self, load, longitudinal: bool = False):
         """Load-sensitivity factor ``1 + s (Fz/load_ref - 1)`` [-] for a tyre ``load`` [N].
 
-        Floored at 0.1 so that friction never vanishes at very high loads.
+        ``s`` is the lateral sensitivity, or the longitudinal one if ``longitudinal``. Floored
+        at 0.1 so that friction never vanishes at very high loads.
         """
-        factor = 1.0 + self.load_sensitivity * (np.asarray(load) / self.load_ref - 1.0)
+        sens = self.load_sensitivity_longitudinal if longitudinal else self.load_sensitivity
+        factor = 1.0 + sens * (np.asarray(load) / self.load_ref - 1.0)
         return np.maximum(factor, GRIP_FACTOR_FLOOR)
 
 

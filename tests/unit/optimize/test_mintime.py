@@ -9,6 +9,7 @@ import signal
 import casadi as ca
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from lapsim.errors import LapsimError
 from lapsim.io.vehicle_files import load_vehicle
@@ -249,14 +250,15 @@ def test_line_stays_inside_the_track_minus_the_half_width(berlin):
     track, car, result = berlin
     lam_left, lam_right = lambda_limits(track, car)
     assert np.all(result.lam >= lam_left - 1e-9) and np.all(result.lam <= lam_right + 1e-9)
-    # the driven path between the gates too, measured along the nearest station's normal,
-    # which on the tightest corners errs by a few centimetres
-    n_min, n_max = lateral_limits(track, car)
+    # the driven path between the gates too, measured along the normal of the nearest station
+    # of the reference line resampled at 0.1 m (its error is then below a millimetre)
+    dense = track.resampled(0.1)
+    n_min, n_max = lateral_limits(dense, car)
     points = np.column_stack([result.path.x, result.path.y])
-    centre = np.column_stack([track.x, track.y])
-    nearest = np.argmin(((points[:, None, :] - centre[None, ::1, :]) ** 2).sum(-1), axis=1)
-    offset = np.einsum("ij,ij->i", points - centre[nearest], track.normal[nearest])
-    assert np.all(offset <= n_max[nearest] + 0.1) and np.all(offset >= n_min[nearest] - 0.1)
+    centre = np.column_stack([dense.x, dense.y])
+    nearest = cKDTree(centre).query(points)[1]
+    offset = np.einsum("ij,ij->i", points - centre[nearest], dense.normal[nearest])
+    assert np.all(offset <= n_max[nearest] + 0.02) and np.all(offset >= n_min[nearest] - 0.02)
 
 
 @pytest.mark.slow

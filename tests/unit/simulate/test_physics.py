@@ -92,6 +92,45 @@ def test_braking_distance_at_constant_deceleration():
     assert length - s_brake == pytest.approx(v0**2 / (2 * a), rel=1e-6)
 
 
+def test_longitudinal_friction_can_have_a_load_sensitivity_of_its_own():
+    # Tyres at half their reference load (load_ref = 2 x the static tyre load): with the lateral
+    # sensitivity k = -0.2 shared, mu = 1.2 (1 - k / 2) = 1.32 both ways; with
+    # load_sensitivity_long = 0 braking keeps mu = 1.2 while the corners keep the lateral gain.
+    # Braking on a straight with the bias B at the ideal split for 1.2 g (1/2 + mu h / L) is
+    # bounded by front lock-up, B a <= mu g (1/2 + a h / (g L)), and rear lock-up,
+    # (1 - B) a <= mu g (1/2 - a h / (g L)), as the friction coefficient sees the static load.
+    mu, h, wheelbase, k = 1.2, 0.4, 2.5, -0.2
+    ideal = 0.5 + mu * h / wheelbase
+    static = 1000.0 * GRAVITY / 4  # tyre load of the 1000 kg test car, 50/50
+    common = (f"tire.load_sensitivity={k}", f"tire.load_ref={2 * static!r}", "brakes.max_decel=50",
+              f"brakes.bias_front={ideal!r}")
+    own = point_mass_car(*common, "tire.load_sensitivity_long=0")
+    shared = point_mass_car(*common)
+    n, step = 801, 0.25
+    curvature, seg = np.zeros(n), np.full(n, step)
+    bound = np.full(n, 1e3)
+    bound[-1] = 0.0
+    decel = {}
+    for name, car in (("own", own), ("shared", shared)):
+        pv = packed(car)
+        back = kernel.backward_pass(pv.params, curvature, seg, bound, False, pv.grip_speed,
+                                    pv.grip_value)
+        decel[name] = back[0] ** 2 / (2 * step * (n - 1))
+    assert decel["own"] == pytest.approx(mu * GRAVITY, rel=1e-9)
+    mu_shared = mu * (1 - 0.5 * k)
+    hl = h / wheelbase
+    front = 0.5 * mu_shared * GRAVITY / (ideal - mu_shared * hl)
+    rear = 0.5 * mu_shared * GRAVITY / (1 - ideal + mu_shared * hl)
+    assert decel["shared"] == pytest.approx(min(front, rear), rel=1e-9)
+    # the corners see the lateral friction alone, the same for both
+    radius = 40.0
+    assert simulate_lap(circle_path(radius), own).speed == pytest.approx(
+        simulate_lap(circle_path(radius), shared).speed, rel=1e-12)
+    assert own.tire.load_factor(static, longitudinal=True) == 1.0
+    assert own.tire.load_factor(static) == pytest.approx(1.1)
+    assert shared.tire.load_factor(static, longitudinal=True) == pytest.approx(1.1)
+
+
 def test_braking_into_a_corner_starts_where_hand_computed():
     # a straight, then a circle of radius R: brake from the peak at a = 8 m/s^2 to sqrt(mu g R)
     car = point_mass_car("tire.mu_long=3.0")
@@ -217,8 +256,9 @@ def test_kernel_tire_sums_equal_the_reference_tire_model():
             tire.load_ref, tire.load_sensitivity, gfac,
         )
         assert kernel.lateral_capacity(p, speed, ay, gfac) == pytest.approx(ref, rel=1e-12)
-        assert kernel._tire_mu(p, tire.mu_long * gfac, 0.5 * front) == pytest.approx(
-            friction_coefficient(tire.mu_long, 0.5 * front, tire.load_ref, tire.load_sensitivity, gfac),
+        assert kernel._tire_mu_long(p, tire.mu_long * gfac, 0.5 * front) == pytest.approx(
+            friction_coefficient(tire.mu_long, 0.5 * front, tire.load_ref,
+                                 tire.load_sensitivity_longitudinal, gfac),
             rel=1e-12,
         )
 
