@@ -4,8 +4,12 @@ The car is described in curvilinear coordinates along the track's reference line
 offset ``n``, heading relative to the line ``xi``, speed ``v``, and for the load-transfer model
 side slip and yaw rate), with distance ``s`` as the independent variable, so the lap time is
 ``integral of dt/ds ds``. :mod:`lapsim.optimize.ocp_nlp` transcribes it on a uniform ``s`` grid
-by the trapezoidal rule (periodic: a flying lap) and IPOPT solves it with the exact Hessian
-and MUMPS. The start is the ``mincurv`` line with the lap simulation's speed profile on it. A
+by the trapezoidal rule and IPOPT solves it with the exact Hessian and MUMPS. A closed circuit
+is periodic (a flying lap). An open course (a Formula Student acceleration run or autocross)
+starts at ``SPEED_MIN``, 1 m/s, the lowest speed of the s-domain model (``dt/ds = 1/v``), with
+the line free at both ends; the lap simulation starts it from rest, so the optimal control
+time is shorter by the fraction of a second the car takes to reach 1 m/s (about ``1 m/s / a``,
+0.1 s at 1 g). The start is the ``mincurv`` line with the lap simulation's speed profile on it. A
 small penalty on the rate of change of the controls keeps them from chattering between
 stations (it changes the lap time by well under 0.1 %).
 
@@ -50,6 +54,7 @@ from lapsim.optimize.common import (
     make_result,
     offset_to_lambda,
 )
+from lapsim.track.geometry import fit_spline
 
 if TYPE_CHECKING:
     from lapsim.optimize.result import LineResult
@@ -66,6 +71,8 @@ DEFAULT_STEP = {"point_mass": 2.0, "load_transfer": 3.0}
 SMOOTHING = 1.0
 #: Step of the dense curve on which lines are cut with the gates. [m]
 CUT_STEP = 0.25
+#: How far, in points of the line, from the point abreast of a gate its crossing is sought. [-]
+CUT_WINDOW = 4
 #: Share of the point-mass speeds the load-transfer model starts from. [-]
 DOUBLE_TRACK_START = 0.95
 
@@ -88,7 +95,7 @@ def optimize_mintime(
     Parameters
     ----------
     track : Track
-        A closed circuit.
+        A closed circuit (flying lap) or an open course (from 1 m/s, see above).
     vehicle : Vehicle
         The car. The load-transfer model needs ``chassis.yaw_inertia`` and
         ``tire.magic_formula``.
@@ -135,7 +142,7 @@ def optimize_mintime(
     Raises
     ------
     LapsimError
-        An unknown option value, an open course, or (load transfer) a vehicle without
+        An unknown option value or (load transfer) a vehicle without
         ``chassis.yaw_inertia`` or ``tire.magic_formula``.
 
     Examples
@@ -144,7 +151,7 @@ def optimize_mintime(
     >>> car = load_vehicle("tum-research-car")
     >>> res = optimize_line(load_track("berlin_2018"), car, "mintime")
     >>> round(res.extra["lap_time_ocp_s"]), round(res.lap_time)
-    (85, 84)
+    (83, 83)
     """
     started = time.perf_counter()
     _check_options(track, model, step, warm_start, max_iter, tol)
@@ -170,16 +177,17 @@ def optimize_mintime(
         n_min, n_max = lateral_limits(grid, vehicle, margin)
         guess = _guess_on_grid(track, grid, start, n_min, n_max)
         options = {"tol": tol, "verbose": verbose, "progress": progress}
+        fixed = None if track.closed else {"v": ocp_models.SPEED_MIN}
         if model == "load_transfer":
             # the point mass on the same grid first: its line and speeds are a far better
             # start for the double track than the mincurv line (about half the iterations)
-            stages.append(Problem(point_mass, grid, n_min, n_max, guess).solve(
+            stages.append(Problem(point_mass, grid, n_min, n_max, guess, fixed).solve(
                 max_iter=max_iter, **options))
             if stages[0].status == "converged":
                 guess = _guess_from_point_mass(point_mass, grid, stages[0].values)
         if not stages or stages[0].status in ("converged", "solver_failed"):
             budget = max_iter - sum(stage.iterations for stage in stages)
-            stages.append(Problem(ocp, grid, n_min, n_max, guess).solve(
+            stages.append(Problem(ocp, grid, n_min, n_max, guess, fixed).solve(
                 max_iter=max(budget, 0), **options))
     except KeyboardInterrupt:  # while building a problem (IPOPT's own stop is handled there)
         if not stages:
@@ -206,7 +214,7 @@ def optimize_mintime(
     if status != "converged":
         lam, which = _best_line(track, vehicle, stages, lam_of, start)
         message += f"; returning {which}"
-    extra = {"model": model, "step_m": float(grid.length / len(grid)), "warm_start": warm_start,
+    extra = {"model": model, "step_m": _grid_step(grid), "warm_start": warm_start,
              "lap_time_ocp_s": outcome.lap_time, "ipopt_iterations": iterations,
              "ipopt_status": outcome.ipopt_status, "lap_time_start_s": start.lap_time, **timing}
     if model == "load_transfer":
@@ -218,7 +226,9 @@ def optimize_mintime(
     # the lap simulation judges lines with the point mass's physics: only there is a line that
     # re-simulates slower than the start a worse line (the load-transfer model may rightly
     # prefer a line the point mass drives more slowly)
-    if model == "point_mass" and status == "converged" and result.lap_time >= start.lap_time:
+    # (an equal time is a start that was optimal already, a straight say: the solve stands)
+    if (model == "point_mass" and status == "converged"
+            and result.lap_time > start.lap_time * (1.0 + 1e-9)):
         return make_result(
             track, vehicle, "mintime", start.lam, status="not_improved",
             message=(f"IPOPT converged, but the line re-simulates in {result.lap_time:.3f} s, not "
@@ -254,9 +264,6 @@ def _check_options(track, model, step, warm_start, max_iter, tol) -> None:
         raise LapsimError(f"mintime: max_iter must be an integer >= 0, got {max_iter!r}")
     if not positive(tol):
         raise LapsimError(f"mintime: tol must be > 0, got {tol!r}")
-    if not track.closed:
-        raise LapsimError(f"mintime: {track.name} is an open course; mintime needs a closed "
-                          "circuit (a flying lap)")
 
 
 # --- the grid, the warm start and mapping lines between the grid and the track's gates -------
@@ -271,7 +278,8 @@ def _grid(track: Track, step: float) -> Track:
     from the noisy reference would carry the jitter the model never saw. So the grid's
     reference line is a Gaussian-smoothed copy (``SMOOTHING`` stations), with the widths
     measured again to the same boundaries; lines move between it and the track's gates as
-    curves (:func:`_cut`), not as offsets.
+    curves (:func:`_cut`), not as offsets. An open course keeps its two end points, so the
+    grid starts and ends on the track's first and last gates.
     """
     from scipy.ndimage import gaussian_filter1d
 
@@ -279,15 +287,19 @@ def _grid(track: Track, step: float) -> Track:
     from lapsim.track.path import Path
     from lapsim.track.track import Track as TrackType
 
-    base = track if abs(track.length / len(track) - step) < 1e-6 * step else track.resampled(step)
-    x = gaussian_filter1d(base.x, SMOOTHING, mode="wrap")
-    y = gaussian_filter1d(base.y, SMOOTHING, mode="wrap")
+    closed = bool(track.closed)
+    base = track if abs(_grid_step(track) - step) < 1e-6 * step else track.resampled(step)
+    mode = "wrap" if closed else "nearest"
+    x = gaussian_filter1d(base.x, SMOOTHING, mode=mode)
+    y = gaussian_filter1d(base.y, SMOOTHING, mode=mode)
+    if not closed:
+        x[[0, -1]], y[[0, -1]] = base.x[[0, -1]], base.y[[0, -1]]
     points = np.column_stack([x, y])
     try:
-        normal = Path.from_samples(x, y, True).normal
+        normal = Path.from_samples(x, y, closed).normal
         width_left = np.einsum("ij,ij->i", base.left_boundary - points, normal)
         width_right = np.einsum("ij,ij->i", points - base.right_boundary, normal)
-        return TrackType(name=base.name, closed=True, step=base.step, x=x, y=y,
+        return TrackType(name=base.name, closed=closed, step=base.step, x=x, y=y,
                          width_left=width_left, width_right=width_right, source=base.source,
                          kind=base.kind)
     except TrackError:  # pragma: no cover - smoothing a valid track keeps it valid
@@ -296,62 +308,112 @@ def _grid(track: Track, step: float) -> Track:
         return base
 
 
-def _cut(track: Track, points: np.ndarray) -> np.ndarray:
-    """Where the closed curve through ``points`` crosses each gate of ``track``, as the
-    distance from the gate's left end. [m]
+def _cut(track: Track, points: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """Where the curve through ``points`` crosses each gate of ``track``, as the distance
+    from the gate's left end. [m]
 
-    The curve is the periodic cubic spline through the points (what the lap simulation fits
-    through a line's points); crossings are found on a dense polyline of it, then made exact
-    on the spline by Newton steps, so a line moved onto other gates keeps its shape.
+    The curve is the cubic spline through the points that the lap simulation fits through a
+    line's points (periodic on a closed track, not-a-knot ends on an open one). Each gate is
+    cut only within ``CUT_WINDOW`` points of ``near`` (the index, fractional, of the point
+    abreast of that gate), so a course that crosses itself (a skidpad's figure eight) is cut
+    on the right pass. The crossing is found on a dense polyline of that stretch, then made
+    exact on the spline by Newton steps, so a line moved onto other gates keeps its shape.
     """
-    from scipy.spatial import cKDTree
-
-    from lapsim.track.geometry import distance_along_rays, fit_spline
-
-    spline = fit_spline(np.asarray(points, dtype=float), True)
-    period = spline.x[-1]
-    t_dense = np.linspace(0.0, period, max(int(period / CUT_STEP), 8), endpoint=False)
-    dense = spline(t_dense)
+    closed = bool(track.closed)
+    spline = fit_spline(np.asarray(points, dtype=float), closed)
+    knots, end = spline.x, spline.x[-1]
+    count = len(points)
     left = track.left_boundary
     span = track.right_boundary - left
     width = np.hypot(span[:, 0], span[:, 1])
     direction = span / width[:, None]
-    distance = distance_along_rays(left, direction, dense, True)
-    bad = ~np.isfinite(distance)
-    if bad.any():  # pragma: no cover - a line inside the track crosses every gate
-        good = np.flatnonzero(~bad)
-        distance[bad] = np.interp(np.flatnonzero(bad), good, distance[good], period=len(track))
-    t = t_dense[cKDTree(dense).query(left + distance[:, None] * direction)[1]]
+    # a window of parameters around the expected one: CUT_WINDOW knots each way, sampled densely
+    knot_index = np.arange(knots.size, dtype=float)
+    spacing = float(np.max(np.diff(knots)))
+    offsets = np.linspace(-CUT_WINDOW * spacing, CUT_WINDOW * spacing,
+                          2 * int(np.ceil(CUT_WINDOW * spacing / CUT_STEP)) + 1)
+    centre = np.interp(np.asarray(near, dtype=float) % count if closed else near,
+                       knot_index, knots)
+    t = centre[:, None] + offsets[None, :]
+    t = t % end if closed else np.clip(t, 0.0, end)
+    dense = spline(t)  # (gates, samples, 2)
+    # signed distance of each sample from the gate's line; a crossing is a change of sign
+    rel = dense - left[:, None, :]
+    side = rel[..., 0] * direction[:, None, 1] - rel[..., 1] * direction[:, None, 0]
+    along = rel[..., 0] * direction[:, None, 0] + rel[..., 1] * direction[:, None, 1]
+    change = side[:, :-1] * side[:, 1:] <= 0.0
+    denom = side[:, :-1] - side[:, 1:]
+    divisible = change & (denom != 0.0)
+    frac = np.clip(np.where(divisible, side[:, :-1] / np.where(divisible, denom, 1.0), 0.0),
+                   0.0, 1.0)
+    hit = along[:, :-1] + frac * (along[:, 1:] - along[:, :-1])
+    inside = change & (hit >= -0.5 * width[:, None]) & (hit <= 1.5 * width[:, None])
+    mid = offsets.size // 2
+    score = np.where(inside, np.abs(np.arange(offsets.size - 1) + 0.5 - mid), np.inf)
+    best = np.argmin(score, axis=1)
+    found = np.isfinite(score[np.arange(best.size), best])
+    rows = np.arange(best.size)
+    t_hit = t[rows, best] + frac[rows, best] * (t[rows, best + 1] - t[rows, best])
+    distance = hit[rows, best]
+    if not found.all():  # a gate the curve misses: only just beyond the ends of an open line
+        good = np.flatnonzero(found)
+        bad = np.flatnonzero(~found)
+        period = len(track) if closed else None
+        distance[bad] = np.interp(bad, good, distance[good], period=period)
+        t_hit[bad] = np.interp(bad, good, t_hit[good], period=period)
+
+    def on_curve(t):  # the parameter wraps on a closed curve and stays on an open one
+        return t % end if closed else np.clip(t, 0.0, end)
 
     def cross(a, b):
         return a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
 
+    t = t_hit
     for _ in range(3):
-        offset = spline(t % period) - left
-        slope = cross(spline(t % period, 1), direction)
+        offset = spline(on_curve(t)) - left
+        slope = cross(spline(on_curve(t), 1), direction)
         t = t - cross(offset, direction) / np.where(np.abs(slope) > 1e-12, slope, 1e-12)
-    exact = np.einsum("ij,ij->i", spline(t % period) - left, direction)
+    exact = np.einsum("ij,ij->i", spline(on_curve(t)) - left, direction)
     # keep the polyline result where Newton wandered off (never seen on real lines)
     distance = np.where(np.abs(exact - distance) < 2.0 * CUT_STEP, exact, distance)
     return np.clip(distance, 0.0, width)
+
+
+def _abreast(gates: Track, points_of: Track) -> np.ndarray:
+    """For each station of ``gates``, the (fractional) index of the station of ``points_of``
+    at the same share of the course length: the point of a line on ``points_of`` that lies
+    abreast of the gate, near enough for :func:`_cut`'s window. [-]"""
+    share = gates.distance / gates.length
+    return np.interp(share * points_of.length, points_of.distance,
+                     np.arange(len(points_of), dtype=float))
 
 
 def _guess_on_grid(track, grid, start, n_min, n_max):
     """The start line (lambda per track gate) and its simulated lap, on the grid stations."""
     from lapsim.optimize.ocp_models import Guess
 
-    offset = np.clip(grid.width_left - _cut(grid, track.gate_point(start.lam)), n_min, n_max)
+    cut = _cut(grid, track.gate_point(start.lam), _abreast(grid, track))
+    offset = np.clip(grid.width_left - cut, n_min, n_max)
     s = grid.distance
-    ds = np.roll(s, -1) - np.roll(s, 1)
-    ds[0] += grid.length
-    ds[-1] += grid.length
-    slope = (np.roll(offset, -1) - np.roll(offset, 1)) / ds
+    if grid.closed:
+        ds = np.roll(s, -1) - np.roll(s, 1)
+        ds[0] += grid.length
+        ds[-1] += grid.length
+        slope = (np.roll(offset, -1) - np.roll(offset, 1)) / ds
+    else:
+        slope = np.gradient(offset, s)
     heading = np.arctan2(slope, 1.0 - offset * grid.curvature)
     # where each station's point lies along the simulated path (chord length, scaled)
     points = np.column_stack([grid.x, grid.y]) + offset[:, None] * grid.normal
-    chords = np.hypot(*np.diff(np.vstack([points, points[:1]]), axis=0).T)
-    along = np.concatenate([[0.0], np.cumsum(chords)[:-1]]) * (start.path.length / chords.sum())
-    lap, period = start.lap, start.path.length
+    if grid.closed:
+        chords = np.hypot(*np.diff(np.vstack([points, points[:1]]), axis=0).T)
+        along = np.concatenate([[0.0], np.cumsum(chords)[:-1]])
+    else:
+        chords = np.hypot(*np.diff(points, axis=0).T)
+        along = np.concatenate([[0.0], np.cumsum(chords)])
+    along *= start.path.length / chords.sum()
+    lap = start.lap
+    period = start.path.length if grid.closed else None
 
     def at(values):
         return np.interp(along, lap.distance, values, period=period)
@@ -379,10 +441,15 @@ def _guess_from_point_mass(point_mass, grid, values):
                  curvature=values["ay"] / (v * v))
 
 
+def _grid_step(grid: Track) -> float:
+    """Station spacing of a uniform grid (an open one has one interval fewer). [m]"""
+    return float(grid.length / (len(grid) if grid.closed else len(grid) - 1))
+
+
 def _to_track_lambda(track, grid, vehicle, margin, offset):
     """Lambda per track gate of the line with ``offset`` at the grid stations."""
     points = np.column_stack([grid.x, grid.y]) + np.asarray(offset)[:, None] * grid.normal
-    lam = _cut(track, points) / track.width
+    lam = _cut(track, points, _abreast(track, grid)) / track.width
     lam_left, lam_right = lambda_limits(track, vehicle, margin)
     return np.clip(lam, lam_left, lam_right)
 

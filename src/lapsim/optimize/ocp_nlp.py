@@ -1,8 +1,9 @@
 """The minimum-lap-time optimal control problem as a sparse NLP, and its IPOPT solve.
 
 :class:`Problem` transcribes one model of :mod:`lapsim.optimize.ocp_models` on a uniform grid
-along a closed track by the trapezoidal rule: states, controls and algebraic variables at every
-station, periodic, scaled by the model's typical magnitudes. :meth:`Problem.solve` runs IPOPT
+along the track by the trapezoidal rule: states, controls and algebraic variables at every
+station, periodic on a closed circuit (a flying lap), from a given start state on an open course,
+scaled by the model's typical magnitudes. :meth:`Problem.solve` runs IPOPT
 (exact Hessian, MUMPS, silent unless asked) with an iteration callback that records the lap
 time of every iterate, keeps the best feasible one, reports progress and turns Ctrl-C
 (KeyboardInterrupt) into a clean stop. Used by :func:`lapsim.optimize.mintime.optimize_mintime`.
@@ -59,7 +60,9 @@ class Problem:
     CasADi colouring the whole-lap graph.
     """
 
-    def __init__(self, ocp, grid, n_min, n_max, guess):
+    def __init__(self, ocp, grid, n_min, n_max, guess, fixed_start=None):
+        """``fixed_start`` maps state names to their values at the first station (open
+        courses: the start speed); a closed grid is periodic and fixes none."""
         began = time.perf_counter()
         self.model = ocp.name.replace("_", " ")
         self.names = ocp.states + ocp.controls
@@ -87,7 +90,14 @@ class Problem:
         station_hess = mapped("station_hess", [x, kappa, weights], [hess.nz[:]])
 
         # --- the whole lap ----------------------------------------------------------------
-        h = grid.length / count
+        # a closed grid's last station links to its first; an open course's last defect
+        # (end to start) is kept in the layout but left free, so the structure is the same
+        closed = bool(grid.closed)
+        h = grid.length / (count if closed else count - 1)
+        quadrature = np.full(count, h)  # trapezoidal weights of dt/ds over the stations
+        if not closed:
+            quadrature[[0, -1]] *= 0.5
+        quad_row = ca.DM(quadrature[None, :])
         per, total = ns + len(path), nv * count
         w, p = ca.MX.sym("w", total), ca.MX.sym("p", 0, 1)
         at = ca.reshape(w, nv, count)
@@ -99,16 +109,16 @@ class Problem:
                       - 0.5 * h * (rate + ca.horzcat(rate[:, 1:], rate[:, :1])))
             return ca.vec(ca.vertcat(defect, outs[ns + 1:, :]))
 
-        penalty = _penalty(ocp.smoothing, self.names, count, h)
+        penalty = _penalty(ocp.smoothing, self.names, count, h, closed)
         pen = _casadi_matrix(penalty)
 
         def objective(time_rates):
-            lap = h * ca.sum2(time_rates)
+            lap = ca.sum2(time_rates * quad_row)
             return lap, lap + 0.5 * ca.bilin(pen, w, w)
 
         lap_time, f = objective(station_rate(at, kap))
         rates_t, grads = station_time(at, kap)
-        grad_f = h * ca.vec(grads) + ca.mtimes(pen, w)
+        grad_f = ca.vec(grads * ca.repmat(quad_row, nv, 1)) + ca.mtimes(pen, w)
         jac_sum, jac_const, jac_sp = _jacobian_layout(jac.sparsity(), ns, nv, per, count, h)
         outs_j, jac_nz = station_jac(at, kap)
         jac_g = ca.MX(jac_sp, ca.mtimes(jac_sum, ca.vec(jac_nz)) + jac_const)
@@ -120,7 +130,7 @@ class Problem:
         lam_defect = lam[:ns, :]
         station_weights = ca.vertcat(
             -0.5 * h * (lam_defect + ca.horzcat(lam_defect[:, -1:], lam_defect[:, :-1])),
-            h * ca.repmat(lam_f, 1, count), lam[ns:, :])
+            lam_f * quad_row, lam[ns:, :])
         rows, cols = (np.asarray(a) for a in hess.sparsity().get_triplet())
         first = np.arange(count)[:, None] * nv
         upper = sparse.triu(penalty).tocoo()
@@ -140,6 +150,9 @@ class Problem:
         # --- bounds and start -------------------------------------------------------------
         lower = np.tile([0.0] * ns + [lo for _, lo, _ in path], count).astype(float)
         upper = np.tile([0.0] * ns + [hi for _, _, hi in path], count).astype(float)
+        if not closed:  # no defect from the end back to the start
+            last = slice((count - 1) * per, (count - 1) * per + ns)
+            lower[last], upper[last] = -np.inf, np.inf
         self.lbg, self.ubg = lower, upper
         values = ca.MX.sym("g", per * count)
         self.violation_fn = ca.Function("violation", [values], [ca.mmax(
@@ -151,6 +164,9 @@ class Problem:
             lo[i] = np.broadcast_to(np.asarray(bounds[name][0], dtype=float), (count,))
             hi[i] = np.broadcast_to(np.asarray(bounds[name][1], dtype=float), (count,))
             start[i] = np.asarray(initial[name], dtype=float)
+        for name, value in (fixed_start or {}).items():
+            i = self.names.index(name)
+            lo[i, 0] = hi[i, 0] = start[i, 0] = float(value)
         scale = self.scales[:, None]
         self.lbx = (lo / scale).ravel(order="F")
         self.ubx = (hi / scale).ravel(order="F")
@@ -230,16 +246,17 @@ class Problem:
         )
 
 
-def _penalty(smoothing: dict, names, count: int, h: float) -> sparse.csc_matrix:
+def _penalty(smoothing: dict, names, count: int, h: float,
+             closed: bool = True) -> sparse.csc_matrix:
     """``P`` of the smoothing penalty ``0.5 w' P w = sum_k weight / h (w_{k+1} - w_k)^2``
-    over the smoothed (scaled) controls, periodic."""
+    over the smoothed (scaled) controls, periodic when ``closed``."""
     nv, total = len(names), len(names) * count
-    stations = np.arange(count)
+    stations = np.arange(count if closed else count - 1)
     rows, cols, vals = [], [], []
     for name, weight in smoothing.items():
         i = names.index(name)
         a, b = stations * nv + i, (stations + 1) % count * nv + i
-        coef = np.full(count, 2.0 * weight / h)
+        coef = np.full(stations.size, 2.0 * weight / h)
         rows += [a, b, a, b]
         cols += [a, b, b, a]
         vals += [coef, coef, -coef, -coef]

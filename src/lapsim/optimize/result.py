@@ -48,6 +48,11 @@ class LineResult:
         """Lap time of the lap simulation on the line. [s]"""
         return float(self.lap.lap_time)
 
+    @property
+    def solve_time_s(self) -> float:
+        """``solve_time`` under the name ``summary()`` and ``summary.json`` give it. [s]"""
+        return float(self.solve_time)
+
     def line_dataframe(self, track) -> pd.DataFrame:
         """The line at the gates: ``distance_m, x_m, y_m, lambda`` (distance along the line)."""
         import pandas as pd

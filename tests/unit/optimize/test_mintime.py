@@ -241,6 +241,7 @@ def test_point_mass_lap_time_agrees_with_the_lap_simulation(berlin):
     assert sim == pytest.approx(result.lap_time)
     assert abs(sim / ocp - 1.0) < 0.01
     assert result.extra["model"] == "point_mass"
+    assert result.solve_time_s == result.solve_time == result.summary()["solve_time_s"] > 0
     assert result.extra["ipopt_iterations"] == result.iterations > 0
     assert result.extra["ipopt_status"] == "Solve_Succeeded"
     assert len(result.history) == result.iterations + 1  # the start and every iteration
@@ -326,5 +327,38 @@ def test_bad_options_are_errors_that_name_them():
         optimize_line(ring, car, "mintime", step=-1.0)
     with pytest.raises(LapsimError, match="unexpected keyword argument"):
         optimize_line(ring, car, "mintime", iterations=3)
-    with pytest.raises(LapsimError, match="open course"):
-        optimize_line(load_track("acceleration"), load_vehicle("fsae"), "mintime")
+
+
+# --- open courses ------------------------------------------------------------------------------
+def test_open_straight_from_one_metre_per_second_matches_the_hand_computed_run():
+    # the point-mass test car (300 N m x 4 / 0.3 m = 4 kN in its one gear, 1000 kg, no drag) on
+    # a 100 m straight: 4 m/s^2 from the OCP's 1 m/s, t = (sqrt(v0^2 + 2 a L) - v0) / a, with
+    # the line straight down the middle; the lap simulation starts from rest. The trapezoidal
+    # rule on dt/ds = 1/v errs most where v is small: 0.06 % at a 0.5 m step, 1 % at 2 m
+    s = np.arange(0.0, 100.01, 0.5)
+    straight = Track(name="straight", closed=False, step=0.5, x=s, y=np.zeros_like(s),
+                     width_left=np.full(s.size, 4.0), width_right=np.full(s.size, 4.0))
+    car = point_mass_car("transmission.shift_time=0s")
+    result = optimize_line(straight, car, "mintime", step=0.5)
+    assert result.success, result.message
+    a, v0, length = 4000.0 / 1000.0, om.SPEED_MIN, 100.0
+    expected = (math.sqrt(v0 * v0 + 2 * a * length) - v0) / a
+    assert result.extra["lap_time_ocp_s"] == pytest.approx(expected, rel=1e-3)
+    assert result.lap_time == pytest.approx(math.sqrt(2 * length / a), rel=1e-3)
+    assert result.extra["step_m"] == pytest.approx(0.5)
+    assert np.allclose(lambda_to_offset(straight, result.lam), 0.0, atol=1e-3)
+
+
+def test_open_skidpad_figure_eight_beats_mincurv_and_agrees_with_the_lap_simulation():
+    # the course crosses itself: each gate is cut on its own pass of the line
+    track = load_track("skidpad")
+    car = load_vehicle("fsae", ["transmission.shift_time=0 s", "engine.throttle_time_constant=0 s"])
+    result = optimize_line(track, car, "mintime")
+    assert result.success, result.message
+    mincurv = optimize_line(track, car, "mincurv")
+    assert result.lap_time < mincurv.lap_time
+    # no shifts and no throttle lag: the two lap times differ by the launch to 1 m/s
+    ocp, sim = result.extra["lap_time_ocp_s"], result.lap_time
+    assert 0.0 < sim - ocp < 0.02 * sim
+    lam_left, lam_right = lambda_limits(track, car)
+    assert np.all(result.lam >= lam_left - 1e-9) and np.all(result.lam <= lam_right + 1e-9)
