@@ -262,8 +262,7 @@ def test_line_stays_inside_the_track_minus_the_half_width(berlin):
     assert np.all(offset <= n_max[nearest] + 0.02) and np.all(offset >= n_min[nearest] - 0.02)
 
 
-@pytest.mark.slow
-def test_load_transfer_model_on_berlin():
+def test_load_transfer_model_on_berlin_is_within_two_percent_of_tums():
     track, car = load_track("berlin_2018"), load_vehicle("tum-research-car")
     margin = 0.7  # TUM's width_opt = 3.4 m: the 2.0 m car plus 0.7 m each side
     point_mass = optimize_line(track, car, "mintime", margin=margin)
@@ -274,8 +273,11 @@ def test_load_transfer_model_on_berlin():
     assert np.all(result.lam >= lam_left - 1e-9) and np.all(result.lam <= lam_right + 1e-9)
     ocp = result.extra["lap_time_ocp_s"]
     # slower than the point mass (the same grip, shared by four tyres with yaw balance), and
-    # near TUM's 85.8 s for its double-track model of this car (see benchmarks/bench_mintime)
-    assert point_mass.extra["lap_time_ocp_s"] < ocp < 1.05 * 85.8
+    # within 2 % of TUM's 85.8 s for its double-track model of this car (measured 86.95 s; see
+    # benchmarks/bench_mintime.py): the rest is mostly the combined-slip law, a friction
+    # ellipse per tyre here, a Kamm circle mu Fz in TUM's model
+    assert point_mass.extra["lap_time_ocp_s"] < ocp
+    assert ocp == pytest.approx(85.8, rel=0.02)
 
 
 # --- stopping early ----------------------------------------------------------------------------
