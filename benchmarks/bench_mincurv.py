@@ -1,7 +1,8 @@
 """Benchmark: the minimum-curvature and shortest-path lines (lapsim.optimize.qp).
 
-Prints figures; asserts nothing. For Silverstone (5.9 km) and berlin_2018 (2.3 km), both at a
-3 m step, with the formula car: the wall-clock time of ``mincurv`` in all (QP set-up, every
+Prints figures; asserts nothing. For Silverstone (5.9 km) and berlin_2018 (2.3 km) with the
+formula car and modena_2019 (2.0 km) with the TUM research car, all at a 3 m step: the
+wall-clock time of ``mincurv`` in all (QP set-up, every
 re-linearization, the lap simulation of each iteration and of the result; imports excluded)
 and of ``shortest``, each the best of several repeats, and the lap times on the centerline,
 the shortest path and the minimum-curvature line. Since the machines are noisy, every time is
@@ -53,14 +54,15 @@ def best_run(fn, repeats: int = REPEATS):
     return min(runs, key=lambda run: run[0])
 
 
-def bench_track(name: str, car) -> None:
+def bench_track(name: str, car_name: str) -> None:
     import numpy as np
 
+    from lapsim.io.vehicle_files import load_vehicle
     from lapsim.optimize.api import optimize_line
     from lapsim.simulate.lap import simulate_lap
     from lapsim.track.catalog import load_track
 
-    track = load_track(name, step=3.0)
+    track, car = load_track(name, step=3.0), load_vehicle(car_name)
     n = len(track)
     optimize_line(track, car, "mincurv")  # warm-up (numba, caches)
     t_mincurv, res = best_run(lambda: optimize_line(track, car, "mincurv"))
@@ -84,7 +86,7 @@ def bench_track(name: str, car) -> None:
           " 1/m")
     print(f"  shortest {t_shortest * 1e3:7.1f} ms in all  = {t_shortest / t_sim:6.0f} x simulate_lap, "
           f"{t_shortest / t_dense:5.1f} x dense solve; {short.message}")
-    print(f"  lap times (formula car): centerline {center.lap_time:.3f} s, shortest "
+    print(f"  lap times ({car_name}): centerline {center.lap_time:.3f} s, shortest "
           f"{short.lap_time:.3f} s, mincurv {res.lap_time:.3f} s "
           f"(per re-linearization: {', '.join(f'{t:.3f}' for t in res.history)})")
     print(f"  line lengths: centerline {center.path.length:.1f} m, shortest {short.path.length:.1f} m,"
@@ -93,13 +95,11 @@ def bench_track(name: str, car) -> None:
 
 
 def main() -> None:
-    from lapsim.io.vehicle_files import load_vehicle
-
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; best of {REPEATS}")
     import_cost()
-    car = load_vehicle("formula")
-    for name in ("Silverstone", "berlin_2018"):
-        bench_track(name, car)
+    for name, car_name in (("Silverstone", "formula"), ("berlin_2018", "formula"),
+                           ("modena_2019", "tum-research-car")):
+        bench_track(name, car_name)
 
 
 if __name__ == "__main__":

@@ -9,25 +9,42 @@ the margin away from each edge) and return a :class:`~lapsim.optimize.result.Lin
     around): exactly quadratic in ``lam`` with a (cyclic) tridiagonal Hessian, one QP, OSQP.
 
 ``mincurv``
-    Minimizes ``sum kappa_i^2``, the squared curvature of the line itself at the gates: of the
-    cubic spline through the gate points parameterized by chord length (periodic when closed,
-    not-a-knot ends when open), the line :meth:`Track.line` builds. The spline's second
+    Minimizes ``sum w_i kappa_i^2``, the squared curvature of the line itself at the gates,
+    each weighted by the length of line its gate stands for (``w_i``, half of the chord to
+    either neighbour): the integral of ``kappa^2`` over the line's arc length by the
+    trapezoidal rule. The curvature is that of the cubic spline through the gate points
+    parameterized by chord length (periodic when closed, not-a-knot ends when open), the line
+    :meth:`Track.line` builds. The spline's second
     derivatives ``M`` follow from the points through the tridiagonal system ``A(h) M = B(h) p``
     (``h`` the chord lengths); inverting ``A`` would make the QP dense, so ``M`` stays in it as
     unknowns tied to the points by that system, written ``M_i = a_i s_i nu_i + tau_i e_i`` with
     the parameter speed ``s = |p'|^2``, unit tangent ``e`` and normal ``nu`` of the current
-    line. Each QP is the curvature linearized at the current line (Gauss-Newton), including
-    the first-order change of the chord lengths and of the heading and parameter speed
-    ``p'``; its step is shortened until the actual ``sum kappa^2`` decreases (Armijo), then
-    the QP is set up again at the new line. The loop stops when the linearized curvature
-    agrees with that of the spline through the new points to ``tol`` after a full step.
+    line. Each QP is the objective's residuals ``sqrt(w_i) kappa_i`` linearized at the current
+    line (Gauss-Newton), including the first-order change of the chord lengths (in the spline
+    system and in the weights) and of the heading and parameter speed ``p'``; its step is
+    shortened until the actual ``sum w kappa^2`` decreases (Armijo), then the QP is set up
+    again at the new line. The loop stops when the linearized curvature agrees with that of
+    the spline through the new points to ``tol`` after a full step.
+
+    The weights matter. The gates are spaced evenly along the reference line, not along the
+    line: on the outside of a bend they fan out, on the inside they bunch up. The plain sum
+    ``sum kappa_i^2`` counts each gate once, so a metre of line on the outside costs less
+    curvature than a metre on the inside (by ``1 / (1 - kappa_ref n)`` at an offset ``n``
+    from a reference line of curvature ``kappa_ref``), and its minimum drifts outwards,
+    longer without being less curved. On modena_2019 (tum-research-car, 2 m gates) the plain
+    sum's line was 2082 m long against the reference line's 1988 m, with a larger integral of
+    ``kappa^2`` (0.702 1/m against 0.663 1/m for the weighted minimum), and 1.15 s slower than
+    the centerline; the weighted line is 2029 m long and 1.19 s faster than the centerline
+    (formula car 1.64 s, Subaru 2.37 s). The minimum on a ring is the outer edge either way.
 
     Freezing ``p'`` and ``h`` instead (a simpler linearization) is biased towards short lines:
     on a ring its fixed point is the inner edge, where the curvature is largest. TUM's
-    published minimum-curvature race lines look like that frozen linearization: with the
-    formula car and no margin, its line is on average 0.3 m from theirs on Silverstone, Monza
-    and Sepang, this method's 0.6 to 1.6 m (up to 13 m in places), with a smaller
-    ``sum kappa^2`` than theirs on Silverstone and Sepang although theirs has more room.
+    published minimum-curvature race lines look like that frozen linearization (measured
+    with the plain sum: on average 0.3 m from theirs on Silverstone, Monza and Sepang, with
+    the formula car and no margin). This method's line is on average 0.62, 0.47 and 0.74 m
+    from theirs (up to 12 m in places) and has a smaller integral of ``kappa^2`` than theirs
+    on Silverstone and Sepang (0.326 against 0.328 1/m, 0.466 against 0.479 1/m) although
+    theirs has more room.
 
     The objective penalizes the curvature of the line, not of the boundaries, so noisy widths
     (racetrack-database widths come from satellite images) only move the gates where the line
@@ -89,12 +106,16 @@ Progress = Callable[[dict[str, Any]], None]
 OSQP_SETTINGS = {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 20000,
                  "polishing": False}
 KAPPA_SCALE = 0.01  # [1/m] the curvature unknowns of the QP are in units of this
-DEFAULT_ITERATIONS = 10  # 3 on most circuits, up to 10 where the line moves far (see mincurv)
+DEFAULT_ITERATIONS = 10  # 2 to 5 on most circuits, up to 8 where the line moves far (see mincurv)
 DEFAULT_TOL = 1e-3  # [1/m] largest |linearized - actual| curvature at the gates
 #: Clarabel settings for ``mincurv``'s QPs: its default tolerances (1e-8, relative to the
 #: problem's scale) already put a ring's line on its bound to well under a millimetre.
+#: Iterative refinement of its Newton steps is off: the factorization alone solves them well
+#: enough here (the line moves by under 2e-6 m, the spline system holds to 1e-10, Silverstone
+#: at 3 m) and each QP takes 100 ms instead of 160 ms.
 CLARABEL_SETTINGS = {"verbose": False, "max_iter": 100, "tol_gap_abs": 1e-8,
-                     "tol_gap_rel": 1e-8, "tol_feas": 1e-8}
+                     "tol_gap_rel": 1e-8, "tol_feas": 1e-8,
+                     "iterative_refinement_enable": False}
 LINE_SEARCH_HALVINGS = 8
 MIN_GAP = 1e-6  # [m] bounds closer than this are opened to it (the move is clipped after)
 
@@ -218,13 +239,20 @@ def _spline_system(h: np.ndarray, closed: bool):
 class _SplineState:
     """The spline through the gate points at its knots: chord lengths ``h`` [m], unit
     ``tangent`` (n, 2), ``speed2 = |p'|^2`` [-], second derivatives ``second`` (n, 2) [1/m],
-    ``curvature`` [1/m]."""
+    ``curvature`` [1/m] and the knots' arc-length ``weight`` (:func:`_knot_weights`) [m]."""
 
     h: np.ndarray
     tangent: np.ndarray
     speed2: np.ndarray
     second: np.ndarray
     curvature: np.ndarray
+    weight: np.ndarray
+
+    @property
+    def objective(self) -> float:
+        """``sum w_i kappa_i^2``, the line's integral of the squared curvature over its arc
+        length by the trapezoidal rule at the knots. [1/m]"""
+        return float(self.weight @ self.curvature**2)
 
 
 def _spline_state(points: np.ndarray, closed: bool) -> _SplineState:
@@ -232,8 +260,31 @@ def _spline_state(points: np.ndarray, closed: bool) -> _SplineState:
     t = spline.x[: len(points)]
     d1, d2 = spline(t, 1), spline(t, 2)
     speed = np.hypot(d1[:, 0], d1[:, 1])
-    return _SplineState(np.diff(spline.x), d1 / speed[:, None], speed**2, d2,
-                        geometry.curvature_from_derivatives(d1, d2))
+    h = np.diff(spline.x)
+    return _SplineState(h, d1 / speed[:, None], speed**2, d2,
+                        geometry.curvature_from_derivatives(d1, d2),
+                        _chord_halves(len(points), closed) @ h)
+
+
+def _chord_halves(n: int, closed: bool) -> sparse.csr_matrix:
+    """``T``, shape (n, n closed or n - 1 open), giving each of ``n`` knots half of each
+    chord next to it: ``w = T h`` (:func:`_knot_weights`). [-]"""
+    j = np.arange(n if closed else n - 1)  # chord j joins knots j and j + 1
+    return sparse.csr_matrix((np.full(2 * len(j), 0.5),
+                              (np.concatenate([j, (j + 1) % n]), np.concatenate([j, j]))),
+                             shape=(n, len(j)))
+
+
+def _knot_weights(h: np.ndarray, closed: bool) -> np.ndarray:
+    """Length of line each knot stands for, the weight of its squared curvature in the
+    objective: half of each chord ``h`` next to it (the trapezoidal rule; the weights add up
+    to the length of the polygon through the knots). [m]
+
+    >>> _knot_weights(np.array([2.0, 4.0, 6.0]), closed=False)
+    array([1., 3., 5., 3.])
+    """
+    n = len(h) if closed else len(h) + 1
+    return _chord_halves(n, closed) @ np.asarray(h, dtype=float)
 
 
 def _chord_change(points: np.ndarray, gate_dir: np.ndarray, closed: bool) -> sparse.csr_matrix:
@@ -309,6 +360,12 @@ class CurvatureModel:
     ``e`` of the current line. ``E z = r`` is the spline system ``A(h) M = B(h) p`` to first
     order (the changing chord lengths included); ``kappa / KAPPA_SCALE = L z - ell`` is the
     curvature to first order (the changing ``p'`` included); ``z0`` is the current line.
+
+    The objective's residuals ``sqrt(w / w_ref) kappa / KAPPA_SCALE = R z - rho`` to first
+    order, the knot weights ``w`` (:func:`_knot_weights`) changing with the chord lengths
+    too; ``w_ref`` [m] is their mean on the current line, a constant that keeps the
+    residuals near ``kappa / KAPPA_SCALE``. So ``sum w kappa^2 = w_ref KAPPA_SCALE^2
+    |R z - rho|^2`` to second order.
     """
 
     E: sparse.csr_matrix
@@ -316,6 +373,9 @@ class CurvatureModel:
     L: sparse.csr_matrix
     ell: np.ndarray
     z0: np.ndarray
+    R: sparse.csr_matrix
+    rho: np.ndarray
+    w_ref: float
 
 
 def curvature_model(points: np.ndarray, gate_dir: np.ndarray, closed: bool) -> CurvatureModel:
@@ -359,7 +419,18 @@ def _curvature_model(state: _SplineState, points, gate_dir, closed: bool) -> Cur
     J = (sparse.diags(g[:, 0]) @ S[0] + sparse.diags(g[:, 1]) @ S[1]) @ z_to_m
     L = sparse.csr_matrix(J / KAPPA_SCALE + sparse.hstack([zeros, sparse.identity(n), zeros]))
     z0 = np.concatenate([np.zeros(n), kappa / KAPPA_SCALE, np.sum(M * e, axis=1)])
-    return CurvatureModel(E, r, L, L @ z0 - kappa / KAPPA_SCALE, z0)
+    ell = L @ z0 - kappa / KAPPA_SCALE
+    # sqrt(w / w_ref) kappa: d = sqrt(w / w_ref) d kappa + kappa / (2 sqrt(w w_ref)) dw,
+    # dw = T dh = T D du
+    w = state.weight
+    w_ref = float(np.mean(w))
+    root = np.sqrt(w / w_ref)
+    dw = _chord_halves(n, closed) @ dh
+    R = sparse.csr_matrix(
+        sparse.diags(root) @ L
+        + sparse.hstack([sparse.diags(kappa / KAPPA_SCALE / (2.0 * np.sqrt(w * w_ref))) @ dw,
+                         sparse.csr_matrix((n, 2 * n))]))
+    return CurvatureModel(E, r, L, ell, z0, R, root * ell, w_ref)
 
 
 # --- the QP solver (Clarabel) -------------------------------------------------------------------
@@ -408,28 +479,31 @@ def _solve_bounded_qp(P, q, E, r, lo, hi, settings: dict[str, Any] | None = None
 
 
 def _solve_curvature_qp(model: CurvatureModel, u_lo, u_hi) -> _QpSolution:
-    """``min |L z - ell|^2`` subject to ``E z = r`` and ``u_lo <= u <= u_hi`` [m]."""
+    """``min |R z - rho|^2`` (the linearized ``sum w kappa^2``) subject to ``E z = r`` and
+    ``u_lo <= u <= u_hi`` [m]."""
     shut = u_hi - u_lo < MIN_GAP
     u_lo, u_hi = np.where(shut, u_lo - MIN_GAP, u_lo), np.where(shut, u_hi + MIN_GAP, u_hi)
-    P = 2.0 * (model.L.T @ model.L)
-    q = -2.0 * (model.L.T @ model.ell)
+    P = 2.0 * (model.R.T @ model.R)
+    q = -2.0 * (model.R.T @ model.rho)
     return _solve_bounded_qp(P, q, model.E, model.r, u_lo, u_hi)
 
 
 # --- minimum curvature --------------------------------------------------------------------------
-def _line_search(kappa0, d_kappa, lam, move, lo, hi, left, gate, closed):
-    """Backtracking (Armijo) on the actual ``sum kappa^2`` along ``lam + alpha move``:
-    ``(alpha, lam, kappa)`` of the accepted step; ``alpha = 0`` if none decreases it."""
-    j0 = float(kappa0 @ kappa0)
-    slope = min(2.0 * float(kappa0 @ d_kappa), 0.0)  # of the linearized model
+def _line_search(state, slope, lam, move, lo, hi, left, gate, closed):
+    """Backtracking (Armijo) on the actual objective ``sum w kappa^2`` [1/m] along
+    ``lam + alpha move`` from the line of ``state``, ``slope`` its linearized derivative
+    at ``alpha = 0`` [1/m]: ``(alpha, lam, state)`` of the accepted step; ``alpha = 0`` if
+    none decreases it."""
+    j0 = state.objective
+    slope = min(slope, 0.0)
     alpha = 1.0
     for _ in range(LINE_SEARCH_HALVINGS + 1):
         trial = np.clip(lam + alpha * move, lo, hi)
-        kappa = _spline_state(left + trial[:, None] * gate, closed).curvature
-        if float(kappa @ kappa) <= j0 + 1e-4 * alpha * slope:
-            return alpha, trial, kappa
+        new = _spline_state(left + trial[:, None] * gate, closed)
+        if new.objective <= j0 + 1e-4 * alpha * slope:
+            return alpha, trial, new
         alpha *= 0.5
-    return 0.0, lam, kappa0
+    return 0.0, lam, state
 
 
 def _gate_subset(track: Track, step) -> np.ndarray:
@@ -512,8 +586,9 @@ def mincurv(
     tol: float = DEFAULT_TOL,
     step: float | None = None,
 ) -> LineResult:
-    """The minimum-curvature line: minimize the sum of the squared curvature at the gates of
-    the spline through the gate points (see the module docstring).
+    """The minimum-curvature line: minimize the integral of the squared curvature over the
+    arc length of the spline through the gate points, ``sum w_i kappa_i^2`` at the gates
+    (see the module docstring).
 
     Parameters
     ----------
@@ -528,9 +603,9 @@ def mincurv(
         ``curvature_error`` [1/m], ``step_length`` [-], ``newton_iterations`` (Clarabel's
         interior-point iterations for that QP) and ``message``.
     iterations : int
-        Most re-linearizations (QP solves), >= 1. Three are enough on most bundled circuits at
-        the default ``tol``; where the line moves by metres for several iterations before it
-        settles (Hockenheim, Mexico City, Sochi: 6 to 10) the default allows for it.
+        Most re-linearizations (QP solves), >= 1. Two to five are enough on most bundled
+        circuits at the default ``tol``; where the line moves by metres for several iterations
+        before it settles (Norisring 8, Austin and Shanghai up to 7) the default allows for it.
     tol : float
         Converged when, after a full step, the largest difference between the linearized
         curvature and that of the spline through the new points is below this, > 0. [1/m]
@@ -578,11 +653,11 @@ def mincurv(
     history, errors, steps, moves = [], [], [], []
     qp_time, newton, done = 0.0, 0, 0
     status, message = "max_iterations", ""
+    state = _spline_state(left + lam[:, None] * gate, track.closed)
     try:
         for it in range(1, iterations + 1):
             t0 = time.perf_counter()
             points = left + lam[:, None] * gate
-            state = _spline_state(points, track.closed)
             model = _curvature_model(state, points, gate_dir, track.closed)
             sol = _solve_curvature_qp(model, (lo - lam) * width, (hi - lam) * width)
             qp_time += time.perf_counter() - t0
@@ -593,15 +668,19 @@ def mincurv(
                            f"iterations at re-linearization {it}")
                 break
             d_kappa = KAPPA_SCALE * (model.L @ sol.z - model.ell) - state.curvature
-            alpha, lam_new, kappa = _line_search(state.curvature, d_kappa, lam,
-                                                 sol.z[:n] / width, lo, hi, left, gate,
-                                                 track.closed)
+            residual = model.R @ model.z0 - model.rho
+            slope = (2.0 * model.w_ref * KAPPA_SCALE**2
+                     * float(residual @ (model.R @ (sol.z - model.z0))))
+            alpha, lam_new, new_state = _line_search(state, slope, lam, sol.z[:n] / width,
+                                                     lo, hi, left, gate, track.closed)
+            kappa = new_state.curvature
             if alpha == 0.0:
                 status = "converged"
                 message = f"re-linearization {it}: no decrease along the QP step; stationary"
                 break
             lam = lam_new
             error = float(np.max(np.abs(state.curvature + alpha * d_kappa - kappa)))
+            state = new_state
             last_lam = _expand(track, idx, lam, lo_all, hi_all)
             last_path = track.line(last_lam)
             lap_time = float(simulate_lap(last_path, vehicle).lap_time)

@@ -72,6 +72,8 @@ CIRCUITS = {  # name: (car, step [m]; None: the default, 2 m for circuits, 0.5 m
     "Silverstone": ("formula", 3.0),
     "berlin_2018": ("formula", 3.0),
     "fsg": ("fsae", None),
+    # the plain sum of kappa^2 over the gates made this line 1.15 s slower than the centerline
+    "modena_2019": ("tum-research-car", None),
 }
 
 
@@ -127,7 +129,7 @@ def test_line_keeps_the_car_inside_the_track(circuit, method):
 def test_mincurv_is_near_tums_race_line():
     """Mean distance to TUM's minimum-curvature race line for Monza (same frame).
 
-    Measured with the formula car: mean 0.78 m, median 0.51 m, 95th percentile 2.7 m. TUM's
+    Measured with the formula car: mean 0.64 m, median 0.49 m, 95th percentile 1.45 m. TUM's
     line comes within about 0.45 m of the edges (this one 1.25 m), and their linearization
     freezes the heading, which biases the line towards shorter ones (see the module
     docstring), so some stretches differ by a few metres. Tolerances: about 1.5x measured.
@@ -135,8 +137,8 @@ def test_mincurv_is_near_tums_race_line():
     tum = np.loadtxt(data_path("racetrack-database/racelines/Monza.csv"), delimiter=",")
     line = geometry.resample_points(solved("Monza")["mincurv"].path.points, True, 0.1).points
     distance, _ = cKDTree(line).query(tum)
-    assert np.mean(distance) < 1.2
-    assert np.median(distance) < 0.8
+    assert np.mean(distance) < 1.0
+    assert np.median(distance) < 0.75
 
 
 def test_coarser_optimization_step_stays_close(formula):
@@ -146,7 +148,7 @@ def test_coarser_optimization_step_stays_close(formula):
     assert res.extra["optimized_gates"] == pytest.approx(len(track) / 5, abs=2)
     lo, hi = lambda_limits(track, formula)
     assert np.all(res.lam >= lo - 1e-9) and np.all(res.lam <= hi + 1e-9)
-    # measured 83.77 s against 83.74 s on every gate
+    # measured 83.74 s against 84.00 s on every gate
     assert res.lap_time == pytest.approx(monza["mincurv"].lap_time, abs=0.5)
 
 
@@ -177,17 +179,58 @@ def test_curvature_model_is_exact_to_first_order(closed):
     kappa0 = geometry.curvature_from_derivatives(*_knot_derivatives(points, closed))
     np.testing.assert_allclose(qp.KAPPA_SCALE * (model.L @ model.z0 - model.ell), kappa0,
                                atol=1e-12)
+    weight = _knot_weights(points, closed)
+    np.testing.assert_allclose(model.R @ model.z0 - model.rho,
+                               np.sqrt(weight / model.w_ref) * kappa0 / qp.KAPPA_SCALE,
+                               atol=1e-9)
     rng = np.random.default_rng(1)
     move = 0.05 * np.sin(np.arange(n) / 5.0) + 0.01 * rng.standard_normal(n)
-    errors = []
+    errors, residual_errors = [], []
     for scale in (1.0, 0.5):
         u = scale * move
         z = np.concatenate([u, spsolve(model.E[:, n:].tocsc(), model.r - model.E[:, :n] @ u)])
         linear = qp.KAPPA_SCALE * (model.L @ z - model.ell)
-        actual = geometry.curvature_from_derivatives(
-            *_knot_derivatives(points + u[:, None] * gate_dir, closed))
+        moved = points + u[:, None] * gate_dir
+        actual = geometry.curvature_from_derivatives(*_knot_derivatives(moved, closed))
         errors.append(np.max(np.abs(linear - actual)))
-    assert errors[1] / errors[0] == pytest.approx(0.25, abs=0.03)  # the error is second order
+        residual = np.sqrt(_knot_weights(moved, closed) / model.w_ref) * actual / qp.KAPPA_SCALE
+        residual_errors.append(np.max(np.abs(model.R @ z - model.rho - residual)))
+    # the errors are second order
+    assert errors[1] / errors[0] == pytest.approx(0.25, abs=0.03)
+    assert residual_errors[1] / residual_errors[0] == pytest.approx(0.25, abs=0.03)
+
+
+def _knot_weights(points, closed):
+    """Half the distance to each neighbouring point (one neighbour at the ends of an open
+    line), by hand. [m]"""
+    ahead = np.hypot(*(np.roll(points, -1, axis=0) - points).T)
+    behind = np.roll(ahead, 1)
+    if not closed:
+        ahead[-1], behind[0] = 0.0, 0.0
+    return 0.5 * (ahead + behind)
+
+
+def test_objective_is_the_integral_of_the_squared_curvature_over_the_line():
+    """``sum w kappa^2`` does not depend on how the points are spaced along the line, unlike
+    the plain sum over the gates: an ellipse (semi-axes 30 m and 15 m) with its points
+    crowded towards the tight ends or towards the flat sides. [1/m]"""
+    def state(crowding):
+        t = np.linspace(0.0, 2.0 * np.pi, 400, endpoint=False)
+        t = t + crowding * np.sin(2.0 * t)
+        return qp._spline_state(np.column_stack([30.0 * np.cos(t), 15.0 * np.sin(t)]), True)
+
+    t = np.linspace(0.0, 2.0 * np.pi, 100_000, endpoint=False)  # exact: kappa = ab / r^3
+    r = np.hypot(30.0 * np.sin(t), 15.0 * np.cos(t))
+    exact = np.sum((30.0 * 15.0 / r**3) ** 2 * r) * (t[1] - t[0])
+    ends, sides = state(-0.4), state(0.4)  # spacing 0.05 to 0.85 m, 0.09 to 0.55 m
+    for s in (ends, sides):
+        assert s.objective == pytest.approx(exact, rel=1e-3)  # measured 1.4e-4 and 5.5e-4
+        np.testing.assert_allclose(qp._knot_weights(s.h, True), s.weight)
+        assert s.weight.sum() == pytest.approx(s.h.sum())
+    # the plain sum (times the mean spacing) counts the crowded part more: measured 2.6 and
+    # 0.81 times the integral
+    plain = [np.sum(s.curvature**2) * np.mean(s.h) for s in (ends, sides)]
+    assert plain[0] > 2.0 * exact and plain[1] < 0.9 * exact
 
 
 def _knot_derivatives(points, closed):
@@ -241,7 +284,10 @@ def test_line_is_the_same_from_another_start_and_in_the_mirror(small_track, form
     shifted = qp.mincurv(small_track.shifted_start(k * small_track.length / len(small_track)),
                          formula)
     np.testing.assert_allclose(shifted.lam, np.roll(base.lam, -k), atol=1e-8)
-    assert shifted.lap_time == pytest.approx(base.lap_time, abs=0.01)
+    # The same line, resampled at 6 m from another start: the simulated lap time depends on
+    # where the samples fall in the corners, by up to 0.054 s (measured over starts 1 m apart;
+    # 0.014 s at a 3 m step, nothing at 1 m).
+    assert shifted.lap_time == pytest.approx(base.lap_time, abs=0.1)
 
 
 def test_progress_is_called_once_per_iteration(small_track, formula):
