@@ -202,7 +202,7 @@ def optimize(
     trk = load_track(track, step=step_m)
     lateral_limits(trk, vehicle, margin_m)  # a car that does not fit fails here, for any method
     console = Console(stderr=True)
-    rows = []
+    rows, interrupted = [], False
     for name in methods:
         with console.status(f"{name}: starting", spinner="dots") as status:
 
@@ -224,8 +224,14 @@ def optimize(
             f"{trk.name} / {vehicle.name} / {name}: lap {result.lap_time:.3f} s, "
             f"{result.iterations} iterations, {result.solve_time:.2f} s{flag} -> {folder}"
         )
+        if result.status == "interrupted":  # Ctrl-C: the best line is saved; stop here
+            interrupted = True
+            break
     if len(methods) > 1:
         _write_comparison(rows, out)
+    if interrupted:
+        typer.echo("interrupted: the best line found so far is saved", err=True)
+        raise typer.Exit(130)
 
 
 def _write_comparison(rows: list[dict], out: Path) -> None:
@@ -303,7 +309,9 @@ def cars(
 def main() -> None:
     """Entry point of the ``lapsim`` script."""
     try:
-        app(standalone_mode=False)
+        code = app(standalone_mode=False)  # a typer.Exit comes back as its exit code
+        if isinstance(code, int) and code:
+            sys.exit(code)
     except LapsimError as exc:
         typer.echo(f"error: {exc}", err=True)
         sys.exit(2)

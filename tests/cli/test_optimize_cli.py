@@ -74,3 +74,34 @@ def test_optimize_all_methods_writes_a_comparison(tmp_path, monkeypatch, capsys)
     assert gates["local_minima"] and all("lap_time_s" in m for m in gates["local_minima"])
     for method in times:
         assert (out / method / "line.csv").is_file()
+
+
+def test_ctrl_c_saves_the_best_line_stops_the_remaining_methods_and_exits_130(
+        tmp_path, monkeypatch, capsys):
+    from lapsim.optimize import api
+
+    real = api.optimize_line
+
+    def interrupted_in_mincurv(track, car, method, progress=None, **options):
+        if method != "mincurv":
+            return real(track, car, method, progress=progress, **options)
+
+        def ctrl_c(info):
+            raise KeyboardInterrupt
+
+        return real(track, car, method, progress=ctrl_c, **options)
+
+    monkeypatch.setattr(api, "optimize_line", interrupted_in_mincurv)
+    out = tmp_path / "all"
+    code, stdout, err = run_inprocess(
+        monkeypatch, capsys, "optimize", "--track", "fsg", "--car", "fsae", "--method", "all",
+        "--out", str(out), "--no-plots",
+    )
+    assert code == 130
+    assert "interrupted" in err and "Traceback" not in err
+    summary = json.loads((out / "mincurv" / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["success"] is False
+    assert pd.read_csv(out / "mincurv" / "line.csv")["lambda"].between(0, 1).all()
+    table = pd.read_csv(out / "comparison.csv")
+    assert list(table["method"]) == ["centerline", "shortest", "mincurv"]
+    assert not (out / "gates").exists() and not (out / "mintime").exists()

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lapsim.errors import LapsimError
-from lapsim.optimize.result import STATUSES, LineResult
+from lapsim.optimize.result import STATUSES, SUCCESSFUL, LineResult
 
 if TYPE_CHECKING:
     from lapsim.track.track import Track
@@ -82,7 +82,7 @@ def make_result(
     lap = simulate_lap(path, vehicle, name=track.name)
     return LineResult(
         method=method,
-        success=status == "converged",
+        success=status in SUCCESSFUL,
         status=status,
         message=message,
         iterations=int(iterations),

@@ -42,9 +42,17 @@ place where it sits. Then the step is retried with the gradient of one half of t
 of the halves of a half that gains nothing, down to :data:`SECTOR_GATES` gates; the smallest
 parts that still gain nothing are *held* (like gates at a bound) for the following iterations.
 When no step gains, the held gates are released once more; when still nothing gains, the start
-has converged ("no step larger than ``step_tol`` in lambda gains lap time"). A start also
-converges when the relative gain stays <= ``tol`` for :data:`PATIENCE` iterations, and stops at
-``max_iter`` iterations or at the ``max_time`` budget ("max_iterations").
+ends, and the status says why (:func:`_no_step_gains`). The smallest trial step of the line
+search along the projected, scaled gradient (the gate moving most moves by ``step_tol`` to twice
+that in lambda) is taken as the test: when it gains at most ``tol`` of the lap time even to
+first order (or loses, the bounds pushing it back), the gradient is small and the start has
+"converged"; when the gradient promises more there, the lap time jumps at a discrete switch and
+the start has "stalled" (not a convergence: its message gives the promised and the actual change
+of that step and where the gear choice or a shift switches; measured on fsg, a step of 1e-4 in
+lambda that should gain 1.4 ms costs 0.22 s). A start also converges when the relative gain
+stays <= ``tol`` for :data:`PATIENCE` iterations (its message gives what the gradient still
+promises), and stops at ``max_iter`` iterations or at the ``max_time`` budget
+("max_iterations").
 
 Every :data:`CHECK_EVERY` iterations, and at the end, the line is also simulated as it is
 returned (``track.line`` through the lambdas where the spline crosses every gate): this
@@ -63,6 +71,18 @@ the same when their lines are nowhere more than ``distinct_tol`` (0.5 m) apart l
 every gate of the track; ``extra["local_minima"]`` lists every start's minimum, fastest first,
 with ``distinct`` true for the first of each group and ``same_as`` naming it for the others. The
 fastest is returned.
+
+The starts run in ``workers`` threads (default one per start, at most one per CPU): the lap
+simulation and the adjoint are numba functions compiled ``nogil``, and the sparse products and
+large numpy operations release the GIL too, so the starts run side by side (measured on Monza
+with the formula car on 2 cores: each start takes 4-13 % longer than alone, and the four starts
+take 45 s instead of 71 s; the longest pair of starts on one thread sets the time). Each start
+computes everything it uses (its start line, spline, metric and counters), so the result does
+not depend on the number of workers. A stop flag shared by the starts is checked before every
+lap simulation: Ctrl-C (KeyboardInterrupt in the calling thread), a progress callback that
+raises KeyboardInterrupt or an error in one start sets it, every start then returns its last
+accepted iterate within about one lap simulation, and the result is "interrupted" (the error is
+raised). The progress callback is called from the worker threads, one call at a time.
 """
 
 from __future__ import annotations
@@ -70,8 +90,11 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
+import os
+import threading
 import time
 from collections.abc import Callable
+from concurrent import futures
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -126,6 +149,9 @@ class _Run:
     line_lap_time: float = math.inf  # [s] best lap time on track.line of the checked iterates
     line_lam: np.ndarray | None = None  # its lambdas at every station
     line_iteration: int = -1
+    evaluations: int = 0  # lap simulations on the sampled spline, with or without gradient
+    gradients: int = 0  # of which with the gradient
+    solve_time: float = 0.0  # [s] wall-clock time of the start, its start line included
 
     def check(self, problem: _Problem, lam, iteration: int) -> None:
         """Simulate ``track.line`` through ``lam`` and keep it if it is the fastest so far."""
@@ -147,6 +173,7 @@ class _Options:
     distinct_tol: float
     smoothing: float
     sector: int
+    workers: int
 
 
 def _number(track, name, value, *, zero_ok: bool = False) -> float:
@@ -162,7 +189,7 @@ def _number(track, name, value, *, zero_ok: bool = False) -> float:
 
 
 def _check_options(track, gate_step, starts, max_iter, tol, step_tol, max_time, direction,
-                   distinct_tol, smoothing) -> _Options:
+                   distinct_tol, smoothing, workers) -> _Options:
     gate_step = DEFAULT_GATE_STEP[track.kind] if gate_step is None else _number(
         track, "gate_step", gate_step)
     if isinstance(starts, str):
@@ -177,14 +204,20 @@ def _check_options(track, gate_step, starts, max_iter, tol, step_tol, max_time, 
     if direction not in ("lbfgs", "gradient"):
         raise LapsimError(f"{track.name}: gates option direction must be 'lbfgs' or 'gradient', "
                           f"got {direction!r}")
+    starts = tuple(dict.fromkeys(starts))
+    if workers is None:
+        workers = min(len(starts), os.cpu_count() or 1)
+    elif isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise LapsimError(f"{track.name}: gates option workers must be an integer >= 1 "
+                          f"(1 = one start after the other), got {workers!r}")
     return _Options(
-        gate_step, tuple(dict.fromkeys(starts)), int(max_iter), _number(track, "tol", tol),
+        gate_step, starts, int(max_iter), _number(track, "tol", tol),
         _number(track, "step_tol", step_tol),
         None if max_time is None else _number(track, "max_time", max_time), direction,
         _number(track, "distinct_tol", distinct_tol),
         (SMOOTHING_GATES * gate_step if smoothing is None
          else _number(track, "smoothing", smoothing, zero_ok=True)),
-        SECTOR_GATES,
+        SECTOR_GATES, min(int(workers), len(starts)),
     )
 
 
@@ -258,11 +291,40 @@ def _smoothing_metric(knots: np.ndarray, closed: bool, length: float):
     return splinalg.factorized(metric.tocsc())
 
 
-class _Problem:
-    """The lap time on the spline through the design gates, its bounds and counters."""
+class _Stopped(Exception):
+    """The shared stop flag is set: Ctrl-C, a progress callback that raised
+    KeyboardInterrupt, or an error in another start."""
 
-    def __init__(self, track, vehicle, pv, gates, lam_start, lo_full, hi_full, smoothing):
+
+class _StopFlag:
+    """A stop flag shared by the starts, with the reason of whoever set it first."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+        self._lock = threading.Lock()
+        self.reason = ""
+
+    def set(self, reason: str) -> None:
+        with self._lock:
+            if not self._event.is_set():
+                self.reason = reason
+                self._event.set()
+
+    def is_set(self) -> bool:
+        return self._event.is_set()
+
+
+class _Problem:
+    """The lap time on the spline through the design gates, its bounds and counters.
+
+    ``stop`` (a :class:`_StopFlag`) is checked before every lap simulation of the descent:
+    once it is set, :meth:`value` and :meth:`value_grad` raise :class:`_Stopped`.
+    """
+
+    def __init__(self, track, vehicle, pv, gates, lam_start, lo_full, hi_full, smoothing,
+                 stop: _StopFlag | None = None):
         self.track, self.vehicle = track, vehicle
+        self.stop = stop
         self.spline = gg.build_spline(track, gates, lam_start)
         self.pv = pv
         self.lo, self.hi = lo_full[gates], hi_full[gates]
@@ -325,14 +387,32 @@ class _Problem:
         out = self._solve(np.where(free, g, 0.0) / self.width) / self.width
         return np.where(free, out, 0.0)
 
+    def _check_stop(self) -> None:
+        if self.stop is not None and self.stop.is_set():
+            raise _Stopped
+
     def value(self, lam):
+        """Lap time on the sampled spline through ``lam``; inf if the car stalls. [s]"""
+        self._check_stop()
         self.evaluations += 1
         return gg.lap_time(self.spline, self.pv, lam)
 
     def value_grad(self, lam):
+        """Lap time [s] and its gradient in the design lambdas [s]."""
+        self._check_stop()
         self.gradients += 1
         t, g, _ = gg.lap_time_gradient(self.spline, self.pv, lam)
         return t, g
+
+    def decisions(self, lam):
+        """The simulation on the sampled spline through ``lam`` with its discrete decisions
+        (not interrupted by the stop flag): ``(time step per sample [s], gear, shift
+        direction, distance along the line of every sample [m])``."""
+        self.evaluations += 1
+        geom = gg.line_geometry(self.spline, lam)
+        out = gg.simulate_geometry(self.pv, geom)
+        distance = np.concatenate([[0.0], np.cumsum(geom.segment_length)[:-1]])
+        return out[11], out[3], out[8], distance
 
 
 def _lbfgs(g, pairs, free, precondition):
@@ -429,12 +509,85 @@ def _step(problem: _Problem, lam, value, grad, free, pairs, opts):
     return None if found is None else (*found, "gradient")
 
 
+def _at_bound(problem: _Problem, lam, grad) -> np.ndarray:
+    """Design gates held at a bound by a gradient that points out of it."""
+    lo, hi = problem.lo, problem.hi
+    return ((lam <= lo + 1e-12) & (grad > 0)) | ((lam >= hi - 1e-12) & (grad < 0))
+
+
+def _smallest_trial(problem: _Problem, lam, grad, step_tol):
+    """The smallest trial of a line search along the scaled projected gradient (the last
+    one before the step falls below ``step_tol``) and what it gains to first order. [-], [s]"""
+    d = -problem.precondition(grad, ~_at_bound(problem, lam, grad))
+    t = _first_step(problem, d)
+    if t == 0.0:
+        return lam.copy(), 0.0
+    trial = problem.project(lam + t * d)
+    for _ in range(MAX_HALVINGS):
+        smaller = problem.project(lam + 0.5 * t * d)
+        if np.max(np.abs(smaller - lam)) < step_tol:
+            break
+        t, trial = 0.5 * t, smaller
+    return trial, float(-np.dot(grad, trial - lam))
+
+
+def _first_order(promised: float) -> str:
+    """What the smallest trial step would gain to first order, in words."""
+    if promised > 0.0:
+        return f"would gain {promised:.2g} s to first order"
+    return f"would lose {-promised:.2g} s to first order, pushed back inside the bounds"
+
+
+def _blocking_switch(problem: _Problem, lam, trial, promised) -> str:
+    """Why the step from ``lam`` to ``trial`` gains nothing though the gradient promises
+    ``promised`` [s]: its actual change of the lap time, and where the gear choice or a shift
+    switches along the line (the switch whose stretch, up to the next switch, changes the
+    lap time most)."""
+    dt0, gear0, shift0, distance = problem.decisions(lam)
+    dt1, gear1, shift1, _ = problem.decisions(trial)
+    text = (f"the smallest trial step ({np.max(np.abs(trial - lam)):.2g} in lambda) should gain "
+            f"{promised:.2g} s and changes the lap time by {np.sum(dt1) - np.sum(dt0):+.2g} s")
+    changed = np.flatnonzero((gear0 != gear1) | (shift0 != shift1))
+    if not len(changed):
+        return text + ", with no gear or shift switching (the lap time is not smooth there)"
+    firsts = changed[np.concatenate([[True], np.diff(changed) > 1])]
+    ends = np.append(firsts[1:], len(dt0))
+    jumps = np.array([np.sum(dt1[a:b] - dt0[a:b]) for a, b in zip(firsts, ends)])
+    jumps[-1] += np.sum(dt1[:firsts[0]] - dt0[:firsts[0]])
+    k = int(np.argmax(np.abs(jumps)))
+    where = f"at s = {distance[firsts[k]]:.0f} m of the line ({jumps[k]:+.2g} s up to the next)"
+    if len(firsts) > 1:
+        where = f"in {len(firsts)} places, most {where}"
+    return text + f": the gear choice or a shift switches {where}"
+
+
+def _no_step_gains(problem: _Problem, lam, value, grad, opts: _Options) -> tuple[str, str]:
+    """Status and message when no step gains. "converged" when the gradient promises no gain
+    worth having for the smallest trial step (pushed inside the bounds, it gains at most
+    ``tol`` of the lap time to first order, or loses); else "stalled": the gradient promises
+    a gain there but the lap time jumps, at a discrete switch of the simulation."""
+    trial, promised = _smallest_trial(problem, lam, grad, opts.step_tol)
+    if promised <= 0.0:
+        return "converged", (
+            f"the bounds block the gradient: the smallest trial step along it "
+            f"{_first_order(promised)}, and no step gains")
+    if promised <= opts.tol * value:
+        return "converged", (
+            f"projected gradient small: the smallest trial step along it {_first_order(promised)} "
+            f"(<= tol x lap time), and no step gains")
+    return "stalled", (
+        f"stalled: no step along the gradient gains, down to the smallest ({opts.step_tol:g} in "
+        f"lambda); " + _blocking_switch(problem, lam, trial, promised))
+
+
 def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -> _Run:
     """Projected L-BFGS / steepest descent with Armijo backtracking from ``run.lam``.
 
     Gates where a discrete switch of the simulation blocked every step (see
     :func:`_sector_steps`) are held, like gates at a bound, until no other step gains; then
-    they are released once more before the start counts as converged.
+    they are released once more before the start ends, "converged" or "stalled" (see
+    :func:`_no_step_gains`). ``run`` holds the last accepted iterate at any time, so that a
+    :class:`_Stopped` raised by a lap evaluation leaves it consistent.
     """
     lo, hi = problem.lo, problem.hi
     problem.refresh(np.clip(run.lam, lo, hi))
@@ -453,7 +606,7 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
         if deadline is not None and time.perf_counter() > deadline:
             run.status, run.message = "max_iterations", "stopped at the time limit (max_time)"
             return run
-        bound = ((lam <= lo + 1e-12) & (grad > 0)) | ((lam >= hi - 1e-12) & (grad < 0))
+        bound = _at_bound(problem, lam, grad)
         found = _step(problem, lam, value, grad, ~bound & ~held, pairs, opts)
         while found is None:
             trial, t_value, gained, blocked = _sector_steps(
@@ -472,8 +625,7 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
             else:
                 found = False
         if found is False:
-            run.status = "converged"
-            run.message = f"no step larger than {opts.step_tol:g} in lambda gains lap time"
+            run.status, run.message = _no_step_gains(problem, lam, value, grad, opts)
             return run
         trial, _, how = found
         problem.refresh(trial)
@@ -494,12 +646,191 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
                       "message": f"start {run.start}, {how}"})
         quiet = quiet + 1 if gain <= opts.tol else 0
         if quiet >= PATIENCE:
+            _, promised = _smallest_trial(problem, lam, grad, opts.step_tol)
             run.status = "converged"
-            run.message = f"relative gain <= {opts.tol:g} in {PATIENCE} iterations in a row"
+            run.message = (f"relative gain <= {opts.tol:g} in {PATIENCE} iterations in a row "
+                           f"(the smallest trial step along the projected gradient "
+                           f"{_first_order(promised)})")
             return run
     run.status = "max_iterations" if opts.max_iter > 0 else "not_improved"
     run.message = f"stopped after max_iter = {opts.max_iter} iterations"
     return run
+
+
+class _Reporter:
+    """The progress callback, safe to call from the worker threads: one call at a time (a
+    lock), each with the best lap time of all starts so far and how many are running.
+
+    A KeyboardInterrupt raised by the callback propagates into the calling worker, which
+    sets the stop flag (see :func:`_solve_start`).
+    """
+
+    def __init__(self, progress: Progress | None, total: int):
+        self._progress = progress
+        self._lock = threading.Lock()
+        self._total = total
+        self._running = 0
+        self._done = 0
+        self._best = math.inf
+
+    def started(self) -> None:
+        with self._lock:
+            self._running += 1
+
+    def finished(self) -> None:
+        with self._lock:
+            self._running -= 1
+            self._done += 1
+
+    def __call__(self, info: dict[str, Any]) -> None:
+        if self._progress is None:
+            return
+        with self._lock:
+            self._best = min(self._best, info["lap_time"])
+            info = dict(info, best_lap_time=self._best, starts_running=self._running,
+                        starts_done=self._done, starts_total=self._total)
+            if self._total > 1:
+                info["message"] += (f"; {self._running} of {self._total} starts running, "
+                                    f"best {self._best:.3f} s")
+            self._progress(info)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class _Shared:
+    """What every start reads and never changes, plus the stop flag and the reporter."""
+
+    track: Any
+    vehicle: Any
+    pv: Any
+    gates: np.ndarray
+    lo_full: np.ndarray
+    hi_full: np.ndarray
+    margin: float | None
+    opts: _Options
+    deadline: float | None  # [s] on time.perf_counter
+    stop: _StopFlag
+    report: _Reporter
+
+
+#: How often the calling thread wakes up while it waits for the starts: a Ctrl-C that the
+#: operating system delivers to a worker thread is seen by the calling thread only then. [s]
+POLL = 0.1
+
+
+def _solve_start(name: str, shared: _Shared) -> _Run | None:
+    """One start from its start line to its minimum (run in a worker thread).
+
+    Everything a start computes is its own (its start line, spline, metric, counters), so its
+    result does not depend on which thread runs it or on what the other starts do. Returns
+    None when the start never began: stopped or out of time before it, or no start line
+    (mincurv failed). An error stops the other starts before it propagates.
+    """
+    try:
+        return _descend_from(name, shared)
+    except BaseException as exc:
+        shared.stop.set(f"{type(exc).__name__} in start {name}")
+        raise
+
+
+def _descend_from(name: str, sh: _Shared) -> _Run | None:
+    """The body of :func:`_solve_start`."""
+    began = time.perf_counter()
+    if sh.stop.is_set() or (sh.deadline is not None and began > sh.deadline):
+        return None
+    lines = start_lines(sh.track, sh.vehicle, (name,), sh.lo_full, sh.hi_full, sh.margin)
+    if name not in lines:
+        return None
+    lam_start = lines[name][sh.gates]
+    problem = _Problem(sh.track, sh.vehicle, sh.pv, sh.gates, lam_start, sh.lo_full, sh.hi_full,
+                       sh.opts.smoothing, stop=sh.stop)
+    run = _Run(name, lam_start.copy(), math.inf, math.inf)
+    sh.report.started()
+    try:
+        _descend(problem, run, sh.opts, sh.report, sh.deadline)
+    except _Stopped:
+        run.status, run.message = "interrupted", f"interrupted ({sh.stop.reason})"
+    except KeyboardInterrupt:  # raised by the progress callback: stop every start
+        sh.stop.set(f"KeyboardInterrupt in the progress callback, start {name}")
+        run.status, run.message = "interrupted", f"interrupted ({sh.stop.reason})"
+    finally:
+        sh.report.finished()
+    run.evaluations = problem.evaluations + problem.gradients
+    run.gradients = problem.gradients
+    if math.isfinite(run.lap_time) and run.line_iteration != run.iterations:
+        run.check(problem, run.lam, run.iterations)  # the line as returned, at the last iterate
+    run.solve_time = time.perf_counter() - began
+    return run
+
+
+class _AllDone:
+    """Set once every job given to :meth:`watch` is done (by the jobs' done callbacks).
+
+    The calling thread waits on this one event rather than with :func:`futures.wait`, which
+    takes the lock of every future in turn: a KeyboardInterrupt between two of them would
+    leave a lock held and the finishing start blocked on it.
+    """
+
+    def __init__(self, count: int):
+        self._left = count
+        self._lock = threading.Lock()
+        self._event = threading.Event()
+        if count == 0:
+            self._event.set()
+
+    def watch(self, job) -> None:
+        job.add_done_callback(self._one_done)
+
+    def _one_done(self, _job) -> None:
+        with self._lock:
+            self._left -= 1
+            if self._left == 0:
+                self._event.set()
+
+    def wait(self) -> None:
+        """Until every job is done; Ctrl-C raises KeyboardInterrupt within :data:`POLL`."""
+        while not self._event.wait(POLL):
+            pass
+
+
+def _run_starts(shared: _Shared) -> tuple[list[_Run], bool]:
+    """Every start in ``shared.opts.workers`` threads (one start after the other with 1).
+
+    Returns the runs that began, in the order of the starts whatever thread ran them and
+    whenever they ended, and whether Ctrl-C stopped them. Ctrl-C (KeyboardInterrupt in the
+    calling thread) sets the stop flag, which every start checks before each lap simulation,
+    so each returns its last accepted iterate within about one lap simulation; a second
+    Ctrl-C while they finish is not caught. An error in a start stops the others and is
+    raised here.
+    """
+    stop = shared.stop
+    interrupted = False
+    jobs: list = []
+    done = _AllDone(len(shared.opts.starts))
+    pool = futures.ThreadPoolExecutor(max_workers=shared.opts.workers,
+                                      thread_name_prefix="lapsim-gates")
+    try:
+        try:
+            for name in shared.opts.starts:
+                jobs.append(pool.submit(_solve_start, name, shared))
+                done.watch(jobs[-1])
+            done.wait()
+        except KeyboardInterrupt:
+            interrupted = True
+            stop.set("Ctrl-C")
+            if len(jobs) < len(shared.opts.starts):  # interrupted while submitting
+                done = _AllDone(len(jobs))
+                for job in jobs:
+                    done.watch(job)
+            done.wait()
+    finally:
+        if not all(job.done() for job in jobs):  # a second Ctrl-C: stop the rest, do not wait
+            stop.set("Ctrl-C")
+        pool.shutdown(wait=False, cancel_futures=True)
+    for job in jobs:
+        if job.exception() is not None:
+            raise job.exception()
+    runs = [run for run in (job.result() for job in jobs) if run is not None]
+    return runs, interrupted or any(run.status == "interrupted" for run in runs)
 
 
 def _fingerprint(lam: np.ndarray) -> str:
@@ -524,8 +855,10 @@ def _minima(track, runs, full, laps, tol) -> list[dict]:
             "lap_time_s": float(laps[i]),
             "start_lap_time_s": float(run.start_lap_time),
             "iterations": int(run.iterations),
+            "solve_time_s": float(run.solve_time),
             "model_lap_time_s": float(run.lap_time),
             "status": run.status,
+            "message": run.message,
             "distinct": same is None,
             "same_as": None if same is None else runs[same].start,
             "max_offset_to_best_m": float(np.max(np.abs(offsets[i] - best))),
@@ -549,6 +882,7 @@ def optimize_gates(
     direction: str = "lbfgs",
     distinct_tol: float = 0.5,
     smoothing: float | None = None,
+    workers: int | None = None,
 ) -> LineResult:
     """Minimum-lap-time line with one lambda per design gate, multi-start descent.
 
@@ -562,7 +896,10 @@ def optimize_gates(
         Clearance between the car's side and the edge, default 0.25 m. [m]
     progress : callable, optional
         Called after every iteration with ``iteration``, ``lap_time`` [s], ``start`` and
-        ``message``; raising KeyboardInterrupt in it stops the solve like Ctrl-C.
+        ``message``, plus ``best_lap_time`` (of all starts so far) [s], ``starts_running``,
+        ``starts_done`` and ``starts_total``. It is called from the worker threads (also
+        with one worker), one call at a time. Raising KeyboardInterrupt in it stops the solve
+        like Ctrl-C; any other exception stops every start and is raised.
     gate_step : float, optional
         Spacing of the design gates, default 10 m on a circuit and 2 m on an FS course. [m]
     starts : sequence of str or str
@@ -571,11 +908,13 @@ def optimize_gates(
     max_iter : int
         Most iterations per start, >= 0.
     tol : float
-        Converged when the relative lap-time gain stays <= tol for 5 iterations, > 0. [-]
+        Converged when the relative lap-time gain stays <= tol for 5 iterations, or when no
+        step gains and the smallest step would gain at most tol of the lap time even to
+        first order, > 0. [-]
     step_tol : float
-        Converged when no step moving a gate by more than this gains enough, > 0. [-]
+        The smallest step the line search tries: the largest move of a gate, > 0. [-]
     max_time : float, optional
-        Wall-clock budget for all starts together. [s]
+        Wall-clock budget for all starts together; a start not begun by then is skipped. [s]
     direction : {"lbfgs", "gradient"}
         Search direction (see the module docstring).
     distinct_tol : float
@@ -583,19 +922,27 @@ def optimize_gates(
     smoothing : float, optional
         Smoothing length of the descent metric (see the module docstring), >= 0; default
         two design-gate spacings. [m]
+    workers : int, optional
+        Threads running the starts, >= 1 (at most one per start is used); default
+        ``min(len(starts), os.cpu_count())``. 1 runs them one after the other. The result
+        does not depend on it (``max_time`` aside).
 
     Returns
     -------
     LineResult
-        The fastest minimum. ``status``: "converged", "max_iterations" (iteration limit or
-        time limit), "interrupted" (Ctrl-C; the best line so far), "not_improved" (no start
-        improved on its start line) or "solver_failed" (the car stalls on every start line).
+        The fastest minimum. ``status``: "converged" (the relative gain stayed <= tol, or
+        no step gains and the gradient is small), "stalled" (no step gains although the
+        gradient promises a gain: the lap time jumps at a discrete switch of the simulation,
+        the message says where), "max_iterations" (iteration limit or time limit),
+        "interrupted" (Ctrl-C; the best line so far), "not_improved" (no start improved on
+        its start line) or "solver_failed" (the car stalls on every start line).
         ``history``: lap time per iteration of the returned start [s]. ``extra``:
         ``local_minima`` (list of dicts: ``start``, ``lap_time_s``, ``start_lap_time_s``,
-        ``iterations``, ``status``, ``distinct``, ``same_as``, ``max_offset_to_best_m``,
-        ``lam_fingerprint``), ``start``, ``gate_step_m``, ``design_gates``,
-        ``model_lap_time_s`` (the objective on the sampled spline) [s],
-        ``total_iterations``, ``lap_evaluations``, ``gradient_evaluations``.
+        ``iterations``, ``solve_time_s`` (wall clock of that start), ``status``, ``message``,
+        ``distinct``, ``same_as``, ``max_offset_to_best_m``, ``lam_fingerprint``),
+        ``start``, ``gate_step_m``,
+        ``design_gates``, ``model_lap_time_s`` (the objective on the sampled spline) [s],
+        ``total_iterations``, ``lap_evaluations``, ``gradient_evaluations``, ``workers``.
 
     Examples
     --------
@@ -608,53 +955,27 @@ def optimize_gates(
 
     started = time.perf_counter()
     opts = _check_options(track, gate_step, starts, max_iter, tol, step_tol, max_time, direction,
-                          distinct_tol, smoothing)
+                          distinct_tol, smoothing, workers)
     lo_full, hi_full = lambda_limits(track, vehicle, margin)
     gates = design_gates(track, opts.gate_step)
-    pv = packed(vehicle)
-    deadline = None if opts.max_time is None else started + opts.max_time
-    runs: list[_Run] = []
-    problems: list[_Problem] = []
-    interrupted = False
-    evaluations = [0, 0]
-    try:
-        lines = start_lines(track, vehicle, opts.starts, lo_full, hi_full, margin)
-        for name, lam_start in lines.items():
-            problem = _Problem(track, vehicle, pv, gates, lam_start[gates], lo_full, hi_full,
-                               opts.smoothing)
-            run = _Run(name, lam_start[gates].copy(), math.inf, math.inf)
-            runs.append(run)
-            problems.append(problem)
-            try:
-                _descend(problem, run, opts, progress, deadline)
-            finally:
-                evaluations[0] += problem.evaluations + problem.gradients
-                evaluations[1] += problem.gradients
-            if deadline is not None and time.perf_counter() > deadline:
-                break
-    except KeyboardInterrupt:
-        interrupted = True
-        if runs:
-            runs[-1].status, runs[-1].message = "interrupted", "interrupted"
-    done = [i for i, r in enumerate(runs) if math.isfinite(r.lap_time)]
-    if not done:
+    shared = _Shared(track, vehicle, packed(vehicle), gates, lo_full, hi_full, margin, opts,
+                     None if opts.max_time is None else started + opts.max_time,
+                     _StopFlag(), _Reporter(progress, len(opts.starts)))
+    runs, interrupted = _run_starts(shared)
+    runs = [r for r in runs if math.isfinite(r.lap_time)]
+    if not runs:
         lam = np.clip(offset_to_lambda(track, np.zeros(len(track))), lo_full, hi_full)
         status = "interrupted" if interrupted else "solver_failed"
         return make_result(track, vehicle, "gates", lam, status=status,
                            message="no start line could be evaluated", iterations=0,
                            started=started, extra={"local_minima": []})
-    runs = [runs[i] for i in done]
-    problems = [problems[i] for i in done]
-    for problem, run in zip(problems, runs):
-        if run.line_iteration != run.iterations:
-            run.check(problem, run.lam, run.iterations)
     full = [r.line_lam for r in runs]
     laps = [r.line_lap_time for r in runs]
     minima = _minima(track, runs, full, laps, opts.distinct_tol)
     b = int(np.argmin(laps))
     best = runs[b]
     status = "interrupted" if interrupted else best.status
-    if status == "converged" and best.line_lap_time >= best.history[0] and \
+    if status in ("converged", "stalled") and best.line_lap_time >= best.history[0] and \
             best.line_iteration == 0:
         status = "not_improved"
     distinct = sum(m["distinct"] for m in minima)
@@ -668,8 +989,9 @@ def optimize_gates(
         "model_lap_time_s": float(best.lap_time),
         "returned_iteration": int(best.line_iteration),
         "total_iterations": int(sum(r.iterations for r in runs)),
-        "lap_evaluations": int(evaluations[0]),
-        "gradient_evaluations": int(evaluations[1]),
+        "lap_evaluations": int(sum(r.evaluations for r in runs)),
+        "gradient_evaluations": int(sum(r.gradients for r in runs)),
+        "workers": int(opts.workers),
     }
     return make_result(track, vehicle, "gates", full[b], status=status, message=message,
                        iterations=best.iterations, started=started, history=best.history,

@@ -121,7 +121,7 @@ def _dense_influence(a: np.ndarray, c: np.ndarray, closed: bool) -> np.ndarray:
     return np.linalg.solve(big_a, big_c)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _windowed_influence(a, c, closed, half):
     """Columns of ``Z = A^-1 C`` solved on ``2 half + 1`` knots around each column (Thomas
     algorithm, zero second derivative outside the window): rows, cols, values."""
@@ -411,7 +411,7 @@ def geometry_adjoint(spline: GateSpline, geom: LineGeometry, g_kappa, g_seg) -> 
 
 
 # --- adjoint of the lap simulation -------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _drive_step(p, x, ratio, first, shifting, cs, ct, gs, gv, out):
     """One forward step of the kernel after its gear decision, as a vector function.
 
@@ -429,7 +429,7 @@ def _drive_step(p, x, ratio, first, shifting, cs, ct, gs, gv, out):
     out[3] = dt if dt > 0.0 else x[2]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _drive_jacobians(p, curvature, seg, bound, slope, back, closed, ratios, gear, shift_dir,
                      speed, dt, start, t0, dp0, cs, ct, gs, gv, jac):
     """Jacobian of every forward step at the kernel's own states (its recorded speeds and time
@@ -487,7 +487,7 @@ def _drive_jacobians(p, curvature, seg, bound, slope, back, closed, ratios, gear
     return err
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _drive_reverse(jac, start, n, steps, seed, weight, g_kappa, g_seg, g_back):
     """Reverse sweep of the forward pass; returns the adjoint of the start state."""
     lv, lt, lp = seed[0], seed[1], seed[2]
@@ -508,14 +508,14 @@ def _drive_reverse(jac, start, n, steps, seed, weight, g_kappa, g_seg, g_back):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _reach(p, v, kappa, ds, gs, gv):
     gfac = grip_factor(v, gs, gv)
     decel = (brake_capacity(p, v, kappa, gfac) + resistance(p, v)) / p[P_MASS]
     return math.sqrt(v * v + 2.0 * decel * ds)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _brake_reverse(p, curvature, seg, bound, back, closed, gs, gv, g_back, g_kappa, g_seg):
     """Reverse sweep of the backward pass; ``g_back`` is consumed, returns ``dT/d bound``."""
     n = bound.shape[0]
@@ -544,13 +544,13 @@ def _brake_reverse(p, curvature, seg, bound, back, closed, gs, gv, g_back, g_kap
     return g_bound
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _margin(p, u, ka, gs, gv):
     v = math.sqrt(u)
     return lateral_capacity(p, v, u * ka, grip_factor(v, gs, gv)) - p[P_MASS] * u * ka
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bound_slope(p, curvature, bound, gs, gv):
     """``d bound / d kappa`` at every point (0 where the top speed caps it). [m^2 s^-1]"""
     n = curvature.shape[0]

@@ -20,7 +20,13 @@ STATUSES = (
     "interrupted",  # Ctrl-C or a callback asked to stop; the best line so far is returned
     "solver_failed",  # the QP/NLP solver reported failure; the best line so far is returned
     "not_improved",  # finished, but no better than the starting line
+    "stalled",  # no step gains though the gradient promises one (a discrete switch blocks it)
 )
+#: Statuses that end a method by its own stopping rule (``LineResult.success``). A stall is
+#: one: ``gates`` stops, as an Armijo search must, when even its smallest step along the
+#: gradient gains nothing; the lap time is piecewise smooth (a gear change moves with the
+#: line), and the status and message say that this, not a small gradient, ended it.
+SUCCESSFUL = ("converged", "stalled")
 
 
 @dataclass(frozen=True, slots=True, eq=False)

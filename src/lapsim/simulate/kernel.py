@@ -3,6 +3,8 @@
 Everything here is numba-compiled and works on a flat parameter vector (see
 :mod:`lapsim.simulate.params` for its layout and how a :class:`~lapsim.vehicle.config.Vehicle`
 is packed into it) so that one lap of a 6 km circuit at 1 m step takes about a millisecond.
+The functions are compiled ``nogil`` (they touch no Python object), so laps simulated in
+several threads run in parallel (the ``gates`` optimizer runs its starts so).
 
 The method is the classic quasi-steady-state one (e.g. OptimumLap, OpenLAP; see
 D. Brayshaw and M. Harrison, "A quasi steady state approach to race car lap simulation in order
@@ -107,7 +109,7 @@ UPSHIFT_LOOKAHEAD = 2.0
 MAX_FLYING_PASSES = 12
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def grip_factor(speed, grip_speed, grip_value):
     """Pressure/speed friction factor at a speed from the sampled response surface. [-]
 
@@ -125,7 +127,7 @@ def grip_factor(speed, grip_speed, grip_value):
     return grip_value[i] + frac * (grip_value[i + 1] - grip_value[i])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def axle_loads(p, speed):
     """Front and rear axle loads from weight and downforce, without load transfer. [N]"""
     weight = p[P_MASS] * p[P_GRAVITY]
@@ -135,20 +137,20 @@ def axle_loads(p, speed):
     return max(front, 0.0), max(rear, 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _resistance_on(p, speed, front, rear):
     """Drag plus rolling resistance with the axle loads already known. [N]"""
     return drag_force(speed, p[P_DRAG_AREA], p[P_AIR_DENSITY]) + p[P_ROLLING] * (front + rear)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def resistance(p, speed):
     """Drag plus rolling resistance. [N]"""
     front, rear = axle_loads(p, speed)
     return _resistance_on(p, speed, front, rear)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _pair_capacity(mu, axle_load, transfer, inv_load_ref, load_sens):
     """:func:`lapsim.vehicle.tire.axle_force_capacity` without divisions (tested equal)."""
     half = 0.5 * axle_load
@@ -167,7 +169,7 @@ def _pair_capacity(mu, axle_load, transfer, inv_load_ref, load_sens):
     return mu * (f_outer * outer + f_inner * inner)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _tire_mu_long(p, mu, load):
     """Longitudinal friction of a tyre at ``load``: :func:`lapsim.vehicle.tire.friction_coefficient`
     with the longitudinal load sensitivity, without a division (tested equal)."""
@@ -176,7 +178,7 @@ def _tire_mu_long(p, mu, load):
     return mu * (factor if factor > 0.05 else 0.05)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def lateral_capacity(p, speed, accel_lat, gfac):
     """Largest lateral tire force at a speed and lateral acceleration (load transfer). [N]
 
@@ -193,7 +195,7 @@ def lateral_capacity(p, speed, accel_lat, gfac):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _cornering_margin(p, speed_sq, curvature_abs, grip_speed, grip_value):
     """Lateral capacity minus the lateral force needed, at speed^2 ``speed_sq``. [N]"""
     speed = math.sqrt(speed_sq)
@@ -202,7 +204,7 @@ def _cornering_margin(p, speed_sq, curvature_abs, grip_speed, grip_value):
     return lateral_capacity(p, speed, accel_lat, gfac) - p[P_MASS] * accel_lat
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _solve_bound(p, ka, hi, u0, grip_speed, grip_value):
     """Root in u = v^2 of the cornering margin on (0, hi), from the first guess u0."""
     mass = p[P_MASS]
@@ -238,7 +240,7 @@ def _solve_bound(p, ka, hi, u0, grip_speed, grip_value):
     return lo
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _linear_guess(p, ka, grip_speed, grip_value):
     """Bound in v^2 for constant friction with downforce and no load transfer. [m^2 s^-2]"""
     mass = p[P_MASS]
@@ -247,7 +249,7 @@ def _linear_guess(p, ka, grip_speed, grip_value):
     return mu * mass * p[P_GRAVITY] / denom if denom > 0.0 else -1.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def speed_bound_at(p, curvature, grip_speed, grip_value):
     """Highest steady cornering speed on a curvature, capped at the car's top speed. [m s^-1]
 
@@ -267,7 +269,7 @@ def speed_bound_at(p, curvature, grip_speed, grip_value):
     return math.sqrt(u)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _capped_curvature(p, grip_speed, grip_value):
     """Largest |kappa| on which the car can still corner at its top speed. [1/m]"""
     hi_u = p[P_SPEED_CAP] * p[P_SPEED_CAP]
@@ -286,7 +288,7 @@ def _capped_curvature(p, grip_speed, grip_value):
     return lo
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def speed_bound(p, curvature, grip_speed, grip_value):
     """Vehicle-dynamics speed bound at every point of a path. [m s^-1]
 
@@ -319,14 +321,14 @@ def speed_bound(p, curvature, grip_speed, grip_value):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _ellipse_at(p, speed, curvature, gfac):
     accel_lat = speed * speed * abs(curvature)
     capacity = lateral_capacity(p, speed, accel_lat, gfac)
     return ellipse_factor(p[P_MASS] * accel_lat, capacity)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _longitudinal_grip(p, speed, curvature, gfac):
     """Axle loads, resistance and the longitudinal friction left by the ellipse per axle.
 
@@ -340,7 +342,7 @@ def _longitudinal_grip(p, speed, curvature, gfac):
     return front, rear, res, mu_f, mu_r
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def brake_capacity(p, speed, curvature, gfac):
     """Largest brake force: brakes, front/rear lock-up with load transfer, friction ellipse. [N]"""
     front, rear, res, mu_f, mu_r = _longitudinal_grip(p, speed, curvature, gfac)
@@ -349,14 +351,14 @@ def brake_capacity(p, speed, curvature, gfac):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def traction_capacity(p, speed, curvature, gfac):
     """Largest drive force the driven axle can put down (load transfer, ellipse). [N]"""
     front, rear, res, mu_f, mu_r = _longitudinal_grip(p, speed, curvature, gfac)
     return traction_limit(int(p[P_DRIVEN]), mu_f, mu_r, front, rear, res, p[P_H_OVER_L])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def backward_pass(p, curvature, seg, bound, closed, grip_speed, grip_value):
     """Fastest speed at each point from which every later bound can still be met. [m s^-1]"""
     n = bound.shape[0]
@@ -382,7 +384,7 @@ def backward_pass(p, curvature, seg, bound, closed, grip_speed, grip_value):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _gear_force(p, speed, ratio, first, curve_speed, curve_torque):
     """Full-load drive force in one gear; 0 at or above the rev limit or below idle."""
     w = engine_speed_from_road_speed(speed, ratio, p[P_WHEEL_RADIUS])
@@ -396,7 +398,7 @@ def _gear_force(p, speed, ratio, first, curve_speed, curve_torque):
     return wheel_force(torque, ratio, p[P_EFFICIENCY], p[P_WHEEL_RADIUS])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def best_gear(p, speed, ratios, curve_speed, curve_torque):
     """Index of the gear with the most drive force at a speed (within idle and rev limit)."""
     best = -1
@@ -418,7 +420,7 @@ def best_gear(p, speed, ratios, curve_speed, curve_torque):
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _braking_ahead(back, seg, start, speed, distance, closed):
     """Whether the car must slow below ``speed`` (or an open course ends) within ``distance``."""
     n = back.shape[0]
@@ -434,7 +436,7 @@ def _braking_ahead(back, seg, start, speed, distance, closed):
     return False
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def drive_step(p, v, t_del, dt_prev, kappa, ds, v_back_next, ratio, first, shifting,
                curve_speed, curve_torque, grip_speed, grip_value):
     """One step of the forward pass, once the gear for it is chosen.
@@ -523,7 +525,7 @@ def drive_step(p, v, t_del, dt_prev, kappa, ds, v_back_next, ratio, first, shift
     return v_next, t_del, dt, limit, throttle, brake, t_used, w
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _forward_lap(
     p, curvature, seg, back, closed, ratios, curve_speed, curve_torque, grip_speed, grip_value,
     start, state, speed, gear_out, engine_out, throttle_out, brake_out, limit_out,
@@ -660,7 +662,7 @@ def _forward_lap(
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def time_and_accel(speed, dt, seg, closed):
     """Time at each point (from dt per segment) and the longitudinal acceleration per segment.
 
@@ -683,7 +685,7 @@ def time_and_accel(speed, dt, seg, closed):
     return time, accel
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _same_state(a, b, hold):
     """Whether two powertrain states at the start line lead to the same lap."""
     if abs(a[0] - b[0]) > 1e-9 * max(a[0], 1.0):  # speed
@@ -698,7 +700,7 @@ def _same_state(a, b, hold):
     return abs(min(a[6], hold) - min(b[6], hold)) <= 1e-9
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def simulate(p, curvature, seg, closed, ratios, curve_speed, curve_torque, grip_speed, grip_value):
     """Run the whole lap simulation; see the module docstring.
 

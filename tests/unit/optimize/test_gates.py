@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import _thread
 import json
 import math
+import re
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -162,6 +166,22 @@ def test_gradient_matches_brute_force_on_a_circuit():
     assert np.linalg.norm(grad) / np.linalg.norm(fd) == pytest.approx(1.0, abs=0.05)
 
 
+def test_the_compiled_hot_path_releases_the_gil():
+    # the starts run in threads: every numba function of the lap simulation and of its adjoint
+    # must be compiled nogil (and stay cached)
+    from numba.core.registry import CPUDispatcher
+
+    from lapsim.simulate import kernel
+
+    for module in (kernel, gg):
+        jitted = [f for f in vars(module).values()
+                  if isinstance(f, CPUDispatcher) and f.py_func.__module__ == module.__name__]
+        assert len(jitted) >= 8
+        for f in jitted:
+            assert f.targetoptions.get("nogil") is True, f.__name__
+            assert type(f._cache).__name__ == "FunctionCache", f.__name__
+
+
 # --- the optimizer ------------------------------------------------------------------------------
 def _within_limits(track, car, lam, tol=1e-9):
     lo, hi = lambda_limits(track, car)
@@ -203,6 +223,114 @@ def test_an_interrupt_returns_the_best_line_so_far(fsg, fsae):
     assert res.lap_time < centerline(fsg, fsae).lap_time
 
 
+def test_an_interrupting_callback_stops_every_parallel_start(fsg, fsae):
+    # the callback runs in the worker threads, one call at a time; KeyboardInterrupt raised in
+    # it by one start stops the other at its next lap simulation
+    seen, active, overlaps = [], [0], []
+
+    def progress(info):
+        active[0] += 1
+        overlaps.append(active[0])
+        time.sleep(1e-4)  # give another thread the chance to enter if it could
+        seen.append(info)
+        active[0] -= 1
+        if info["start"] == "outside" and info["iteration"] == 3:
+            raise KeyboardInterrupt
+
+    res = optimize_gates(fsg, fsae, starts="centre,outside", workers=2, progress=progress)
+    assert res.status == "interrupted" and not res.success
+    assert max(overlaps) == 1
+    assert {info["start"] for info in seen} == {"centre", "outside"}
+    assert all(info["starts_total"] == 2 and info["best_lap_time"] <= info["lap_time"]
+               for info in seen)
+    minima = {m["start"]: m for m in res.extra["local_minima"]}
+    assert minima["outside"]["iterations"] == 3
+    assert minima["centre"]["status"] == minima["outside"]["status"] == "interrupted"
+    assert minima["centre"]["iterations"] < 100  # measured: 118 to converge
+    assert _within_limits(fsg, fsae, res.lam)
+    assert res.lap_time < centerline(fsg, fsae).lap_time
+
+
+def test_ctrl_c_in_the_calling_thread_stops_every_worker(fsg, fsae):
+    # Ctrl-C reaches the main thread only: it sets the stop flag, every start returns its best
+    # iterate so far, the result is the best of them
+    fired = threading.Event()
+
+    def progress(info):
+        if info["iteration"] == 3 and not fired.is_set():
+            fired.set()
+            _thread.interrupt_main()  # as if Ctrl-C were pressed now
+
+    res = optimize_gates(fsg, fsae, starts="centre,outside", workers=2, progress=progress)
+    assert fired.is_set()
+    assert res.status == "interrupted" and not res.success
+    minima = res.extra["local_minima"]
+    assert len(minima) == 2 and all(m["status"] == "interrupted" for m in minima)
+    assert all(m["iterations"] < 100 for m in minima)  # measured: 118 and 149 to converge
+    assert _within_limits(fsg, fsae, res.lam)
+    assert np.all(np.diff(res.history) <= 0.0)
+
+
+def test_an_error_in_one_start_stops_the_others_and_is_raised(fsg, fsae):
+    seen = []
+
+    def progress(info):
+        seen.append((info["start"], info["iteration"]))
+        if info["start"] == "outside" and info["iteration"] == 2:
+            raise ValueError("boom")
+
+    with pytest.raises(ValueError, match="boom"):
+        optimize_gates(fsg, fsae, starts="centre,outside", workers=2, progress=progress)
+    assert max(it for start, it in seen if start == "centre") < 100  # 118 to converge
+
+
+#: Three starts on fsg that end in three ways (design gates every 4 m; measured: mincurv
+#: converges after 15 iterations, outside stalls after 45, centre stops at max_iter).
+THREE_WAYS = dict(starts="outside,mincurv,centre", gate_step=4.0, max_iter=50)
+
+
+@pytest.fixture(scope="module")
+def three_ways(fsg, fsae):
+    return optimize_gates(fsg, fsae, workers=1, **THREE_WAYS)
+
+
+def test_the_result_does_not_depend_on_the_number_of_workers(fsg, fsae, three_ways):
+    def key(res):
+        return [(m["start"], m["lap_time_s"], m["model_lap_time_s"], m["iterations"],
+                 m["status"], m["message"], m["lam_fingerprint"]) for m in
+                res.extra["local_minima"]]
+
+    ref = three_ways
+    assert ref.extra["workers"] == 1
+    assert {m["status"] for m in ref.extra["local_minima"]} == {
+        "converged", "stalled", "max_iterations"}
+    res = optimize_gates(fsg, fsae, workers=3, **THREE_WAYS)  # more threads than cores here
+    assert res.extra["workers"] == 3
+    assert key(res) == key(ref)
+    assert np.array_equal(res.lam, ref.lam) and np.array_equal(res.history, ref.history)
+    assert res.lap_time == ref.lap_time and res.message == ref.message
+    assert res.extra["lap_evaluations"] == ref.extra["lap_evaluations"]
+
+
+def test_a_stall_at_a_gear_switch_is_not_called_converged(three_ways):
+    # measured: after 45 iterations from the outside start no step gains, although the
+    # smallest trial step (1.1e-4 in lambda) should gain 1.4 ms to first order: it costs
+    # +0.22 s, a shift switches at two places
+    minima = {m["start"]: m for m in three_ways.extra["local_minima"]}
+    stall = minima["outside"]
+    assert stall["status"] == "stalled"
+    assert stall["message"].startswith("stalled: no step along the gradient gains")
+    match = re.search(r"should gain ([0-9.e-]+) s and changes the lap time by ([-+0-9.e]+) s",
+                      stall["message"])
+    assert match and float(match[1]) > 1e-7 * stall["lap_time_s"] and float(match[2]) > 0.0
+    assert "the gear choice or a shift switches" in stall["message"]
+    assert stall["lap_time_s"] < stall["start_lap_time_s"]
+    assert minima["mincurv"]["status"] == "converged"  # gradient small: no step to be had
+    assert re.search("projected gradient small|the bounds block the gradient",
+                     minima["mincurv"]["message"])
+    assert three_ways.extra["start"] == "mincurv" and three_ways.status == "converged"
+
+
 def test_max_iter_stops_with_the_best_line(fsg, fsae):
     res = optimize_gates(fsg, fsae, starts="centre", max_iter=1)
     assert res.status == "max_iterations" and not res.success
@@ -210,9 +338,12 @@ def test_max_iter_stops_with_the_best_line(fsg, fsae):
     assert res.history[1] < res.history[0]
     none = optimize_gates(fsg, fsae, starts="centre", max_iter=0)
     assert none.status == "not_improved" and none.iterations == 0
-    timed = optimize_gates(fsg, fsae, starts="centre,outside", max_time=0.3)
+    timed = optimize_gates(fsg, fsae, starts="centre,outside", max_time=0.3, workers=1)
     assert timed.status == "max_iterations" and "time limit" in timed.message
     assert len(timed.extra["local_minima"]) == 1  # the second start never began
+    both = optimize_gates(fsg, fsae, starts="centre,outside", max_time=0.3, workers=2)
+    assert [m["status"] for m in both.extra["local_minima"]] == ["max_iterations"] * 2
+    assert all("time limit" in m["message"] for m in both.extra["local_minima"])
 
 
 def test_options_are_checked(fsg, fsae):
@@ -222,6 +353,9 @@ def test_options_are_checked(fsg, fsae):
         optimize_gates(fsg, fsae, gate_step=-1.0)
     with pytest.raises(LapsimError, match="direction"):
         optimize_gates(fsg, fsae, direction="newton")
+    for bad in (0, -2, 1.5, True, "2"):
+        with pytest.raises(LapsimError, match="workers must be an integer >= 1"):
+            optimize_gates(fsg, fsae, workers=bad)
     with pytest.raises(LapsimError, match="unexpected keyword"):
         optimize_line(fsg, fsae, "gates", bogus=1)
 
