@@ -15,7 +15,8 @@ Cases:
   comparable) and the formula car (8 gears, 0.03 s shifts);
 - the TUM research car on berlin_2018 and modena_2019 with both models, with TUM's clearance
   (width_opt = 3.4 m: the 2.0 m car plus 0.7 m each side) and with lapsim's default (0.25 m).
-  TUM reports 85.8 s on berlin_2018 for its double-track model of this car.
+  TUM reports 85.8 s on berlin_2018 for its double-track model of this car;
+- an open course, the skidpad (a figure eight), with the fsae car without shift time.
 """
 
 from __future__ import annotations
@@ -117,6 +118,15 @@ def main() -> None:
         cold = run(track, research, base, "load transfer from centerline, TUM clearance",
                    margin=TUM_MARGIN, model="load_transfer", warm_start="centerline")
         del cold
+
+    # an open course that crosses itself, from 1 m/s in the optimal control and from rest in
+    # the lap simulation (no shifts or throttle lag, so the two differ by that launch)
+    skidpad = load_track("skidpad")
+    fsae = load_vehicle("fsae", ["transmission.shift_time=0 s", "engine.throttle_time_constant=0 s"])
+    base = baseline(skidpad, fsae)
+    print(f"\n== open course: skidpad ({skidpad.length:.0f} m, figure eight), fsae without shift "
+          f"time ==\nbaseline: simulate_lap of the reference line: {base * 1e3:.2f} ms")
+    run(skidpad, fsae, base, "point mass, skidpad")
 
 
 if __name__ == "__main__":
