@@ -18,6 +18,12 @@ if TYPE_CHECKING:
 DEFAULT_MARGIN = 0.25
 
 
+def grid_step(track: Track) -> float:
+    """Station spacing of a uniformly spaced track; an open one has one interval fewer than
+    it has stations. [m]"""
+    return float(track.length / (len(track) if track.closed else len(track) - 1))
+
+
 def lateral_limits(track: Track, vehicle: Vehicle, margin: float | None = None):
     """Allowed lateral offsets of the car's centre from the reference line at each gate.
 

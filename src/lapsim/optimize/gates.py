@@ -105,6 +105,7 @@ from scipy.sparse import linalg as splinalg
 from lapsim.errors import LapsimError
 from lapsim.optimize import gates_gradient as gg
 from lapsim.optimize.common import lambda_limits, make_result, offset_to_lambda
+from lapsim.optimize.result import SUCCESSFUL
 
 if TYPE_CHECKING:
     from lapsim.optimize.result import LineResult
@@ -975,7 +976,7 @@ def optimize_gates(
     b = int(np.argmin(laps))
     best = runs[b]
     status = "interrupted" if interrupted else best.status
-    if status in ("converged", "stalled") and best.line_lap_time >= best.history[0] and \
+    if status in SUCCESSFUL and best.line_lap_time >= best.history[0] and \
             best.line_iteration == 0:
         status = "not_improved"
     distinct = sum(m["distinct"] for m in minima)

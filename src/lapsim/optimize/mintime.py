@@ -49,6 +49,7 @@ import numpy as np
 
 from lapsim.errors import LapsimError
 from lapsim.optimize.common import (
+    grid_step,
     lambda_limits,
     lateral_limits,
     make_result,
@@ -214,7 +215,7 @@ def optimize_mintime(
     if status != "converged":
         lam, which = _best_line(track, vehicle, stages, lam_of, start)
         message += f"; returning {which}"
-    extra = {"model": model, "step_m": _grid_step(grid), "warm_start": warm_start,
+    extra = {"model": model, "step_m": grid_step(grid), "warm_start": warm_start,
              "lap_time_ocp_s": outcome.lap_time, "ipopt_iterations": iterations,
              "ipopt_status": outcome.ipopt_status, "lap_time_start_s": start.lap_time, **timing}
     if model == "load_transfer":
@@ -288,7 +289,7 @@ def _grid(track: Track, step: float) -> Track:
     from lapsim.track.track import Track as TrackType
 
     closed = bool(track.closed)
-    base = track if abs(_grid_step(track) - step) < 1e-6 * step else track.resampled(step)
+    base = track if abs(grid_step(track) - step) < 1e-6 * step else track.resampled(step)
     mode = "wrap" if closed else "nearest"
     x = gaussian_filter1d(base.x, SMOOTHING, mode=mode)
     y = gaussian_filter1d(base.y, SMOOTHING, mode=mode)
@@ -439,11 +440,6 @@ def _guess_from_point_mass(point_mass, grid, values):
                  accel_long=factor**2 * (values["fx"] - resistance(point_mass, v))
                  / point_mass.mass, accel_lat=factor**2 * values["ay"],
                  curvature=values["ay"] / (v * v))
-
-
-def _grid_step(grid: Track) -> float:
-    """Station spacing of a uniform grid (an open one has one interval fewer). [m]"""
-    return float(grid.length / (len(grid) if grid.closed else len(grid) - 1))
 
 
 def _to_track_lambda(track, grid, vehicle, margin, offset):

@@ -19,6 +19,8 @@ import casadi as ca
 import numpy as np
 from scipy import sparse
 
+from lapsim.optimize.common import grid_step
+
 #: An iterate counts as feasible when no constraint (in the problem's scaling) is violated by
 #: more than this. [-]
 FEASIBILITY_TOL = 1e-6
@@ -93,7 +95,7 @@ class Problem:
         # a closed grid's last station links to its first; an open course's last defect
         # (end to start) is kept in the layout but left free, so the structure is the same
         closed = bool(grid.closed)
-        h = grid.length / (count if closed else count - 1)
+        h = grid_step(grid)
         quadrature = np.full(count, h)  # trapezoidal weights of dt/ds over the stations
         if not closed:
             quadrature[[0, -1]] *= 0.5

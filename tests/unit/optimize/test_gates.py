@@ -48,6 +48,16 @@ def _fd_gradient(spline, pv, lam, h):
                      / (2 * h) for e in eye])
 
 
+def _assert_adjoint_matches_differences(spline, pv, lam):
+    """The adjoint gradient against central differences (h = 1e-5): a replay of the kernel's
+    own step, the same direction (cosine > 0.99) and length (within 5 %)."""
+    _, grad, info = gg.lap_time_gradient(spline, pv, lam)
+    assert info.replay_error < 1e-9
+    fd = _fd_gradient(spline, pv, lam, 1e-5)
+    assert grad @ fd / (np.linalg.norm(grad) * np.linalg.norm(fd)) > 0.99
+    assert np.linalg.norm(grad) / np.linalg.norm(fd) == pytest.approx(1.0, abs=0.05)
+
+
 # --- the spline ---------------------------------------------------------------------------------
 def test_spline_is_the_periodic_cubic_spline_through_the_gate_points(fsg):
     spline, lam = _spline(fsg, 4.0)
@@ -132,12 +142,9 @@ def test_gradient_matches_brute_force_finite_differences(fsg, fsae):
     # switches and are meaningless (cosine 0.4), so the check uses a small h.
     spline, lam = _spline(fsg, 4.0)
     pv = packed(fsae)
-    lap, grad, _ = gg.lap_time_gradient(spline, pv, lam)
+    lap, _, _ = gg.lap_time_gradient(spline, pv, lam)
     assert lap == pytest.approx(gg.lap_time(spline, pv, lam), abs=1e-12)
-    fd = _fd_gradient(spline, pv, lam, 1e-5)
-    cosine = grad @ fd / (np.linalg.norm(grad) * np.linalg.norm(fd))
-    assert cosine > 0.99
-    assert np.linalg.norm(grad) / np.linalg.norm(fd) == pytest.approx(1.0, abs=0.05)
+    _assert_adjoint_matches_differences(spline, pv, lam)
 
 
 def test_gradient_on_an_open_course(fsae):
@@ -145,12 +152,7 @@ def test_gradient_on_an_open_course(fsae):
     track = load_track("skidpad")
     assert not track.closed
     spline, lam = _spline(track, 2.0)
-    pv = packed(fsae)
-    _, grad, info = gg.lap_time_gradient(spline, pv, lam)
-    assert info.replay_error < 1e-9
-    fd = _fd_gradient(spline, pv, lam, 1e-5)
-    assert grad @ fd / (np.linalg.norm(grad) * np.linalg.norm(fd)) > 0.99
-    assert np.linalg.norm(grad) / np.linalg.norm(fd) == pytest.approx(1.0, abs=0.05)
+    _assert_adjoint_matches_differences(spline, packed(fsae), lam)
 
 
 @pytest.mark.slow
@@ -158,12 +160,7 @@ def test_gradient_matches_brute_force_on_a_circuit():
     # Monza, formula car, 579 gates: measured cosine 0.99987, |g| / |fd| = 1.011 (h = 1e-5)
     track, car = load_track("Monza"), load_vehicle("formula")
     spline, lam = _spline(track, 10.0)
-    pv = packed(car)
-    _, grad, info = gg.lap_time_gradient(spline, pv, lam)
-    assert info.replay_error < 1e-9
-    fd = _fd_gradient(spline, pv, lam, 1e-5)
-    assert grad @ fd / (np.linalg.norm(grad) * np.linalg.norm(fd)) > 0.99
-    assert np.linalg.norm(grad) / np.linalg.norm(fd) == pytest.approx(1.0, abs=0.05)
+    _assert_adjoint_matches_differences(spline, packed(car), lam)
 
 
 def test_the_compiled_hot_path_releases_the_gil():
