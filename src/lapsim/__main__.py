@@ -1,5 +1,6 @@
 """``python -m lapsim``: the same command line as the ``lapsim`` script."""
 
-from lapsim.cli import main
+if __name__ == "__main__":
+    from lapsim.cli import main
 
-main()
+    main()
