@@ -20,7 +20,7 @@ COLUMNS = [
 
 def run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "lapsim.cli", *args], capture_output=True, text=True, timeout=300
+        [sys.executable, "-m", "lapsim", *args], capture_output=True, text=True, timeout=300
     )
 
 

@@ -9,23 +9,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lapsim.errors import LapsimError
+from lapsim import interrupt
+from lapsim.optimize.methods import METHODS, check_options
 from lapsim.optimize.common import make_result, offset_to_lambda
 from lapsim.optimize.result import LineResult
 
 if TYPE_CHECKING:
     from lapsim.track.track import Track
     from lapsim.vehicle.config import Vehicle
-
-#: method name -> (module, function); every function takes (track, vehicle, *, margin,
-#: progress, **options) and returns a LineResult.
-METHODS: dict[str, tuple[str, str]] = {
-    "centerline": ("lapsim.optimize.api", "centerline"),
-    "shortest": ("lapsim.optimize.qp", "shortest"),
-    "mincurv": ("lapsim.optimize.qp", "mincurv"),
-    "gates": ("lapsim.optimize.gates", "optimize_gates"),
-    "mintime": ("lapsim.optimize.mintime", "optimize_mintime"),
-}
 
 Progress = Callable[[dict[str, Any]], None]
 
@@ -79,16 +70,8 @@ def optimize_line(
     -------
     LineResult
     """
-    try:
-        module, name = METHODS[method]
-    except KeyError:
-        raise LapsimError(
-            f"unknown optimization method {method!r}; expected one of {', '.join(METHODS)}"
-        ) from None
+    check_options(method, options)
+    module, name = METHODS[method]
     fn = getattr(import_module(module), name)
-    try:
+    with interrupt.catching_signals():
         return fn(track, vehicle, margin=margin, progress=progress, **options)
-    except TypeError as exc:
-        if "unexpected keyword argument" in str(exc):
-            raise LapsimError(f"method {method!r}: {exc}") from None
-        raise

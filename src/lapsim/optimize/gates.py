@@ -102,6 +102,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse import linalg as splinalg
 
+from lapsim import interrupt
 from lapsim.errors import LapsimError
 from lapsim.optimize import gates_gradient as gg
 from lapsim.optimize.common import lambda_limits, make_result, offset_to_lambda
@@ -312,6 +313,8 @@ class _StopFlag:
                 self._event.set()
 
     def is_set(self) -> bool:
+        if not self._event.is_set() and interrupt.requested():  # SIGINT/SIGTERM
+            self.set(interrupt.reason())
         return self._event.is_set()
 
 
@@ -787,10 +790,12 @@ class _AllDone:
             if self._left == 0:
                 self._event.set()
 
-    def wait(self) -> None:
-        """Until every job is done; Ctrl-C raises KeyboardInterrupt within :data:`POLL`."""
+    def wait(self, *, stop_requests: bool = True) -> None:
+        """Until every job is done; Ctrl-C raises KeyboardInterrupt within :data:`POLL`, and
+        so does a stop request (:mod:`lapsim.interrupt`) unless ``stop_requests`` is false."""
         while not self._event.wait(POLL):
-            pass
+            if stop_requests:
+                interrupt.check()
 
 
 def _run_starts(shared: _Shared) -> tuple[list[_Run], bool]:
@@ -817,12 +822,12 @@ def _run_starts(shared: _Shared) -> tuple[list[_Run], bool]:
             done.wait()
         except KeyboardInterrupt:
             interrupted = True
-            stop.set("Ctrl-C")
+            stop.set(interrupt.reason() or "Ctrl-C")
             if len(jobs) < len(shared.opts.starts):  # interrupted while submitting
                 done = _AllDone(len(jobs))
                 for job in jobs:
                     done.watch(job)
-            done.wait()
+            done.wait(stop_requests=False)
     finally:
         if not all(job.done() for job in jobs):  # a second Ctrl-C: stop the rest, do not wait
             stop.set("Ctrl-C")

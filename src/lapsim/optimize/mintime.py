@@ -47,6 +47,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lapsim import interrupt
 from lapsim.errors import LapsimError
 from lapsim.optimize.common import (
     grid_step,
@@ -166,10 +167,13 @@ def optimize_mintime(
     try:
         start = optimize_line(track, vehicle, warm_start, margin=margin)
     except KeyboardInterrupt:
-        lam = offset_to_lambda(track, np.zeros(len(track)))
+        start = None
+    if start is None or start.status == "interrupted" or interrupt.requested():
+        lam = offset_to_lambda(track, np.zeros(len(track))) if start is None else start.lam
+        which = "reference line" if start is None else f"{warm_start} start's best line"
         return make_result(track, vehicle, "mintime", lam, status="interrupted",
                            message=f"interrupted in the {warm_start} warm start; returning the "
-                           "reference line", iterations=0, started=started,
+                           f"{which}", iterations=0, started=started,
                            extra={"model": model, "warm_start": warm_start})
     timing = {"time_warm_start_s": time.perf_counter() - started}
     stages = []
@@ -186,6 +190,8 @@ def optimize_mintime(
                 max_iter=max_iter, **options))
             if stages[0].status == "converged":
                 guess = _guess_from_point_mass(point_mass, grid, stages[0].values)
+        if interrupt.requested():
+            raise KeyboardInterrupt
         if not stages or stages[0].status in ("converged", "solver_failed"):
             budget = max_iter - sum(stage.iterations for stage in stages)
             stages.append(Problem(ocp, grid, n_min, n_max, guess, fixed).solve(

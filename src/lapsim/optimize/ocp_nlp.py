@@ -19,6 +19,7 @@ import casadi as ca
 import numpy as np
 from scipy import sparse
 
+from lapsim import interrupt
 from lapsim.optimize.common import grid_step
 
 #: An iterate counts as feasible when no constraint (in the problem's scaling) is violated by
@@ -211,6 +212,8 @@ class Problem:
         }
         options.update(self.derivatives)
         began = time.perf_counter()
+        if interrupt.requested():
+            raise KeyboardInterrupt(interrupt.reason())
         solver = ca.nlpsol("mintime", "ipopt", self.nlp, options)
         build_time = self.build_time + time.perf_counter() - began
         began = time.perf_counter()
@@ -357,10 +360,13 @@ class _Monitor(ca.Callback):
 
     def eval(self, arg):
         try:
-            return [self._step(arg)]
+            stop = self._step(arg)
         except KeyboardInterrupt:
+            stop = 1
+        if stop or interrupt.requested():  # a stop request: IPOPT ends at this iterate
             self.interrupted = True
             return [1]
+        return [0]
 
     def _step(self, arg):
         self.iteration += 1

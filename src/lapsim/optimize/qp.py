@@ -87,6 +87,7 @@ from scipy import sparse
 from scipy.interpolate import CubicSpline
 from scipy.ndimage import maximum_filter1d, uniform_filter1d
 
+from lapsim import interrupt
 from lapsim.errors import LapsimError
 from lapsim.optimize.common import lambda_limits, make_result, offset_to_lambda
 from lapsim.track import geometry
@@ -197,7 +198,7 @@ def shortest(
     q = scale * (mx.T @ (diff @ left[:, 0]) + my.T @ (diff @ left[:, 1]))
     start = np.clip(offset_to_lambda(track, np.zeros(n)), lo, hi)
     sol = _solve_osqp(P, q, sparse.identity(n, format="csc"), lo, hi, warm_x=start)
-    if sol.interrupted:
+    if sol.interrupted or interrupt.requested():
         status, lam = "interrupted", start
     elif sol.x is not None:
         status, lam = "converged", np.clip(sol.x, lo, hi)
@@ -656,12 +657,14 @@ def mincurv(
     state = _spline_state(left + lam[:, None] * gate, track.closed)
     try:
         for it in range(1, iterations + 1):
+            interrupt.check()  # a stop request ends here with the best line so far
             t0 = time.perf_counter()
             points = left + lam[:, None] * gate
             model = _curvature_model(state, points, gate_dir, track.closed)
             sol = _solve_curvature_qp(model, (lo - lam) * width, (hi - lam) * width)
             qp_time += time.perf_counter() - t0
             newton += sol.iterations
+            interrupt.check()
             if not sol.solved:
                 status = "solver_failed"
                 message = (f"Clarabel QP solver: {sol.status} after {sol.iterations} "

@@ -1,0 +1,300 @@
+"""The commands of ``lapsim``: parse, check, call the API, write one whole run, exit code.
+
+Each command checks its arguments and its ``--out`` folder before any work, writes its files
+into a temporary folder beside ``--out`` and moves it into place when everything is written
+(:class:`lapsim.io.run_folder.RunFolder`). Errors are raised as :class:`LapsimError` (exit 2)
+or :class:`Interrupted` (exit 130) and turned into one line by :func:`lapsim.cli.entry.main`.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Annotated
+
+import typer
+
+from lapsim import __version__, interrupt
+from lapsim.errors import LapsimError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help text is plain: "[m]" is a unit, not markup
+    context_settings={"help_option_names": ["--help", "-h"]},
+    help="Lap-time simulation on real circuits and Formula Student courses.",
+)
+
+
+class Interrupted(Exception):
+    """Ctrl-C or SIGTERM ended the command; the message says what was saved (exit 130)."""
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"lapsim {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Show the version.")
+    ] = False,
+    debug: Annotated[
+        bool, typer.Option("--debug", help="On an internal error, show the traceback.")
+    ] = False,
+) -> None:
+    """lapsim: the fastest speed, gear and pedal inputs at every metre of a circuit."""
+
+
+TRACK_HELP = "Bundled track name (see 'lapsim tracks') or a track file (CSV, cone map)."
+CAR_HELP = "Bundled car name (see 'lapsim cars') or a car TOML file."
+SET_HELP = ("Override a car field by its dotted path: KEY=VALUE with units, e.g. "
+            "engine.rev_limit=7100rpm; repeatable.")
+STEP_HELP = "Resampling step [m]; default 2 m on circuits, 0.5 m on Formula Student courses."
+PLOTS_HELP = "Write the PNG plots."
+#: Most sectors of ``simulate --sectors``.
+MAX_SECTORS = 100
+
+
+#: A plain decimal number: digits, an optional point and exponent (no "1_000", no hex).
+_NUMBER = r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?"
+
+
+def _number(flag: str, text: str | None, unit: str, *, zero: bool = False) -> float | None:
+    """A numeric option, finite and > 0 (>= 0 with ``zero``), or None if not given."""
+    import math
+    import re
+
+    if text is None:
+        return None
+    expected = ">= 0" if zero else "> 0"
+    if not re.fullmatch(_NUMBER, text.strip()):
+        raise LapsimError(f"{flag} must be a number {expected} in {unit}, got {text!r}")
+    value = float(text)
+    if not math.isfinite(value) or value < 0 or (value == 0 and not zero):
+        raise LapsimError(f"{flag} must be a finite number {expected} in {unit}, got {text}")
+    return value
+
+
+def _count(flag: str, text: str, most: int) -> int:
+    """A whole-number option from 1 to ``most``."""
+    import re
+
+    if not re.fullmatch(r"\+?\d{1,12}", text.strip()) or not 1 <= int(text) <= most:
+        raise LapsimError(f"{flag} must be a whole number from 1 to {most}, got {text!r}")
+    return int(text)
+
+
+def _argv() -> list[str]:
+    return list(sys.argv[1:])
+
+
+def _stopped_before(what: str, out: str) -> Interrupted:
+    return Interrupted(f"interrupted ({interrupt.reason()}) before {what}: nothing written, "
+                       f"{out} is as it was")
+
+
+@app.command()
+def simulate(
+    track: Annotated[str, typer.Option("--track", "-t", metavar="NAME|FILE", help=TRACK_HELP)],
+    car: Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help=CAR_HELP)],
+    out: Annotated[str, typer.Option(
+        "--out", "-o", metavar="FOLDER", help="Folder for lap.csv, summary.json and the plots (one whole run).")],
+    line: Annotated[str | None, typer.Option(
+        "--line", metavar="FILE", help="Line to drive: a line.csv of 'lapsim optimize' (lambda per gate) or "
+        "any CSV with x_m,y_m columns. Default: the track's reference line.")] = None,
+    step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", metavar="KEY=VALUE", help=SET_HELP)] = None,
+    sectors: Annotated[str, typer.Option(
+        "--sectors", metavar="N", help=f"Number of equal sectors, 1 to {MAX_SECTORS}.")] = "3",
+    plots: Annotated[bool, typer.Option("--plots/--no-plots", help=PLOTS_HELP)] = True,
+) -> None:
+    """Simulate the fastest lap along a line and write its speed, gear and pedal profile."""
+    from lapsim.cli import outputs
+    from lapsim.io.run_folder import RunFolder, check_target
+
+    step = _number("--step-m", step_m, "m")
+    n_sectors = _count("--sectors", sectors, MAX_SECTORS)
+    sets = outputs.parse_sets(set_ or [])
+    check_target(out)
+    from lapsim.io.vehicle_files import load_vehicle
+    from lapsim.simulate.lap import simulate_lap
+    from lapsim.track.catalog import load_track
+
+    with RunFolder(out, command="simulate", argv=_argv()) as folder:
+        vehicle = load_vehicle(car, overrides=sets)
+        trk = load_track(track, step=step)
+        line_arg = outputs.read_line_for(line, trk)
+        lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors)
+        if interrupt.requested():
+            raise _stopped_before("the lap was simulated", out)
+        summary = outputs.write_simulation(folder.path, lap, trk, line, plots)
+        status = "interrupted" if interrupt.requested() else "complete"
+        summary["status"] = status
+        outputs.write_json(folder.path / "summary.json", summary)  # last: the run is whole
+        folder.commit(status)
+    s = summary
+    typer.echo(
+        f"{s['track']} / {s['car']}: lap {s['lap_time_s']:.3f} s over {s['length_m']:.0f} m, "
+        f"top {s['speed_max_mps'] * 3.6:.1f} km/h, min {s['speed_min_mps'] * 3.6:.1f} km/h, "
+        f"sectors {', '.join(f'{t:.2f}' for t in s['sector_times_s'])} s -> {out}"
+    )
+    if status == "interrupted":
+        raise Interrupted(f"interrupted ({interrupt.reason()}): the lap was complete and is "
+                          f"saved in {out}")
+
+
+def _method_help() -> str:
+    from lapsim.optimize.methods import OPTIONS
+
+    keys = "; ".join(f"{m}: {', '.join(k) if k else '(none)'}" for m, k in OPTIONS.items())
+    return ("Method option KEY=VALUE, repeatable; the keys each method takes: " + keys
+            + ". See the method's docstring for units and defaults.")
+
+
+@app.command()
+def optimize(
+    track: Annotated[str, typer.Option("--track", "-t", metavar="NAME|FILE", help=TRACK_HELP)],
+    car: Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help=CAR_HELP)],
+    out: Annotated[str, typer.Option(
+        "--out", "-o", metavar="FOLDER", help="Folder for line.csv, lap.csv, summary.json and the plots "
+        "(with --method all: one subfolder per method and comparison.csv).")],
+    method: Annotated[str, typer.Option(
+        "--method", "-m", metavar="METHOD", help="centerline, shortest, mincurv, gates, mintime, or all to "
+        "compare them.")] = "mincurv",
+    step_m: Annotated[str | None, typer.Option(
+        "--step-m", metavar="M", help="Gate spacing [m]; default 2 m on circuits, 0.5 m on "
+        "Formula Student courses.")] = None,
+    margin_m: Annotated[str | None, typer.Option(
+        "--margin-m", metavar="M", help="Clearance between the car's side and the track edge "
+        "[m]; default 0.25 m.")] = None,
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", metavar="KEY=VALUE", help=SET_HELP)] = None,
+    option: Annotated[list[str] | None, typer.Option(
+        "--option", metavar="KEY=VALUE", help=_method_help())] = None,
+    plots: Annotated[bool, typer.Option("--plots/--no-plots", help=PLOTS_HELP)] = True,
+) -> None:
+    """Find the fastest line (or compare every method with --method all)."""
+    from lapsim.cli import outputs
+    from lapsim.io.run_folder import RunFolder, check_target
+    from lapsim.optimize.methods import METHOD_NAMES, check_options
+    step = _number("--step-m", step_m, "m")
+    margin = _number("--margin-m", margin_m, "m", zero=True)
+    if method != "all" and method not in METHOD_NAMES:
+        raise LapsimError(f"--method {method!r} is not a method; expected one of "
+                          f"{', '.join(METHOD_NAMES)} or all")
+    methods = list(METHOD_NAMES) if method == "all" else [method]
+    options = outputs.parse_options(option or [])
+    if options and len(methods) > 1:
+        raise LapsimError("--option applies to one method: give --method too")
+    if options:
+        check_options(method, options, where="--option")
+    sets = outputs.parse_sets(set_ or [])
+    check_target(out)
+    with RunFolder(out, command="optimize", argv=_argv()) as folder:
+        status = _optimize_into(folder.path, track, car, methods, step, margin, sets,
+                                options, plots, out)
+        folder.commit(status)
+    if status == "interrupted":
+        raise Interrupted(f"interrupted ({interrupt.reason()}): the best line found so far is "
+                          f"saved in {out} (status interrupted)")
+
+
+def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options, plots,
+                   out) -> str:
+    """The body of :func:`optimize`: load, run the methods, write into ``folder``; returns the
+    run's status ("complete" or "interrupted")."""
+    from rich.console import Console
+
+    from lapsim.cli import outputs
+    from lapsim.io.vehicle_files import load_vehicle
+    from lapsim.optimize.api import optimize_line
+    from lapsim.optimize.common import lateral_limits
+    from lapsim.track.catalog import load_track
+
+    vehicle = load_vehicle(car, overrides=sets)
+    trk = load_track(track, step=step_m)
+    lateral_limits(trk, vehicle, margin_m)  # a car that does not fit fails here, for any method
+    if interrupt.requested():
+        raise _stopped_before("the optimization started", out)
+    console = Console(stderr=True)
+    rows, status = [], "complete"
+    for name in methods:
+        with console.status(f"{name}: starting", spinner="dots") as spinner:
+            result = optimize_line(trk, vehicle, name, margin=margin_m,
+                                   progress=outputs.progress_to(spinner, name), **options)
+        sub = folder / name if len(methods) > 1 else folder
+        summary = outputs.write_line_run(sub, result, trk, plots)
+        if result.status == "interrupted" or interrupt.requested():
+            status = "interrupted"
+            if summary["status"] != "interrupted":  # the stop came after the method had ended
+                summary["method_status"] = summary["status"]
+                summary["status"] = "interrupted"
+        outputs.write_json(sub / "summary.json", summary)
+        rows.append(summary)
+        flag = "" if result.success else f" [{result.status}: {result.message}]"
+        shown = f"{out}/{name}" if len(methods) > 1 else out
+        typer.echo(
+            f"{trk.name} / {vehicle.name} / {name}: lap {result.lap_time:.3f} s, "
+            f"{result.iterations} iterations, {result.solve_time:.2f} s{flag} -> {shown}"
+        )
+        if status == "interrupted":  # the best line is saved; the remaining methods are skipped
+            break
+    if len(methods) > 1:
+        outputs.write_comparison(rows, folder)
+    return status
+
+
+@app.command()
+def tracks() -> None:
+    """List the bundled tracks with length, width range and source."""
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    from lapsim.track.catalog import list_tracks
+
+    table = Table(title="bundled tracks")
+    for col in ("name", "kind", "layout", "length [m]", "width [m]", "source"):
+        table.add_column(escape(col), justify="right" if "[m]" in col else "left")
+    for info in list_tracks():
+        table.add_row(
+            info.name, info.kind, "closed" if info.closed else "open", f"{info.length_m:.0f}",
+            f"{info.width_min_m:.1f}-{info.width_max_m:.1f}", escape(info.source),
+        )
+    Console(width=160).print(table)
+
+
+@app.command()
+def cars(
+    show: Annotated[str | None, typer.Option(
+        "--show", metavar="NAME|FILE", help="Print a car's full resolved file: a bundled name or a TOML file.")] = None,
+    set_: Annotated[list[str] | None, typer.Option(
+        "--set", metavar="KEY=VALUE", help="With --show: override a field (KEY=VALUE with units) before showing it; "
+        "repeatable.")] = None,
+) -> None:
+    """List the bundled cars, or print one car with every key and unit (--show)."""
+    from lapsim.cli.outputs import parse_sets
+    from lapsim.io.vehicle_files import dump_vehicle_toml, list_vehicles, load_vehicle
+
+    if show is not None:
+        typer.echo(dump_vehicle_toml(load_vehicle(show, overrides=parse_sets(set_ or []))),
+                   nl=False)
+        return
+    if set_:
+        raise LapsimError("--set applies to the car given with --show")
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title="bundled cars")
+    for col in ("name", "mass [kg]", "peak power [kW]", "description"):
+        table.add_column(escape(col), justify="right" if "[" in col else "left")
+    for info in list_vehicles():
+        table.add_row(
+            info.name, f"{info.mass:.0f}", f"{info.power_peak / 1000:.0f}", escape(info.description)
+        )
+    Console(width=160).print(table)

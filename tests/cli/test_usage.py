@@ -1,0 +1,94 @@
+"""Usage errors and unexpected errors: one line, the right exit code, never a traceback."""
+
+from __future__ import annotations
+
+import inspect
+import subprocess
+import sys
+from importlib import import_module
+
+import pytest
+
+from lapsim.optimize.methods import METHODS, OPTIONS
+from tests.cli.test_cli import run_inprocess
+
+
+def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "lapsim", *args], capture_output=True,
+                          text=True, timeout=120, cwd=cwd)
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        ((), "missing command"),
+        (("simulate",), "Missing option '--track'"),
+        (("simulate", "--track", "fsg", "--car", "fsae"), "Missing option '--out'"),
+        (("bogus",), "No such command 'bogus'"),
+        (("simulate", "--trak", "fsg"), "No such option: --trak"),
+        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--step-m", "abc"),
+         "--step-m must be a number > 0 in m, got 'abc'"),
+        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--step-m", "1_000"),
+         "got '1_000'"),
+        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--sectors", "100000"),
+         "--sectors must be a whole number from 1 to 100"),
+        (("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--margin-m", "nan"),
+         "--margin-m must be a number >= 0 in m, got 'nan'"),
+        (("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--method", "gates",
+          "--option", "bogus=1"),
+         "'bogus' is not an option of method 'gates'; it takes gate_step, starts, max_iter"),
+        (("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--method", "shortest",
+          "--option", "tol=1"), "it takes no options"),
+        (("optimize", "--track", "fsg", "--car", "fsae", "--out", ""), "--out is empty"),
+        (("cars", "--set", "mass=3kg"), "--set applies to the car given with --show"),
+    ],
+)
+def test_a_usage_error_is_one_line_and_exit_2(tmp_path, args, needle):
+    res = run(*args, cwd=tmp_path)
+    assert res.returncode == 2, res
+    assert res.stderr.startswith("error: ") and len(res.stderr.splitlines()) == 1, res.stderr
+    assert needle in res.stderr
+    assert list(tmp_path.iterdir()) == []  # nothing written, not even an output folder
+
+
+def test_help_is_exit_0_and_shows_units_defaults_and_method_options():
+    res = run("optimize", "--help")
+    assert res.returncode == 0 and not res.stderr
+    text = " ".join(res.stdout.split())
+    assert "[m]" in text and "default 0.25 m" in text and "[default: mincurv]" in text
+    for method, keys in OPTIONS.items():
+        assert f"{method}: {', '.join(keys) if keys else '(none)'}" in text
+    assert "[default: 3]" in " ".join(run("simulate", "--help").stdout.split())
+
+
+def test_the_option_table_matches_every_methods_signature():
+    for method, (module, name) in METHODS.items():
+        params = inspect.signature(getattr(import_module(module), name)).parameters
+        keys = [p for p, v in params.items() if v.kind is inspect.Parameter.KEYWORD_ONLY
+                and p not in ("margin", "progress")]
+        assert tuple(keys) == OPTIONS[method], method
+
+
+def test_an_unexpected_error_is_one_line_exit_1_with_a_debug_hint(tmp_path, monkeypatch,
+                                                                 capsys):
+    from lapsim.simulate import lap
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("deep inside")
+
+    monkeypatch.setattr(lap, "simulate_lap", broken)
+    args = ("simulate", "--track", "fsg", "--car", "fsae", "--out", str(tmp_path / "o"))
+    code, _, err = run_inprocess(monkeypatch, capsys, *args)
+    assert code == 1
+    assert err.strip() == ("error: internal error (ZeroDivisionError: deep inside); rerun with "
+                           "--debug to see the traceback, and please report it")
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(ZeroDivisionError):
+        run_inprocess(monkeypatch, capsys, "--debug", *args)
+
+
+def test_control_characters_never_reach_the_terminal(tmp_path):
+    res = run("simulate", "--track", "no\x1b[31mtrack\nsecond line", "--car", "fsae", "--out",
+              str(tmp_path / "o"))
+    assert res.returncode == 2
+    assert "\x1b" not in res.stderr and len(res.stderr.splitlines()) == 1
