@@ -27,16 +27,66 @@ from dataclasses import dataclass
 from pathlib import Path as FilePath
 
 import numpy as np
-import yaml
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from lapsim.errors import TrackError
-from lapsim.io.track_files import read_text, track_from_boundaries
+from lapsim.io.text import MAX_TABLE_BYTES, MAX_YAML_BYTES, check_row_count, read_text_file
+from lapsim.io.track_files import MAX_COORDINATE, display_name, track_from_boundaries
 from lapsim.track.track import Track, default_step
 
 _JUMP_FACTOR = 3.0  # a chain step may be at most this times the typical cone spacing
 _GROUP_LINK = 6.0  # [m] big orange cones this close belong to the same timing line
+
+#: Most cones a map may hold (real Formula Student maps have a few hundred). [-]
+MAX_CONES = 10_000
+#: Deepest nesting of lists and mappings in a cone YAML (a cone map needs 3). [-]
+MAX_YAML_DEPTH = 8
+#: Most YAML nodes read (4 per cone, plus a little). [-]
+MAX_YAML_NODES = 5 * MAX_CONES + 1000
+#: Cones closer than this to another one are the same cone listed twice. [m]
+DUPLICATE_TOLERANCE = 0.01
+#: More cones than this within DUPLICATE_TOLERANCE of one cone is a broken map, not repeats.
+MAX_STACKED = 8
+
+
+def _kdtree(points):
+    from scipy.spatial import cKDTree  # noqa: PLC0415  (slow to import: only when needed)
+
+    return cKDTree(points)
+
+
+def _yaml_data(text: str, name: str):
+    """Parse a cone-map YAML safely: no anchors or aliases (an alias bomb is refused before it
+    expands), at most MAX_YAML_DEPTH levels of nesting and MAX_YAML_NODES nodes."""
+    import yaml  # noqa: PLC0415  (imported on first need)
+
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    depth = nodes = 0
+    try:
+        for event in yaml.parse(text, Loader=loader):
+            if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None):
+                line = event.start_mark.line + 1 if event.start_mark else "?"
+                raise TrackError(f"{name} line {line}: YAML anchors and aliases (& and *) are not "
+                                 "accepted in a cone map; write the values out")
+            if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+                depth += 1
+                if depth > MAX_YAML_DEPTH:
+                    line = event.start_mark.line + 1 if event.start_mark else "?"
+                    raise TrackError(f"{name} line {line}: YAML nested more than "
+                                     f"{MAX_YAML_DEPTH} levels deep; a cone map needs 3")
+            elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                depth -= 1
+            if isinstance(event, (yaml.ScalarEvent, yaml.SequenceStartEvent,
+                                  yaml.MappingStartEvent)):
+                nodes += 1
+                if nodes > MAX_YAML_NODES:
+                    raise TrackError(f"{name}: more than {MAX_YAML_NODES} YAML values; a cone map "
+                                     f"has at most {MAX_CONES} cones")
+        return yaml.load(text, Loader=loader)  # noqa: S506  (a safe loader, checked above)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise TrackError(f"{name}{where}: not valid YAML ({problem})") from None
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -66,17 +116,22 @@ def _xy(values, label: str, key: str) -> np.ndarray:
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise TrackError(f"{label}: {key} must be a list of [x, y] pairs of numbers")
     if not np.all(np.isfinite(arr)):
-        raise TrackError(f"{label}: {key} contains a value that is not a finite number")
+        i = int(np.flatnonzero(~np.all(np.isfinite(arr), axis=1))[0])
+        raise TrackError(f"{label}: {key}[{i}] contains a value that is not a finite number")
+    big = np.flatnonzero(np.any(np.abs(arr) > MAX_COORDINATE, axis=1))
+    if big.size:
+        raise TrackError(f"{label}: {key}[{int(big[0])}] is out of range; coordinates must be "
+                         f"within +-{MAX_COORDINATE:g} m")
+    if len(arr) > MAX_CONES:
+        raise TrackError(f"{label}: {key} has {len(arr)} cones, more than the {MAX_CONES} a "
+                         "cone map may have")
     return arr
 
 
 def read_fssim_yaml(path: str | os.PathLike) -> ConeMap:
     """Read an AMZ FSSIM track YAML."""
-    name, text = read_text(path)
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise TrackError(f"{name}: not valid YAML ({exc})") from None
+    name, text = read_text_file(path, max_bytes=MAX_YAML_BYTES, kind="cone map")
+    data = _yaml_data(text, name)
     if not isinstance(data, dict) or "cones_left" not in data or "cones_right" not in data:
         raise TrackError(f"{name}: expected the keys cones_left and cones_right")
     pose = data.get("starting_pose_front_wing")
@@ -99,15 +154,33 @@ def read_fssim_yaml(path: str | os.PathLike) -> ConeMap:
     )
 
 
+def _read_cone_text(path) -> tuple[str, str]:
+    name, text = read_text_file(path, max_bytes=MAX_TABLE_BYTES, kind="cone map")
+    check_row_count(text, name, MAX_CONES + 100)
+    return name, text
+
+
 def _read_tagged_csv(path, tag_col: str, x_col: str, y_col: str, aliases: dict) -> ConeMap:
-    name, text = read_text(path)
+    name, text = _read_cone_text(path)
     reader = csv.DictReader(io.StringIO(text))
-    fields = [f.strip() for f in reader.fieldnames or []]
-    if not {tag_col, x_col, y_col} <= set(fields):
-        raise TrackError(f"{name}: expected the columns {tag_col}, {x_col}, {y_col}, got {fields}")
+    try:
+        fields = [f.strip() for f in reader.fieldnames or []]
+        if not {tag_col, x_col, y_col} <= set(fields):
+            shown = ", ".join(fields[:12]) + (", ..." if len(fields) > 12 else "")
+            raise TrackError(f"{name}: expected the columns {tag_col}, {x_col}, {y_col}, "
+                             f"got [{shown[:200]}]")
+        return _tagged_rows(reader, name, tag_col, x_col, y_col, aliases)
+    except csv.Error as exc:
+        raise TrackError(f"{name} line {reader.line_num}: not a valid CSV row ({exc})") from None
+
+
+def _tagged_rows(reader, name, tag_col, x_col, y_col, aliases) -> ConeMap:
+    from lapsim.io.text import number_hint, parse_number  # noqa: PLC0415
+
     groups: dict[str, list] = {k: [] for k in ("blue", "yellow", "orange", "big_orange")}
     pose = None
-    for lineno, row in enumerate(reader, start=2):
+    for row in reader:
+        lineno = reader.line_num
         row = {k.strip(): (v or "").strip() for k, v in row.items() if isinstance(k, str)
                and not isinstance(v, list)}
         tag = aliases.get(row.get(tag_col, ""), row.get(tag_col, ""))
@@ -118,17 +191,20 @@ def _read_tagged_csv(path, tag_col: str, x_col: str, y_col: str, aliases: dict) 
             token = row.get(col, "")
             if token == "":
                 raise TrackError(f"{name} row {lineno}: {col} is missing")
-            try:
-                xy.append(float(token))
-            except ValueError:
-                raise TrackError(f"{name} row {lineno}: {col} must be a number, got {token!r}") from None
-        if not np.all(np.isfinite(xy)):
-            raise TrackError(f"{name} row {lineno}: {x_col}, {y_col} must be finite, got {xy}")
+            value = parse_number(token)
+            if value is None:
+                shown = repr(token) if len(token) <= 40 else repr(token[:37]) + "..."
+                raise TrackError(f"{name} row {lineno}: {col} must be a number, got {shown}"
+                                 f"{number_hint(token)}")
+            if abs(value) > MAX_COORDINATE:
+                raise TrackError(f"{name} row {lineno}: {col} = {token} is out of range; "
+                                 f"coordinates must be within +-{MAX_COORDINATE:g} m")
+            xy.append(value)
         if tag == "car_start":
-            try:
-                yaw = float(row.get("direction") or 0.0)
-            except ValueError:
-                raise TrackError(f"{name} row {lineno}: direction must be a number") from None
+            yaw = parse_number(row.get("direction") or "0")
+            if yaw is None or abs(yaw) > 100:
+                raise TrackError(f"{name} row {lineno}: direction must be a heading in radians, "
+                                 f"got {row.get('direction')!r}")
             pose = np.array([xy[0], xy[1], yaw])
         else:
             groups[tag].append(xy)
@@ -151,7 +227,7 @@ def read_cone_map(path: str | os.PathLike) -> ConeMap:
     suffix = FilePath(path).suffix.lower()
     if suffix in (".yaml", ".yml"):
         return read_fssim_yaml(path)
-    name, text = read_text(path)
+    name, text = _read_cone_text(path)
     first = text.lstrip().split("\n", 1)[0].lower()
     if first.startswith("cone_type"):
         return read_epfl_cones_csv(path)
@@ -160,15 +236,36 @@ def read_cone_map(path: str | os.PathLike) -> ConeMap:
     raise TrackError(f"{name}: not a cone map (expected YAML, or a CSV starting with tag or cone_type)")
 
 
-def _unique(points: np.ndarray, tol: float = 0.01) -> np.ndarray:
+def _unique(points: np.ndarray, tol: float = DUPLICATE_TOLERANCE, label: str = "",
+            side: str = "") -> np.ndarray:
     """Drop cones that repeat an earlier one within ``tol`` [m] (maps often list the first
-    cone again at the end)."""
-    pairs = cKDTree(points).query_pairs(tol, output_type="ndarray")
-    return np.delete(points, np.unique(pairs.max(axis=1)), axis=0) if len(pairs) else points
+    cone again at the end). Exact repeats go first (sorting, no pairwise search); near repeats
+    are found among each cone's nearest neighbours in a KD-tree, so the cost stays
+    ``O(k log k)`` whatever the file holds; more than MAX_STACKED cones piled within ``tol`` of
+    one cone is refused as a broken map."""
+    if len(points) < 2:
+        return points
+    _, first = np.unique(points, axis=0, return_index=True)
+    points = points[np.sort(first)]
+    k = min(len(points), MAX_STACKED + 1)
+    dist, idx = _kdtree(points).query(points, k=k, distance_upper_bound=tol)
+    if k == MAX_STACKED + 1 and np.any(np.isfinite(dist[:, -1])):
+        i = int(np.flatnonzero(np.isfinite(dist[:, -1]))[0])
+        x, y = points[i]
+        raise TrackError(f"{label}: more than {MAX_STACKED} {side} cones within {tol:g} m of "
+                         f"({x:.2f}, {y:.2f}); a cone map lists each cone once")
+    n = len(points)
+    drop = np.zeros(n, dtype=bool)
+    for col in range(1, k):  # a cone goes when an earlier cone within tol is kept
+        j = idx[:, col]
+        near = (j < n) & np.isfinite(dist[:, col])
+        earlier = near & (np.where(near, j, n) < np.arange(n))
+        drop |= earlier
+    return points[~drop]
 
 
 def _spacing(points: np.ndarray) -> float:
-    d, _ = cKDTree(points).query(points, k=2)
+    d, _ = _kdtree(points).query(points, k=2)
     return float(np.median(d[:, 1]))
 
 
@@ -191,9 +288,11 @@ def order_chain(points: np.ndarray, start: np.ndarray, forward: np.ndarray, labe
     closes : bool
         Whether the chain's end is within one allowed jump of its start.
     """
-    points = _unique(points)
+    points = _unique(points, label=label, side=side)
     k = len(points)
-    tree = cKDTree(points)
+    if k < 3:
+        raise TrackError(f"{label}: need at least 3 distinct {side} cones, got {k}")
+    tree = _kdtree(points)
     max_jump = _JUMP_FACTOR * _spacing(points)
     first = int(tree.query(start)[1])
     visited = np.zeros(k, dtype=bool)
@@ -252,7 +351,10 @@ def _lines(cones: ConeMap) -> list[np.ndarray]:
     big = cones.big_orange
     if len(big) == 0:
         return []
-    graph = cKDTree(big).sparse_distance_matrix(cKDTree(big), _GROUP_LINK, output_type="coo_matrix")
+    from scipy.sparse.csgraph import connected_components  # noqa: PLC0415
+
+    tree = _kdtree(big)
+    graph = tree.sparse_distance_matrix(tree, _GROUP_LINK, output_type="coo_matrix")
     count, labels = connected_components(graph, directed=False)
     return [big[labels == g].mean(axis=0) for g in range(count)]
 
@@ -267,9 +369,9 @@ def _forward_at(cones: ConeMap, point: np.ndarray) -> np.ndarray:
 
 def _side_of(points: np.ndarray, left: np.ndarray, right: np.ndarray) -> np.ndarray:
     """+1 where a point lies left of the provisional middle line, -1 right."""
-    mid = 0.5 * (left + right[cKDTree(right).query(left)[1]])
+    mid = 0.5 * (left + right[_kdtree(right).query(left)[1]])
     tangent = np.gradient(mid, axis=0)
-    j = cKDTree(mid).query(points)[1]
+    j = _kdtree(mid).query(points)[1]
     rel = points - mid[j]
     return np.sign(tangent[j, 0] * rel[:, 1] - tangent[j, 1] * rel[:, 0])
 
@@ -339,7 +441,7 @@ def track_from_cones(
         )
     return track_from_boundaries(
         left, right, closed=bool(closed), step=step or default_step("fs"),
-        name=name or FilePath(label).stem, source=source or label, kind="fs", label=label,
+        name=name or display_name(label), source=source or label, kind="fs", label=label,
         start=start, finish=finish,
     )
 

@@ -17,39 +17,113 @@ the first is under 3 times the median spacing (a repeated first point is dropped
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path as FilePath
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
-from scipy.spatial import cKDTree
 
 from lapsim.errors import TrackError
+from lapsim.io.text import (
+    MAX_TABLE_BYTES,
+    check_row_count,
+    number_hint,
+    parse_number,
+    read_text_file,
+)
 from lapsim.track import geometry
-from lapsim.track.path import check_points
+from lapsim.track.path import check_points, relabel
 from lapsim.track.track import Track, default_step
 
 CENTERLINE_COLUMNS = ("x_m", "y_m", "w_tr_right_m", "w_tr_left_m")
 BOUNDARY_COLUMNS = ("x_left_m", "y_left_m", "x_right_m", "y_right_m")
 FS_WIDTH_LIMIT = 6.0  # [m] a file whose median total width is below this is an FS course
 
+#: Largest coordinate read from a file, in metres from the origin (UTM northings fit). [m]
+MAX_COORDINATE = 1e8
+#: Widest half-width (reference line to one boundary) read from a file. [m]
+MAX_WIDTH = 100.0
+#: Longest track built (the Nordschleife is 20.8 km). [m]
+MAX_TRACK_LENGTH = 100e3
+#: Most stations a track is resampled into, and fewest. [-]
+MAX_STATIONS = 500_000
+MIN_STATIONS = 10
+#: Fewest rows of a centerline file and of a boundary-points file (see docs/conventions.md).
+MIN_CENTERLINE_ROWS = 4
+MIN_BOUNDARY_ROWS = 6
+
 
 def read_text(path: str | os.PathLike) -> tuple[str, str]:
-    """Return ``(file name, text)``; a missing or unreadable file is a TrackError."""
-    path = FilePath(path)
-    try:
-        return path.name, path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise TrackError(f"{path.name}: file not found ({path})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TrackError(f"{path.name}: cannot read the file ({exc})") from None
+    """Return ``(file name, text)`` of a track file; a missing, unreadable, too large, binary
+    or non-UTF-8 file is a TrackError naming it."""
+    return read_text_file(path, max_bytes=MAX_TABLE_BYTES, kind="track file")
 
 
-def _is_number(token: str) -> bool:
+def _is_header(tokens: list[str]) -> bool:
+    """A first line is a header when none of its fields is a number and one starts with a
+    letter (``x_m,y_m,...``); ``nan,0,1,1`` is a data row with a bad value, not a header."""
+    return all(parse_number(t) is None for t in tokens) and any(t[:1].isalpha() for t in tokens)
+
+
+def _short(token: str) -> str:
+    text = repr(token)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def check_step(step, label: str, kind: str) -> float:
+    """The station spacing to use: the default of ``kind`` for None, else a finite number
+    > 0 (a TrackError naming ``label`` otherwise). [m]"""
+    if step is None:
+        return default_step(kind)
+    if isinstance(step, bool) or not isinstance(step, (int, float, np.integer, np.floating)):
+        raise TrackError(f"{label}: step must be a number of metres > 0, got {step!r}")
+    value = float(step)
+    if not (np.isfinite(value) and value > 0):
+        raise TrackError(f"{label}: step must be a finite number of metres > 0, got {step!r}")
+    return value
+
+
+def check_extent(label: str, length: float, step: float, kind: str) -> None:
+    """Refuse a track too long to be real, or a step that gives too many or too few stations.
+
+    ``length`` is the length of the track's points joined by straight lines. [m]
+    """
+    if not (np.isfinite(length) and length <= MAX_TRACK_LENGTH):
+        raise TrackError(
+            f"{label}: the track is {length:.4g} m long, more than the "
+            f"{MAX_TRACK_LENGTH / 1e3:g} km lapsim accepts; are the coordinates in metres?"
+        )
+    stations = length / step
+    if stations > MAX_STATIONS:
+        raise TrackError(
+            f"{label}: a step of {step:g} m gives {stations:.3g} stations on this {length:.0f} m "
+            f"track, more than {MAX_STATIONS}; use a step of at least "
+            f"{length / MAX_STATIONS:.2g} m"
+        )
+    if stations < MIN_STATIONS:
+        raise TrackError(
+            f"{label}: a step of {step:g} m is too large for this track's length "
+            f"({length:.1f} m): a track needs at least {MIN_STATIONS} stations, so a step of "
+            f"at most {length / MIN_STATIONS:.3g} m (the default is {default_step(kind):g} m)"
+        )
+
+
+@contextmanager
+def building(label: str, step: float, kind: str) -> Iterator[None]:
+    """Errors raised while a track is built name ``label``; a track that fails at a step
+    coarser than the default is told that the step is too large for its corners."""
     try:
-        float(token)
-    except ValueError:
-        return False
-    return True
+        yield
+    except TrackError as exc:
+        err = relabel(exc, label)
+        default = default_step(kind)
+        if step > 1.5 * default:
+            reason = str(err).removeprefix(f"{label}: ")
+            raise TrackError(
+                f"{label}: a step of {step:g} m is too large for this track's corners: at that "
+                f"step {reason}; use a smaller step (the default is {default:g} m)"
+            ) from None
+        raise err from None
 
 
 def _column_order(header: list[str] | None, columns: tuple[str, ...]) -> list[int]:
@@ -73,7 +147,8 @@ def _column_order(header: list[str] | None, columns: tuple[str, ...]) -> list[in
     return default
 
 
-def read_table(name: str, text: str, columns: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+def read_table(name: str, text: str, columns: tuple[str, ...],
+               min_rows: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Parse a numeric CSV table with an optional header line.
 
     Parameters
@@ -84,48 +159,77 @@ def read_table(name: str, text: str, columns: tuple[str, ...]) -> tuple[np.ndarr
         File content.
     columns : tuple of str
         Column names wanted, in the default order (used in messages).
+    min_rows : int
+        Fewest data rows accepted.
 
     Returns
     -------
     values : ndarray, shape (m, len(columns))
+        Finite numbers within :data:`MAX_COORDINATE`.
     rows : ndarray of int, shape (m,)
         1-based line number of each row in the file.
+
+    Raises
+    ------
+    TrackError
+        Naming the file, the line and the column: a value that is not a plain finite number
+        (``1_000``, ``nan``, ``abc``), a row with a different number of values than the first
+        one, too few or too many rows.
     """
+    check_row_count(text, name)
     header: list[str] | None = None
     values, rows = [], []
     order: list[int] | None = None
+    count: int | None = None
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
         if not line:
             continue
         tokens = [t.strip() for t in line.split(",")]
-        if line.startswith("#") or (not values and header is None and not _is_number(tokens[0])):
+        if line.startswith("#") or (not values and header is None and _is_header(tokens)):
             if not values and header is None:
                 header = [t.lstrip("#").strip() for t in line.lstrip("#").split(",")]
             continue
         if order is None:
             order = _column_order(header, columns)
+            count = len(tokens)
         if len(tokens) <= max(order):
             raise TrackError(
                 f"{name} row {lineno}: expected {max(order) + 1} values "
                 f"({', '.join(columns)}), got {len(tokens)}"
+            )
+        if len(tokens) != count:
+            raise TrackError(
+                f"{name} row {lineno}: {len(tokens)} values, but the first data row has "
+                f"{count}; every row needs the same columns ({', '.join(columns)})"
             )
         row = []
         for col, idx in zip(columns, order):
             token = tokens[idx]
             if token == "":
                 raise TrackError(f"{name} row {lineno}: {col} is missing")
-            try:
-                value = float(token)
-            except ValueError:
-                raise TrackError(f"{name} row {lineno}: {col} must be a number, got {token!r}") from None
-            if not np.isfinite(value):
+            value = parse_number(token)
+            if value is None and token.lower().lstrip("+-") in ("nan", "inf", "infinity"):
                 raise TrackError(f"{name} row {lineno}: {col} must be a finite number, got {token!r}")
+            if value is None:
+                raise TrackError(
+                    f"{name} row {lineno}: {col} must be a number, got {_short(token)}"
+                    f"{number_hint(token)}"
+                )
+            if not abs(value) <= MAX_COORDINATE:
+                raise TrackError(
+                    f"{name} row {lineno}: {col} = {token} is out of range; values must be "
+                    f"within +-{MAX_COORDINATE:g} m"
+                )
             row.append(value)
         values.append(row)
         rows.append(lineno)
     if not values:
         raise TrackError(f"{name}: no data rows found (expected columns {', '.join(columns)})")
+    if len(values) < min_rows:
+        raise TrackError(
+            f"{name}: need at least {min_rows} data rows ({', '.join(columns)}), got {len(values)}"
+        )
     return np.array(values, dtype=float), np.array(rows, dtype=int)
 
 
@@ -146,8 +250,8 @@ def decide_closed(points: np.ndarray, closed: bool | None) -> tuple[np.ndarray, 
 
 
 def _check_rows(name: str, points: np.ndarray, rows: np.ndarray, closed: bool, what: str = "") -> None:
-    if len(points) < 4:
-        raise TrackError(f"{name}: need at least 4 points, got {len(points)}")
+    if len(points) < MIN_CENTERLINE_ROWS:
+        raise TrackError(f"{name}: need at least {MIN_CENTERLINE_ROWS} points, got {len(points)}")
     seg = geometry.segment_lengths(points, closed)
     bad = np.flatnonzero(seg < 1e-6)
     if len(bad):
@@ -184,13 +288,15 @@ def read_centerline_csv(
         under 6 m, else ``"circuit"``.
     """
     fname, text = read_text(path)
-    values, rows = read_table(fname, text, CENTERLINE_COLUMNS)
+    values, rows = read_table(fname, text, CENTERLINE_COLUMNS, min_rows=MIN_CENTERLINE_ROWS)
     for col in (2, 3):
-        bad = np.flatnonzero(values[:, col] <= 0)
+        bad = np.flatnonzero(~((values[:, col] > 0) & (values[:, col] <= MAX_WIDTH)))
         if len(bad):
             i = bad[0]
+            limit = "> 0 m" if values[i, col] <= 0 else f"<= {MAX_WIDTH:g} m (a half-width)"
             raise TrackError(
-                f"{fname} row {rows[i]}: {CENTERLINE_COLUMNS[col]} must be > 0 m, got {values[i, col]:g}"
+                f"{fname} row {rows[i]}: {CENTERLINE_COLUMNS[col]} must be {limit}, "
+                f"got {values[i, col]:g}"
             )
     points, closed = decide_closed(values[:, :2], closed)
     values, rows = values[: len(points)], rows[: len(points)]
@@ -198,9 +304,15 @@ def read_centerline_csv(
     kind = _infer_kind(values[:, 2] + values[:, 3], kind)
     return track_from_centerline(
         points[:, 0], points[:, 1], values[:, 3], values[:, 2], closed=closed,
-        step=step or default_step(kind), name=name or FilePath(path).stem,
+        step=check_step(step, fname, kind), name=name or display_name(path),
         source=source or fname, kind=kind, label=fname,
     )
+
+
+def display_name(path: str | os.PathLike) -> str:
+    """A track name from a file name: its stem, with control characters replaced by '?'."""
+    stem = FilePath(path).stem
+    return "".join(c if c.isprintable() else "?" for c in stem)[:100] or "track"
 
 
 def track_from_centerline(
@@ -216,21 +328,21 @@ def track_from_centerline(
     points = check_points(x, y, closed, label, min_points=4)
     try:
         w_left, w_right = np.asarray(width_left, dtype=float), np.asarray(width_right, dtype=float)
-        step = float(step)
     except (TypeError, ValueError):
-        raise TrackError(f"{label}: widths and step must be numbers") from None
+        raise TrackError(f"{label}: widths must be numbers") from None
     if not (w_left.shape == w_right.shape == (len(points),)):
         raise TrackError(f"{label}: need one width_left and width_right per point")
-    if not (np.isfinite(step) and step > 0):
-        raise TrackError(f"{label}: step must be > 0 m, got {step}")
-    res = geometry.resample_points(points, closed, step)
-    period = res.length if closed else None
-    return Track(
-        name=name, closed=closed, step=step, x=res.points[:, 0], y=res.points[:, 1],
-        width_left=np.interp(res.distance, res.knot_distance, w_left, period=period),
-        width_right=np.interp(res.distance, res.knot_distance, w_right, period=period),
-        source=source, kind=kind, label=label,
-    )
+    step = check_step(step, label, kind if kind in ("circuit", "fs") else "circuit")
+    check_extent(label, geometry.polyline_length(points, closed), step, kind)
+    with building(label, step, kind):
+        res = geometry.resample_points(points, closed, step)
+        period = res.length if closed else None
+        return Track(
+            name=name, closed=closed, step=step, x=res.points[:, 0], y=res.points[:, 1],
+            width_left=np.interp(res.distance, res.knot_distance, w_left, period=period),
+            width_right=np.interp(res.distance, res.knot_distance, w_right, period=period),
+            source=source, kind=kind, label=label,
+        )
 
 
 def read_boundary_points_csv(
@@ -244,7 +356,7 @@ def read_boundary_points_csv(
     normal to each boundary spline. Parameters as :func:`read_centerline_csv`.
     """
     fname, text = read_text(path)
-    values, rows = read_table(fname, text, BOUNDARY_COLUMNS)
+    values, rows = read_table(fname, text, BOUNDARY_COLUMNS, min_rows=MIN_BOUNDARY_ROWS)
     left, right = values[:, :2], values[:, 2:]
     mid = 0.5 * (left + right)
     mid_kept, closed = decide_closed(mid, closed)
@@ -256,8 +368,10 @@ def read_boundary_points_csv(
     bad = np.flatnonzero(gate < 1e-6)
     if len(bad):
         raise TrackError(f"{fname} row {rows[bad[0]]}: the left and right points coincide")
+    if len(mid_kept) < MIN_BOUNDARY_ROWS:
+        raise TrackError(f"{fname}: need at least {MIN_BOUNDARY_ROWS} gates, got {len(mid_kept)}")
     kind = _infer_kind(gate, kind)
-    step = step or default_step(kind)
+    step = check_step(step, fname, kind)
     ahead = np.roll(mid_kept, -1, axis=0) - np.roll(mid_kept, 1, axis=0)
     if not closed:
         ahead[0], ahead[-1] = mid_kept[1] - mid_kept[0], mid_kept[-1] - mid_kept[-2]
@@ -269,7 +383,7 @@ def read_boundary_points_csv(
             "(are x_left_m/y_left_m and x_right_m/y_right_m swapped, or the rows out of order?)"
         )
     return track_from_boundaries(
-        left, right, closed=closed, step=step, name=name or FilePath(path).stem,
+        left, right, closed=closed, step=step, name=name or display_name(path),
         source=source or fname, kind=kind, label=fname, midpoints=mid_kept,
     )
 
@@ -311,6 +425,20 @@ def track_from_boundaries(
         measured afterwards, so the boundaries stay on the cone splines. [m]
     """
     label = label or name
+    step = check_step(step, label, kind if kind in ("circuit", "fs") else "fs")
+    for side in (left, right):
+        check_extent(label, geometry.polyline_length(np.asarray(side, dtype=float), closed), step,
+                     kind)
+    with building(label, step, kind):
+        return _boundaries_track(left, right, closed=closed, step=step, name=name, source=source,
+                                 kind=kind, label=label, midpoints=midpoints, start=start,
+                                 finish=finish, smoothing=smoothing)
+
+
+def _boundaries_track(left, right, *, closed, step, name, source, kind, label, midpoints, start,
+                      finish, smoothing) -> Track:
+    from scipy.spatial import cKDTree  # noqa: PLC0415  (slow to import: only when building)
+
     left_line = _dense(left, closed, 0.1)
     right_line = _dense(right, closed, 0.1)
     left_tree, right_tree = cKDTree(left_line), cKDTree(right_line)
@@ -387,6 +515,8 @@ def _project(spline, total: float, point: np.ndarray) -> float:
 def _smooth(points: np.ndarray, sigma: float, closed: bool) -> np.ndarray:
     """Gaussian filter along the line (``sigma`` in samples); open lines are extended by
     point reflection at both ends, so the ends stay put and straight lines stay straight."""
+    from scipy.ndimage import gaussian_filter1d  # noqa: PLC0415
+
     if closed:
         return gaussian_filter1d(points, sigma, axis=0, mode="wrap")
     pad = min(int(4 * sigma) + 1, len(points) - 1)
@@ -403,4 +533,6 @@ __all__ = [
     "track_from_boundaries",
     "read_table",
     "decide_closed",
+    "check_step",
+    "check_extent",
 ]

@@ -17,7 +17,6 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from lapsim.errors import TrackError
-from lapsim.io.cones import read_cone_track
 from lapsim.io.track_files import read_boundary_points_csv, read_centerline_csv, read_text
 from lapsim.track.track import Track
 
@@ -108,6 +107,8 @@ def data_path(relative: str) -> FilePath:
 
 def _read(path, reader: str, *, step, closed, name=None, source=None, kind=None) -> Track:
     if reader == "cones":
+        from lapsim.io.cones import read_cone_track  # noqa: PLC0415  (yaml, scipy: on need)
+
         return read_cone_track(path, step=step, closed=closed, name=name, source=source)
     read = read_boundary_points_csv if reader == "boundary" else read_centerline_csv
     return read(path, step=step, closed=closed, name=name, source=source, kind=kind)
@@ -145,9 +146,13 @@ def load_track(name_or_path: str | os.PathLike, step: float | None = None,
                      closed=e.closed if closed is None else closed, name=e.name,
                      source=e.source, kind=e.kind)
     path = FilePath(name_or_path)
-    if not path.is_file():
+    if not path.exists():
+        text = str(name_or_path)
+        if "/" in text or "\\" in text or path.suffix.lower() in (".csv", ".yaml", ".yml"):
+            raise TrackError(f"{path.name or text}: track file not found ({text})")
+        shown = repr(text) if len(text) <= 80 else repr(text[:77]) + "..."
         raise TrackError(
-            f"unknown track {str(name_or_path)!r}: neither a bundled track nor a file; "
+            f"unknown track {shown}: neither a bundled track nor a file; "
             f"available: {', '.join(track_names())}"
         )
     return _read(path, reader_for(path), step=step, closed=closed)

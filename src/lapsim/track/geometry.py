@@ -17,12 +17,15 @@ turns. See ``docs/conventions.md``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.spatial import cKDTree
 
 from lapsim.errors import TrackError
+
+if TYPE_CHECKING:  # scipy is imported where it is used: a bad file fails before paying for it
+    from scipy.interpolate import CubicSpline
+    from scipy.spatial import cKDTree
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(6)
 _NEWTON_STEPS = 4
@@ -112,6 +115,8 @@ def fit_spline(points: np.ndarray, closed: bool) -> CubicSpline:
         Vector-valued spline ``t -> (x, y)``; for closed curves its last knot is the first
         point again.
     """
+    from scipy.interpolate import CubicSpline  # noqa: PLC0415
+
     pts = np.vstack([points, points[:1]]) if closed else np.asarray(points, dtype=float)
     chord = np.hypot(*np.diff(pts, axis=0).T)
     if np.any(chord <= 0.0):
@@ -279,7 +284,10 @@ def distance_along_rays(
     ndarray, shape (n,)
         Distance to the nearest crossing, ``nan`` where the ray does not cross nearby. [m]
     """
-    tree = cKDTree(polyline) if tree is None else tree
+    if tree is None:
+        from scipy.spatial import cKDTree  # noqa: PLC0415
+
+        tree = cKDTree(polyline)
     m = len(polyline)
     d0, _ = tree.query(origins)
     result = np.full(len(origins), np.nan)

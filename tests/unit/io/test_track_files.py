@@ -120,7 +120,7 @@ def test_bad_cells_name_file_row_and_value(tmp_path, row, message):
 
 
 def test_too_few_points(tmp_path):
-    with pytest.raises(TrackError, match=r"few.csv: need at least 4 points, got 3"):
+    with pytest.raises(TrackError, match=r"few.csv: need at least 4 data rows .*, got 3"):
         read_centerline_csv(write(tmp_path, "few.csv", circle_rows(3)))
 
 
