@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lapsim.errors import LapsimError
+from lapsim.errors import ConfigError, TrackError
 from lapsim.optimize.result import STATUSES, SUCCESSFUL, LineResult
 
 if TYPE_CHECKING:
@@ -24,22 +24,54 @@ def grid_step(track: Track) -> float:
     return float(track.length / (len(track) if track.closed else len(track) - 1))
 
 
+def check_margin(margin: float | None) -> float:
+    """The clearance to the edges, checked: a finite number >= 0 (None: the default). [m]"""
+    if margin is None:
+        return DEFAULT_MARGIN
+    try:
+        value = float(margin)
+    except (TypeError, ValueError):
+        raise ConfigError(f"margin must be a number of metres >= 0, got {margin!r}") from None
+    if not (np.isfinite(value) and value >= 0.0):
+        raise ConfigError(f"margin must be a finite number of metres >= 0, got {margin!r}")
+    return value
+
+
 def lateral_limits(track: Track, vehicle: Vehicle, margin: float | None = None):
     """Allowed lateral offsets of the car's centre from the reference line at each gate.
 
-    Returns ``(n_min, n_max)``: offsets positive to the left, so the car's centre must satisfy
-    ``-width_right + half_width + margin <= n <= width_left - half_width - margin``. [m]
+    This is the car-fit check of every method and of :func:`lapsim.simulate_lap`: a car
+    whose width plus twice the margin exceeds the track's width at some gate is refused
+    there (a TrackError naming the track, the place and both widths).
+
+    Parameters
+    ----------
+    track : Track
+    vehicle : Vehicle
+    margin : float, optional
+        Clearance between the car's side and each edge, finite and >= 0; default
+        :data:`DEFAULT_MARGIN`. [m]
+
+    Returns
+    -------
+    (n_min, n_max) : tuple of ndarray
+        Offsets positive to the left, so the car's centre must satisfy
+        ``-width_right + half_width + margin <= n <= width_left - half_width - margin``. [m]
     """
-    clearance = 0.5 * vehicle.chassis.width + (DEFAULT_MARGIN if margin is None else margin)
+    margin = check_margin(margin)
+    clearance = 0.5 * vehicle.chassis.width + margin
     n_max = track.width_left - clearance
     n_min = -track.width_right + clearance
     bad = np.flatnonzero(n_max < n_min)
     if bad.size:
-        i = bad[0]
-        raise LapsimError(
-            f"{track.name}: the track is {track.width_left[i] + track.width_right[i]:.2f} m wide at "
-            f"s = {track.distance[i]:.1f} m, narrower than the car ({vehicle.chassis.width:.2f} m) "
-            f"plus twice the margin ({clearance - 0.5 * vehicle.chassis.width:.2f} m)"
+        i = int(np.argmin(track.width_left + track.width_right))
+        needed = vehicle.chassis.width + 2 * margin
+        plus = f" plus twice the margin ({margin:.2f} m)" if margin > 0 else ""
+        raise TrackError(
+            f"{track.name}: the car does not fit: the track is "
+            f"{track.width_left[i] + track.width_right[i]:.2f} m wide at s = "
+            f"{track.distance[i]:.1f} m, narrower than the car ({vehicle.chassis.width:.2f} m)"
+            f"{plus}, {needed:.2f} m"
         )
     return n_min, n_max
 

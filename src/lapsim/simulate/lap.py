@@ -7,21 +7,25 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lapsim.errors import ConvergenceWarning, SimulationError
-from lapsim.simulate import kernel
-from lapsim.simulate.params import PackedVehicle, pack_vehicle
-from lapsim.simulate.result import LapResult
+from lapsim.errors import ConvergenceWarning, SimulationError, TrackError
 
 if TYPE_CHECKING:
+    from lapsim.simulate.params import PackedVehicle
+    from lapsim.simulate.result import LapResult
     from lapsim.track.path import Path
     from lapsim.track.track import Track
     from lapsim.vehicle.config import Vehicle
 
 _PACK_CACHE: dict[int, tuple[Any, PackedVehicle]] = {}
 
+#: Most sectors a lap may be split into (and never more than the line has points). [-]
+MAX_SECTORS = 1000
+
 
 def packed(vehicle: Vehicle) -> PackedVehicle:
     """The kernel arrays of a vehicle, cached per (immutable) vehicle object."""
+    from lapsim.simulate.params import pack_vehicle  # noqa: PLC0415  (numba: on first need)
+
     hit = _PACK_CACHE.get(id(vehicle))
     if hit is not None and hit[0] is vehicle:
         return hit[1]
@@ -39,18 +43,45 @@ def _resolve_path(where: Track | Path, line: Any) -> tuple[Path, str]:
         name = where.name
         if line is None:
             return where.centerline, name
-        arr = np.asarray(line, dtype=float)
+        try:
+            arr = np.asarray(line, dtype=float)
+        except (TypeError, ValueError):
+            raise SimulationError(f"{name}: line must be an array of numbers") from None
         if arr.ndim == 1:
             return where.line(arr), name
         if arr.ndim == 2 and arr.shape[1] == 2:
-            return where.line_from_xy(arr[:, 0], arr[:, 1]), name
+            return _xy_line(where, arr), name
         raise SimulationError(
-            f"line must be one lambda per gate ({len(where.x)} values) or an (n, 2) array of "
-            f"x/y points, got an array of shape {arr.shape}"
+            f"{name}: line must be one lambda per gate ({len(where.x)} values) or an (n, 2) "
+            f"array of x/y points, got an array of shape {arr.shape}"
         )
     if line is not None:
         raise SimulationError("a line can only be given together with a Track, not a Path")
     return where, ""
+
+
+def _xy_line(track: Track, points: np.ndarray) -> Path:
+    """The line through x/y ``points``, refused unless it stays on ``track`` and runs it."""
+    from lapsim.track.on_track import check_line  # noqa: PLC0415
+    from lapsim.track.path import Path  # noqa: PLC0415
+
+    label = f"{track.name}: line"
+    if len(points) < 4:
+        raise TrackError(f"{label}: need at least 4 points to run the course, got {len(points)}")
+    path = Path.from_points(points[:, 0], points[:, 1], track.closed, track.step, label=label)
+    check_line(track, points, path.points, label=label)  # the points, then the spline between
+    return path
+
+
+def _check_sectors(sectors: Any, n_points: int) -> int:
+    top = min(MAX_SECTORS, max(n_points - 1, 1))
+    ok = isinstance(sectors, (int, np.integer)) and not isinstance(sectors, bool)
+    if not ok or not 1 <= sectors <= top:
+        raise SimulationError(
+            f"sectors must be a whole number from 1 to {top} (at most {MAX_SECTORS}, and fewer "
+            f"than the {n_points} points of the line), got {sectors!r}"
+        )
+    return int(sectors)
 
 
 def simulate_lap(
@@ -73,22 +104,41 @@ def simulate_lap(
         A validated vehicle (see :func:`lapsim.load_vehicle`).
     line : array_like, optional
         With a Track: one lambda per gate (0 = left boundary, 1 = right) or an (n, 2) array of
-        x/y points of the line to drive.
+        x/y points of the line to drive. An x/y line must stay within the boundaries (plus
+        :data:`lapsim.track.on_track.LINE_TOLERANCE`) and run the whole course once, in the
+        driving direction; otherwise a TrackError names the first point off the track.
     sectors : int
-        Number of sectors of equal length for :attr:`LapResult.sector_times`.
+        Number of sectors of equal length for :attr:`LapResult.sector_times`: a whole number
+        from 1 to :data:`MAX_SECTORS`, and fewer than the points of the line.
     name : str, optional
         Track name for the result (default: the track's name, or empty for a bare path).
 
     Returns
     -------
     LapResult
+
+    Raises
+    ------
+    TrackError
+        With a Track: the car is wider than the track somewhere (the car-fit check the
+        optimizers share, :func:`lapsim.optimize.common.lateral_limits`, with no margin), or
+        the x/y line leaves the track or does not cover it.
+    SimulationError
+        Bad ``sectors``, or a car that cannot move.
     """
-    if sectors < 1:
-        raise SimulationError(f"sectors must be >= 1, got {sectors}")
+    from lapsim.simulate import kernel  # noqa: PLC0415  (numba: imported on first need)
+    from lapsim.track.track import Track  # noqa: PLC0415
+
+    _check_sectors(sectors, MAX_SECTORS + 2)  # the type and the cap, before any work
+    if isinstance(where, Track):
+        from lapsim.optimize.common import lateral_limits  # noqa: PLC0415
+
+        lateral_limits(where, vehicle, margin=0.0)  # the car must fit between the boundaries
     path, where_name = _resolve_path(where, line)
     name = where_name if name is None else name
     if path.x.shape[0] < 3:
         raise SimulationError(f"a path needs at least 3 points, got {path.x.shape[0]}")
+    sectors = _check_sectors(sectors, int(path.x.shape[0]))
     pv = packed(vehicle)
     curvature = np.ascontiguousarray(path.curvature, dtype=float)
     seg = np.ascontiguousarray(path.segment_length, dtype=float)
@@ -118,6 +168,9 @@ def simulate_lap(
 
 def _build_result(path, vehicle, name, sectors, bound, speed, gear, engine, throttle, brake,
                   limit, shift_dir, shift_elapsed, torque, dt, passes, seg) -> LapResult:
+    from lapsim.simulate import kernel  # noqa: PLC0415
+    from lapsim.simulate.result import LapResult  # noqa: PLC0415
+
     n = speed.shape[0]
     time, accel_long = kernel.time_and_accel(speed, dt, seg, bool(path.closed))
     lap_time = float(dt.sum())

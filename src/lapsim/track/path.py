@@ -67,6 +67,24 @@ def check_points(x, y, closed: bool, label: str, min_points: int = 2) -> np.ndar
     return points
 
 
+def relabel(exc: Exception, label: str) -> TrackError:
+    """``exc`` as a TrackError whose message starts with ``label`` (a file name), replacing a
+    generic ``path``/``fit_spline``/``resampling`` start: errors raised deep in the geometry
+    do not know the file, the code that loads it does.
+
+    >>> str(relabel(TrackError("path points 1 and 2: repeated"), "line.csv"))
+    'line.csv: points 1 and 2: repeated'
+    """
+    text = str(exc)
+    if label and text.startswith(label):
+        return TrackError(text)
+    for generic in ("path: ", "path ", "fit_spline: "):
+        if text.startswith(generic):
+            text = text[len(generic):]
+            break
+    return TrackError(f"{label}: {text}" if label else text)
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class Path:
     """A line in driving order; closed paths never repeat their first point.
@@ -140,7 +158,7 @@ class Path:
             object.__setattr__(self, name, value)
 
     @classmethod
-    def from_points(cls, x, y, closed: bool, step: float) -> Path:
+    def from_points(cls, x, y, closed: bool, step: float, *, label: str = "path") -> Path:
         """Fit a cubic spline through (possibly sparse) points and resample it uniformly.
 
         Parameters
@@ -153,6 +171,8 @@ class Path:
             the first to the last point.
         step : float
             Wanted spacing, > 0; the actual spacing is ``length / round(length / step)``. [m]
+        label : str
+            What to call the points in error messages (e.g. a file name).
 
         Examples
         --------
@@ -162,25 +182,31 @@ class Path:
         (62.832, 0.1)
         """
         if not np.isfinite(step) or step <= 0:
-            raise TrackError(f"path: step must be > 0 m, got {step}")
-        points = _drop_closing_duplicate(check_points(x, y, False, "path", 2), closed)
+            raise TrackError(f"{label}: step must be > 0 m, got {step}")
+        points = _drop_closing_duplicate(check_points(x, y, False, label, 2), closed)
         if closed:
-            check_points(points[:, 0], points[:, 1], True, "path", 3)
-        res = geometry.resample_points(points, closed, step)
-        return cls(res.points[:, 0], res.points[:, 1], res.curvature, closed, res.heading)
+            check_points(points[:, 0], points[:, 1], True, label, 3)
+        try:
+            res = geometry.resample_points(points, closed, step)
+            return cls(res.points[:, 0], res.points[:, 1], res.curvature, closed, res.heading)
+        except TrackError as exc:
+            raise relabel(exc, label) from None
 
     @classmethod
-    def from_samples(cls, x, y, closed: bool) -> Path:
+    def from_samples(cls, x, y, closed: bool, *, label: str = "path") -> Path:
         """Path through points that are already the stations (no resampling).
 
         Heading and curvature come from a cubic spline through the points (periodic when
         closed), evaluated at the points themselves. [m]
         """
-        points = check_points(x, y, closed, "path", 4 if closed else 2)
-        spline = geometry.fit_spline(points, closed)
-        t = spline.x[: len(points)]
-        _, heading, kappa = geometry.sample_spline(spline, t)
-        return cls(points[:, 0], points[:, 1], kappa, closed, heading)
+        points = check_points(x, y, closed, label, 4 if closed else 2)
+        try:
+            spline = geometry.fit_spline(points, closed)
+            t = spline.x[: len(points)]
+            _, heading, kappa = geometry.sample_spline(spline, t)
+            return cls(points[:, 0], points[:, 1], kappa, closed, heading)
+        except TrackError as exc:
+            raise relabel(exc, label) from None
 
     @classmethod
     def from_arrays(cls, x, y, curvature, closed: bool) -> Path:

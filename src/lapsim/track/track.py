@@ -23,7 +23,6 @@ import logging
 from dataclasses import InitVar, dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from lapsim.errors import TrackError
 from lapsim.track import geometry
@@ -109,6 +108,8 @@ def _crossings(a: np.ndarray, b: np.ndarray, closed: bool) -> tuple[np.ndarray, 
     b1 = np.roll(b, -1, axis=0) if closed else b[1:]
     a0, b0 = a[: len(a1)], b[: len(b1)]
     la, lb = np.hypot(*(a1 - a0).T), np.hypot(*(b1 - b0).T)
+    from scipy.spatial import cKDTree  # noqa: PLC0415  (slow to import: only when needed)
+
     radius = 0.5 * (la.max() + lb.max()) + 1e-9
     pairs = cKDTree(0.5 * (a0 + a1)).sparse_distance_matrix(
         cKDTree(0.5 * (b0 + b1)), radius, output_type="ndarray"
@@ -188,7 +189,7 @@ class Track:
                 f"{len(x)}, {len(y)}, {len(w_left)}, {len(w_right)}"
             )
         points = check_points(x, y, closed, label, min_points=4)
-        centerline = Path.from_samples(x, y, closed)
+        centerline = Path.from_samples(x, y, closed, label=label)
         s = centerline.distance
         for name, w in (("width_left", w_left), ("width_right", w_right)):
             bad = np.flatnonzero(~(np.isfinite(w) & (w > 0)))
