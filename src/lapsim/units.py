@@ -105,6 +105,9 @@ _TARGET_ALIASES = {
     "m/s**2": "m/s^2", "kg/m**3": "kg/m^3", "dimensionless": "1",
 }
 
+#: Longest quantity text read (``"7000 rpm"`` has 8 characters). [-]
+MAX_QUANTITY_TEXT = 100
+
 _NUMBER = re.compile(r"^\s*([+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)\s*(.*?)\s*$")
 _TORQUE_IMPERIAL = {"lbf*ft", "ft*lbf", "lb*ft", "ft*lb", "lbs*ft", "ft*lbs", "lbft", "ftlb"}
 _TORQUE_SI = {"N*m", "Nm", "m*N"}
@@ -251,6 +254,8 @@ def is_bare_number(value: object) -> bool:
 def _show(value: object) -> str:
     if isinstance(value, str):
         return repr(value)
+    if isinstance(value, int) and abs(value) > 10**15:
+        return f"an integer of {len(str(abs(value)))} digits"
     if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
         return str(int(value))
     return repr(value)
@@ -307,15 +312,20 @@ def to_si(value: object, unit: str, *, where: str, bare_unit: str | None = None)
 
     if isinstance(value, bool) or value is None:
         raise fail()
-    if isinstance(value, (int, float)):
-        magnitude, unit_text = float(value), ""
-    elif isinstance(value, str):
-        match = _NUMBER.match(value)
-        if match is None:
-            raise fail("no number in front of the unit")
-        magnitude, unit_text = float(match.group(1)), match.group(2)
-    else:
-        raise fail()
+    if isinstance(value, str) and len(value) > MAX_QUANTITY_TEXT:
+        raise ConfigError(f"{prefix}expected {expected}, got a text of {len(value)} characters")
+    try:
+        if isinstance(value, (int, float)):
+            magnitude, unit_text = float(value), ""
+        elif isinstance(value, str):
+            match = _NUMBER.match(value)
+            if match is None:
+                raise fail("no number in front of the unit")
+            magnitude, unit_text = float(match.group(1)), match.group(2)
+        else:
+            raise fail()
+    except OverflowError:
+        raise fail("not a finite number") from None
     if not math.isfinite(magnitude):
         raise fail("not a finite number")
     if unit_text == "":

@@ -31,6 +31,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from lapsim.errors import ConfigError
+from lapsim.io.text import MAX_TOML_BYTES, read_text_file
 from lapsim.units import describe_dimension, exact_number, format_exact, format_quantity
 from lapsim.vehicle.config import TorqueCurve, Vehicle
 
@@ -103,23 +104,45 @@ def _read_source(name_or_path: str | Path) -> tuple[str, str]:
                 f"({', '.join(preset_names())})"
             )
         name_or_path = Path(text)
-    try:
-        return name_or_path.read_text(encoding="utf-8"), str(name_or_path)
-    except FileNotFoundError:
+    label = str(name_or_path)
+    if not name_or_path.exists():
         raise ConfigError(
-            f"vehicle file not found: {name_or_path} (bundled presets: "
-            f"{', '.join(preset_names())})"
-        ) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read vehicle file {name_or_path}: {exc}") from None
+            f"{label}: vehicle file not found (bundled presets: {', '.join(preset_names())})"
+        )
+    _, text = read_text_file(name_or_path, max_bytes=MAX_TOML_BYTES, kind="vehicle file",
+                             error=ConfigError, label=label)
+    return text, label
 
 
 _TOML_POSITION = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
 
 
+#: Deepest nesting of tables and lists in a vehicle file (the schema needs 4). [-]
+MAX_TOML_DEPTH = 8
+
+
+def _depth_error(data: Any, label: str) -> ConfigError | None:
+    """An error if ``data`` nests deeper than MAX_TOML_DEPTH (walked without recursion)."""
+    stack = [(data, 0, "")]
+    while stack:
+        node, depth, key = stack.pop()
+        if depth > MAX_TOML_DEPTH:
+            where = f" at {key}" if key else ""
+            return ConfigError(f"{label}: tables and lists nested more than {MAX_TOML_DEPTH} "
+                               f"levels deep{where}; a vehicle file needs 4")
+        if isinstance(node, dict):
+            stack.extend((v, depth + 1, f"{key}.{k}" if key else str(k)) for k, v in node.items())
+        elif isinstance(node, list):
+            stack.extend((v, depth + 1, key) for v in node)
+    return None
+
+
 def _parse_toml(text: str, label: str) -> dict[str, Any]:
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
+    except RecursionError:
+        raise ConfigError(f"{label}: tables or lists nested too deeply to read; a vehicle file "
+                          "needs 4 levels") from None
     except tomllib.TOMLDecodeError as exc:
         message = str(exc)
         match = _TOML_POSITION.search(message)
@@ -129,6 +152,10 @@ def _parse_toml(text: str, label: str) -> dict[str, Any]:
         else:
             reason, where = message.replace(" (at end of document)", ""), "the end of the file"
         raise ConfigError(f"{label}: invalid TOML at {where}: {reason}") from None
+    error = _depth_error(data, label)
+    if error is not None:
+        raise error
+    return data
 
 
 # --- the schema, walked by key ---------------------------------------------------------------
@@ -195,8 +222,14 @@ def _walk(loc: Sequence[Any]) -> tuple[str, list[type[BaseModel]], Any]:
 
 
 def _short(value: Any) -> str:
+    if isinstance(value, (list, tuple, dict)) and len(value) > 20:
+        return f"a {type(value).__name__} of {len(value)} items"
     text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _short_text(text: str, limit: int = 80) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _describe_error(error: Mapping[str, Any]) -> tuple[str, str]:
@@ -253,16 +286,23 @@ def _join(key: str, message: str) -> str:
     return f"{key} {message}" if message.startswith(_PREDICATES) else f"{key}: {message}"
 
 
+#: Most problems listed in one error message (the rest are counted). [-]
+MAX_LISTED_ERRORS = 5
+
+
 def _config_error(exc: ValidationError, label: str, overridden: Mapping[str, str]) -> ConfigError:
     parts = []
-    for error in exc.errors():
+    errors = exc.errors()
+    for error in errors[:MAX_LISTED_ERRORS]:
         key, message = _describe_error(error)
         text = _join(key, message)
         for path, item in overridden.items():
             if key == path or key.startswith(path + ".") or key.startswith(path + "["):
-                text += f" (set by override {item})"
+                text += f" (set by override {_short_text(item)})"
                 break
         parts.append(text)
+    if len(errors) > MAX_LISTED_ERRORS:
+        parts.append(f"and {len(errors) - MAX_LISTED_ERRORS} more problems")
     return ConfigError(f"{'; '.join(parts)} ({label})")
 
 
@@ -282,21 +322,56 @@ def _override_items(overrides: Mapping[str, Any] | Sequence[str]) -> list[tuple[
             if not sep:
                 raise ConfigError(f"override {item!r} must look like key=value, e.g. mass=1450kg")
             pairs.append((key, text))
+    if len(pairs) > MAX_OVERRIDES:
+        raise ConfigError(f"{len(pairs)} overrides, more than the {MAX_OVERRIDES} allowed")
     items = []
     for key, raw in pairs:
         key = key.strip()
-        if not key or any(not p for p in key.split(".")):
-            raise ConfigError(f"override key {key!r} must be a dotted path such as engine.rev_limit")
-        items.append((key, _override_value(raw) if isinstance(raw, str) else raw, f"{key}={raw}"))
+        if len(key) > MAX_OVERRIDE_KEY:
+            raise ConfigError(f"override key {_short_text(key)!r} is {len(key)} characters long; "
+                              "keys are dotted paths such as engine.rev_limit")
+        if not key or any(not p for p in key.split(".")) or not _KEY.fullmatch(key):
+            raise ConfigError(f"override key {_short_text(key)!r} must be a dotted path such as "
+                              "engine.rev_limit")
+        item = f"{key}={_short_text(raw) if isinstance(raw, str) else repr(raw)}"
+        value = _override_value(raw, key) if isinstance(raw, str) else raw
+        items.append((key, value, item))
     return items
 
 
-def _override_value(text: str) -> Any:
-    """A TOML value if the text is one (``1450``, ``[3.5, 2.4]``, ``true``), else the text."""
+#: Most overrides at once, longest key and longest value text. [-]
+MAX_OVERRIDES = 100
+MAX_OVERRIDE_KEY = 200
+MAX_OVERRIDE_VALUE = 20_000
+_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
+_DIGIT_SEPARATOR = re.compile(r"\d_\d")
+
+
+def _override_value(text: str, key: str = "") -> Any:
+    """A TOML value if the text is one (``1450``, ``[3.5, 2.4]``, ``true``), else the text.
+
+    An empty value, a value longer than MAX_OVERRIDE_VALUE and numbers with ``_`` digit
+    separators (``1_000``: TOML reads it, but in ``--set`` it is more likely a typo) are
+    refused.
+    """
+    shown = f"{key}={_short_text(text)}"
+    if not text.strip():
+        raise ConfigError(f"override {shown!r} has no value; write key=value, e.g. mass=1450kg")
+    if len(text) > MAX_OVERRIDE_VALUE:
+        raise ConfigError(f"override {key} has a value of {len(text)} characters, more than the "
+                          f"{MAX_OVERRIDE_VALUE} allowed")
+    stripped = text.strip()
+    if _DIGIT_SEPARATOR.search(stripped) and not stripped.startswith(("'", '"')):
+        raise ConfigError(f"override {shown!r}: write numbers without '_' digit separators "
+                          f"(e.g. {stripped.replace('_', '')})")
     try:
         return tomllib.loads(f"v = {text}")["v"]
+    except RecursionError:
+        raise ConfigError(f"override {key}: the value is nested too deeply") from None
     except tomllib.TOMLDecodeError:
-        return text.strip()
+        if "\n" in text or "\r" in text:
+            raise ConfigError(f"override {key}: the value must be on one line") from None
+        return stripped
 
 
 def _apply_override(raw: dict[str, Any], path: str, value: Any) -> None:

@@ -44,6 +44,7 @@ from lapsim.vehicle.quantity import (
     Quantity,
     QuantityList,
     QuantityPair,
+    Text,
     _fail,
     _Model,
     _num,
@@ -54,7 +55,14 @@ __all__ = [
     "Quantity", "QuantityList", "QuantityPair", "Vehicle", "Chassis", "Aero", "Tire",
     "GripSurface", "PolynomialGripSurface", "TableGripSurface", "MagicFormula", "Engine",
     "TorqueCurve", "TorqueSynthesis", "Transmission", "Brakes", "synthesize_torque_curve",
+    "MAX_GEARS", "MAX_NAME_LENGTH", "MAX_DESCRIPTION_LENGTH",
 ]
+
+#: Most gear ratios of a gearbox (road cars have up to 10, lorries more but not here). [-]
+MAX_GEARS = 12
+#: Longest car name and description, in characters. [-]
+MAX_NAME_LENGTH = 100
+MAX_DESCRIPTION_LENGTH = 500
 
 
 # --- chassis and aero ---------------------------------------------------------------------
@@ -354,7 +362,7 @@ class Transmission(_Model):
     Attributes
     ----------
     gear_ratios : tuple of float
-        Gearbox ratios, 1st first, strictly decreasing, > 0. [-]
+        Gearbox ratios, 1st first, strictly decreasing, > 0; at most :data:`MAX_GEARS`. [-]
     primary_ratio : float, default 1
         Primary reduction (crank to gearbox), e.g. on motorcycle engines. [-]
     final_drive : float
@@ -368,7 +376,7 @@ class Transmission(_Model):
         Clutch-slip engine speed for standing starts; None means 1.5 * idle. [rad/s]
     """
 
-    gear_ratios: QuantityList("1", gt=0, le=20)
+    gear_ratios: QuantityList("1", gt=0, le=20, max_items=MAX_GEARS)
     primary_ratio: _Ratio = 1.0
     final_drive: _Ratio
     efficiency: Quantity("1", gt=0, le=1, hints=("%",)) = 0.9
@@ -430,17 +438,17 @@ class Vehicle(_Model):
     Attributes
     ----------
     name : str
-        Display name.
+        Display name: printable text on one line, at most 100 characters.
     description : str
-        One-line description and provenance.
+        One-line description and provenance, at most 500 characters.
     mass : float
         Total mass with driver. [kg]
     chassis, aero, tire, engine, transmission, brakes
         The parts; see their classes.
     """
 
-    name: str
-    description: str = ""
+    name: Text(MAX_NAME_LENGTH)
+    description: Text(MAX_DESCRIPTION_LENGTH) = ""
     mass: Quantity("kg", ge=30, le=10e3, hints=("lb",))
     chassis: Chassis
     aero: Aero

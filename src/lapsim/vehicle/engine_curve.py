@@ -17,6 +17,7 @@ from lapsim.vehicle.quantity import (
     _ROTATION,
     Quantity,
     QuantityList,
+    Text,
     _fail,
     _Model,
     _strictly_increasing,
@@ -74,7 +75,7 @@ class TorqueCurve(_Model):
     speed: QuantityList("rad/s", ge=0, le=3000, optional=True, **_ROTATION) = None
     torque: QuantityList("N*m", ge=0, le=20e3, optional=True) = None
     synthetic: bool = False
-    note: str = ""
+    note: Text(2000) = ""
     synthesize: TorqueSynthesis | None = None
 
     INPUT_KEYS: ClassVar[tuple[str, ...]] = ("speed_unit", "torque_unit")  # file-only keys

@@ -74,7 +74,12 @@ class _GripSurfaceBase(_Model):
     def _check_positive(self) -> None:
         p = np.linspace(*self.pressure_range, 41)[:, None]
         v = np.linspace(*self.speed_range, 41)[None, :]
-        raw = self._raw(p, v)
+        with np.errstate(all="ignore"):
+            raw = self._raw(p, v)
+        if not np.all(np.isfinite(raw)):
+            i, j = np.unravel_index(int(np.argmax(~np.isfinite(raw))), raw.shape)
+            raise _fail(f"must stay finite over pressure_range and speed_range, but it is "
+                        f"{raw[i, j]} at {_pressures(float(p[i, 0]))} and {v[0, j]:.3g} m/s")
         i, j = np.unravel_index(int(np.argmin(raw)), raw.shape)
         if raw[i, j] <= 0:
             raise _fail(

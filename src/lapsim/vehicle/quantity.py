@@ -9,6 +9,7 @@ with a plausible range; a bare number is taken as SI, a string may carry a unit
 """
 
 import math
+import unicodedata
 from collections.abc import Sequence
 from typing import Annotated, Any
 
@@ -18,7 +19,12 @@ from pydantic_core import PydanticCustomError
 from lapsim.errors import ConfigError
 from lapsim.units import is_bare_number, to_si, unit_factor
 
-__all__ = ["Quantity", "QuantityList", "QuantityPair"]
+__all__ = ["Quantity", "QuantityList", "QuantityPair", "Text", "MAX_LIST_ITEMS"]
+
+#: Most items in a list of values (a torque table, a grip-surface axis) unless a field says. [-]
+MAX_LIST_ITEMS = 1000
+#: Most rows, and values per row, of a matrix (grip-surface coefficients and factors). [-]
+MAX_MATRIX_SIDE = 64
 
 
 def _fail(message: str, key: str = "") -> PydanticCustomError:
@@ -159,17 +165,60 @@ def _spec(unit: str, gt=None, ge=None, lt=None, le=None, display=None, hints=())
     return _QuantitySpec(unit, gt, ge, lt, le, display, hints)
 
 
+def _at_most(max_items: int, what: str = "items") -> BeforeValidator:
+    """Refuse a list longer than ``max_items`` before its items are validated one by one."""
+
+    def check(value: Any) -> Any:
+        if isinstance(value, (list, tuple)) and len(value) > max_items:
+            raise _fail(f"has {len(value)} {what}, more than the {max_items} allowed")
+        return value
+
+    return BeforeValidator(check)
+
+
 def QuantityList(unit: str, *, optional: bool = False, description: str | None = None,  # noqa: N802
-                 **bounds: Any) -> Any:
+                 max_items: int = MAX_LIST_ITEMS, **bounds: Any) -> Any:
     """Annotated tuple-of-floats type, a list of values in ``unit``.
 
     ``bounds`` are the keywords of :func:`Quantity` (``gt``, ``ge``, ``lt``, ``le``,
-    ``display``, ``hints``) and apply to every item.
+    ``display``, ``hints``) and apply to every item; a list longer than ``max_items`` is
+    refused before its items are read.
     """
     spec = _spec(unit, **bounds)
     item = Annotated[float, BeforeValidator(spec)]
     base = tuple[item, ...] | None if optional else tuple[item, ...]
-    return Annotated[base, _extra(spec, "list", description)]
+    return Annotated[base, _at_most(max_items), _extra(spec, "list", description)]
+
+
+_CONTROL_NAMES = {"\x1b": "ESC", "\n": "a newline", "\r": "a carriage return", "\t": "a tab",
+                  "\x00": "NUL", "\x7f": "DEL"}
+
+
+def _unsafe(c: str) -> bool:
+    category = unicodedata.category(c)
+    return category in ("Cc", "Zl", "Zp") or (category == "Cf" and (
+        "\u202a" <= c <= "\u202e" or "\u2066" <= c <= "\u2069"))
+
+
+def Text(max_length: int, *, description: str | None = None) -> Any:  # noqa: N802
+    """Annotated str type for names and notes: one line of printable text, at most
+    ``max_length`` characters. Control characters (ESC, newlines, tabs, bidirectional
+    overrides) are refused, so that nothing read from a file can steer a terminal."""
+
+    def check(value: Any) -> Any:
+        if not isinstance(value, str):
+            return value  # pydantic's own "must be a string" follows
+        if len(value) > max_length:
+            raise _fail(f"is {len(value)} characters long, more than the {max_length} allowed")
+        bad = next((i for i, c in enumerate(value) if _unsafe(c)), None)
+        if bad is not None:
+            c = value[bad]
+            what = _CONTROL_NAMES.get(c, f"U+{ord(c):04X}")
+            raise _fail(f"contains a control character ({what}) at position {bad + 1}; write "
+                        "plain text on one line")
+        return value
+
+    return Annotated[str, BeforeValidator(check), Field(description=description)]
 
 
 def _ordered_pair(pair: tuple[float, float]) -> tuple[float, float]:
@@ -189,7 +238,9 @@ def QuantityPair(unit: str, *, description: str | None = None, **bounds: Any) ->
 
 _Fraction = _QuantitySpec("1", None, None, None, None, None, ())
 _Matrix = Annotated[
-    tuple[tuple[Annotated[float, BeforeValidator(_Fraction)], ...], ...],
+    tuple[Annotated[tuple[Annotated[float, BeforeValidator(_Fraction)], ...],
+                    _at_most(MAX_MATRIX_SIDE, "values")], ...],
+    _at_most(MAX_MATRIX_SIDE, "rows"),
     Field(json_schema_extra={"unit": "1", "display_unit": "1", "shape": "matrix"}),
 ]
 _Ratio = Quantity("1", gt=0, le=50)
