@@ -48,6 +48,9 @@ MAX_TRACK_LENGTH = 100e3
 #: Most stations a track is resampled into, and fewest. [-]
 MAX_STATIONS = 500_000
 MIN_STATIONS = 10
+#: Largest step, as a multiple of the default step of the track's kind (20 m on a circuit,
+#: 5 m on a Formula Student course): coarser, the stations cut the corners. [-]
+MAX_STEP_FACTOR = 10.0
 #: Fewest rows of a centerline file and of a boundary-points file (see docs/conventions.md).
 MIN_CENTERLINE_ROWS = 4
 MIN_BOUNDARY_ROWS = 6
@@ -94,17 +97,20 @@ def check_extent(label: str, length: float, step: float, kind: str) -> None:
             f"{MAX_TRACK_LENGTH / 1e3:g} km lapsim accepts; are the coordinates in metres?"
         )
     stations = length / step
+    kind = kind if kind in ("circuit", "fs") else "circuit"
+    largest = min(MAX_STEP_FACTOR * default_step(kind), length / MIN_STATIONS)
+    if step > largest:
+        why = (f"a track needs at least {MIN_STATIONS} stations" if largest < MAX_STEP_FACTOR *
+               default_step(kind) else "coarser stations cut its corners")
+        raise TrackError(
+            f"{label}: a step of {step:g} m is too large for this track ({length:.0f} m long; "
+            f"{why}): use at most {largest:.3g} m (the default is {default_step(kind):g} m)"
+        )
     if stations > MAX_STATIONS:
         raise TrackError(
             f"{label}: a step of {step:g} m gives {stations:.3g} stations on this {length:.0f} m "
             f"track, more than {MAX_STATIONS}; use a step of at least "
             f"{length / MAX_STATIONS:.2g} m"
-        )
-    if stations < MIN_STATIONS:
-        raise TrackError(
-            f"{label}: a step of {step:g} m is too large for this track's length "
-            f"({length:.1f} m): a track needs at least {MIN_STATIONS} stations, so a step of "
-            f"at most {length / MIN_STATIONS:.3g} m (the default is {default_step(kind):g} m)"
         )
 
 

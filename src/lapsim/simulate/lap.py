@@ -126,7 +126,6 @@ def simulate_lap(
     SimulationError
         Bad ``sectors``, or a car that cannot move.
     """
-    from lapsim.simulate import kernel  # noqa: PLC0415  (numba: imported on first need)
     from lapsim.track.track import Track  # noqa: PLC0415
 
     _check_sectors(sectors, MAX_SECTORS + 2)  # the type and the cap, before any work
@@ -139,6 +138,8 @@ def simulate_lap(
     if path.x.shape[0] < 3:
         raise SimulationError(f"a path needs at least 3 points, got {path.x.shape[0]}")
     sectors = _check_sectors(sectors, int(path.x.shape[0]))
+    from lapsim.simulate import kernel  # noqa: PLC0415  (numba: imported once the input is good)
+
     pv = packed(vehicle)
     curvature = np.ascontiguousarray(path.curvature, dtype=float)
     seg = np.ascontiguousarray(path.segment_length, dtype=float)

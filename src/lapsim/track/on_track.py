@@ -184,14 +184,19 @@ def _check_coverage(track: Track, s: np.ndarray, label: str) -> None:
     if progress < -(1 - PROGRESS_TOLERANCE) * length:
         raise TrackError(f"{label}: the line runs the track backwards; it must run {expected} "
                          "in the driving direction")
+    g = int(np.argmax(gaps))
     if abs(progress - length) > PROGRESS_TOLERANCE * length:
-        covered = min(max(progress, 0.0), length) if not track.closed else abs(progress)
+        if track.closed:
+            covered = length - float(gaps[g])
+            first, last = float(order[(g + 1) % len(order)]), float(order[g])
+        else:
+            covered = float(order[-1] - order[0])
+            first, last = float(order[0]), float(order[-1])
         raise TrackError(
             f"{label}: the line does not run the whole course: it covers {covered:.0f} m of the "
-            f"track's {length:.0f} m (from s = {float(s[0]):.1f} m to s = {float(s[-1]):.1f} m); "
-            f"a line must run {expected}"
+            f"track's {length:.0f} m (s = {first:.1f} m to {last:.1f} m); a line must run "
+            f"{expected}"
         )
-    g = int(np.argmax(gaps))
     if gaps[g] > gap_max:
         if track.closed:
             start = float(order[g])
