@@ -71,8 +71,8 @@ def _yaml_data(text: str, name: str):
                 depth += 1
                 if depth > MAX_YAML_DEPTH:
                     line = event.start_mark.line + 1 if event.start_mark else "?"
-                    raise TrackError(f"{name} line {line}: YAML nested more than "
-                                     f"{MAX_YAML_DEPTH} levels deep; a cone map needs 3")
+                    raise TrackError(f"{name} line {line}: YAML nesting deeper than "
+                                     f"{MAX_YAML_DEPTH} levels; a cone map needs 3")
             elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
                 depth -= 1
             if isinstance(event, (yaml.ScalarEvent, yaml.SequenceStartEvent,
@@ -109,7 +109,7 @@ class ConeMap:
 def _xy(values, label: str, key: str) -> np.ndarray:
     try:
         arr = np.array(values if values is not None else [], dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         arr = np.zeros((0, 3))
     if arr.size == 0 and arr.ndim == 1:
         arr = arr.reshape(0, 2)
@@ -138,7 +138,7 @@ def read_fssim_yaml(path: str | os.PathLike) -> ConeMap:
     if pose is not None:
         try:
             pose = np.array(pose, dtype=float).reshape(-1)[:3]
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             pose = np.zeros(0)
         if pose.shape != (3,) or not np.all(np.isfinite(pose)):
             raise TrackError(f"{name}: starting_pose_front_wing must be [x, y, yaw] numbers")
@@ -162,33 +162,38 @@ def _read_cone_text(path) -> tuple[str, str]:
 
 def _read_tagged_csv(path, tag_col: str, x_col: str, y_col: str, aliases: dict) -> ConeMap:
     name, text = _read_cone_text(path)
-    reader = csv.DictReader(io.StringIO(text))
+    reader = csv.reader(io.StringIO(text))
     try:
-        fields = [f.strip() for f in reader.fieldnames or []]
+        fields = [f.strip() for f in next(reader, [])]
         if not {tag_col, x_col, y_col} <= set(fields):
             shown = ", ".join(fields[:12]) + (", ..." if len(fields) > 12 else "")
             raise TrackError(f"{name}: expected the columns {tag_col}, {x_col}, {y_col}, "
                              f"got [{shown[:200]}]")
-        return _tagged_rows(reader, name, tag_col, x_col, y_col, aliases)
+        return _tagged_rows(reader, fields, name, tag_col, x_col, y_col, aliases)
     except csv.Error as exc:
         raise TrackError(f"{name} line {reader.line_num}: not a valid CSV row ({exc})") from None
 
 
-def _tagged_rows(reader, name, tag_col, x_col, y_col, aliases) -> ConeMap:
+def _tagged_rows(reader, fields, name, tag_col, x_col, y_col, aliases) -> ConeMap:
     from lapsim.io.text import number_hint, parse_number  # noqa: PLC0415
 
     groups: dict[str, list] = {k: [] for k in ("blue", "yellow", "orange", "big_orange")}
+    index = {f: i for i, f in reversed(list(enumerate(fields)))}  # the first of a repeated name
+    t, cols = index[tag_col], (x_col, y_col)
+    d = index.get("direction")
     pose = None
     for row in reader:
-        lineno = reader.line_num
-        row = {k.strip(): (v or "").strip() for k, v in row.items() if isinstance(k, str)
-               and not isinstance(v, list)}
-        tag = aliases.get(row.get(tag_col, ""), row.get(tag_col, ""))
+        if len(row) <= t:
+            continue
+        tag = row[t].strip()
+        tag = aliases.get(tag, tag)
         if tag not in groups and tag != "car_start":
             continue
+        lineno = reader.line_num
         xy = []
-        for col in (x_col, y_col):
-            token = row.get(col, "")
+        for col in cols:
+            i = index[col]
+            token = row[i].strip() if i < len(row) else ""
             if token == "":
                 raise TrackError(f"{name} row {lineno}: {col} is missing")
             value = parse_number(token)
@@ -201,10 +206,11 @@ def _tagged_rows(reader, name, tag_col, x_col, y_col, aliases) -> ConeMap:
                                  f"coordinates must be within +-{MAX_COORDINATE:g} m")
             xy.append(value)
         if tag == "car_start":
-            yaw = parse_number(row.get("direction") or "0")
+            text = row[d].strip() if d is not None and d < len(row) else ""
+            yaw = parse_number(text or "0")
             if yaw is None or abs(yaw) > 100:
                 raise TrackError(f"{name} row {lineno}: direction must be a heading in radians, "
-                                 f"got {row.get('direction')!r}")
+                                 f"got {text!r}")
             pose = np.array([xy[0], xy[1], yaw])
         else:
             groups[tag].append(xy)

@@ -34,7 +34,7 @@ MAX_TOML_BYTES = 256 * 1024
 #: Most data rows in a track, line or cone CSV (a 20 km circuit at 0.1 m spacing). [-]
 MAX_ROWS = 200_000
 
-_NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 
 
 def parse_number(token: str) -> float | None:

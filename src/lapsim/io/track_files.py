@@ -100,8 +100,8 @@ def check_extent(label: str, length: float, step: float, kind: str) -> None:
     kind = kind if kind in ("circuit", "fs") else "circuit"
     largest = min(MAX_STEP_FACTOR * default_step(kind), length / MIN_STATIONS)
     if step > largest:
-        why = (f"a track needs at least {MIN_STATIONS} stations" if largest < MAX_STEP_FACTOR *
-               default_step(kind) else "coarser stations cut its corners")
+        why = (f"a track needs at least {MIN_STATIONS} stations" if step > length / MIN_STATIONS
+               else "coarser stations cut its corners")
         raise TrackError(
             f"{label}: a step of {step:g} m is too large for this track ({length:.0f} m long; "
             f"{why}): use at most {largest:.3g} m (the default is {default_step(kind):g} m)"

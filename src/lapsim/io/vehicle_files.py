@@ -276,7 +276,7 @@ def _describe_error(error: Mapping[str, Any]) -> tuple[str, str]:
     return key, message
 
 
-_PREDICATES = ("must ", "is ", "= ", "needs ", "has ", "does ", "ends ", "cannot ")
+_PREDICATES = ("must ", "is ", "= ", "needs ", "has ", "does ", "ends ", "cannot ", "contains ")
 
 
 def _join(key: str, message: str) -> str:

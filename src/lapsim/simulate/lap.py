@@ -36,7 +36,7 @@ def packed(vehicle: Vehicle) -> PackedVehicle:
     return pv
 
 
-def _resolve_path(where: Track | Path, line: Any) -> tuple[Path, str]:
+def _resolve_path(where: Track | Path, line: Any, line_label: str | None = None) -> tuple[Path, str]:
     from lapsim.track.track import Track
 
     if isinstance(where, Track):
@@ -50,7 +50,7 @@ def _resolve_path(where: Track | Path, line: Any) -> tuple[Path, str]:
         if arr.ndim == 1:
             return where.line(arr), name
         if arr.ndim == 2 and arr.shape[1] == 2:
-            return _xy_line(where, arr), name
+            return _xy_line(where, arr, line_label), name
         raise SimulationError(
             f"{name}: line must be one lambda per gate ({len(where.x)} values) or an (n, 2) "
             f"array of x/y points, got an array of shape {arr.shape}"
@@ -60,12 +60,12 @@ def _resolve_path(where: Track | Path, line: Any) -> tuple[Path, str]:
     return where, ""
 
 
-def _xy_line(track: Track, points: np.ndarray) -> Path:
+def _xy_line(track: Track, points: np.ndarray, line_label: str | None = None) -> Path:
     """The line through x/y ``points``, refused unless it stays on ``track`` and runs it."""
     from lapsim.track.on_track import check_line  # noqa: PLC0415
     from lapsim.track.path import Path  # noqa: PLC0415
 
-    label = f"{track.name}: line"
+    label = f"{line_label} (on {track.name})" if line_label else f"{track.name}: line"
     if len(points) < 4:
         raise TrackError(f"{label}: need at least 4 points to run the course, got {len(points)}")
     path = Path.from_points(points[:, 0], points[:, 1], track.closed, track.step, label=label)
@@ -73,13 +73,16 @@ def _xy_line(track: Track, points: np.ndarray) -> Path:
     return path
 
 
-def _check_sectors(sectors: Any, n_points: int) -> int:
-    top = min(MAX_SECTORS, max(n_points - 1, 1))
+def _check_sectors(sectors: Any, n_points: int | None = None) -> int:
     ok = isinstance(sectors, (int, np.integer)) and not isinstance(sectors, bool)
-    if not ok or not 1 <= sectors <= top:
+    if not ok or not 1 <= sectors <= MAX_SECTORS:
         raise SimulationError(
-            f"sectors must be a whole number from 1 to {top} (at most {MAX_SECTORS}, and fewer "
-            f"than the {n_points} points of the line), got {sectors!r}"
+            f"sectors must be a whole number from 1 to {MAX_SECTORS}, got {sectors!r}"
+        )
+    if n_points is not None and sectors > n_points - 1:
+        raise SimulationError(
+            f"sectors = {sectors} is more than the {n_points - 1} sectors the line's "
+            f"{n_points} points allow"
         )
     return int(sectors)
 
@@ -91,6 +94,7 @@ def simulate_lap(
     line: Any = None,
     sectors: int = 3,
     name: str | None = None,
+    line_label: str | None = None,
 ) -> LapResult:
     """Fastest speed profile a car can drive along a line, with its powertrain state.
 
@@ -112,6 +116,9 @@ def simulate_lap(
         from 1 to :data:`MAX_SECTORS`, and fewer than the points of the line.
     name : str, optional
         Track name for the result (default: the track's name, or empty for a bare path).
+    line_label : str, optional
+        What to call ``line`` in error messages, e.g. the file it was read from (the command
+        line passes ``--line``); default "<track>: line".
 
     Returns
     -------
@@ -128,12 +135,12 @@ def simulate_lap(
     """
     from lapsim.track.track import Track  # noqa: PLC0415
 
-    _check_sectors(sectors, MAX_SECTORS + 2)  # the type and the cap, before any work
+    _check_sectors(sectors)  # the type and the cap, before any work
     if isinstance(where, Track):
         from lapsim.optimize.common import lateral_limits  # noqa: PLC0415
 
         lateral_limits(where, vehicle, margin=0.0)  # the car must fit between the boundaries
-    path, where_name = _resolve_path(where, line)
+    path, where_name = _resolve_path(where, line, line_label)
     name = where_name if name is None else name
     if path.x.shape[0] < 3:
         raise SimulationError(f"a path needs at least 3 points, got {path.x.shape[0]}")

@@ -153,40 +153,49 @@ def check_line(track: Track, points, path_points=None, *, label: str = "line",
     if off.size:
         i = int(off[0])
         raise TrackError(f"{label}: " + _off_message(place, i, f"point {i + 1}", *pts[i], tolerance))
-    driven = pts if path_points is None else np.asarray(path_points, dtype=float).reshape(-1, 2)
+    _check_progress(track, place.s, label)
+    if path_points is None:
+        return _check_gaps(track, place.s, label)
+    driven = np.asarray(path_points, dtype=float).reshape(-1, 2)
     place_d = place_points(track, driven)
     off = np.flatnonzero(place_d.outside > tolerance)
     if off.size:
         i = int(off[0])
-        chord = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+        loop = np.vstack([pts, pts[:1]]) if track.closed else pts
+        chord = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(loop, axis=0).T))])
         share = i / max(len(driven) - (0 if track.closed else 1), 1)
         k = int(np.clip(np.searchsorted(chord, share * chord[-1], side="right") - 1, 0, len(pts) - 1))
         nxt = (k + 1) % len(pts) if track.closed else min(k + 1, len(pts) - 1)
         where = f"the spline between points {k + 1} and {nxt + 1}"
         raise TrackError(f"{label}: " + _off_message(place_d, i, where, *driven[i], tolerance))
-    _check_coverage(track, place_d.s, label)
+    _check_gaps(track, place_d.s, label)
 
 
-def _check_coverage(track: Track, s: np.ndarray, label: str) -> None:
+def _expected(track: Track) -> str:
+    return "once round the track" if track.closed else "from the start to the finish"
+
+
+def _check_progress(track: Track, s: np.ndarray, label: str) -> None:
+    """The line must advance by one track length (closed) or from start to finish (open)."""
     length = float(track.length)
-    gap_max = max(10.0 * float(track.step), 4.0 * float(np.max(track.width)))
     if track.closed:
         ds = np.diff(np.append(s, s[:1]))
         ds = (ds + 0.5 * length) % length - 0.5 * length  # each step the short way round
         progress = float(ds.sum())
-        order = np.sort(s)
-        gaps = np.diff(np.append(order, order[0] + length))
     else:
-        progress = float(s[-1] - s[0]) if len(s) else 0.0
-        order = np.sort(s)
-        gaps = np.diff(np.concatenate([[0.0], order, [length]]))
-    expected = "once round the track" if track.closed else "from the start to the finish"
+        progress = float(s[-1] - s[0])
+    expected = _expected(track)
     if progress < -(1 - PROGRESS_TOLERANCE) * length:
         raise TrackError(f"{label}: the line runs the track backwards; it must run {expected} "
                          "in the driving direction")
-    g = int(np.argmax(gaps))
+    if track.closed and progress > (1 + PROGRESS_TOLERANCE) * length:
+        raise TrackError(f"{label}: the line goes round the track {progress / length:.0f} times; "
+                         f"it must run {expected}")
     if abs(progress - length) > PROGRESS_TOLERANCE * length:
+        order = np.sort(s)
         if track.closed:
+            gaps = np.diff(np.append(order, order[0] + length))
+            g = int(np.argmax(gaps))
             covered = length - float(gaps[g])
             first, last = float(order[(g + 1) % len(order)]), float(order[g])
         else:
@@ -197,6 +206,18 @@ def _check_coverage(track: Track, s: np.ndarray, label: str) -> None:
             f"track's {length:.0f} m (s = {first:.1f} m to {last:.1f} m); a line must run "
             f"{expected}"
         )
+
+
+def _check_gaps(track: Track, s: np.ndarray, label: str) -> None:
+    """No stretch of the track longer than a few widths may be skipped."""
+    length = float(track.length)
+    gap_max = max(10.0 * float(track.step), 4.0 * float(np.max(track.width)))
+    order = np.sort(s)
+    if track.closed:
+        gaps = np.diff(np.append(order, order[0] + length))
+    else:
+        gaps = np.diff(np.concatenate([[0.0], order, [length]]))
+    g = int(np.argmax(gaps))
     if gaps[g] > gap_max:
         if track.closed:
             start = float(order[g])
@@ -204,7 +225,7 @@ def _check_coverage(track: Track, s: np.ndarray, label: str) -> None:
             start = 0.0 if g == 0 else float(order[g - 1])
         raise TrackError(
             f"{label}: the line skips {gaps[g]:.0f} m of the track after s = {start:.1f} m; "
-            f"a line must run {expected}"
+            f"a line must run {_expected(track)}"
         )
 
 

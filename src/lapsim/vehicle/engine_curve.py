@@ -26,6 +26,16 @@ from lapsim.vehicle.quantity import (
 __all__ = ["TorqueCurve", "TorqueSynthesis", "synthesize_torque_curve"]
 
 
+def _finite_bare(x: Any) -> bool:
+    """A bare finite number (a non-finite one is left for the "finite" message)."""
+    if not is_bare_number(x):
+        return False
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:
+        return False
+
+
 class TorqueSynthesis(_Model):
     """Published peaks from which a smooth full-load torque curve is synthesized.
 
@@ -100,7 +110,7 @@ class TorqueCurve(_Model):
                 ) from None
             items = data.get(name)
             if isinstance(items, (list, tuple)):
-                data[name] = [f"{x} {unit}" if is_bare_number(x) else x for x in items]
+                data[name] = [f"{x} {unit}" if _finite_bare(x) else x for x in items]
         if data.get("synthesize") is not None:
             if data.get("synthetic") is False:
                 raise _fail("cannot be false for a synthesized curve", "synthetic")
