@@ -6,7 +6,7 @@ from __future__ import annotations
 import re
 from importlib import resources
 
-from tests.robustness.corpus import BASE, case, folder, garbage, raw, sparse, text
+from tests.robustness.corpus import case, folder, garbage, raw, sparse, text
 
 
 def fsae_text() -> str:

@@ -102,7 +102,7 @@ def runs(request, corpus_root) -> dict[str, Run]:
     chosen = [c for c in CASES if c.id in wanted]
     with ThreadPoolExecutor(max_workers=WORKERS) as pool:
         results = list(pool.map(lambda c: run_case(c, corpus_root), chosen))
-    return {c.id: r for c, r in zip(chosen, results)}
+    return {c.id: r for c, r in zip(chosen, results, strict=True)}
 
 
 def _param(c: corpus.Case):

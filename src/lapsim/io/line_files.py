@@ -17,7 +17,13 @@ from pathlib import Path
 import numpy as np
 
 from lapsim.errors import TrackError
-from lapsim.io.text import MAX_TABLE_BYTES, check_row_count, number_hint, parse_number, read_text_file
+from lapsim.io.text import (
+    MAX_TABLE_BYTES,
+    check_row_count,
+    number_hint,
+    parse_number,
+    read_text_file,
+)
 
 #: Fewest points of a line file (a line must run a whole course). [-]
 MIN_LINE_POINTS = 4

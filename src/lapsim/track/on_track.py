@@ -29,8 +29,11 @@ from lapsim.errors import TrackError
 if TYPE_CHECKING:
     from lapsim.track.track import Track
 
-#: How far beyond the boundaries a line point may lie before the line is refused. [m]
+#: How far beyond the boundaries a line point may lie before the line is refused: this many
+#: metres, or this share of the track's width there if that is more (real racing lines cut
+#: the inside of tight corners by up to a metre on a 17 m wide circuit). [m], [-]
 LINE_TOLERANCE = 0.5
+LINE_TOLERANCE_SHARE = 0.1
 #: A line must go round a closed track once: its progress within this share of the length. [-]
 PROGRESS_TOLERANCE = 0.1
 
@@ -49,12 +52,15 @@ class Placement:
         Distance beyond the nearer boundary (or beyond an open track's ends); 0 on the track. [m]
     side : ndarray of str
         ``"left"``, ``"right"``, ``"start"``, ``"end"`` or ``""`` (on the track).
+    width : ndarray
+        Track width (left plus right) at the foot point. [m]
     """
 
     s: np.ndarray
     offset: np.ndarray
     outside: np.ndarray
     side: np.ndarray
+    width: np.ndarray
 
 
 def place_points(track: Track, points) -> Placement:
@@ -85,7 +91,7 @@ def place_points(track: Track, points) -> Placement:
         else:
             take = dist < best[3]
             best = tuple(np.where(take[:, None] if c.ndim == 2 else take, c, o)
-                         for c, o in zip(cand, best))
+                         for c, o in zip(cand, best, strict=True))
     j, u_raw, u, _, ab = best
     a = ref[j]
     cross = ab[:, 0] * (pts - a)[:, 1] - ab[:, 1] * (pts - a)[:, 0]
@@ -107,7 +113,14 @@ def place_points(track: Track, points) -> Placement:
         side = np.where(before & (beyond > lateral), "start", side)
         side = np.where(after & (beyond > lateral), "end", side)
     outside = np.hypot(lateral, beyond)
-    return Placement(s=s, offset=offset, outside=outside, side=side)
+    return Placement(s=s, offset=offset, outside=outside, side=side, width=w_left + w_right)
+
+
+def _first_off(place: Placement, tolerance: float) -> tuple[int, float] | None:
+    """Index of the first point beyond its tolerance, and that tolerance; None if none."""
+    allowed = np.maximum(tolerance, LINE_TOLERANCE_SHARE * place.width)
+    off = np.flatnonzero(place.outside > allowed)
+    return (int(off[0]), float(allowed[off[0]])) if off.size else None
 
 
 def _off_message(place: Placement, i: int, where: str, x: float, y: float, tol: float) -> str:
@@ -119,7 +132,7 @@ def _off_message(place: Placement, i: int, where: str, x: float, y: float, tol: 
     else:
         what = f"at s = {place.s[i]:.1f} m"
     return (f"{where} at ({x:.2f}, {y:.2f}) is {place.outside[i]:.2f} m outside the track "
-            f"({what}); a line may leave the boundaries by at most {tol:g} m")
+            f"({what}); a line may leave the boundaries by at most {tol:.2g} m there")
 
 
 def check_line(track: Track, points, path_points=None, *, label: str = "line",
@@ -139,7 +152,8 @@ def check_line(track: Track, points, path_points=None, *, label: str = "line",
     label : str
         What to call the line in messages (a file name).
     tolerance : float
-        How far beyond the boundaries a point may lie. [m]
+        How far beyond the boundaries a point may lie, at least (see
+        :data:`LINE_TOLERANCE_SHARE`). [m]
 
     Raises
     ------
@@ -149,25 +163,27 @@ def check_line(track: Track, points, path_points=None, *, label: str = "line",
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     place = place_points(track, pts)
-    off = np.flatnonzero(place.outside > tolerance)
-    if off.size:
-        i = int(off[0])
-        raise TrackError(f"{label}: " + _off_message(place, i, f"point {i + 1}", *pts[i], tolerance))
+    first = _first_off(place, tolerance)
+    if first is not None:
+        i, tol = first
+        message = _off_message(place, i, f"point {i + 1}", *pts[i], tol)
+        raise TrackError(f"{label}: {message}")
     _check_progress(track, place.s, label)
     if path_points is None:
         return _check_gaps(track, place.s, label)
     driven = np.asarray(path_points, dtype=float).reshape(-1, 2)
     place_d = place_points(track, driven)
-    off = np.flatnonzero(place_d.outside > tolerance)
-    if off.size:
-        i = int(off[0])
+    first = _first_off(place_d, tolerance)
+    if first is not None:
+        i, tol = first
         loop = np.vstack([pts, pts[:1]]) if track.closed else pts
         chord = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(loop, axis=0).T))])
         share = i / max(len(driven) - (0 if track.closed else 1), 1)
-        k = int(np.clip(np.searchsorted(chord, share * chord[-1], side="right") - 1, 0, len(pts) - 1))
+        k = np.searchsorted(chord, share * chord[-1], side="right") - 1
+        k = int(np.clip(k, 0, len(pts) - 1))
         nxt = (k + 1) % len(pts) if track.closed else min(k + 1, len(pts) - 1)
         where = f"the spline between points {k + 1} and {nxt + 1}"
-        raise TrackError(f"{label}: " + _off_message(place_d, i, where, *driven[i], tolerance))
+        raise TrackError(f"{label}: " + _off_message(place_d, i, where, *driven[i], tol))
     _check_gaps(track, place_d.s, label)
 
 

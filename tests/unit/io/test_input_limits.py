@@ -121,8 +121,9 @@ def test_geometry_errors_name_the_file(tmp_path):
 
 
 def test_yaml_aliases_are_refused_before_they_expand(tmp_path):
+    pairs = zip("abcdefgh", "bcdefghi", strict=True)
     bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
-        f"{c}: &{c} [{', '.join([f'*{p}'] * 9)}]\n" for p, c in zip("abcdefgh", "bcdefghi"))
+        f"{c}: &{c} [{', '.join([f'*{p}'] * 9)}]\n" for p, c in pairs)
     start = time.perf_counter()
     with pytest.raises(TrackError, match=r"bomb.yaml line 1: YAML anchors and aliases"):
         cones.read_fssim_yaml(write(tmp_path, "bomb.yaml", bomb))

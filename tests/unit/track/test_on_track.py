@@ -53,9 +53,11 @@ def test_the_first_point_off_is_named_with_its_distance(ring):
 
 
 def test_a_small_excursion_within_the_tolerance_is_accepted(ring):
-    check_line(ring, circle(R + HALF + 0.4))
-    with pytest.raises(TrackError, match="0.60 m outside"):
-        check_line(ring, circle(R + HALF + 0.6))
+    # 0.5 m, or 10 % of the width if more: 0.8 m on this 8 m wide ring
+    check_line(ring, circle(R + HALF + 0.75))
+    with pytest.raises(TrackError, match=r"0.85 m outside .* by at most 0.8 m there"):
+        check_line(ring, circle(R + HALF + 0.85))
+    check_line(ring, circle(R + HALF + 0.3), tolerance=0.0)  # the share still applies
 
 
 def test_a_line_far_away_is_refused_at_its_first_point(ring):

@@ -24,8 +24,9 @@ def test_a_newline_in_a_file_name_is_named(tmp_path):
 
     path = tmp_path / "car.toml"
     path.write_text(replace_key(fsae_text(), "name", '"two\\nlines"'), encoding="utf-8")
-    with pytest.raises(ConfigError, match=r"name contains a control character \(a newline\) at "
-                                          r"position 4; write plain text on one line \(.*car.toml\)"):
+    with pytest.raises(ConfigError, match=r"name contains a control character \(a newline\) "
+                                          r"at position 4; write plain text on one line "
+                                          r"\(.*car.toml\)"):
         load_vehicle(path)
 
 
