@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tests.robustness.corpus import BASE, case, folder, garbage, raw, sparse, text
+from tests.robustness.corpus import BASE, Writer, case, folder, garbage, raw, sparse, text
 
 #: What the command line has to do for the cases that wait for its rewrite.
 NEEDS_LINE_LABEL = ("the CLI passes the --line file to simulate_lap as line_label=str(line), "
@@ -33,7 +33,7 @@ def fsg_centerline() -> np.ndarray:
     return _FSG
 
 
-def xy_file(transform, header: str = "x_m,y_m") -> callable:
+def xy_file(transform, header: str = "x_m,y_m") -> Writer:
     """A line file of fsg's centerline points changed by ``transform(points) -> points``."""
 
     def write(path: Path) -> None:

@@ -57,12 +57,20 @@ def snapshot(path: Path) -> dict:
     return found
 
 
+def child_environment() -> dict[str, str]:
+    """The environment of the runs: no LAPSIM_DEBUG (it turns errors into tracebacks), and
+    byte code cached as usual, so that 200 runs do not each compile lapsim again."""
+    drop = ("LAPSIM_DEBUG", "PYTHONDONTWRITEBYTECODE")
+    env = {k: v for k, v in os.environ.items() if k not in drop}
+    env["PYTHONIOENCODING"] = "utf-8"
+    return env
+
+
 def run_case(c: corpus.Case, root: Path) -> Run:
     argv, _, out = corpus.command(c, root)
     where = corpus.run_folder(c, root)
     before = snapshot(out) if c.out is not None else {}
-    env = {k: v for k, v in os.environ.items() if k != "LAPSIM_DEBUG"}
-    env["PYTHONIOENCODING"] = "utf-8"
+    env = child_environment()
     with open(where.parent / f"{c.id}.stdout", "w+b") as so, \
             open(where.parent / f"{c.id}.stderr", "w+b") as se:
         start = time.perf_counter()
@@ -100,6 +108,9 @@ def runs(request, corpus_root) -> dict[str, Run]:
               if getattr(item, "originalname", "") == "test_refused_with_one_clear_line"
               and hasattr(item, "callspec")}
     chosen = [c for c in CASES if c.id in wanted]
+    warm = "import lapsim.cli, lapsim.io.vehicle_files, lapsim.track.catalog, lapsim.io.cones"
+    subprocess.run([sys.executable, "-c", warm], env=child_environment(), check=True,
+                   timeout=120)  # compiled once before the runs are timed
     with ThreadPoolExecutor(max_workers=WORKERS) as pool:
         results = list(pool.map(lambda c: run_case(c, corpus_root), chosen))
     return {c.id: r for c, r in zip(chosen, results, strict=True)}

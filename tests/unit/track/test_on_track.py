@@ -93,3 +93,16 @@ def test_open_course_must_run_start_to_finish(strip):
         check_line(strip, np.column_stack([x[:10], np.zeros(10)]))
     with pytest.raises(TrackError, match="beyond the end of the course"):
         check_line(strip, np.column_stack([x + 5.0, np.zeros(50)]))
+
+
+@pytest.mark.parametrize("name", ["Austin", "Monza", "Sochi"])
+def test_published_racing_lines_lie_on_their_tracks(name):
+    from lapsim.io.line_files import read_line
+    from lapsim.track.catalog import data_path, load_track
+    from lapsim.track.path import Path
+
+    track = load_track(name)
+    data = read_line(data_path(f"racetrack-database/racelines/{name}.csv"))
+    points = np.column_stack([data["x"], data["y"]])
+    driven = Path.from_points(points[:, 0], points[:, 1], track.closed, track.step)
+    check_line(track, points, driven.points, label=name)
