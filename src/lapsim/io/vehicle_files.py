@@ -1,4 +1,5 @@
-"""Vehicle TOML files: load (with overrides), list the bundled presets, write back.
+"""Vehicle TOML files: load (with overrides), list the bundled presets, write back
+(:func:`dump_vehicle_toml`, in :mod:`lapsim.io.vehicle_dump`).
 
 A vehicle file is TOML whose tables mirror :class:`lapsim.vehicle.config.Vehicle`; values may
 carry units (``rev_limit = "7000 rpm"``), bare numbers are SI. Bundled presets live in
@@ -17,7 +18,6 @@ the value and what was expected, e.g.::
 
 from __future__ import annotations
 
-import json
 import re
 import tomllib
 import types
@@ -31,8 +31,10 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from lapsim.errors import ConfigError
-from lapsim.units import describe_dimension, exact_number, format_exact, format_quantity
-from lapsim.vehicle.config import TorqueCurve, Vehicle
+from lapsim.io.text import MAX_TOML_BYTES, read_text_file
+from lapsim.io.vehicle_dump import dump_vehicle_toml
+from lapsim.units import describe_dimension
+from lapsim.vehicle.config import Vehicle
 
 __all__ = ["VehicleInfo", "load_vehicle", "list_vehicles", "dump_vehicle_toml", "preset_names"]
 
@@ -103,23 +105,45 @@ def _read_source(name_or_path: str | Path) -> tuple[str, str]:
                 f"({', '.join(preset_names())})"
             )
         name_or_path = Path(text)
-    try:
-        return name_or_path.read_text(encoding="utf-8"), str(name_or_path)
-    except FileNotFoundError:
+    label = str(name_or_path)
+    if not name_or_path.exists():
         raise ConfigError(
-            f"vehicle file not found: {name_or_path} (bundled presets: "
-            f"{', '.join(preset_names())})"
-        ) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"cannot read vehicle file {name_or_path}: {exc}") from None
+            f"{label}: vehicle file not found (bundled presets: {', '.join(preset_names())})"
+        )
+    _, text = read_text_file(name_or_path, max_bytes=MAX_TOML_BYTES, kind="vehicle file",
+                             error=ConfigError, label=label)
+    return text, label
 
 
 _TOML_POSITION = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
 
 
+#: Deepest nesting of tables and lists in a vehicle file (the schema needs 4). [-]
+MAX_TOML_DEPTH = 8
+
+
+def _depth_error(data: Any, label: str) -> ConfigError | None:
+    """An error if ``data`` nests deeper than MAX_TOML_DEPTH (walked without recursion)."""
+    stack = [(data, 0, "")]
+    while stack:
+        node, depth, key = stack.pop()
+        if depth > MAX_TOML_DEPTH:
+            where = f" at {key}" if key else ""
+            return ConfigError(f"{label}: tables and lists nested more than {MAX_TOML_DEPTH} "
+                               f"levels deep{where}; a vehicle file needs 4")
+        if isinstance(node, dict):
+            stack.extend((v, depth + 1, f"{key}.{k}" if key else str(k)) for k, v in node.items())
+        elif isinstance(node, list):
+            stack.extend((v, depth + 1, key) for v in node)
+    return None
+
+
 def _parse_toml(text: str, label: str) -> dict[str, Any]:
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
+    except RecursionError:
+        raise ConfigError(f"{label}: tables or lists nested too deeply to read; a vehicle file "
+                          "needs 4 levels") from None
     except tomllib.TOMLDecodeError as exc:
         message = str(exc)
         match = _TOML_POSITION.search(message)
@@ -129,6 +153,10 @@ def _parse_toml(text: str, label: str) -> dict[str, Any]:
         else:
             reason, where = message.replace(" (at end of document)", ""), "the end of the file"
         raise ConfigError(f"{label}: invalid TOML at {where}: {reason}") from None
+    error = _depth_error(data, label)
+    if error is not None:
+        raise error
+    return data
 
 
 # --- the schema, walked by key ---------------------------------------------------------------
@@ -195,8 +223,14 @@ def _walk(loc: Sequence[Any]) -> tuple[str, list[type[BaseModel]], Any]:
 
 
 def _short(value: Any) -> str:
+    if isinstance(value, (list, tuple, dict)) and len(value) > 20:
+        return f"a {type(value).__name__} of {len(value)} items"
     text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _short_text(text: str, limit: int = 80) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _describe_error(error: Mapping[str, Any]) -> tuple[str, str]:
@@ -243,7 +277,7 @@ def _describe_error(error: Mapping[str, Any]) -> tuple[str, str]:
     return key, message
 
 
-_PREDICATES = ("must ", "is ", "= ", "needs ", "has ", "does ", "ends ", "cannot ")
+_PREDICATES = ("must ", "is ", "= ", "needs ", "has ", "does ", "ends ", "cannot ", "contains ")
 
 
 def _join(key: str, message: str) -> str:
@@ -253,16 +287,23 @@ def _join(key: str, message: str) -> str:
     return f"{key} {message}" if message.startswith(_PREDICATES) else f"{key}: {message}"
 
 
+#: Most problems listed in one error message (the rest are counted). [-]
+MAX_LISTED_ERRORS = 5
+
+
 def _config_error(exc: ValidationError, label: str, overridden: Mapping[str, str]) -> ConfigError:
     parts = []
-    for error in exc.errors():
+    errors = exc.errors()
+    for error in errors[:MAX_LISTED_ERRORS]:
         key, message = _describe_error(error)
         text = _join(key, message)
         for path, item in overridden.items():
             if key == path or key.startswith(path + ".") or key.startswith(path + "["):
-                text += f" (set by override {item})"
+                text += f" (set by override {_short_text(item)})"
                 break
         parts.append(text)
+    if len(errors) > MAX_LISTED_ERRORS:
+        parts.append(f"and {len(errors) - MAX_LISTED_ERRORS} more problems")
     return ConfigError(f"{'; '.join(parts)} ({label})")
 
 
@@ -282,21 +323,56 @@ def _override_items(overrides: Mapping[str, Any] | Sequence[str]) -> list[tuple[
             if not sep:
                 raise ConfigError(f"override {item!r} must look like key=value, e.g. mass=1450kg")
             pairs.append((key, text))
+    if len(pairs) > MAX_OVERRIDES:
+        raise ConfigError(f"{len(pairs)} overrides, more than the {MAX_OVERRIDES} allowed")
     items = []
     for key, raw in pairs:
         key = key.strip()
-        if not key or any(not p for p in key.split(".")):
-            raise ConfigError(f"override key {key!r} must be a dotted path such as engine.rev_limit")
-        items.append((key, _override_value(raw) if isinstance(raw, str) else raw, f"{key}={raw}"))
+        if len(key) > MAX_OVERRIDE_KEY:
+            raise ConfigError(f"override key {_short_text(key)!r} is {len(key)} characters long; "
+                              "keys are dotted paths such as engine.rev_limit")
+        if not key or any(not p for p in key.split(".")) or not _KEY.fullmatch(key):
+            raise ConfigError(f"override key {_short_text(key)!r} must be a dotted path such as "
+                              "engine.rev_limit")
+        item = f"{key}={_short_text(raw) if isinstance(raw, str) else repr(raw)}"
+        value = _override_value(raw, key) if isinstance(raw, str) else raw
+        items.append((key, value, item))
     return items
 
 
-def _override_value(text: str) -> Any:
-    """A TOML value if the text is one (``1450``, ``[3.5, 2.4]``, ``true``), else the text."""
+#: Most overrides at once, longest key and longest value text. [-]
+MAX_OVERRIDES = 100
+MAX_OVERRIDE_KEY = 200
+MAX_OVERRIDE_VALUE = 20_000
+_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
+_DIGIT_SEPARATOR = re.compile(r"\d_\d")
+
+
+def _override_value(text: str, key: str = "") -> Any:
+    """A TOML value if the text is one (``1450``, ``[3.5, 2.4]``, ``true``), else the text.
+
+    An empty value, a value longer than MAX_OVERRIDE_VALUE and numbers with ``_`` digit
+    separators (``1_000``: TOML reads it, but in ``--set`` it is more likely a typo) are
+    refused.
+    """
+    shown = f"{key}={_short_text(text)}"
+    if not text.strip():
+        raise ConfigError(f"override {shown!r} has no value; write key=value, e.g. mass=1450kg")
+    if len(text) > MAX_OVERRIDE_VALUE:
+        raise ConfigError(f"override {key} has a value of {len(text)} characters, more than the "
+                          f"{MAX_OVERRIDE_VALUE} allowed")
+    stripped = text.strip()
+    if _DIGIT_SEPARATOR.search(stripped) and not stripped.startswith(("'", '"')):
+        raise ConfigError(f"override {shown!r}: write numbers without '_' digit separators "
+                          f"(e.g. {stripped.replace('_', '')})")
     try:
         return tomllib.loads(f"v = {text}")["v"]
+    except RecursionError:
+        raise ConfigError(f"override {key}: the value is nested too deeply") from None
     except tomllib.TOMLDecodeError:
-        return text.strip()
+        if "\n" in text or "\r" in text:
+            raise ConfigError(f"override {key}: the value must be on one line") from None
+        return stripped
 
 
 def _apply_override(raw: dict[str, Any], path: str, value: Any) -> None:
@@ -383,158 +459,3 @@ def list_vehicles() -> list[VehicleInfo]:
             power_peak=car.engine.power_peak, power_peak_speed=car.engine.power_peak_speed,
         ))
     return infos
-
-
-def dump_vehicle_toml(vehicle: Vehicle) -> str:
-    """Write the fully resolved vehicle as TOML that :func:`load_vehicle` reads back equal.
-
-    Every key is written (keys that are not set appear as comments), each quantity as a string
-    in a convenient unit (rpm for engine speeds, psi for pressures, kW for power) with the SI
-    value in a comment; quantities in kg*m^2 and rad are written as bare SI numbers, so that
-    reading the file back needs no unit parser. Numbers are written with the fewest digits
-    that convert back to the identical float, so the round trip is exact.
-
-    Parameters
-    ----------
-    vehicle : Vehicle
-
-    Returns
-    -------
-    str
-        TOML text.
-    """
-    lines = [
-        f"# {vehicle.name}: vehicle file written by lapsim (dump_vehicle_toml).",
-        "# Quantities are strings with units; the SI value lapsim uses follows in a comment.",
-        "",
-    ]
-    _emit(vehicle, "", lines)
-    return "\n".join(lines) + "\n"
-
-
-# --- writing -----------------------------------------------------------------------------------
-
-
-def _number(x: float, unit: str = "1", si_unit: str = "1") -> str:
-    text = exact_number(x, unit, si_unit=si_unit)
-    return text if text is not None else repr(float(x))
-
-
-# Display units tried for each SI unit, preferred first; the one needing the fewest digits
-# for an exact round trip is written ("305 hp" rather than "227.43846083259243 kW").
-_DISPLAY_CHOICES = {
-    "kg": ("kg", "lb"),
-    "m": ("m", "mm", "in"),
-    "N": ("N", "kN", "lbf"),
-    "Pa": ("psi", "kPa", "bar"),
-    "m/s": ("m/s", "km/h", "mph"),
-    "rad/s": ("rpm",),
-    "N*m": ("N*m", "lbf*ft"),
-    "W": ("kW", "hp", "PS"),
-    "s": ("s", "ms"),
-    "m/s^2": ("m/s^2", "g0"),
-}
-
-
-# SI units that :func:`lapsim.units.to_si` reads only through pint (slow to import): values in
-# them are written as bare SI numbers, with the unit in the comment, so that loading a file
-# lapsim wrote never needs pint.
-_BARE_SI = ("kg*m^2", "rad")
-
-
-def _digits(text: str) -> int:
-    return len(text.lstrip("-").replace(".", "").strip("0")) or 1
-
-
-def _quantity_texts(values: Sequence[float], unit: str, display: str) -> list[str]:
-    """Each value as an exact string with a unit, all in the display unit needing fewest digits."""
-    best: tuple[int, list[str]] | None = None
-    for rank, choice in enumerate(dict.fromkeys((display, *_DISPLAY_CHOICES.get(unit, ())))):
-        numbers = [exact_number(x, choice, si_unit=unit) for x in values]
-        if any(n is None for n in numbers):
-            continue
-        cost = sum(_digits(n) for n in numbers) + (2 if rank else 0)  # favour the usual unit
-        if best is None or cost < best[0]:
-            best = (cost, [f"{n} {choice}" for n in numbers])
-    if best is None:
-        return [format_exact(x, display, si_unit=unit) for x in values]
-    return best[1]
-
-
-def _render(value: Any, info: Any) -> tuple[str, str]:
-    """(TOML value, comment) of one field value."""
-    extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else None
-    if isinstance(value, bool):
-        return ("true" if value else "false"), ""
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False), ""
-    if extra is None:
-        return repr(value), ""
-    unit, display, shape = extra["unit"], extra["display_unit"], extra["shape"]
-    if shape == "matrix":
-        rows = ("[" + ", ".join(_number(c) for c in row) + "]" for row in value)
-        return "[" + ", ".join(rows) + "]", ""
-    items = [value] if shape == "scalar" else list(value)
-    if unit == "1":
-        texts, comment = [_number(x) for x in items], ""
-    elif unit in _BARE_SI:
-        texts = [_number(x) for x in items]
-        comment = ", ".join(f"{x!r}" for x in items) + f" {unit}"
-    else:
-        texts = [json.dumps(t) for t in _quantity_texts(items, unit, display)]
-        comment = ", ".join(f"{x!r}" for x in items) + f" {unit}"
-        if all(t.endswith(f' {unit}"') for t in texts):
-            comment = ""
-    text = texts[0] if shape == "scalar" else "[" + ", ".join(texts) + "]"
-    return text, comment
-
-
-def _line(key: str, value: str, comment: str) -> str:
-    line = f"{key} = {value}"
-    return f"{line}  # = {comment}" if comment else line
-
-
-def _emit(model: BaseModel, prefix: str, lines: list[str]) -> None:
-    tables: list[tuple[str, BaseModel]] = []
-    if isinstance(model, TorqueCurve):
-        _emit_torque_curve(model, lines)
-        if model.synthesize is not None:
-            tables.append(("synthesize", model.synthesize))
-    else:
-        fields = type(model).model_fields
-        for name in sorted(fields, key=lambda n: n != "kind"):  # a union's tag first
-            info = fields[name]
-            key = info.alias or name
-            value = getattr(model, name)
-            if isinstance(value, BaseModel):
-                tables.append((key, value))
-            elif value is None:
-                lines.append(f"# {key}: not set")
-            else:
-                lines.append(_line(key, *_render(value, info)))
-    for key, sub in tables:
-        lines.extend(["", f"[{prefix}{key}]"])
-        _emit(sub, f"{prefix}{key}.", lines)
-
-
-def _emit_torque_curve(curve: TorqueCurve, lines: list[str]) -> None:
-    lines.append(f"synthetic = {'true' if curve.synthetic else 'false'}")
-    lines.append(f"note = {json.dumps(curve.note, ensure_ascii=False)}")
-    pairs = list(zip(curve.speed, curve.torque, strict=True))
-    if curve.synthesize is not None:
-        lines.append("# resolved table (rpm: N*m), rebuilt from [synthesize] on load:")
-        cells = [f"{format_quantity(w, 'rpm', digits=5).split()[0]}: {t:.1f}" for w, t in pairs]
-        for start in range(0, len(cells), 8):
-            lines.append("#   " + ", ".join(cells[start:start + 8]))
-        return
-    for key, name, unit, si_unit, values in (
-        ("speed_unit", "speed", "rpm", "rad/s", curve.speed),
-        ("torque_unit", "torque", "N*m", "N*m", curve.torque),
-    ):
-        numbers = [exact_number(x, unit, si_unit=si_unit) for x in values]
-        if all(n is not None for n in numbers):  # bare numbers in the table's unit
-            lines.append(f"{key} = {json.dumps(unit)}")
-            lines.append(f"{name} = [" + ", ".join(numbers) + "]")
-        else:  # some value has no exact decimal in that unit: write each with its unit
-            texts = [json.dumps(format_exact(x, unit, si_unit=si_unit)) for x in values]
-            lines.append(f"{name} = [" + ", ".join(texts) + "]")

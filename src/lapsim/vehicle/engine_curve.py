@@ -17,12 +17,23 @@ from lapsim.vehicle.quantity import (
     _ROTATION,
     Quantity,
     QuantityList,
+    Text,
     _fail,
     _Model,
     _strictly_increasing,
 )
 
 __all__ = ["TorqueCurve", "TorqueSynthesis", "synthesize_torque_curve"]
+
+
+def _finite_bare(x: Any) -> bool:
+    """A bare finite number (a non-finite one is left for the "finite" message)."""
+    if not is_bare_number(x):
+        return False
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:
+        return False
 
 
 class TorqueSynthesis(_Model):
@@ -74,7 +85,7 @@ class TorqueCurve(_Model):
     speed: QuantityList("rad/s", ge=0, le=3000, optional=True, **_ROTATION) = None
     torque: QuantityList("N*m", ge=0, le=20e3, optional=True) = None
     synthetic: bool = False
-    note: str = ""
+    note: Text(2000) = ""
     synthesize: TorqueSynthesis | None = None
 
     INPUT_KEYS: ClassVar[tuple[str, ...]] = ("speed_unit", "torque_unit")  # file-only keys
@@ -99,7 +110,7 @@ class TorqueCurve(_Model):
                 ) from None
             items = data.get(name)
             if isinstance(items, (list, tuple)):
-                data[name] = [f"{x} {unit}" if is_bare_number(x) else x for x in items]
+                data[name] = [f"{x} {unit}" if _finite_bare(x) else x for x in items]
         if data.get("synthesize") is not None:
             if data.get("synthetic") is False:
                 raise _fail("cannot be false for a synthesized curve", "synthetic")
