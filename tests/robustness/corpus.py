@@ -43,9 +43,6 @@ class Case:
     out : str or None
         A prepared ``--out`` target (relative, written by ``files``) whose contents must be
         left untouched; None for a fresh path that must not exist afterwards.
-    needs_cli : str
-        Empty, or the command-line behaviour this case waits for (the CLI is rewritten
-        elsewhere): such cases are expected to fail until that work is merged.
     """
 
     id: str
@@ -53,7 +50,6 @@ class Case:
     expect: tuple[str, ...] = ()
     files: tuple[tuple[str, Writer], ...] = field(default=())
     out: str | None = None
-    needs_cli: str = ""
 
 
 # --- writers -------------------------------------------------------------------------------

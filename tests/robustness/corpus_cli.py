@@ -11,14 +11,6 @@ import numpy as np
 
 from tests.robustness.corpus import BASE, Writer, case, folder, garbage, raw, sparse, text
 
-#: What the command line has to do for the cases that wait for its rewrite.
-NEEDS_LINE_LABEL = ("the CLI passes the --line file to simulate_lap as line_label=str(line), "
-                    "so that the library's line check names the file")
-NEEDS_USAGE_LINE = ("the CLI reports a usage error (bad option value, unknown option, missing "
-                    "option) as one line 'error: ...' with exit 2, not click's multi-line usage")
-NEEDS_OUT_CHECK = ("the CLI validates --out before any work (exit 2, one line naming the path "
-                   "and what is wrong) and creates nothing until the run is complete")
-
 _FSG: np.ndarray | None = None
 
 
@@ -77,17 +69,17 @@ def line_cases() -> list:
         _line("line-oversized", "huge.csv", sparse(17 * 2**20), ["larger than"]),
         _line("line-folder", "folder.csv", folder("a.txt"), ["is a folder"]),
         _line("line-far-from-track", "far.csv", xy_file(lambda p, n: p + 1000.0),
-              ["point 1", "outside the track"], needs_cli=NEEDS_LINE_LABEL),
+              ["point 1", "outside the track"]),
         _line("line-of-another-track", "monza.csv", monza_raceline,
-              ["outside the track"], needs_cli=NEEDS_LINE_LABEL),
+              ["outside the track"]),
         _line("line-one-point-off", "offpoint.csv", xy_file(_moved),
-              ["point 101", "outside the track"], needs_cli=NEEDS_LINE_LABEL),
+              ["point 101", "outside the track"]),
         _line("line-start-only", "start.csv", xy_file(lambda p, n: p[:30]),
-              ["does not run the whole course"], needs_cli=NEEDS_LINE_LABEL),
+              ["does not run the whole course"]),
         _line("line-backwards", "backwards.csv", xy_file(lambda p, n: p[::-1]),
-              ["backwards"], needs_cli=NEEDS_LINE_LABEL),
+              ["backwards"]),
         _line("line-twice-round", "twice.csv", xy_file(lambda p, n: np.vstack([p, p + 1e-3])),
-              ["2 times"], needs_cli=NEEDS_LINE_LABEL),
+              ["2 times"]),
     ]
 
 
@@ -101,8 +93,7 @@ def _opt(id: str, options: list[str], expect=(), track: str = "fsg", command: st
 
 def option_cases() -> list:
     return [
-        _opt("option-step-not-a-number", ["--step-m", "abc"], ["--step-m", "abc"],
-             needs_cli=NEEDS_USAGE_LINE),
+        _opt("option-step-not-a-number", ["--step-m", "abc"], ["--step-m", "abc"]),
         _opt("option-step-nan", ["--step-m", "nan"], ["--step-m", "nan"]),
         _opt("option-step-negative", ["--step-m", "-1"], ["--step-m"]),
         _opt("option-step-inf", ["--step-m", "inf"], ["step", "inf"]),
@@ -114,20 +105,17 @@ def option_cases() -> list:
                                                            "corners"], track="Monza"),
         _opt("option-step-1e308", ["--step-m", "1e308"], ["too large"]),
         _opt("option-step-tiny", ["--step-m", "1e-9"], ["stations", "at least"]),
-        _opt("option-sectors-zero", ["--sectors", "0"], ["sectors", "got 0"]),
+        _opt("option-sectors-zero", ["--sectors", "0"], ["sectors", "got '0'"]),
         _opt("option-sectors-100000", ["--sectors", "100000"], ["sectors", "1000", "100000"]),
-        _opt("option-sectors-not-a-number", ["--sectors", "abc"], ["--sectors"],
-             needs_cli=NEEDS_USAGE_LINE),
-        _opt("option-sectors-fraction", ["--sectors", "1.5"], ["--sectors"],
-             needs_cli=NEEDS_USAGE_LINE),
-        _opt("option-unknown-flag", ["--bogus", "1"], ["--bogus"], needs_cli=NEEDS_USAGE_LINE),
-        case("option-missing-car", ["simulate", "--track", "fsg", "--no-plots"], ["--car"],
-             needs_cli=NEEDS_USAGE_LINE),
+        _opt("option-sectors-not-a-number", ["--sectors", "abc"], ["--sectors"]),
+        _opt("option-sectors-fraction", ["--sectors", "1.5"], ["--sectors"]),
+        _opt("option-unknown-flag", ["--bogus", "1"], ["--bogus"]),
+        case("option-missing-car", ["simulate", "--track", "fsg", "--no-plots"], ["--car"]),
         _opt("option-margin-nan", ["--margin-m", "nan"], ["margin", "nan"], command="optimize"),
         _opt("option-margin-inf", ["--margin-m", "inf"], ["margin", "inf"], command="optimize"),
         _opt("option-margin-negative", ["--margin-m", "-1"], ["--margin-m"], command="optimize"),
         _opt("option-margin-not-a-number", ["--margin-m", "abc"], ["--margin-m"],
-             command="optimize", needs_cli=NEEDS_USAGE_LINE),
+             command="optimize"),
         _opt("option-margin-wider-than-track", ["--margin-m", "5"], ["fsg", "does not fit",
                                                                      "margin"],
              command="optimize"),
@@ -158,19 +146,15 @@ def out_cases() -> list:
     note = text("my notes: not a lapsim run\n")
     return [
         case("out-existing-file", [*BASE, "--out", "{dir}/outs/results.txt"],
-             ["{dir}/outs/results.txt"], [("outs/results.txt", note)], out="outs/results.txt",
-             needs_cli=NEEDS_OUT_CHECK),
+             ["{dir}/outs/results.txt"], [("outs/results.txt", note)], out="outs/results.txt"),
         case("out-under-a-file", [*BASE, "--out", "{dir}/outs/plain.txt/run"],
-             ["{dir}/outs/plain.txt"], [("outs/plain.txt", note)], out="outs/plain.txt",
-             needs_cli=NEEDS_OUT_CHECK),
+             ["{dir}/outs/plain.txt"], [("outs/plain.txt", note)], out="outs/plain.txt"),
         case("out-read-only-folder", [*BASE, "--out", "{dir}/outs/locked/run"],
-             ["{dir}/outs/locked"], [("outs/locked", _read_only)], out="outs/locked",
-             needs_cli=NEEDS_OUT_CHECK),
+             ["{dir}/outs/locked"], [("outs/locked", _read_only)], out="outs/locked"),
         case("out-empty-string", [*BASE, "--out", ""], ["--out"], [("cwd", folder("keep.txt"))],
-             out="cwd", needs_cli=NEEDS_OUT_CHECK),
+             out="cwd"),
         case("out-folder-with-other-files", [*BASE, "--out", "{dir}/outs/notes"],
-             ["{dir}/outs/notes"], [("outs/notes", folder("notes.txt"))], out="outs/notes",
-             needs_cli=NEEDS_OUT_CHECK),
+             ["{dir}/outs/notes"], [("outs/notes", folder("notes.txt"))], out="outs/notes"),
     ]
 
 

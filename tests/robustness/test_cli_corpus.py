@@ -117,11 +117,7 @@ def runs(request, corpus_root) -> dict[str, Run]:
 
 
 def _param(c: corpus.Case):
-    marks = []
-    if c.needs_cli:
-        marks.append(pytest.mark.xfail(reason=f"waits for the CLI rewrite: {c.needs_cli}",
-                                       strict=False))
-    return pytest.param(c, id=c.id, marks=marks)
+    return pytest.param(c, id=c.id)
 
 
 def test_the_corpus_is_large_and_varied():
@@ -133,8 +129,6 @@ def test_the_corpus_is_large_and_varied():
 
 @pytest.mark.parametrize("case", [_param(c) for c in CASES])
 def test_refused_with_one_clear_line(case: corpus.Case, runs, corpus_root):
-    if case.id == "out-read-only-folder" and os.geteuid() == 0:
-        pytest.skip("root writes into read-only folders: the permission bits cannot be tested")
     r = runs[case.id]
     _, expect, out = corpus.command(case, corpus_root)
     detail = f"exit {r.code}; stderr: {r.stderr[:2000]!r}; stdout: {r.stdout[:300]!r}"

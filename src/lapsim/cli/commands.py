@@ -54,8 +54,8 @@ SET_HELP = ("Override a car field by its dotted path: KEY=VALUE with units, e.g.
             "engine.rev_limit=7100rpm; repeatable.")
 STEP_HELP = "Resampling step [m]; default 2 m on circuits, 0.5 m on Formula Student courses."
 PLOTS_HELP = "Write the PNG plots."
-#: Most sectors of ``simulate --sectors``.
-MAX_SECTORS = 100
+#: Most sectors of ``simulate --sectors`` (the lap simulation's own limit).
+MAX_SECTORS = 1000
 
 
 #: A plain decimal number: digits, an optional point and exponent (no "1_000", no hex).
@@ -125,10 +125,12 @@ def simulate(
     from lapsim.track.catalog import load_track
 
     with RunFolder(out, command="simulate", argv=_argv()) as folder:
+        line_data = outputs.read_line_file(line)
         vehicle = load_vehicle(car, overrides=sets)
         trk = load_track(track, step=step)
-        line_arg = outputs.read_line_for(line, trk)
-        lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors)
+        line_arg = outputs.line_for(line_data, line, trk)
+        lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors,
+                          line_label=line)
         if interrupt.requested():
             raise _stopped_before("the lap was simulated", out)
         summary = outputs.write_simulation(folder.path, lap, trk, line, plots)

@@ -66,15 +66,22 @@ def parse_options(values: list[str]) -> dict[str, Any]:
     return out
 
 
-def read_line_for(line: str | None, track: Track) -> np.ndarray | None:
-    """The ``--line`` file as lambda per gate (same step as the track) or x, y points."""
+def read_line_file(line: str | None) -> dict[str, np.ndarray] | None:
+    """The ``--line`` file's columns (read before the track is built: a bad file fails fast)."""
     if line is None:
+        return None
+    from lapsim.io.line_files import read_line
+
+    return read_line(line)
+
+
+def line_for(data: dict[str, np.ndarray] | None, line: str | None,
+             track: Track) -> np.ndarray | None:
+    """The ``--line`` file's line as lambda per gate (same step as the track) or x, y points."""
+    if data is None:
         return None
     import numpy as np
 
-    from lapsim.io.line_files import read_line
-
-    data = read_line(line)
     if "lambda" in data and data["lambda"].shape[0] == track.x.shape[0]:
         return data["lambda"]
     if "x" in data:
