@@ -1,22 +1,42 @@
 # lapsim: the two set-up commands are `make demo` and `make test`.
+#
+# Every target installs from requirements.lock, so that a fresh clone gets the same packages
+# on any day: pip, setuptools and wheel first (pinned there), then the pinned dependencies,
+# then lapsim itself with --no-build-isolation (built with those pinned tools). The venv is
+# made anew whenever the lock changes, so nothing that the lock dropped stays installed.
+# `make lock` re-resolves the lock after a change of the ranges in pyproject.toml (keeping
+# the pinned versions that still fit); `make lock-upgrade` moves every pin to the newest.
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+PIP := $(BIN)/python -m pip
+LOCK := requirements.lock
 DEMO_TRACK ?= Monza
 DEMO_CAR ?= subaru-wrx-sti-2010
+# The locking tool, pinned, in a throwaway venv of its own.
+UV_VERSION := 0.13.15
+LOCK_VENV := .venv-lock
+LOCK_ARGS := pyproject.toml requirements-build.in --extra dev --universal \
+	--python-version 3.11 --custom-compile-command "make lock" -o $(LOCK)
 
-.PHONY: demo test test-slow bench install dev clean
+.PHONY: demo test test-slow bench lint install dev lock lock-upgrade clean
 
-$(BIN)/python:
+# A new venv with the lock's pip, setuptools and wheel; made anew when the lock changes.
+$(VENV)/.lock-installed: $(LOCK)
+	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-
-$(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e .
+	$(PIP) install --quiet -c $(LOCK) pip setuptools wheel
 	touch $@
 
-$(VENV)/.dev-installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+$(VENV)/.installed: pyproject.toml $(VENV)/.lock-installed
+	$(PIP) install --quiet -c $(LOCK) --no-build-isolation -e .
+	$(PIP) check
+	touch $@
+
+$(VENV)/.dev-installed: pyproject.toml $(VENV)/.lock-installed
+	$(PIP) install --quiet -r $(LOCK)
+	$(PIP) install --quiet --no-deps --no-build-isolation -e .
+	$(PIP) check
 	touch $(VENV)/.installed $@
 
 install: $(VENV)/.installed
@@ -36,5 +56,22 @@ test-slow: dev
 bench: install
 	$(BIN)/python benchmarks/bench_simulate.py
 
+lint: dev
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/mypy
+
+$(LOCK_VENV)/.uv-$(UV_VERSION):
+	rm -rf $(LOCK_VENV)
+	$(PYTHON) -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/python -m pip install --quiet uv==$(UV_VERSION)
+	touch $@
+
+lock: $(LOCK_VENV)/.uv-$(UV_VERSION)
+	$(LOCK_VENV)/bin/uv pip compile --quiet $(LOCK_ARGS)
+
+lock-upgrade: $(LOCK_VENV)/.uv-$(UV_VERSION)
+	$(LOCK_VENV)/bin/uv pip compile --quiet --upgrade $(LOCK_ARGS)
+
 clean:
-	rm -rf $(VENV) results .pytest_cache .hypothesis build src/*.egg-info
+	rm -rf $(VENV) $(LOCK_VENV) results .pytest_cache .hypothesis .mypy_cache .ruff_cache build \
+		src/*.egg-info
