@@ -16,11 +16,14 @@ from scipy.spatial import cKDTree
 
 from lapsim.errors import LapsimError
 from lapsim.io.vehicle_files import load_vehicle
+from lapsim.optimize import gates as gates_module
 from lapsim.optimize import gates_gradient as gg
 from lapsim.optimize.api import centerline, optimize_line
-from lapsim.optimize.common import lambda_limits, offset_to_lambda
+from lapsim.optimize.common import DEFAULT_MARGIN, lambda_limits, offset_to_lambda
 from lapsim.optimize.gates import design_gates, optimize_gates, start_lines
+from lapsim.optimize.result import SUCCESSFUL
 from lapsim.simulate.lap import packed
+from lapsim.track import geometry
 from lapsim.track.catalog import load_track
 from lapsim.track.track import Track
 from tests.conftest import GRAVITY, point_mass_car
@@ -137,9 +140,10 @@ def test_replay_reproduces_the_kernel_speeds(fsg, fsae):
 
 
 def test_gradient_matches_brute_force_finite_differences(fsg, fsae):
-    # Measured (gate_step 4 m, 77 gates, centre line): cosine 0.99998, |g| / |fd| = 0.9993 for
-    # central differences with h = 1e-5 or 1e-6; with h = 1e-3 the differences jump over gear
-    # switches and are meaningless (cosine 0.4), so the check uses a small h.
+    # Measured (gate_step 4 m, 77 gates, centre line): cosine 0.99995, |g| / |fd| = 1.002 for
+    # central differences with h = 1e-5, the same with every BLAS kernel tried; with h = 1e-3 the
+    # differences jump over gear switches and are meaningless (cosine 0.4), so the check uses a
+    # small h.
     spline, lam = _spline(fsg, 4.0)
     pv = packed(fsae)
     lap, _, _ = gg.lap_time_gradient(spline, pv, lam)
@@ -148,7 +152,8 @@ def test_gradient_matches_brute_force_finite_differences(fsg, fsae):
 
 
 def test_gradient_on_an_open_course(fsae):
-    # natural spline ends, standing start: measured cosine 0.99992, |g| / |fd| = 1.004
+    # natural spline ends, standing start: measured cosine 0.99992, |g| / |fd| = 1.004 (every
+    # BLAS kernel tried)
     track = load_track("skidpad")
     assert not track.closed
     spline, lam = _spline(track, 2.0)
@@ -180,26 +185,58 @@ def test_the_compiled_hot_path_releases_the_gil():
 
 
 # --- the optimizer ------------------------------------------------------------------------------
+# The lap time is only piecewise smooth (the gear choice and the shifts switch discretely), so
+# where a descent stops, after how many iterations and whether its status is "converged" or
+# "stalled", depends on the last bits of its arithmetic: on the CPU and on the kernels OpenBLAS
+# and NumPy pick for it. The tests below assert what any correct run must give. Figures measured
+# at commit b2d8ac6 on an Intel Xeon (Emerald Rapids, 2 cores, KVM), numpy 2.4.6, scipy 1.17.1,
+# numba 0.68.1, with OpenBLAS's default kernel there (SkylakeX) and forced to Haswell or
+# Prescott (OPENBLAS_CORETYPE); NUMBA_CPU_NAME=generic and NPY_DISABLE_CPU_FEATURES changed
+# nothing.
 def _within_limits(track, car, lam, tol=1e-9):
     lo, hi = lambda_limits(track, car)
     return bool(np.all(lam >= lo - tol) and np.all(lam <= hi + tol))
+
+
+def _clear_of_the_edges(track, car, path, slack=0.15):
+    """The driven path keeps the car on the track: every point at least the car's half width
+    plus the margin from both edges, less ``slack`` (the gates are not perpendicular to an edge
+    where the width changes, and the line bulges a little between gates). [m]"""
+    half = 0.5 * car.chassis.width
+    for edge in (track.gate_left, track.gate_right):
+        dense = geometry.resample_points(edge, track.closed, 0.05).points
+        distance, _ = cKDTree(dense).query(path.points)
+        if distance.min() <= half + DEFAULT_MARGIN - slack:
+            return False
+    return True
+
+
+#: Starts "centre,outside" on fsg (23.54 s on the centerline), measured (see above): the best
+#: 19.78 s (Haswell kernel: centre "converged" after 140 iterations, outside "stalled" at
+#: 20.67 s), 19.95 s (Prescott: both "stalled", outside at 21.23 s) or 20.09 s (SkylakeX: centre
+#: "stalled" after 99 iterations, outside "converged" at 21.12 s). Each start gains 15 % to 20 %
+#: of its start line's lap time (23.62 s and 25.75 s).
+FSG_GAIN_OVER_CENTERLINE = 2.0  # [s]
+FSG_GAIN_OVER_START = 0.10  # [-] of the start line's lap time
 
 
 def test_gates_beats_the_centerline_and_its_starts_on_fsg(fsg, fsae):
     base = centerline(fsg, fsae)
     res = optimize_gates(fsg, fsae, starts="centre,outside")
     assert res.method == "gates"
-    assert res.status == "converged" and res.success
-    assert res.lap_time < base.lap_time - 1.0  # measured: 23.54 s -> about 19.6 s
+    assert res.status in SUCCESSFUL and res.success, res.message
+    assert res.lap_time < base.lap_time - FSG_GAIN_OVER_CENTERLINE
     minima = res.extra["local_minima"]
-    assert [m["start"] for m in minima] != [] and len(minima) == 2
+    assert sorted(m["start"] for m in minima) == ["centre", "outside"]
     assert [m["lap_time_s"] for m in minima] == sorted(m["lap_time_s"] for m in minima)
     assert minima[0]["distinct"] and minima[0]["lap_time_s"] == pytest.approx(res.lap_time)
     for m in minima:
-        assert m["lap_time_s"] < m["start_lap_time_s"]
+        assert m["status"] in SUCCESSFUL, m["message"]
+        assert m["lap_time_s"] < (1.0 - FSG_GAIN_OVER_START) * m["start_lap_time_s"], m["start"]
     assert np.all(np.diff(res.history) <= 0.0)
     assert res.history[-1] < res.history[0]
     assert _within_limits(fsg, fsae, res.lam)
+    assert _clear_of_the_edges(fsg, fsae, res.path)
     assert res.lap.lap_time == pytest.approx(res.lap_time)
     json.dumps(res.summary())  # the CLI writes it to summary.json
 
@@ -243,7 +280,9 @@ def test_an_interrupting_callback_stops_every_parallel_start(fsg, fsae):
     minima = {m["start"]: m for m in res.extra["local_minima"]}
     assert minima["outside"]["iterations"] == 3
     assert minima["centre"]["status"] == minima["outside"]["status"] == "interrupted"
-    assert minima["centre"]["iterations"] < 100  # measured: 118 to converge
+    # stopped within about one lap simulation: measured 3 to 4 iterations with every BLAS kernel
+    # tried; uninterrupted, this start runs 86 to 140 iterations (see the fsg test above)
+    assert minima["centre"]["iterations"] < 50
     assert _within_limits(fsg, fsae, res.lam)
     assert res.lap_time < centerline(fsg, fsae).lap_time
 
@@ -263,7 +302,9 @@ def test_ctrl_c_in_the_calling_thread_stops_every_worker(fsg, fsae):
     assert res.status == "interrupted" and not res.success
     minima = res.extra["local_minima"]
     assert len(minima) == 2 and all(m["status"] == "interrupted" for m in minima)
-    assert all(m["iterations"] < 100 for m in minima)  # measured: 118 and 149 to converge
+    # measured: 3 to 5 iterations each with every BLAS kernel tried, against 86 to 220 to end
+    # uninterrupted
+    assert all(m["iterations"] < 50 for m in minima)
     assert _within_limits(fsg, fsae, res.lam)
     assert np.all(np.diff(res.history) <= 0.0)
 
@@ -278,12 +319,18 @@ def test_an_error_in_one_start_stops_the_others_and_is_raised(fsg, fsae):
 
     with pytest.raises(ValueError, match="boom"):
         optimize_gates(fsg, fsae, starts="centre,outside", workers=2, progress=progress)
-    assert max(it for start, it in seen if start == "centre") < 100  # 118 to converge
+    # measured: 2 or 3 iterations; uninterrupted, 86 to 140
+    assert max(it for start, it in seen if start == "centre") < 50
 
 
-#: Three starts on fsg that end in three ways (design gates every 4 m; measured: mincurv
-#: converges after 15 iterations, outside stalls after 45, centre stops at max_iter).
+#: Three starts on fsg, design gates every 4 m, at most 50 iterations. How each ends depends on
+#: the machine (measured, see above: mincurv "converged" after 15 iterations at 18.69 s with
+#: every kernel; outside "stalled" after 36 iterations (SkylakeX) or at max_iter (Haswell,
+#: Prescott, SandyBridge); centre at max_iter (SkylakeX, SandyBridge) or "stalled" after 12
+#: (Haswell) or 39 (Prescott)), so the tests check what holds whichever way each ends.
 THREE_WAYS = dict(starts="outside,mincurv,centre", gate_step=4.0, max_iter=50)
+#: Statuses a start that was not interrupted can end with.
+FINISHED = (*SUCCESSFUL, "max_iterations")
 
 
 @pytest.fixture(scope="module")
@@ -292,6 +339,7 @@ def three_ways(fsg, fsae):
 
 
 def test_the_result_does_not_depend_on_the_number_of_workers(fsg, fsae, three_ways):
+    # promised on any machine: each start computes everything it uses (same machine, same run)
     def key(res):
         return [(m["start"], m["lap_time_s"], m["model_lap_time_s"], m["iterations"],
                  m["status"], m["message"], m["lam_fingerprint"]) for m in
@@ -299,8 +347,8 @@ def test_the_result_does_not_depend_on_the_number_of_workers(fsg, fsae, three_wa
 
     ref = three_ways
     assert ref.extra["workers"] == 1
-    assert {m["status"] for m in ref.extra["local_minima"]} == {
-        "converged", "stalled", "max_iterations"}
+    assert len(ref.extra["local_minima"]) == 3
+    assert all(m["status"] in FINISHED for m in ref.extra["local_minima"])
     res = optimize_gates(fsg, fsae, workers=3, **THREE_WAYS)  # more threads than cores here
     assert res.extra["workers"] == 3
     assert key(res) == key(ref)
@@ -309,23 +357,67 @@ def test_the_result_does_not_depend_on_the_number_of_workers(fsg, fsae, three_wa
     assert res.extra["lap_evaluations"] == ref.extra["lap_evaluations"]
 
 
-def test_a_stall_at_a_gear_switch_is_not_called_converged(three_ways):
-    # measured: after 45 iterations from the outside start no step gains, although the
-    # smallest trial step (1.1e-4 in lambda) should gain 1.4 ms to first order: it costs
-    # +0.22 s, a shift switches at two places
+_NUMBER = r"([-+]?[0-9.]+(?:e[-+]?[0-9]+)?)"
+
+
+def test_every_start_ends_with_the_status_its_figures_call_for(three_ways):
+    # whichever way a start ends: a stall is a step that the gradient says should gain more than
+    # tol x lap time and that costs time, at a switch of the simulation; "converged" either
+    # stopped gaining or has a gradient too small to gain more; max_iter is the limit
+    tol = 1e-7  # the default of optimize_gates
     minima = {m["start"]: m for m in three_ways.extra["local_minima"]}
-    stall = minima["outside"]
-    assert stall["status"] == "stalled"
-    assert stall["message"].startswith("stalled: no step along the gradient gains")
-    match = re.search(r"should gain ([0-9.e-]+) s and changes the lap time by ([-+0-9.e]+) s",
-                      stall["message"])
-    assert match and float(match[1]) > 1e-7 * stall["lap_time_s"] and float(match[2]) > 0.0
-    assert "the gear choice or a shift switches" in stall["message"]
-    assert stall["lap_time_s"] < stall["start_lap_time_s"]
-    assert minima["mincurv"]["status"] == "converged"  # gradient small: no step to be had
-    assert re.search("projected gradient small|the bounds block the gradient",
-                     minima["mincurv"]["message"])
-    assert three_ways.extra["start"] == "mincurv" and three_ways.status == "converged"
+    assert set(minima) == {"outside", "mincurv", "centre"}
+    for m in minima.values():
+        assert m["lap_time_s"] < m["start_lap_time_s"], m["start"]
+        message = m["message"]
+        if m["status"] == "stalled":
+            assert message.startswith("stalled: no step along the gradient gains")
+            match = re.search(rf"should gain {_NUMBER} s and changes the lap time by {_NUMBER} s",
+                              message)
+            assert match, message
+            assert float(match[1]) > tol * m["model_lap_time_s"] and float(match[2]) > 0.0
+            assert ("the gear choice or a shift switches" in message
+                    or "the lap time is not smooth there" in message)
+        elif m["status"] == "converged":
+            assert re.match("relative gain <= |projected gradient small|the bounds block the "
+                            "gradient", message), message
+            if message.startswith("projected gradient small"):
+                match = re.search(rf"would gain {_NUMBER} s", message)
+                assert match and float(match[1]) <= tol * m["model_lap_time_s"], message
+        else:
+            assert m["status"] == "max_iterations", message
+            assert m["iterations"] == THREE_WAYS["max_iter"]
+            assert message == f"stopped after max_iter = {THREE_WAYS['max_iter']} iterations"
+    best = min(minima.values(), key=lambda m: m["lap_time_s"])
+    assert three_ways.extra["start"] == best["start"]
+    assert three_ways.status == best["status"]
+
+
+def test_no_step_gains_is_a_stall_when_the_gradient_promises_a_gain(fsg, fsae):
+    # the rule behind "stalled" against "converged", at the centre start, whose gradient is far
+    # from small (promised gain measured: 2e-3 s, 1e-7 of the lap time is 2.4e-6 s)
+    lo, hi = lambda_limits(fsg, fsae)
+    opts = gates_module._check_options(fsg, 4.0, "centre", 50, 1e-7, 1e-4, None, "lbfgs", 0.5,
+                                       None, 1)
+    gates = design_gates(fsg, opts.gate_step)
+    lam = start_lines(fsg, fsae, ("centre",), lo, hi, None)["centre"][gates]
+    problem = gates_module._Problem(fsg, fsae, packed(fsae), gates, lam, lo, hi, opts.smoothing)
+    problem.refresh(lam)
+    lam = problem.project(lam)
+    value, grad = problem.value_grad(lam)
+    status, message = gates_module._no_step_gains(problem, lam, value, grad, opts)
+    assert status == "stalled" and message.startswith("stalled: no step along the gradient")
+    promised = float(re.search(rf"should gain {_NUMBER} s", message)[1])
+    assert promised > 100 * opts.tol * value
+    # the same gradient with a tolerance above its promise: converged, the gradient is small
+    loose = gates_module._check_options(fsg, 4.0, "centre", 50, 10 * promised / value, 1e-4,
+                                        None, "lbfgs", 0.5, None, 1)
+    status, message = gates_module._no_step_gains(problem, lam, value, grad, loose)
+    assert status == "converged" and message.startswith("projected gradient small")
+    # every design gate at its lower bound, the gradient pushing further out: the bounds block it
+    status, message = gates_module._no_step_gains(problem, problem.lo.copy(), value,
+                                                  np.ones_like(grad), opts)
+    assert status == "converged" and message.startswith("the bounds block the gradient")
 
 
 def test_max_iter_stops_with_the_best_line(fsg, fsae):
@@ -385,9 +477,11 @@ def test_gates_on_a_circuit_with_every_start():
     # Monza with the formula car: faster than the centerline and than the mincurv line
     track, car = load_track("Monza"), load_vehicle("formula")
     base = centerline(track, car).lap_time
-    res = optimize_gates(track, car)
-    assert res.solve_time < 300.0
-    assert res.lap_time < base - 3.0
+    res = optimize_gates(track, car)  # 60 s to 100 s alone on 2 cores, 210 s on a loaded machine
+    assert res.success, res.message
+    assert res.lap_time < base - 3.0  # measured: 93.12 s -> 83.31 s to 83.43 s
+    # it has the mincurv line (84.00 s) among its starts
+    assert res.lap_time < optimize_line(track, car, "mincurv").lap_time - 0.25
     assert {m["start"] for m in res.extra["local_minima"]} >= {"centre", "inside", "outside"}
     assert _within_limits(track, car, res.lam)
     assert np.all(np.diff(res.history) <= 0.0)
