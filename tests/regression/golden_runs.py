@@ -3,6 +3,13 @@
 Regenerate on purpose only (after a deliberate model change), and say why in the commit:
 
     .venv/bin/python -m tests.regression.golden_runs
+
+Each file's ``generated`` entry says how it was made (command, commit, date, machine). The
+lap simulation is deterministic: the stored files, made at commit c2b7ff2 (2026-12-14, machine
+not recorded), were reproduced to 2e-12 s and 1e-11 m/s at commit b2d8ac6 on an Intel Xeon
+(Emerald Rapids) with OpenBLAS's SkylakeX, Haswell and Prescott kernels and with
+NUMBA_CPU_NAME=generic; the tolerances of ``test_golden.py`` are for deliberate model changes
+that should not move a figure, not for machines.
 """
 
 from __future__ import annotations
@@ -50,9 +57,12 @@ def compute(track: str, car: str, step: float) -> dict:
 
 
 def main() -> None:
+    from tests.regression.provenance import provenance
+
     GOLDEN.mkdir(exist_ok=True)
+    made = provenance("python -m tests.regression.golden_runs")
     for track, car, step in RUNS:
-        data = compute(track, car, step)
+        data = {**compute(track, car, step), "generated": made}
         (GOLDEN / golden_name(track, car)).write_text(json.dumps(data, indent=1) + "\n")
         print(f"{track} / {car}: {data['lap_time_s']:.3f} s")
 

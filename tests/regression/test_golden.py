@@ -1,7 +1,10 @@
 """Golden regression runs on real circuits, with explicit tolerances.
 
-The stored figures come from ``tests/regression/golden_runs.py``; a change beyond these
-tolerances is either a bug or a deliberate model change (then regenerate and say why).
+The stored figures come from ``tests/regression/golden_runs.py`` (each file's ``generated``
+entry gives the command, commit, date and machine); a change beyond these tolerances is either
+a bug or a deliberate model change (then regenerate and say why). The lap simulation has no
+optimizer in it and takes the same path on every machine tried (see ``golden_runs.py``), so the
+tolerances are for model details that should not move a figure, not for machines.
 """
 
 from __future__ import annotations

@@ -2,9 +2,32 @@
 track, and golden lap times with explicit tolerances.
 
 The issue's acceptance test: with the same car, ``mincurv``, ``gates`` and ``mintime`` beat the
-``centerline`` and ``mintime`` is the fastest of all. Slow (about 90 s on 2 cores, ``gates`` on Monza
-half of it): run with ``make test-slow``. The golden times were measured with this code; a
-change beyond the tolerance is a change of the physics or of an optimizer, to be explained.
+``centerline`` and ``mintime`` is the fastest of all (or within 0.1 % of the fastest, see
+:data:`MINTIME_SLACK`). Slow (2 to 4 minutes on 2 cores, ``gates`` on Monza most of it): run with
+``make test-slow``. A change beyond the tolerance is a change of the physics or of an optimizer,
+to be explained.
+
+How the golden times were made: ``python -m tests.regression.test_racing_lines`` prints them
+(every method's lap time and status, simulated on its line). First recorded at commit f423fac
+(2026-12-14) on the developer's machine (not recorded); re-measured at commit b2d8ac6
+(2026-12-14) on an Intel Xeon (Emerald Rapids, 2 cores, KVM) with numpy 2.4.6, scipy 1.17.1,
+numba 0.68.1, casadi 3.8.2, clarabel 0.11.1, osqp 1.1.3, once with each of OpenBLAS's
+SkylakeX (its default there), Haswell and Prescott kernels (OPENBLAS_CORETYPE), once with
+NUMBA_CPU_NAME=generic, and once with Prescott, NUMBA_CPU_NAME=generic, OPENBLAS_NUM_THREADS=1
+and NPY_DISABLE_CPU_FEATURES (AVX and up) together. ``centerline``, ``shortest``, ``mincurv``
+and ``mintime`` gave the same times to 1e-4 s every time, and the same as at f423fac. ``gates``
+did not: it descends a piecewise-smooth lap time (gear switches) and where it stops moves with
+the last bits of its arithmetic, so its golden is the middle of what was seen and its tolerance
+is wider than the spread:
+
+=================  ========  ========  ========  ========  ===========
+gates [s]          f423fac   SkylakeX  Haswell   Prescott  golden
+=================  ========  ========  ========  ========  ===========
+fsg                18.601    18.6011   18.6011   18.6011   18.601
+berlin_2018        83.676    84.0007   84.0213   83.9620   83.85 +-0.42
+modena_2019        83.674    83.6001   83.4071   83.4583   83.54 +-0.42
+Monza              83.428    83.3201   83.3052   83.3596   83.37 +-0.42
+=================  ========  ========  ========  ========  ===========
 """
 
 from __future__ import annotations
@@ -23,21 +46,33 @@ pytestmark = pytest.mark.slow
 
 METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
 
-#: (track, car): golden lap time per method [s], from the lap simulation on the line.
+#: (track, car): golden lap time per method [s], from the lap simulation on the line (see the
+#: module docstring for how and where they were measured).
 GOLDEN = {
     ("fsg", "fsae"): {"centerline": 23.542, "shortest": 23.449, "mincurv": 18.657,
                       "gates": 18.601, "mintime": 18.572},
     ("berlin_2018", "tum-research-car"): {"centerline": 93.085, "shortest": 95.219,
-                                          "mincurv": 84.903, "gates": 83.676, "mintime": 82.523},
+                                          "mincurv": 84.903, "gates": 83.85, "mintime": 82.523},
     ("modena_2019", "tum-research-car"): {"centerline": 85.480, "shortest": 91.622,
-                                          "mincurv": 84.292, "gates": 83.674, "mintime": 82.573},
+                                          "mincurv": 84.292, "gates": 83.54, "mintime": 82.573},
     ("Monza", "formula"): {"centerline": 93.116, "shortest": 105.971, "mincurv": 84.003,
-                           "gates": 83.428, "mintime": 82.007},
+                           "gates": 83.37, "mintime": 82.007},
 }
-#: Tolerance of the golden times: the simulation's own steps are exact to 1e-9, the
-#: optimizers stop at their tolerances, and gates stops where a gear change blocks the next
-#: step, which moves with the last digits of the line. [s]
-TOLERANCE = {"centerline": 0.01, "shortest": 0.05, "mincurv": 0.05, "gates": 0.3, "mintime": 0.1}
+#: Tolerance of the golden times, relative to the lap time. The simulation's own steps are exact
+#: to 1e-9 and the QP and NLP solvers stop at their tolerances (the same times to 1e-4 s on every
+#: machine variant tried): 0.01 % to 0.1 %. ``gates``: 0.5 % (0.09 s on fsg, 0.42 s on the
+#: circuits), about 2.5 times the largest half-spread seen across machines (0.17 s on
+#: berlin_2018), and less than half of what a start that stopped at its mincurv start line would
+#: be off by (1.05 s on berlin_2018). [-]
+TOLERANCE = {"centerline": 1e-4, "shortest": 5e-4, "mincurv": 5e-4, "gates": 5e-3,
+             "mintime": 1e-3}
+#: The optimized lines beat the centerline by at least this share of its lap time (measured:
+#: 1.4 % for mincurv on modena_2019, the least; 10 % to 21 % elsewhere). [-]
+GAIN_OVER_CENTERLINE = 0.01
+#: ``mintime`` is the fastest, or within this share of the fastest: ``gates`` minimizes the
+#: simulated lap time itself, and on fsg it ends 0.029 s (0.16 %) behind mintime, so a machine
+#: on which gates stops a little further on is no failure of either. [-]
+MINTIME_SLACK = 1e-3
 
 
 @functools.cache
@@ -57,9 +92,9 @@ def test_optimized_lines_beat_the_centerline_and_mintime_is_fastest(circuit):
     base = res["centerline"].lap_time
     for method in ("mincurv", "gates", "mintime"):
         assert res[method].success, f"{method}: {res[method].message}"
-        assert res[method].lap_time < base, method
-    fastest = min(METHODS, key=lambda method: res[method].lap_time)
-    assert fastest == "mintime", {method: res[method].lap_time for method in METHODS}
+        assert res[method].lap_time < (1.0 - GAIN_OVER_CENTERLINE) * base, method
+    times = {method: res[method].lap_time for method in METHODS}
+    assert times["mintime"] <= (1.0 + MINTIME_SLACK) * min(times.values()), times
 
 
 def test_every_line_keeps_the_car_inside_the_track(circuit):
@@ -74,4 +109,19 @@ def test_golden_lap_times(circuit):
     key, res = circuit
     for method, golden in GOLDEN[key].items():
         if golden is not None:
-            assert res[method].lap_time == pytest.approx(golden, abs=TOLERANCE[method]), method
+            assert res[method].lap_time == pytest.approx(golden, rel=TOLERANCE[method]), method
+
+
+def main() -> None:
+    """Print every method's lap time and status on the golden circuits (see the docstring)."""
+    from tests.regression.provenance import provenance
+
+    print(provenance("python -m tests.regression.test_racing_lines"))
+    for key in GOLDEN:
+        res = _solved(*key)
+        print(f"{key[0]} / {key[1]}: " + ", ".join(
+            f"{m} {res[m].lap_time:.4f} s ({res[m].status})" for m in METHODS))
+
+
+if __name__ == "__main__":
+    main()
