@@ -66,14 +66,20 @@ def test_optimize_all_methods_writes_a_comparison(tmp_path, monkeypatch, capsys)
     assert code == 0, err
     table = pd.read_csv(out / "comparison.csv")
     assert list(table["method"]) == ["centerline", "shortest", "mincurv", "gates", "mintime"]
-    times = dict(zip(table["method"], table["lap_time_s"]))
-    assert times["mincurv"] < times["centerline"]
-    assert times["gates"] < times["mincurv"]
-    assert times["mintime"] == min(times.values())
+    times = dict(zip(table["method"], table["lap_time_s"], strict=True))
+    # every optimized line beats the centerline (23.54 s) by a margin: measured 18.57 s to
+    # 18.66 s. Which optimizer is fastest is left to tests/regression/test_racing_lines.py:
+    # here gates (18.60 s) and mintime (18.57 s) are 0.03 s apart, and gates stops where a gear
+    # switch blocks it, which depends on the machine
+    for method in ("mincurv", "gates", "mintime"):
+        assert times[method] < times["centerline"] - 3.0, method
     gates = json.loads((out / "gates" / "summary.json").read_text())
     assert gates["local_minima"] and all("lap_time_s" in m for m in gates["local_minima"])
     for method in times:
         assert (out / method / "line.csv").is_file()
+        summary = json.loads((out / method / "summary.json").read_text())
+        assert summary["lap_time_s"] == pytest.approx(times[method], abs=1e-6), method  # %.6f
+        assert summary["success"] is True, f"{method}: {summary['message']}"
 
 
 def test_ctrl_c_saves_the_best_line_stops_the_remaining_methods_and_exits_130(

@@ -51,7 +51,7 @@ def test_mincurv_beats_the_centerline(track, car):
     trk, vehicle = _track(track), _car(car)
     base = optimize_line(trk, vehicle, "centerline")
     res = optimize_line(trk, vehicle, "mincurv")
-    assert res.status == "converged", res.message
+    assert res.success, res.message
     assert res.lap_time < base.lap_time
     lo, hi = lambda_limits(trk, vehicle)
     assert np.all(res.lam >= lo - 1e-9) and np.all(res.lam <= hi + 1e-9)

@@ -227,11 +227,13 @@ def berlin():
 
 
 def test_mintime_beats_mincurv_beats_centerline(berlin):
+    # measured: 82.52 s, 84.90 s and 93.08 s (the same with every CPU/BLAS variant tried)
     track, car, result = berlin
     assert result.success, result.message
     mincurv = optimize_line(track, car, "mincurv")
     centerline = optimize_line(track, car, "centerline")
-    assert result.lap_time < mincurv.lap_time < centerline.lap_time
+    assert result.lap_time < mincurv.lap_time - 1.0
+    assert mincurv.lap_time < centerline.lap_time - 4.0
     assert result.extra["lap_time_start_s"] == pytest.approx(mincurv.lap_time)
 
 
@@ -243,7 +245,8 @@ def test_point_mass_lap_time_agrees_with_the_lap_simulation(berlin):
     assert result.extra["model"] == "point_mass"
     assert result.solve_time_s == result.solve_time == result.summary()["solve_time_s"] > 0
     assert result.extra["ipopt_iterations"] == result.iterations > 0
-    assert result.extra["ipopt_status"] == "Solve_Succeeded"
+    # IPOPT's two successful ends; which one depends on the path its arithmetic takes
+    assert result.extra["ipopt_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     assert len(result.history) == result.iterations + 1  # the start and every iteration
 
 

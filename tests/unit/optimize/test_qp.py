@@ -49,7 +49,7 @@ def test_ring_optimum_hugs_the_expected_edge(formula, clockwise, method, edge):
     # left is the inside when driving counter-clockwise
     inner, outer = (n_min, n_max) if clockwise else (n_max, n_min)
     result = optimize_line(track, formula, method)
-    assert result.status == "converged", result.message
+    assert result.success, result.message
     offset = lambda_to_offset(track, result.lam)
     np.testing.assert_allclose(offset, inner if edge == "inner" else outer, atol=0.01)
     clearance = 0.5 * formula.chassis.width + DEFAULT_MARGIN
@@ -104,7 +104,7 @@ def test_mincurv_beats_the_centerline(circuit):
 
 def test_shortest_is_shorter_than_the_centerline(circuit):
     res = circuit["shortest"]
-    assert res.status == "converged", res.message
+    assert res.success, res.message
     assert res.message.startswith("OSQP: solved")
     assert res.path.length < circuit["centerline"].path.length
     assert res.path.length < circuit["mincurv"].path.length
@@ -161,7 +161,7 @@ def test_open_s_curve(formula):
     lo, hi = lambda_limits(track, formula)
     for method in ("shortest", "mincurv"):
         res = optimize_line(track, formula, method)
-        assert res.status == "converged", res.message
+        assert res.success, res.message
         assert np.all(res.lam >= lo - 1e-9) and np.all(res.lam <= hi + 1e-9)
     assert res.lap_time < base.lap_time
     assert np.mean(res.path.curvature**2) < np.mean(base.path.curvature**2)
