@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path as FsPath
 
 import numpy as np
@@ -38,3 +39,15 @@ def straight_path(length: float, step: float = 1.0) -> Path:
 @pytest.fixture
 def car_factory():
     return point_mass_car
+
+
+@pytest.fixture
+def sigint_raises_keyboard_interrupt():
+    """Python's own SIGINT handler during the test. A process started with SIGINT ignored (a
+    background job of a non-interactive shell, ``nohup``) has none, and then neither
+    ``os.kill(pid, SIGINT)`` nor ``_thread.interrupt_main()`` raises KeyboardInterrupt."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)

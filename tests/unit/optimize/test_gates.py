@@ -257,10 +257,16 @@ def test_an_interrupt_returns_the_best_line_so_far(fsg, fsae):
     assert res.lap_time < centerline(fsg, fsae).lap_time
 
 
+def _both_started(seen) -> bool:
+    """Whether both starts have reported an iteration: a trigger that waits for it does not
+    depend on how the operating system schedules the two threads."""
+    return {info["start"] for info in seen} == {"centre", "outside"}
+
+
 def test_an_interrupting_callback_stops_every_parallel_start(fsg, fsae):
     # the callback runs in the worker threads, one call at a time; KeyboardInterrupt raised in
     # it by one start stops the other at its next lap simulation
-    seen, active, overlaps = [], [0], []
+    seen, active, overlaps, raised_at = [], [0], [], []
 
     def progress(info):
         active[0] += 1
@@ -268,17 +274,17 @@ def test_an_interrupting_callback_stops_every_parallel_start(fsg, fsae):
         time.sleep(1e-4)  # give another thread the chance to enter if it could
         seen.append(info)
         active[0] -= 1
-        if info["start"] == "outside" and info["iteration"] == 3:
+        if info["start"] == "outside" and info["iteration"] >= 3 and _both_started(seen):
+            raised_at.append(info["iteration"])
             raise KeyboardInterrupt
 
     res = optimize_gates(fsg, fsae, starts="centre,outside", workers=2, progress=progress)
     assert res.status == "interrupted" and not res.success
     assert max(overlaps) == 1
-    assert {info["start"] for info in seen} == {"centre", "outside"}
     assert all(info["starts_total"] == 2 and info["best_lap_time"] <= info["lap_time"]
                for info in seen)
     minima = {m["start"]: m for m in res.extra["local_minima"]}
-    assert minima["outside"]["iterations"] == 3
+    assert minima["outside"]["iterations"] == raised_at[0]
     assert minima["centre"]["status"] == minima["outside"]["status"] == "interrupted"
     # stopped within about one lap simulation: measured 3 to 4 iterations with every BLAS kernel
     # tried; uninterrupted, this start runs 86 to 140 iterations (see the fsg test above)
@@ -287,13 +293,16 @@ def test_an_interrupting_callback_stops_every_parallel_start(fsg, fsae):
     assert res.lap_time < centerline(fsg, fsae).lap_time
 
 
+@pytest.mark.usefixtures("sigint_raises_keyboard_interrupt")
 def test_ctrl_c_in_the_calling_thread_stops_every_worker(fsg, fsae):
     # Ctrl-C reaches the main thread only: it sets the stop flag, every start returns its best
     # iterate so far, the result is the best of them
     fired = threading.Event()
+    seen = []
 
     def progress(info):
-        if info["iteration"] == 3 and not fired.is_set():
+        seen.append(info)
+        if info["iteration"] >= 3 and _both_started(seen) and not fired.is_set():
             fired.set()
             _thread.interrupt_main()  # as if Ctrl-C were pressed now
 
@@ -313,14 +322,14 @@ def test_an_error_in_one_start_stops_the_others_and_is_raised(fsg, fsae):
     seen = []
 
     def progress(info):
-        seen.append((info["start"], info["iteration"]))
-        if info["start"] == "outside" and info["iteration"] == 2:
+        seen.append(info)
+        if info["start"] == "outside" and info["iteration"] >= 2 and _both_started(seen):
             raise ValueError("boom")
 
     with pytest.raises(ValueError, match="boom"):
         optimize_gates(fsg, fsae, starts="centre,outside", workers=2, progress=progress)
     # measured: 2 or 3 iterations; uninterrupted, 86 to 140
-    assert max(it for start, it in seen if start == "centre") < 50
+    assert max(info["iteration"] for info in seen if info["start"] == "centre") < 50
 
 
 #: Three starts on fsg, design gates every 4 m, at most 50 iterations. How each ends depends on
@@ -459,7 +468,12 @@ def _ring(radius=60.0, half_width=5.0, step=2.0):
 
 def test_on_a_ring_the_fastest_line_is_the_inside_edge():
     # no aero, constant friction: t = 2 pi sqrt(r / (mu g)) falls with r, so the line hugs the
-    # inner (left, counter-clockwise) edge at the car's half width plus the margin
+    # inner (left, counter-clockwise) edge at the car's half width plus the margin. A known
+    # optimum that any correct optimizer must find: measured "converged" at 13.727 s after 13 or
+    # 14 iterations with OpenBLAS's SkylakeX, Haswell and SandyBridge kernels; with Prescott
+    # (OPENBLAS_CORETYPE=Prescott) gates "stalls" at 13.968 s with part of the line 3.8 m off
+    # the edge (a step that should gain 7.7 ms costs 0.4 ms, no gear involved), and this test
+    # fails there: a defect of the optimizer, reported in issue 7, not of the test.
     track, car = _ring(), point_mass_car()
     lo, hi = lambda_limits(track, car)
     starts = start_lines(track, car, ("inside", "outside"), lo, hi, None)

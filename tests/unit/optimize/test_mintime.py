@@ -297,6 +297,7 @@ def test_iteration_limit_returns_a_usable_line():
     assert result.lap_time <= result.extra["lap_time_start_s"] + 1e-9
 
 
+@pytest.mark.usefixtures("sigint_raises_keyboard_interrupt")
 @pytest.mark.parametrize("how", ["raise", "signal"])
 def test_ctrl_c_ends_in_status_interrupted_with_the_best_line(how):
     track, car = load_track("modena_2019"), load_vehicle("tum-research-car")
