@@ -6,10 +6,10 @@ Regenerate on purpose only (after a deliberate model change), and say why in the
 
 Each file's ``generated`` entry says how it was made (command, commit, date, machine). The
 lap simulation is deterministic: the stored files, made at commit c2b7ff2 (2026-12-14, machine
-not recorded), were reproduced to 2e-12 s and 1e-11 m/s at commit b2d8ac6 on an Intel Xeon
-(Emerald Rapids) with OpenBLAS's SkylakeX, Haswell and Prescott kernels and with
-NUMBA_CPU_NAME=generic; the tolerances of ``test_golden.py`` are for deliberate model changes
-that should not move a figure, not for machines.
+not recorded), were reproduced to 1.1e-11 s and 1e-11 m/s at commit b2d8ac6 on an Intel Xeon
+(Emerald Rapids) with OpenBLAS's SkylakeX, Haswell and Prescott kernels, with
+NUMBA_CPU_NAME=generic and with NumPy's loops at SSE4.2; the tolerances of ``test_golden.py``
+are for deliberate model changes that should not move a figure, not for machines.
 """
 
 from __future__ import annotations

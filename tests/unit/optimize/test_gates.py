@@ -141,7 +141,7 @@ def test_replay_reproduces_the_kernel_speeds(fsg, fsae):
 
 def test_gradient_matches_brute_force_finite_differences(fsg, fsae):
     # Measured (gate_step 4 m, 77 gates, centre line): cosine 0.99995, |g| / |fd| = 1.002 for
-    # central differences with h = 1e-5, the same with every BLAS kernel tried; with h = 1e-3 the
+    # central differences with h = 1e-5, the same with every variant tried; with h = 1e-3 the
     # differences jump over gear switches and are meaningless (cosine 0.4), so the check uses a
     # small h.
     spline, lam = _spline(fsg, 4.0)
@@ -153,7 +153,7 @@ def test_gradient_matches_brute_force_finite_differences(fsg, fsae):
 
 def test_gradient_on_an_open_course(fsae):
     # natural spline ends, standing start: measured cosine 0.99992, |g| / |fd| = 1.004 (every
-    # BLAS kernel tried)
+    # variant tried)
     track = load_track("skidpad")
     assert not track.closed
     spline, lam = _spline(track, 2.0)
@@ -190,9 +190,10 @@ def test_the_compiled_hot_path_releases_the_gil():
 # "stalled", depends on the last bits of its arithmetic: on the CPU and on the kernels OpenBLAS
 # and NumPy pick for it. The tests below assert what any correct run must give. Figures measured
 # at commit b2d8ac6 on an Intel Xeon (Emerald Rapids, 2 cores, KVM), numpy 2.4.6, scipy 1.17.1,
-# numba 0.68.1, with OpenBLAS's default kernel there (SkylakeX) and forced to Haswell or
-# Prescott (OPENBLAS_CORETYPE); NUMBA_CPU_NAME=generic and NPY_DISABLE_CPU_FEATURES changed
-# nothing.
+# numba 0.68.1, with OpenBLAS's default kernel there (SkylakeX), forced to Haswell, SandyBridge
+# or Prescott (OPENBLAS_CORETYPE), and with NumPy's own loops held to SSE4.2
+# (NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR"); NUMBA_CPU_NAME=generic and
+# OPENBLAS_NUM_THREADS=1 changed nothing.
 def _within_limits(track, car, lam, tol=1e-9):
     lo, hi = lambda_limits(track, car)
     return bool(np.all(lam >= lo - tol) and np.all(lam <= hi + tol))
@@ -212,10 +213,11 @@ def _clear_of_the_edges(track, car, path, slack=0.15):
 
 
 #: Starts "centre,outside" on fsg (23.54 s on the centerline), measured (see above): the best
-#: 19.78 s (Haswell kernel: centre "converged" after 140 iterations, outside "stalled" at
-#: 20.67 s), 19.95 s (Prescott: both "stalled", outside at 21.23 s) or 20.09 s (SkylakeX: centre
-#: "stalled" after 99 iterations, outside "converged" at 21.12 s). Each start gains 15 % to 20 %
-#: of its start line's lap time (23.62 s and 25.75 s).
+#: 19.57 s (SandyBridge kernel: both "converged", outside at 21.85 s), 19.78 s (Haswell: centre
+#: "converged" after 140 iterations, outside "stalled" at 20.67 s), 19.83 s (NumPy at SSE4.2:
+#: both "stalled", outside at 21.61 s), 19.95 s (Prescott: both "stalled", outside at 21.23 s)
+#: or 20.09 s (SkylakeX: centre "stalled" after 99 iterations, outside "converged" at
+#: 21.12 s). Each start gains 15 % to 20 % of its start line's lap time (23.62 s and 25.75 s).
 FSG_GAIN_OVER_CENTERLINE = 2.0  # [s]
 FSG_GAIN_OVER_START = 0.10  # [-] of the start line's lap time
 
@@ -286,8 +288,8 @@ def test_an_interrupting_callback_stops_every_parallel_start(fsg, fsae):
     minima = {m["start"]: m for m in res.extra["local_minima"]}
     assert minima["outside"]["iterations"] == raised_at[0]
     assert minima["centre"]["status"] == minima["outside"]["status"] == "interrupted"
-    # stopped within about one lap simulation: measured 3 to 4 iterations with every BLAS kernel
-    # tried; uninterrupted, this start runs 86 to 140 iterations (see the fsg test above)
+    # stopped within about one lap simulation: measured 3 to 4 iterations with every variant
+    # tried; uninterrupted, this start runs 82 to 140 iterations (see the fsg test above)
     assert minima["centre"]["iterations"] < 50
     assert _within_limits(fsg, fsae, res.lam)
     assert res.lap_time < centerline(fsg, fsae).lap_time
@@ -311,7 +313,7 @@ def test_ctrl_c_in_the_calling_thread_stops_every_worker(fsg, fsae):
     assert res.status == "interrupted" and not res.success
     minima = res.extra["local_minima"]
     assert len(minima) == 2 and all(m["status"] == "interrupted" for m in minima)
-    # measured: 3 to 5 iterations each with every BLAS kernel tried, against 86 to 220 to end
+    # measured: 3 to 7 iterations each with every variant tried, against 78 to 220 to end
     # uninterrupted
     assert all(m["iterations"] < 50 for m in minima)
     assert _within_limits(fsg, fsae, res.lam)
@@ -328,15 +330,16 @@ def test_an_error_in_one_start_stops_the_others_and_is_raised(fsg, fsae):
 
     with pytest.raises(ValueError, match="boom"):
         optimize_gates(fsg, fsae, starts="centre,outside", workers=2, progress=progress)
-    # measured: 2 or 3 iterations; uninterrupted, 86 to 140
+    # measured: 2 or 3 iterations; uninterrupted, 82 to 140
     assert max(info["iteration"] for info in seen if info["start"] == "centre") < 50
 
 
 #: Three starts on fsg, design gates every 4 m, at most 50 iterations. How each ends depends on
-#: the machine (measured, see above: mincurv "converged" after 15 iterations at 18.69 s with
-#: every kernel; outside "stalled" after 36 iterations (SkylakeX) or at max_iter (Haswell,
-#: Prescott, SandyBridge); centre at max_iter (SkylakeX, SandyBridge) or "stalled" after 12
-#: (Haswell) or 39 (Prescott)), so the tests check what holds whichever way each ends.
+#: the machine (measured, see above: mincurv "converged" after 15 iterations at 18.69 s every
+#: time; outside "stalled" after 36 (SkylakeX) or 45 iterations (NumPy at SSE4.2) or at max_iter
+#: (Haswell, Prescott, SandyBridge); centre at max_iter (SkylakeX, SandyBridge) or "stalled"
+#: after 12 (Haswell), 27 (NumPy at SSE4.2) or 39 (Prescott)), so the tests check what holds
+#: whichever way each ends.
 THREE_WAYS = dict(starts="outside,mincurv,centre", gate_step=4.0, max_iter=50)
 #: Statuses a start that was not interrupted can end with.
 FINISHED = (*SUCCESSFUL, "max_iterations")
@@ -470,10 +473,10 @@ def test_on_a_ring_the_fastest_line_is_the_inside_edge():
     # no aero, constant friction: t = 2 pi sqrt(r / (mu g)) falls with r, so the line hugs the
     # inner (left, counter-clockwise) edge at the car's half width plus the margin. A known
     # optimum that any correct optimizer must find: measured "converged" at 13.727 s after 13 or
-    # 14 iterations with OpenBLAS's SkylakeX, Haswell and SandyBridge kernels; with Prescott
-    # (OPENBLAS_CORETYPE=Prescott) gates "stalls" at 13.968 s with part of the line 3.8 m off
-    # the edge (a step that should gain 7.7 ms costs 0.4 ms, no gear involved), and this test
-    # fails there: a defect of the optimizer, reported in issue 7, not of the test.
+    # 14 iterations with OpenBLAS's SkylakeX, Haswell and SandyBridge kernels and with NumPy at
+    # SSE4.2; with OPENBLAS_CORETYPE=Prescott gates "stalls" at 13.968 s with part of the line
+    # 3.8 m off the edge (a step that should gain 7.7 ms costs 0.4 ms, no gear involved), and
+    # this test fails there: a defect of the optimizer, reported in issue 7, not of the test.
     track, car = _ring(), point_mass_car()
     lo, hi = lambda_limits(track, car)
     starts = start_lines(track, car, ("inside", "outside"), lo, hi, None)
