@@ -56,9 +56,12 @@ test-slow: dev
 bench: install
 	$(BIN)/python benchmarks/bench_simulate.py
 
+# ruff, then mypy even when ruff found something; fails if either did
 lint: dev
-	$(BIN)/ruff check src tests benchmarks
-	$(BIN)/mypy
+	@status=0; \
+	$(BIN)/ruff check src tests benchmarks || status=1; \
+	$(BIN)/mypy || status=1; \
+	exit $$status
 
 $(LOCK_VENV)/.uv-$(UV_VERSION):
 	rm -rf $(LOCK_VENV)
