@@ -13,21 +13,24 @@ How the golden times were made: ``python -m tests.regression.test_racing_lines``
 (2026-12-14) on an Intel Xeon (Emerald Rapids, 2 cores, KVM) with numpy 2.4.6, scipy 1.17.1,
 numba 0.68.1, casadi 3.8.2, clarabel 0.11.1, osqp 1.1.3, once with each of OpenBLAS's
 SkylakeX (its default there), Haswell and Prescott kernels (OPENBLAS_CORETYPE), once with
-NUMBA_CPU_NAME=generic, and once with Prescott, NUMBA_CPU_NAME=generic, OPENBLAS_NUM_THREADS=1
-and NPY_DISABLE_CPU_FEATURES (AVX and up) together. ``centerline``, ``shortest``, ``mincurv``
-and ``mintime`` gave the same times to 1e-4 s every time, and the same as at f423fac. ``gates``
-did not: it descends a piecewise-smooth lap time (gear switches) and where it stops moves with
-the last bits of its arithmetic, so its golden is the middle of what was seen and its tolerance
-is wider than the spread:
+NUMBA_CPU_NAME=generic, once with NumPy's loops at SSE4.2 and once with Prescott,
+NUMBA_CPU_NAME=generic and OPENBLAS_NUM_THREADS=1 together. ``centerline``, ``shortest``,
+``mincurv`` and ``mintime`` gave the same times to 1e-4 s every time, and the same as at
+f423fac. ``gates`` did not: it descends a piecewise-smooth lap time (gear switches) and where it
+stops moves with the last bits of its arithmetic, so its golden is the middle of what was seen
+and its tolerance is wider than the spread:
 
-=================  ========  ========  ========  ========  ===========
-gates [s]          f423fac   SkylakeX  Haswell   Prescott  golden
-=================  ========  ========  ========  ========  ===========
-fsg                18.601    18.6011   18.6011   18.6011   18.601
-berlin_2018        83.676    84.0007   84.0213   83.9620   83.85 +-0.42
-modena_2019        83.674    83.6001   83.4071   83.4583   83.54 +-0.42
-Monza              83.428    83.3201   83.3052   83.3596   83.37 +-0.42
-=================  ========  ========  ========  ========  ===========
+=================  ========  ========  ========  ========  ========  ===========
+gates [s]          f423fac   SkylakeX  Haswell   Prescott  NumPy V2  golden
+=================  ========  ========  ========  ========  ========  ===========
+fsg                18.601    18.6011   18.6011   18.6011   18.5991   18.601
+berlin_2018        83.676    84.0007   84.0213   83.9620   84.0221   83.85 +-0.42
+modena_2019        83.674    83.6001   83.4071   83.4583   83.5126   83.54 +-0.42
+Monza              83.428    83.3201   83.3052   83.3596   83.3889   83.37 +-0.42
+=================  ========  ========  ========  ========  ========  ===========
+
+(NumPy V2: NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR", NumPy's own loops
+at SSE4.2, with the default SkylakeX kernel; NUMBA_CPU_NAME=generic gave the SkylakeX column.)
 """
 
 from __future__ import annotations
@@ -70,7 +73,7 @@ TOLERANCE = {"centerline": 1e-4, "shortest": 5e-4, "mincurv": 5e-4, "gates": 5e-
 #: 1.4 % for mincurv on modena_2019, the least; 10 % to 21 % elsewhere). [-]
 GAIN_OVER_CENTERLINE = 0.01
 #: ``mintime`` is the fastest, or within this share of the fastest: ``gates`` minimizes the
-#: simulated lap time itself, and on fsg it ends 0.029 s (0.16 %) behind mintime, so a machine
+#: simulated lap time itself, and on fsg it ends 0.027 s to 0.029 s behind mintime, so a machine
 #: on which gates stops a little further on is no failure of either. [-]
 MINTIME_SLACK = 1e-3
 
