@@ -56,24 +56,37 @@ def gradient_cost(track_name: str, car_name: str, gate_step: float) -> None:
         e[k] = 1e-5
         gg.lap_time(spline, pv, lam + e)
     forward_sweep = time.perf_counter() - started
-    value, grad, info = gg.lap_time_gradient(spline, pv, lam)
+    _, grad, info = gg.lap_time_gradient(spline, pv, lam)
     eye = np.eye(m)
-    fd = np.array([(gg.lap_time(spline, pv, lam + 1e-5 * e) - gg.lap_time(spline, pv, lam - 1e-5 * e))
-                   / 2e-5 for e in eye])
+    fd = np.array(
+        [
+            (gg.lap_time(spline, pv, lam + 1e-5 * e) - gg.lap_time(spline, pv, lam - 1e-5 * e))
+            / 2e-5
+            for e in eye
+        ]
+    )
     cosine = grad @ fd / (np.linalg.norm(grad) * np.linalg.norm(fd))
-    print(f"{track_name} / {car_name}, {m} design gates every {gate_step:g} m, "
-          f"{len(info.g_kappa)} samples (lap {base:.3f} s on the sampled spline):")
+    print(
+        f"{track_name} / {car_name}, {m} design gates every {gate_step:g} m, "
+        f"{len(info.g_kappa)} samples (lap {base:.3f} s on the sampled spline):"
+    )
     print(f"  simulate_lap on the track's line      {sim * 1e3:8.3f} ms")
     print(f"  objective (spline samples + kernel)   {obj * 1e3:8.3f} ms")
-    print(f"  gradient (adjoint, lap time included) {grad_t * 1e3:8.3f} ms = {grad_t / sim:.1f} "
-          f"simulate_lap = {grad_t / obj:.1f} objectives")
-    print(f"  forward-difference sweep ({m + 1} laps)  {forward_sweep * 1e3:8.1f} ms -> the adjoint is "
-          f"{forward_sweep / grad_t:.0f}x cheaper (central: {2 * forward_sweep / grad_t:.0f}x)")
+    print(
+        f"  gradient (adjoint, lap time included) {grad_t * 1e3:8.3f} ms = {grad_t / sim:.1f} "
+        f"simulate_lap = {grad_t / obj:.1f} objectives"
+    )
+    print(
+        f"  forward-difference sweep ({m + 1} laps)  {forward_sweep * 1e3:8.1f} ms -> the adjoint "
+        f"is {forward_sweep / grad_t:.0f}x cheaper (central: {2 * forward_sweep / grad_t:.0f}x)"
+    )
     print(f"  spline set-up (once per start)        {build * 1e3:8.1f} ms")
-    print(f"  vs central differences h=1e-5: cosine {cosine:.5f}, |g|/|fd| "
-          f"{np.linalg.norm(grad) / np.linalg.norm(fd):.4f}, worst component error "
-          f"{np.max(np.abs(grad - fd)) / np.max(np.abs(fd)):.2%} of the largest; replay error "
-          f"{info.replay_error:.1e} m/s")
+    print(
+        f"  vs central differences h=1e-5: cosine {cosine:.5f}, |g|/|fd| "
+        f"{np.linalg.norm(grad) / np.linalg.norm(fd):.4f}, worst component error "
+        f"{np.max(np.abs(grad - fd)) / np.max(np.abs(fd)):.2%} of the largest; replay error "
+        f"{info.replay_error:.1e} m/s"
+    )
 
 
 def _cpu_busy() -> float | None:
@@ -102,8 +115,10 @@ def _timed_solve(track, car, workers):
 
 
 def _key(res):
-    return [(m["start"], m["lap_time_s"], m["lam_fingerprint"], m["iterations"], m["status"])
-            for m in res.extra["local_minima"]]
+    return [
+        (m["start"], m["lap_time_s"], m["lam_fingerprint"], m["iterations"], m["status"])
+        for m in res.extra["local_minima"]
+    ]
 
 
 def solve(track_name: str, car_name: str, parallel=(None,), serial: bool = True) -> None:
@@ -118,33 +133,50 @@ def solve(track_name: str, car_name: str, parallel=(None,), serial: bool = True)
     runs = [(w, *_timed_solve(track, car, w)) for w in ((1,) if serial else ()) + tuple(parallel)]
     res = runs[-1][1]
     extra = res.extra
-    print(f"{track_name} / {car_name} ({track.length / 1000:.2f} km, {extra['design_gates']} design "
-          f"gates every {extra['gate_step_m']:g} m, {len(extra['local_minima'])} starts, "
-          f"{os.cpu_count()} CPUs): gates {res.lap_time:.3f} s [{res.status}], "
-          f"{extra['total_iterations']} iterations over all starts, {extra['lap_evaluations']} lap "
-          f"evaluations ({extra['gradient_evaluations']} with gradient)")
+    print(
+        f"{track_name} / {car_name} ({track.length / 1000:.2f} km, {extra['design_gates']} design "
+        f"gates every {extra['gate_step_m']:g} m, {len(extra['local_minima'])} starts, "
+        f"{os.cpu_count()} CPUs): gates {res.lap_time:.3f} s [{res.status}], "
+        f"{extra['total_iterations']} iterations over all starts, {extra['lap_evaluations']} lap "
+        f"evaluations ({extra['gradient_evaluations']} with gradient)"
+    )
     for w, r, wall, cpu, others in runs:
         load = "" if others is None else f", other processes {others:.1f} s CPU"
         ratio = "" if not serial or w == 1 else f" -> {runs[0][2] / wall:.2f}x faster than serial"
-        same = "" if not serial or w == 1 else (
-            ", same minima and lap times" if _key(r) == _key(runs[0][1])
-            and r.lap_time == runs[0][1].lap_time else ", DIFFERENT minima or lap times")
-        print(f"  workers={r.extra['workers']}: {wall:7.1f} s wall, {cpu:7.1f} s CPU{load}{ratio}"
-              f"{same}")
-    print(f"  centerline {base.lap_time:.3f} s, mincurv {mc.lap_time:.3f} s [{mc.status}] -> gates "
-          f"{res.lap_time - base.lap_time:+.3f} s vs centerline, {res.lap_time - mc.lap_time:+.3f} s "
-          f"vs mincurv; best start {extra['start']}; model {extra['model_lap_time_s']:.3f} s")
-    times = {w: {m["start"]: m["solve_time_s"] for m in r.extra["local_minima"]}
-             for w, r, *_ in runs}
+        same = (
+            ""
+            if not serial or w == 1
+            else (
+                ", same minima and lap times"
+                if _key(r) == _key(runs[0][1]) and r.lap_time == runs[0][1].lap_time
+                else ", DIFFERENT minima or lap times"
+            )
+        )
+        print(
+            f"  workers={r.extra['workers']}: {wall:7.1f} s wall, {cpu:7.1f} s CPU{load}{ratio}"
+            f"{same}"
+        )
+    print(
+        f"  centerline {base.lap_time:.3f} s, mincurv {mc.lap_time:.3f} s [{mc.status}] -> gates "
+        f"{res.lap_time - base.lap_time:+.3f} s vs centerline, {res.lap_time - mc.lap_time:+.3f} s "
+        f"vs mincurv; best start {extra['start']}; model {extra['model_lap_time_s']:.3f} s"
+    )
+    times = {
+        w: {m["start"]: m["solve_time_s"] for m in r.extra["local_minima"]} for w, r, *_ in runs
+    }
     labels = "  ".join(f"time w={r.extra['workers']}" for _, r, *_ in runs)
-    print(f"  start      start lap   minimum    model  iterations  {labels}  status      "
-          "distinct  max offset to best")
+    print(
+        f"  start      start lap   minimum    model  iterations  {labels}  status      "
+        "distinct  max offset to best"
+    )
     for m in extra["local_minima"]:
         same = "yes" if m["distinct"] else f"= {m['same_as']}"
         spent = "  ".join(f"{times[w].get(m['start'], float('nan')):8.1f} s" for w, *_ in runs)
-        print(f"  {m['start']:<9} {m['start_lap_time_s']:9.3f} {m['lap_time_s']:9.3f} "
-              f"{m['model_lap_time_s']:8.3f} {m['iterations']:11d}  {spent}  {m['status']:<11} "
-              f"{same:<9} {m['max_offset_to_best_m']:6.2f} m")
+        print(
+            f"  {m['start']:<9} {m['start_lap_time_s']:9.3f} {m['lap_time_s']:9.3f} "
+            f"{m['model_lap_time_s']:8.3f} {m['iterations']:11d}  {spent}  {m['status']:<11} "
+            f"{same:<9} {m['max_offset_to_best_m']:6.2f} m"
+        )
     if res.status != "converged":
         print(f"  ({res.status}: {res.message})")
 

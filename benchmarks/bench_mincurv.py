@@ -76,29 +76,42 @@ def bench_track(name: str, car_name: str) -> None:
     center = optimize_line(track, car, "centerline")
     per_iteration = res.extra["qp_time_s"] / max(res.iterations, 1)
     print(f"\n{name} @ 3 m: {n} gates, {track.length / 1000:.2f} km")
-    print(f"  mincurv  {t_mincurv * 1e3:7.1f} ms in all  = {t_mincurv / t_sim:6.0f} x simulate_lap "
-          f"({t_sim * 1e3:.2f} ms), {t_mincurv / t_dense:5.1f} x dense solve {n}x{n} "
-          f"({t_dense * 1e3:.1f} ms)   [target < 1000 ms: {'met' if t_mincurv < 1.0 else 'MISSED'}]")
-    print(f"           {res.iterations} re-linearizations ({res.status}), "
-          f"{res.extra['newton_iterations']} Clarabel iterations, QP set-up + solve "
-          f"{res.extra['qp_time_s'] * 1e3:.0f} ms ({per_iteration * 1e3:.0f} ms per QP) in the "
-          f"fastest run; curvature error {', '.join(f'{e:.1e}' for e in res.extra['curvature_error'])}"
-          " 1/m")
-    print(f"  shortest {t_shortest * 1e3:7.1f} ms in all  = {t_shortest / t_sim:6.0f} x simulate_lap, "
-          f"{t_shortest / t_dense:5.1f} x dense solve; {short.message}")
-    print(f"  lap times ({car_name}): centerline {center.lap_time:.3f} s, shortest "
-          f"{short.lap_time:.3f} s, mincurv {res.lap_time:.3f} s "
-          f"(per re-linearization: {', '.join(f'{t:.3f}' for t in res.history)})")
-    print(f"  line lengths: centerline {center.path.length:.1f} m, shortest {short.path.length:.1f} m,"
-          f" mincurv {res.path.length:.1f} m; RMS curvature of mincurv "
-          f"{res.extra['curvature_rms_1pm'] * 1e3:.2f} 1/km")
+    print(
+        f"  mincurv  {t_mincurv * 1e3:7.1f} ms in all  = {t_mincurv / t_sim:6.0f} x simulate_lap "
+        f"({t_sim * 1e3:.2f} ms), {t_mincurv / t_dense:5.1f} x dense solve {n}x{n} "
+        f"({t_dense * 1e3:.1f} ms)   [target < 1000 ms: {'met' if t_mincurv < 1.0 else 'MISSED'}]"
+    )
+    print(
+        f"           {res.iterations} re-linearizations ({res.status}), "
+        f"{res.extra['newton_iterations']} Clarabel iterations, QP set-up + solve "
+        f"{res.extra['qp_time_s'] * 1e3:.0f} ms ({per_iteration * 1e3:.0f} ms per QP) in the "
+        "fastest run; curvature error "
+        f"{', '.join(f'{e:.1e}' for e in res.extra['curvature_error'])} 1/m"
+    )
+    print(
+        f"  shortest {t_shortest * 1e3:7.1f} ms in all  = {t_shortest / t_sim:6.0f} x "
+        f"simulate_lap, {t_shortest / t_dense:5.1f} x dense solve; {short.message}"
+    )
+    print(
+        f"  lap times ({car_name}): centerline {center.lap_time:.3f} s, shortest "
+        f"{short.lap_time:.3f} s, mincurv {res.lap_time:.3f} s "
+        f"(per re-linearization: {', '.join(f'{t:.3f}' for t in res.history)})"
+    )
+    print(
+        f"  line lengths: centerline {center.path.length:.1f} m, shortest "
+        f"{short.path.length:.1f} m, mincurv {res.path.length:.1f} m; RMS curvature of mincurv "
+        f"{res.extra['curvature_rms_1pm'] * 1e3:.2f} 1/km"
+    )
 
 
 def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs; best of {REPEATS}")
     import_cost()
-    for name, car_name in (("Silverstone", "formula"), ("berlin_2018", "formula"),
-                           ("modena_2019", "tum-research-car")):
+    for name, car_name in (
+        ("Silverstone", "formula"),
+        ("berlin_2018", "formula"),
+        ("modena_2019", "tum-research-car"),
+    ):
         bench_track(name, car_name)
 
 

@@ -122,10 +122,13 @@ def main() -> None:
     # an open course that crosses itself, from 1 m/s in the optimal control and from rest in
     # the lap simulation (no shifts or throttle lag, so the two differ by that launch)
     skidpad = load_track("skidpad")
-    fsae = load_vehicle("fsae", ["transmission.shift_time=0 s", "engine.throttle_time_constant=0 s"])
+    fsae = load_vehicle("fsae", ["transmission.shift_time=0 s",
+                                 "engine.throttle_time_constant=0 s"])
     base = baseline(skidpad, fsae)
-    print(f"\n== open course: skidpad ({skidpad.length:.0f} m, figure eight), fsae without shift "
-          f"time ==\nbaseline: simulate_lap of the reference line: {base * 1e3:.2f} ms")
+    print(
+        f"\n== open course: skidpad ({skidpad.length:.0f} m, figure eight), fsae without shift "
+        f"time ==\nbaseline: simulate_lap of the reference line: {base * 1e3:.2f} ms"
+    )
     run(skidpad, fsae, base, "point mass, skidpad")
 
 

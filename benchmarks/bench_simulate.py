@@ -39,17 +39,22 @@ def plain_python_profile(curvature, seg, mu=1.2, g=9.80665, a_max=9.0, v_cap=80.
 def first_call_cost() -> None:
     code = (
         "import time; t0 = time.perf_counter(); import lapsim; t1 = time.perf_counter();"
-        "tr = lapsim.load_track('Monza', step=1.0); car = lapsim.load_vehicle('subaru-wrx-sti-2010');"
+        "tr = lapsim.load_track('Monza', step=1.0);"
+        "car = lapsim.load_vehicle('subaru-wrx-sti-2010');"
         "t2 = time.perf_counter(); lap = lapsim.simulate_lap(tr, car); t3 = time.perf_counter();"
         "print(f'{t1-t0:.3f} {t2-t1:.3f} {t3-t2:.3f}')"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     imp, load, first = (float(v) for v in out.stdout.split())
-    print(f"first call in a fresh process: import lapsim {imp * 1e3:.0f} ms, load Monza@1m + car "
-          f"{load * 1e3:.0f} ms, first simulate_lap {first * 1e3:.0f} ms "
-          "(numba cache warm; the very first run after install also compiles)")
+    print(
+        f"first call in a fresh process: import lapsim {imp * 1e3:.0f} ms, load Monza@1m + car "
+        f"{load * 1e3:.0f} ms, first simulate_lap {first * 1e3:.0f} ms "
+        "(numba cache warm; the very first run after install also compiles)"
+    )
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "lapsim.cli", "--version"], capture_output=True, check=True)
+    subprocess.run(
+        [sys.executable, "-m", "lapsim", "--version"], capture_output=True, check=True
+    )
     print(f"`lapsim --version` process: {(time.perf_counter() - t0) * 1e3:.0f} ms")
 
 
@@ -67,21 +72,47 @@ def main() -> None:
         path = track.centerline
         lapsim.simulate_lap(track, car)  # warm-up
         reps = 50 if step == 1.0 else 200
-        best = min(timeit.repeat(lambda: lapsim.simulate_lap(track, car), number=reps, repeat=5)) / reps
+        best = (
+            min(
+                timeit.repeat(
+                    lambda track=track: lapsim.simulate_lap(track, car), number=reps, repeat=5
+                )
+            )
+            / reps
+        )
         pv = packed(car)
         seg = np.ascontiguousarray(path.segment_length)
-        args = (pv.params, path.curvature, seg, True, pv.ratios, pv.curve_speed,
-                pv.curve_torque, pv.grip_speed, pv.grip_value)
-        kbest = min(timeit.repeat(lambda: kernel.simulate(*args), number=reps, repeat=5)) / reps
+        args = (
+            pv.params,
+            path.curvature,
+            seg,
+            True,
+            pv.ratios,
+            pv.curve_speed,
+            pv.curve_torque,
+            pv.grip_speed,
+            pv.grip_value,
+        )
+        kbest = (
+            min(timeit.repeat(lambda args=args: kernel.simulate(*args), number=reps, repeat=5))
+            / reps
+        )
         curv, segl = path.curvature.tolist(), seg.tolist()
-        base = min(timeit.repeat(lambda: plain_python_profile(curv, segl), number=3, repeat=3)) / 3
+        base = (
+            min(
+                timeit.repeat(lambda c=curv, s=segl: plain_python_profile(c, s), number=3, repeat=3)
+            )
+            / 3
+        )
         n = len(path.x)
         lap = lapsim.simulate_lap(track, car)
-        print(f"Monza @ {step:g} m ({n} points, lap {lap.lap_time:.3f} s, {lap.passes} forward "
-              f"pass(es)): simulate_lap {best * 1e3:.3f} ms ({best / n * 1e9:.0f} ns/point), "
-              f"kernel alone {kbest * 1e3:.3f} ms; plain-Python point-mass baseline "
-              f"{base * 1e3:.1f} ms ({base / n * 1e6:.2f} us/point) -> {base / best:.0f}x faster "
-              "with the full powertrain model")
+        print(
+            f"Monza @ {step:g} m ({n} points, lap {lap.lap_time:.3f} s, {lap.passes} forward "
+            f"pass(es)): simulate_lap {best * 1e3:.3f} ms ({best / n * 1e9:.0f} ns/point), "
+            f"kernel alone {kbest * 1e3:.3f} ms; plain-Python point-mass baseline "
+            f"{base * 1e3:.1f} ms ({base / n * 1e6:.2f} us/point) -> {base / best:.0f}x faster "
+            "with the full powertrain model"
+        )
 
 
 if __name__ == "__main__":

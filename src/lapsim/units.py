@@ -40,13 +40,13 @@ from typing import Any
 from lapsim.errors import ConfigError
 
 __all__ = [
-    "to_si",
-    "from_si",
-    "format_quantity",
-    "format_exact",
-    "exact_number",
     "describe_dimension",
+    "exact_number",
+    "format_exact",
+    "format_quantity",
+    "from_si",
     "is_bare_number",
+    "to_si",
     "unit_factor",
 ]
 
@@ -167,7 +167,7 @@ def describe_dimension(unit: str) -> str:
 
 @lru_cache(maxsize=1)
 def _registry() -> Any:
-    import pint  # noqa: PLC0415  (about 0.7 s with the registry: only on first need)
+    import pint
 
     reg = pint.UnitRegistry()
     reg.define("PS = 75 * kilogram_force * meter / second")
@@ -297,10 +297,10 @@ def to_si(value: object, unit: str, *, where: str, bare_unit: str | None = None)
     227438.5
     >>> round(to_si("290 lb-ft", "N*m", where="engine"), 2)
     393.19
-    >>> to_si("7000 kg", "rad/s", where="car.toml: engine.rev_limit")
+    >>> to_si("7000 kg", "rad/s", where="car.toml: engine.rev_limit")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    lapsim.errors.ConfigError: car.toml: engine.rev_limit: expected a speed of rotation such as '7000 rpm', got '7000 kg'
+    lapsim.errors.ConfigError: car.toml: engine.rev_limit: expected a speed ... '7000 kg'
     """
     target = _canonical_target(unit)
     prefix = f"{where}: " if where else ""

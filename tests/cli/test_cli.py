@@ -117,12 +117,23 @@ def test_cars_show_prints_a_file_that_loads_back(tmp_path, monkeypatch, capsys):
     [
         (("simulate", "--track", "Nowhere", "--car", "fsae", "--out", "x"), "Nowhere"),
         (("simulate", "--track", "fsg", "--car", "nocar", "--out", "x"), "nocar"),
-        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--set", "mass=-3kg"), "mass"),
-        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--set", "wings=2"), "wings"),
+        (
+            ("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--set", "mass=-3kg"),
+            "mass",
+        ),
+        (
+            ("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--set", "wings=2"),
+            "wings",
+        ),
         (("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--set", "mass"), "--set"),
-        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--step-m", "-1"), "--step-m"),
-        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--line", "nofile.csv"),
-         "nofile.csv"),
+        (
+            ("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--step-m", "-1"),
+            "--step-m",
+        ),
+        (
+            ("simulate", "--track", "fsg", "--car", "fsae", "--out", "x", "--line", "nofile.csv"),
+            "nofile.csv",
+        ),
         (("cars", "--show", "nocar"), "nocar"),
     ],
 )

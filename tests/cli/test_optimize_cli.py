@@ -12,7 +12,7 @@ from tests.cli.test_cli import run_inprocess
 
 def test_optimize_writes_line_lap_summary_and_plots(tmp_path, monkeypatch, capsys):
     out = tmp_path / "opt"
-    code, stdout, err = run_inprocess(
+    code, _, err = run_inprocess(
         monkeypatch, capsys, "optimize", "--track", "fsg", "--car", "fsae", "--method",
         "centerline", "--out", str(out),
     )
@@ -59,7 +59,7 @@ def test_optimize_bad_input(extra, needle, tmp_path, monkeypatch, capsys):
 
 def test_optimize_all_methods_writes_a_comparison(tmp_path, monkeypatch, capsys):
     out = tmp_path / "all"
-    code, stdout, err = run_inprocess(
+    code, _, err = run_inprocess(
         monkeypatch, capsys, "optimize", "--track", "fsg", "--car", "fsae", "--method", "all",
         "--out", str(out), "--no-plots",
     )
@@ -99,7 +99,7 @@ def test_ctrl_c_saves_the_best_line_stops_the_remaining_methods_and_exits_130(
 
     monkeypatch.setattr(api, "optimize_line", interrupted_in_mincurv)
     out = tmp_path / "all"
-    code, stdout, err = run_inprocess(
+    code, _, err = run_inprocess(
         monkeypatch, capsys, "optimize", "--track", "fsg", "--car", "fsae", "--method", "all",
         "--out", str(out), "--no-plots",
     )

@@ -32,7 +32,7 @@ def test_every_track_with_every_car(track, car):
     assert np.all(lap.speed <= lap.speed_bound * (1 + 1e-12))
     assert np.all(np.isfinite(lap.speed)) and np.all(lap.speed >= 0)
     assert np.all(lap.rpm <= vehicle.engine.rev_limit * 60 / (2 * np.pi) * (1 + 1e-9))
-    assert np.all((0 <= lap.throttle) & (lap.throttle <= 1) & (0 <= lap.brake) & (lap.brake <= 1))
+    assert np.all((lap.throttle >= 0) & (lap.throttle <= 1) & (lap.brake >= 0) & (lap.brake <= 1))
     mean_speed = lap.length / lap.lap_time
     assert 5.0 < mean_speed < 110.0  # the formula car averages 93 m/s at Indianapolis
     assert np.abs(lap.accel_lat).max() < 6.5 * 9.81

@@ -101,10 +101,12 @@ def simulate(
     track: Annotated[str, typer.Option("--track", "-t", metavar="NAME|FILE", help=TRACK_HELP)],
     car: Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help=CAR_HELP)],
     out: Annotated[str, typer.Option(
-        "--out", "-o", metavar="FOLDER", help="Folder for lap.csv, summary.json and the plots (one whole run).")],
+        "--out", "-o", metavar="FOLDER",
+        help="Folder for lap.csv, summary.json and the plots (one whole run).")],
     line: Annotated[str | None, typer.Option(
-        "--line", metavar="FILE", help="Line to drive: a line.csv of 'lapsim optimize' (lambda per gate) or "
-        "any CSV with x_m,y_m columns. Default: the track's reference line.")] = None,
+        "--line", metavar="FILE",
+        help="Line to drive: a line.csv of 'lapsim optimize' (lambda per gate) or any CSV with "
+        "x_m,y_m columns. Default: the track's reference line.")] = None,
     step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
     set_: Annotated[list[str] | None, typer.Option(
         "--set", metavar="KEY=VALUE", help=SET_HELP)] = None,
@@ -129,8 +131,7 @@ def simulate(
         vehicle = load_vehicle(car, overrides=sets)
         trk = load_track(track, step=step)
         line_arg = outputs.line_for(line_data, line, trk)
-        lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors,
-                          line_label=line)
+        lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line)
         if interrupt.requested():
             raise _stopped_before("the lap was simulated", out)
         summary = outputs.write_simulation(folder.path, lap, trk, line, plots)
@@ -162,11 +163,12 @@ def optimize(
     track: Annotated[str, typer.Option("--track", "-t", metavar="NAME|FILE", help=TRACK_HELP)],
     car: Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help=CAR_HELP)],
     out: Annotated[str, typer.Option(
-        "--out", "-o", metavar="FOLDER", help="Folder for line.csv, lap.csv, summary.json and the plots "
-        "(with --method all: one subfolder per method and comparison.csv).")],
+        "--out", "-o", metavar="FOLDER",
+        help="Folder for line.csv, lap.csv, summary.json and the plots (with --method all: one "
+        "subfolder per method and comparison.csv).")],
     method: Annotated[str, typer.Option(
-        "--method", "-m", metavar="METHOD", help="centerline, shortest, mincurv, gates, mintime, or all to "
-        "compare them.")] = "mincurv",
+        "--method", "-m", metavar="METHOD",
+        help="centerline, shortest, mincurv, gates, mintime, or all to compare them.")] = "mincurv",
     step_m: Annotated[str | None, typer.Option(
         "--step-m", metavar="M", help="Gate spacing [m]; default 2 m on circuits, 0.5 m on "
         "Formula Student courses.")] = None,
@@ -273,9 +275,11 @@ def tracks() -> None:
 @app.command()
 def cars(
     show: Annotated[str | None, typer.Option(
-        "--show", metavar="NAME|FILE", help="Print a car's full resolved file: a bundled name or a TOML file.")] = None,
+        "--show", metavar="NAME|FILE",
+        help="Print a car's full resolved file: a bundled name or a TOML file.")] = None,
     set_: Annotated[list[str] | None, typer.Option(
-        "--set", metavar="KEY=VALUE", help="With --show: override a field (KEY=VALUE with units) before showing it; "
+        "--set", metavar="KEY=VALUE",
+        help="With --show: override a field (KEY=VALUE with units) before showing it; "
         "repeatable.")] = None,
 ) -> None:
     """List the bundled cars, or print one car with every key and unit (--show)."""

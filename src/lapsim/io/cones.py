@@ -49,7 +49,7 @@ MAX_STACKED = 8
 
 
 def _kdtree(points):
-    from scipy.spatial import cKDTree  # noqa: PLC0415  (slow to import: only when needed)
+    from scipy.spatial import cKDTree
 
     return cKDTree(points)
 
@@ -57,7 +57,7 @@ def _kdtree(points):
 def _yaml_data(text: str, name: str):
     """Parse a cone-map YAML safely: no anchors or aliases (an alias bomb is refused before it
     expands), at most MAX_YAML_DEPTH levels of nesting and MAX_YAML_NODES nodes."""
-    import yaml  # noqa: PLC0415  (imported on first need)
+    import yaml
 
     loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     depth = nodes = 0
@@ -81,7 +81,7 @@ def _yaml_data(text: str, name: str):
                 if nodes > MAX_YAML_NODES:
                     raise TrackError(f"{name}: more than {MAX_YAML_NODES} YAML values; a cone map "
                                      f"has at most {MAX_CONES} cones")
-        return yaml.load(text, Loader=loader)  # noqa: S506  (a safe loader, checked above)
+        return yaml.load(text, Loader=loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
@@ -175,7 +175,7 @@ def _read_tagged_csv(path, tag_col: str, x_col: str, y_col: str, aliases: dict) 
 
 
 def _tagged_rows(reader, fields, name, tag_col, x_col, y_col, aliases) -> ConeMap:
-    from lapsim.io.text import number_hint, parse_number  # noqa: PLC0415
+    from lapsim.io.text import number_hint, parse_number
 
     groups: dict[str, list] = {k: [] for k in ("blue", "yellow", "orange", "big_orange")}
     index = {f: i for i, f in reversed(list(enumerate(fields)))}  # the first of a repeated name
@@ -239,7 +239,8 @@ def read_cone_map(path: str | os.PathLike) -> ConeMap:
         return read_epfl_cones_csv(path)
     if first.startswith("tag"):
         return read_eufs_csv(path)
-    raise TrackError(f"{name}: not a cone map (expected YAML, or a CSV starting with tag or cone_type)")
+    raise TrackError(
+        f"{name}: not a cone map (expected YAML, or a CSV starting with tag or cone_type)")
 
 
 def _unique(points: np.ndarray, tol: float = DUPLICATE_TOLERANCE, label: str = "",
@@ -309,7 +310,7 @@ def order_chain(points: np.ndarray, start: np.ndarray, forward: np.ndarray, labe
         while True:
             dist, idx = tree.query(points[i], k=min(k, 10), distance_upper_bound=max_jump)
             best, score = -1, np.inf
-            for d, j in zip(np.atleast_1d(dist), np.atleast_1d(idx)):
+            for d, j in zip(np.atleast_1d(dist), np.atleast_1d(idx), strict=True):
                 if j >= k or visited[j] or d <= 0:
                     continue
                 cos = float(np.dot(points[j] - points[i], direction)) / d
@@ -343,9 +344,11 @@ def _segments_cross(a: np.ndarray, b: np.ndarray) -> bool:
     a0, a1, b0, b1 = a[:-1, None], a[1:, None], b[None, :-1], b[None, 1:]
 
     def orient(p, q, r):
-        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+        return ((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+                - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
 
-    hit = (orient(a0, a1, b0) * orient(a0, a1, b1) < 0) & (orient(b0, b1, a0) * orient(b0, b1, a1) < 0)
+    hit = ((orient(a0, a1, b0) * orient(a0, a1, b1) < 0)
+           & (orient(b0, b1, a0) * orient(b0, b1, a1) < 0))
     return bool(hit.any())
 
 
@@ -357,7 +360,7 @@ def _lines(cones: ConeMap) -> list[np.ndarray]:
     big = cones.big_orange
     if len(big) == 0:
         return []
-    from scipy.sparse.csgraph import connected_components  # noqa: PLC0415
+    from scipy.sparse.csgraph import connected_components
 
     tree = _kdtree(big)
     graph = tree.sparse_distance_matrix(tree, _GROUP_LINK, output_type="coo_matrix")
@@ -437,7 +440,8 @@ def track_from_cones(
         if len(extra):
             side = _side_of(extra, left, right)
             left, _ = order_chain(np.vstack([left, extra[side > 0]]), start, forward, label, "left")
-            right, _ = order_chain(np.vstack([right, extra[side < 0]]), start, forward, label, "right")
+            right, _ = order_chain(np.vstack([right, extra[side < 0]]), start, forward, label,
+                                   "right")
         finish = lines[1] if len(lines) > 1 else None
     if _segments_cross(np.vstack([left, left[:1]]) if closed else left,
                        np.vstack([right, right[:1]]) if closed else right):

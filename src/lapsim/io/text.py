@@ -147,6 +147,13 @@ def check_row_count(text: str, name: str, max_rows: int = MAX_ROWS,
 
 
 __all__ = [
-    "MAX_TABLE_BYTES", "MAX_YAML_BYTES", "MAX_TOML_BYTES", "MAX_ROWS", "parse_number",
-    "number_hint", "read_text_file", "decode_text", "check_row_count",
+    "MAX_ROWS",
+    "MAX_TABLE_BYTES",
+    "MAX_TOML_BYTES",
+    "MAX_YAML_BYTES",
+    "check_row_count",
+    "decode_text",
+    "number_hint",
+    "parse_number",
+    "read_text_file",
 ]

@@ -210,13 +210,14 @@ def read_table(name: str, text: str, columns: tuple[str, ...],
                 f"{count}; every row needs the same columns ({', '.join(columns)})"
             )
         row = []
-        for col, idx in zip(columns, order):
+        for col, idx in zip(columns, order, strict=True):
             token = tokens[idx]
             if token == "":
                 raise TrackError(f"{name} row {lineno}: {col} is missing")
             value = parse_number(token)
             if value is None and token.lower().lstrip("+-") in ("nan", "inf", "infinity"):
-                raise TrackError(f"{name} row {lineno}: {col} must be a finite number, got {token!r}")
+                raise TrackError(
+                    f"{name} row {lineno}: {col} must be a finite number, got {token!r}")
             if value is None:
                 raise TrackError(
                     f"{name} row {lineno}: {col} must be a number, got {_short(token)}"
@@ -255,7 +256,8 @@ def decide_closed(points: np.ndarray, closed: bool | None) -> tuple[np.ndarray, 
     return points, bool(closed)
 
 
-def _check_rows(name: str, points: np.ndarray, rows: np.ndarray, closed: bool, what: str = "") -> None:
+def _check_rows(name: str, points: np.ndarray, rows: np.ndarray, closed: bool,
+                what: str = "") -> None:
     if len(points) < MIN_CENTERLINE_ROWS:
         raise TrackError(f"{name}: need at least {MIN_CENTERLINE_ROWS} points, got {len(points)}")
     seg = geometry.segment_lengths(points, closed)
@@ -443,7 +445,7 @@ def track_from_boundaries(
 
 def _boundaries_track(left, right, *, closed, step, name, source, kind, label, midpoints, start,
                       finish, smoothing) -> Track:
-    from scipy.spatial import cKDTree  # noqa: PLC0415  (slow to import: only when building)
+    from scipy.spatial import cKDTree
 
     left_line = _dense(left, closed, 0.1)
     right_line = _dense(right, closed, 0.1)
@@ -521,7 +523,7 @@ def _project(spline, total: float, point: np.ndarray) -> float:
 def _smooth(points: np.ndarray, sigma: float, closed: bool) -> np.ndarray:
     """Gaussian filter along the line (``sigma`` in samples); open lines are extended by
     point reflection at both ends, so the ends stay put and straight lines stay straight."""
-    from scipy.ndimage import gaussian_filter1d  # noqa: PLC0415
+    from scipy.ndimage import gaussian_filter1d
 
     if closed:
         return gaussian_filter1d(points, sigma, axis=0, mode="wrap")
@@ -533,12 +535,12 @@ def _smooth(points: np.ndarray, sigma: float, closed: bool) -> np.ndarray:
 
 
 __all__ = [
-    "read_centerline_csv",
-    "read_boundary_points_csv",
-    "track_from_centerline",
-    "track_from_boundaries",
-    "read_table",
-    "decide_closed",
-    "check_step",
     "check_extent",
+    "check_step",
+    "decide_closed",
+    "read_boundary_points_csv",
+    "read_centerline_csv",
+    "read_table",
+    "track_from_boundaries",
+    "track_from_centerline",
 ]

@@ -36,7 +36,7 @@ from lapsim.io.vehicle_dump import dump_vehicle_toml
 from lapsim.units import describe_dimension
 from lapsim.vehicle.config import Vehicle
 
-__all__ = ["VehicleInfo", "load_vehicle", "list_vehicles", "dump_vehicle_toml", "preset_names"]
+__all__ = ["VehicleInfo", "dump_vehicle_toml", "list_vehicles", "load_vehicle", "preset_names"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -193,7 +193,8 @@ def _pick(models: list[type[BaseModel]], tag: Any) -> list[type[BaseModel]]:
     """Narrow a discriminated union to the member whose ``kind`` is ``tag``."""
     if len(models) < 2:
         return models
-    chosen = [m for m in models if "kind" in m.model_fields and m.model_fields["kind"].default == tag]
+    chosen = [m for m in models
+              if "kind" in m.model_fields and m.model_fields["kind"].default == tag]
     return chosen or models
 
 
@@ -246,7 +247,8 @@ def _describe_error(error: Mapping[str, Any]) -> tuple[str, str]:
         parent = key.rpartition(".")[0]
         _, parent_models, _ = _walk(loc[:-1])
         where = f"[{parent}]" if parent else "the top level"
-        return key, f"is not a known key; valid keys in {where}: {', '.join(_valid_keys(parent_models))}"
+        valid = ", ".join(_valid_keys(parent_models))
+        return key, f"is not a known key; valid keys in {where}: {valid}"
     elif kind == "missing":
         if models:
             message = f"is missing: add a [{key}] table"

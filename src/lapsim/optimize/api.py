@@ -10,8 +10,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lapsim import interrupt
-from lapsim.optimize.methods import METHODS, check_options
 from lapsim.optimize.common import make_result, offset_to_lambda
+from lapsim.optimize.methods import METHODS, check_options
 from lapsim.optimize.result import LineResult
 
 if TYPE_CHECKING:

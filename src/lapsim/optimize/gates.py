@@ -183,10 +183,11 @@ def _number(track, name, value, *, zero_ok: bool = False) -> float:
     try:
         out = float(value)
     except (TypeError, ValueError):
-        raise LapsimError(f"{track.name}: gates option {name} must be a number, got {value!r}") from None
+        raise LapsimError(
+            f"{track.name}: gates option {name} must be a number, got {value!r}") from None
     if isinstance(value, bool) or not (math.isfinite(out) and (out >= 0 if zero_ok else out > 0)):
-        raise LapsimError(f"{track.name}: gates option {name} must be {'>=' if zero_ok else '>'} 0, "
-                          f"got {value!r}")
+        raise LapsimError(f"{track.name}: gates option {name} must be "
+                          f"{'>=' if zero_ok else '>'} 0, got {value!r}")
     return out
 
 
@@ -199,10 +200,11 @@ def _check_options(track, gate_step, starts, max_iter, tol, step_tol, max_time, 
     starts = tuple(starts)
     bad = [s for s in starts if s not in STARTS]
     if bad or not starts:
-        raise LapsimError(f"{track.name}: gates option starts must name some of {', '.join(STARTS)}, "
-                          f"got {starts!r}")
+        raise LapsimError(f"{track.name}: gates option starts must name some of "
+                          f"{', '.join(STARTS)}, got {starts!r}")
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-        raise LapsimError(f"{track.name}: gates option max_iter must be an integer >= 0, got {max_iter!r}")
+        raise LapsimError(
+            f"{track.name}: gates option max_iter must be an integer >= 0, got {max_iter!r}")
     if direction not in ("lbfgs", "gradient"):
         raise LapsimError(f"{track.name}: gates option direction must be 'lbfgs' or 'gradient', "
                           f"got {direction!r}")
@@ -434,7 +436,7 @@ def _lbfgs(g, pairs, free, precondition):
     else:
         gamma = 1.0
     r = gamma * precondition(q, free)
-    for (s, y, rho), a in zip(pairs, reversed(alphas)):
+    for (s, y, rho), a in zip(pairs, reversed(alphas), strict=True):
         b = rho * np.dot(y, r)
         r = r + s * (a - b)
     return -np.where(free, r, 0.0)
@@ -556,7 +558,7 @@ def _blocking_switch(problem: _Problem, lam, trial, promised) -> str:
         return text + ", with no gear or shift switching (the lap time is not smooth there)"
     firsts = changed[np.concatenate([[True], np.diff(changed) > 1])]
     ends = np.append(firsts[1:], len(dt0))
-    jumps = np.array([np.sum(dt1[a:b] - dt0[a:b]) for a, b in zip(firsts, ends)])
+    jumps = np.array([np.sum(dt1[a:b] - dt0[a:b]) for a, b in zip(firsts, ends, strict=True)])
     jumps[-1] += np.sum(dt1[:firsts[0]] - dt0[:firsts[0]])
     k = int(np.argmax(np.abs(jumps)))
     where = f"at s = {distance[firsts[k]]:.0f} m of the line ({jumps[k]:+.2g} s up to the next)"

@@ -79,7 +79,12 @@ from scipy import sparse
 
 from lapsim.simulate import kernel
 from lapsim.simulate.kernel import (
-    P_LAUNCH, P_MASS, P_SPEED_CAP, brake_capacity, grip_factor, lateral_capacity,
+    P_LAUNCH,
+    P_MASS,
+    P_SPEED_CAP,
+    brake_capacity,
+    grip_factor,
+    lateral_capacity,
     resistance,
 )
 from lapsim.vehicle.powertrain import engine_torque

@@ -97,7 +97,7 @@ if TYPE_CHECKING:
     from lapsim.track.track import Track
     from lapsim.vehicle.config import Vehicle
 
-__all__ = ["shortest", "mincurv", "curvature_model"]
+__all__ = ["curvature_model", "mincurv", "shortest"]
 
 Progress = Callable[[dict[str, Any]], None]
 

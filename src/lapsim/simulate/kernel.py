@@ -265,7 +265,8 @@ def speed_bound_at(p, curvature, grip_speed, grip_value):
     hi = cap * cap
     if _cornering_margin(p, hi, ka, grip_speed, grip_value) >= 0.0:
         return cap
-    u = _solve_bound(p, ka, hi, _linear_guess(p, ka, grip_speed, grip_value), grip_speed, grip_value)
+    guess = _linear_guess(p, ka, grip_speed, grip_value)
+    u = _solve_bound(p, ka, hi, guess, grip_speed, grip_value)
     return math.sqrt(u)
 
 

@@ -24,7 +24,7 @@ MAX_SECTORS = 1000
 
 def packed(vehicle: Vehicle) -> PackedVehicle:
     """The kernel arrays of a vehicle, cached per (immutable) vehicle object."""
-    from lapsim.simulate.params import pack_vehicle  # noqa: PLC0415  (numba: on first need)
+    from lapsim.simulate.params import pack_vehicle
 
     hit = _PACK_CACHE.get(id(vehicle))
     if hit is not None and hit[0] is vehicle:
@@ -63,8 +63,8 @@ def _resolve_path(where: Track | Path, line: Any,
 
 def _xy_line(track: Track, points: np.ndarray, line_label: str | None = None) -> Path:
     """The line through x/y ``points``, refused unless it stays on ``track`` and runs it."""
-    from lapsim.track.on_track import check_line  # noqa: PLC0415
-    from lapsim.track.path import Path  # noqa: PLC0415
+    from lapsim.track.on_track import check_line
+    from lapsim.track.path import Path
 
     label = f"{line_label} (on {track.name})" if line_label else f"{track.name}: line"
     if len(points) < 4:
@@ -134,11 +134,11 @@ def simulate_lap(
     SimulationError
         Bad ``sectors``, or a car that cannot move.
     """
-    from lapsim.track.track import Track  # noqa: PLC0415
+    from lapsim.track.track import Track
 
     _check_sectors(sectors)  # the type and the cap, before any work
     if isinstance(where, Track):
-        from lapsim.optimize.common import lateral_limits  # noqa: PLC0415
+        from lapsim.optimize.common import lateral_limits
 
         lateral_limits(where, vehicle, margin=0.0)  # the car must fit between the boundaries
     path, where_name = _resolve_path(where, line, line_label)
@@ -146,7 +146,7 @@ def simulate_lap(
     if path.x.shape[0] < 3:
         raise SimulationError(f"a path needs at least 3 points, got {path.x.shape[0]}")
     sectors = _check_sectors(sectors, int(path.x.shape[0]))
-    from lapsim.simulate import kernel  # noqa: PLC0415  (numba: imported once the input is good)
+    from lapsim.simulate import kernel
 
     pv = packed(vehicle)
     curvature = np.ascontiguousarray(path.curvature, dtype=float)
@@ -161,8 +161,8 @@ def simulate_lap(
     if status == kernel.STATUS_STALLED:
         i = int(np.argmax(dt == 0.0))
         raise SimulationError(
-            f"the car cannot move at s = {path.distance[i]:.1f} m of {name or 'the path'}: no drive "
-            "force at standstill (check the torque curve, launch speed and first gear)"
+            f"the car cannot move at s = {path.distance[i]:.1f} m of {name or 'the path'}: no "
+            "drive force at standstill (check the torque curve, launch speed and first gear)"
         )
     if status == kernel.STATUS_NOT_PERIODIC:
         warnings.warn(
@@ -177,8 +177,8 @@ def simulate_lap(
 
 def _build_result(path, vehicle, name, sectors, bound, speed, gear, engine, throttle, brake,
                   limit, shift_dir, shift_elapsed, torque, dt, passes, seg) -> LapResult:
-    from lapsim.simulate import kernel  # noqa: PLC0415
-    from lapsim.simulate.result import LapResult  # noqa: PLC0415
+    from lapsim.simulate import kernel
+    from lapsim.simulate.result import LapResult
 
     n = speed.shape[0]
     time, accel_long = kernel.time_and_accel(speed, dt, seg, bool(path.closed))

@@ -21,7 +21,8 @@ from lapsim.io.track_files import read_boundary_points_csv, read_centerline_csv,
 from lapsim.track.track import Track
 
 _RACETRACK = "TUMFTM/racetrack-database @ e59595d (2021-09-18), tracks/{}.csv; LGPL-3.0"
-_GRTO = "TUMFTM/global_racetrajectory_optimization @ a9995e2 (2021-04-01), inputs/tracks/{}.csv; LGPL-3.0"
+_GRTO = ("TUMFTM/global_racetrajectory_optimization @ a9995e2 (2021-04-01), "
+         "inputs/tracks/{}.csv; LGPL-3.0")
 _AMZ = "AMZ-Racing/fssim @ cf652d8 (2019-07-07), tracks_yaml/{}.yaml; MIT, (c) 2019 AMZ"
 _EPFL = ("EPFL-RT-Driverless/track_database @ 1ab71dc (2025-08-09), data/{}; MIT, (c) 2022 "
          "Tudor Oancea, EPFL Racing Team Driverless")
@@ -56,7 +57,8 @@ def _entries() -> list[_Entry]:
     ]
     entries.append(_Entry("oval", "oval/oval.csv", "boundary", "circuit", True,
                           "lapsim synthetic test oval (6 boundary-point pairs); MIT"))
-    amz, epfl, eufs = "fsae-cones/amz-fssim", "fsae-cones/epfl-track-database", "fsae-cones/eufs-sim"
+    amz, epfl = "fsae-cones/amz-fssim", "fsae-cones/epfl-track-database"
+    eufs = "fsae-cones/eufs-sim"
     entries += [
         _Entry("fsg", f"{amz}/FSG.yaml", "cones", "fs", True, _AMZ.format("FSG")),
         _Entry("fsi", f"{amz}/FSI.yaml", "cones", "fs", True, _AMZ.format("FSI")),
@@ -107,7 +109,7 @@ def data_path(relative: str) -> FilePath:
 
 def _read(path, reader: str, *, step, closed, name=None, source=None, kind=None) -> Track:
     if reader == "cones":
-        from lapsim.io.cones import read_cone_track  # noqa: PLC0415  (yaml, scipy: on need)
+        from lapsim.io.cones import read_cone_track
 
         return read_cone_track(path, step=step, closed=closed, name=name, source=source)
     read = read_boundary_points_csv if reader == "boundary" else read_centerline_csv

@@ -115,13 +115,14 @@ def fit_spline(points: np.ndarray, closed: bool) -> CubicSpline:
         Vector-valued spline ``t -> (x, y)``; for closed curves its last knot is the first
         point again.
     """
-    from scipy.interpolate import CubicSpline  # noqa: PLC0415
+    from scipy.interpolate import CubicSpline
 
     pts = np.vstack([points, points[:1]]) if closed else np.asarray(points, dtype=float)
     chord = np.hypot(*np.diff(pts, axis=0).T)
     if np.any(chord <= 0.0):
         i = int(np.flatnonzero(chord <= 0.0)[0])
-        raise TrackError(f"fit_spline: points {i + 1} and {i + 2} coincide; consecutive points must differ")
+        raise TrackError(
+            f"fit_spline: points {i + 1} and {i + 2} coincide; consecutive points must differ")
     t = np.concatenate([[0.0], np.cumsum(chord)])
     if not np.all(np.diff(t) > 0):
         raise TrackError("fit_spline: the points are too close together for their coordinates")
@@ -285,7 +286,7 @@ def distance_along_rays(
         Distance to the nearest crossing, ``nan`` where the ray does not cross nearby. [m]
     """
     if tree is None:
-        from scipy.spatial import cKDTree  # noqa: PLC0415
+        from scipy.spatial import cKDTree
 
         tree = cKDTree(polyline)
     m = len(polyline)

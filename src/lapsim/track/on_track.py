@@ -65,7 +65,7 @@ class Placement:
 
 def place_points(track: Track, points) -> Placement:
     """Project ``points`` (``(m, 2)``, [m]) onto the track's reference line (see the module)."""
-    from scipy.spatial import cKDTree  # noqa: PLC0415  (heavy: only when a line is checked)
+    from scipy.spatial import cKDTree
 
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     ref = track.centerline.points
@@ -245,4 +245,4 @@ def _check_gaps(track: Track, s: np.ndarray, label: str) -> None:
         )
 
 
-__all__ = ["LINE_TOLERANCE", "Placement", "place_points", "check_line"]
+__all__ = ["LINE_TOLERANCE", "Placement", "check_line", "place_points"]

@@ -125,7 +125,8 @@ class Path:
         n = len(points)
         kappa = _frozen(self.curvature, "curvature", label)
         if kappa.shape != (n,) or not np.all(np.isfinite(kappa)):
-            raise TrackError(f"{label}: curvature must be {n} finite numbers, got shape {kappa.shape}")
+            raise TrackError(
+                f"{label}: curvature must be {n} finite numbers, got shape {kappa.shape}")
         seg = _arc_lengths(points, kappa, bool(self.closed))
         if self.heading is None:
             nxt = np.roll(points, -1, axis=0) - points

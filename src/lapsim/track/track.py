@@ -108,7 +108,7 @@ def _crossings(a: np.ndarray, b: np.ndarray, closed: bool) -> tuple[np.ndarray, 
     b1 = np.roll(b, -1, axis=0) if closed else b[1:]
     a0, b0 = a[: len(a1)], b[: len(b1)]
     la, lb = np.hypot(*(a1 - a0).T), np.hypot(*(b1 - b0).T)
-    from scipy.spatial import cKDTree  # noqa: PLC0415  (slow to import: only when needed)
+    from scipy.spatial import cKDTree
 
     radius = 0.5 * (la.max() + lb.max()) + 1e-9
     pairs = cKDTree(0.5 * (a0 + a1)).sparse_distance_matrix(
@@ -314,7 +314,8 @@ class Track:
         if lam.ndim == 0:
             lam = np.full(len(self), float(lam))
         if lam.shape != (len(self),):
-            raise TrackError(f"{self.name}: lam must be a scalar or {len(self)} values, got shape {lam.shape}")
+            raise TrackError(f"{self.name}: lam must be a scalar or {len(self)} values, got shape "
+                             f"{lam.shape}")
         bad = np.flatnonzero(~((lam >= 0.0) & (lam <= 1.0)))
         if len(bad):
             i = bad[0]

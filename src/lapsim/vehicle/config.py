@@ -17,6 +17,7 @@ file and the full dotted key.
 220632
 """
 
+import itertools
 from typing import Literal
 
 import numpy as np
@@ -52,10 +53,26 @@ from lapsim.vehicle.quantity import (
 )
 
 __all__ = [
-    "Quantity", "QuantityList", "QuantityPair", "Vehicle", "Chassis", "Aero", "Tire",
-    "GripSurface", "PolynomialGripSurface", "TableGripSurface", "MagicFormula", "Engine",
-    "TorqueCurve", "TorqueSynthesis", "Transmission", "Brakes", "synthesize_torque_curve",
-    "MAX_GEARS", "MAX_NAME_LENGTH", "MAX_DESCRIPTION_LENGTH",
+    "MAX_DESCRIPTION_LENGTH",
+    "MAX_GEARS",
+    "MAX_NAME_LENGTH",
+    "Aero",
+    "Brakes",
+    "Chassis",
+    "Engine",
+    "GripSurface",
+    "MagicFormula",
+    "PolynomialGripSurface",
+    "Quantity",
+    "QuantityList",
+    "QuantityPair",
+    "TableGripSurface",
+    "Tire",
+    "TorqueCurve",
+    "TorqueSynthesis",
+    "Transmission",
+    "Vehicle",
+    "synthesize_torque_curve",
 ]
 
 #: Most gear ratios of a gearbox (road cars have up to 10, lorries more but not here). [-]
@@ -389,7 +406,7 @@ class Transmission(_Model):
     def _decreasing(cls, ratios: tuple[float, ...]) -> tuple[float, ...]:
         if not ratios:
             raise _fail("must list at least one gear ratio")
-        if not all(b < a for a, b in zip(ratios, ratios[1:], strict=False)):
+        if not all(b < a for a, b in itertools.pairwise(ratios)):
             shown = ", ".join(_num(r) for r in ratios)
             raise _fail(f"must be strictly decreasing (1st gear first), got [{shown}]")
         return ratios

@@ -24,7 +24,7 @@ from lapsim.vehicle.quantity import (
     _strictly_increasing,
 )
 
-__all__ = ["GripSurface", "PolynomialGripSurface", "TableGripSurface", "GRIP_FACTOR_FLOOR"]
+__all__ = ["GRIP_FACTOR_FLOOR", "GripSurface", "PolynomialGripSurface", "TableGripSurface"]
 
 _log = logging.getLogger(__name__)
 

@@ -19,7 +19,7 @@ from pydantic_core import PydanticCustomError
 from lapsim.errors import ConfigError
 from lapsim.units import is_bare_number, to_si, unit_factor
 
-__all__ = ["Quantity", "QuantityList", "QuantityPair", "Text", "MAX_LIST_ITEMS"]
+__all__ = ["MAX_LIST_ITEMS", "Quantity", "QuantityList", "QuantityPair", "Text"]
 
 #: Most items in a list of values (a torque table, a grip-surface axis) unless a field says. [-]
 MAX_LIST_ITEMS = 1000
@@ -118,7 +118,7 @@ def _extra(spec: _QuantitySpec, shape: str, description: str | None) -> Any:
     )
 
 
-def Quantity(  # noqa: N802  (used like a type)
+def Quantity(
     unit: str,
     *,
     gt: float | None = None,
@@ -176,7 +176,7 @@ def _at_most(max_items: int, what: str = "items") -> BeforeValidator:
     return BeforeValidator(check)
 
 
-def QuantityList(unit: str, *, optional: bool = False, description: str | None = None,  # noqa: N802
+def QuantityList(unit: str, *, optional: bool = False, description: str | None = None,
                  max_items: int = MAX_LIST_ITEMS, **bounds: Any) -> Any:
     """Annotated tuple-of-floats type, a list of values in ``unit``.
 
@@ -200,7 +200,7 @@ def _unsafe(c: str) -> bool:
         "\u202a" <= c <= "\u202e" or "\u2066" <= c <= "\u2069"))
 
 
-def Text(max_length: int, *, description: str | None = None) -> Any:  # noqa: N802
+def Text(max_length: int, *, description: str | None = None) -> Any:
     """Annotated str type for names and notes: one line of printable text, at most
     ``max_length`` characters. Control characters (ESC, newlines, tabs, bidirectional
     overrides) are refused, so that nothing read from a file can steer a terminal."""
@@ -227,7 +227,7 @@ def _ordered_pair(pair: tuple[float, float]) -> tuple[float, float]:
     return pair
 
 
-def QuantityPair(unit: str, *, description: str | None = None, **bounds: Any) -> Any:  # noqa: N802
+def QuantityPair(unit: str, *, description: str | None = None, **bounds: Any) -> Any:
     """Annotated ``(low, high)`` type in ``unit`` with low < high; ``bounds`` as in :func:`Quantity`."""
     spec = _spec(unit, **bounds)
     item = Annotated[float, BeforeValidator(spec)]

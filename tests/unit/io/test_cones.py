@@ -17,7 +17,7 @@ def test_fsg_closed_about_310_m():
     track = read_cone_track(data_path(f"{AMZ}/FSG.yaml"))
     assert track.closed and track.kind == "fs" and track.step == 0.5
     assert track.length == pytest.approx(310, rel=0.02)  # boundaries 322 m / 296 m
-    assert 3.0 < track.width.min() and track.width.max() < 5.5
+    assert track.width.min() > 3.0 and track.width.max() < 5.5
     assert np.hypot(track.x[0] - 6.0, track.y[0]) < 0.3  # starts at the timing line
     assert track.heading[0] == pytest.approx(0.0, abs=0.1)  # the car's start pose heading
 
@@ -41,14 +41,19 @@ def test_acceleration_is_open_between_the_timing_lines(path, length):
 
 def test_amz_acceleration_uses_tk_device():
     track = read_cone_track(data_path(f"{AMZ}/acceleration.yaml"))
-    assert (track.x[0], track.x[-1]) == (pytest.approx(0.0, abs=1e-6), pytest.approx(75.0, abs=1e-6))
+    assert (track.x[0], track.x[-1]) == (
+        pytest.approx(0.0, abs=1e-6),
+        pytest.approx(75.0, abs=1e-6),
+    )
     assert np.allclose(track.width_left, 1.9) and np.allclose(track.width_right, 1.9)
 
 
 @pytest.mark.parametrize("name", ["fsds_default", "fsds_competition_1"])
 def test_epfl_cones_agree_with_their_centerline(name):
     track = read_cone_track(data_path(f"{EPFL}/{name}/{name}_cones.csv"))
-    center = np.loadtxt(data_path(f"{EPFL}/{name}/{name}_center_line.csv"), delimiter=",", skiprows=1)
+    center = np.loadtxt(
+        data_path(f"{EPFL}/{name}/{name}_center_line.csv"), delimiter=",", skiprows=1
+    )
     poly = np.hypot(*np.diff(np.vstack([center[:, :2], center[:1, :2]]), axis=0).T).sum()
     assert track.closed and track.length == pytest.approx(poly, rel=0.015)
     assert track.width.min() > 3.2 and track.width.max() < 3.6
@@ -85,7 +90,7 @@ def eufs(tmp_path, blue, yellow, extra=()):
 def ring_cones(radius, n):
     """Cones on a circle centred at (0, 20 m), starting at its bottom, counter-clockwise."""
     t = np.linspace(0, 2 * np.pi, n, endpoint=False) + 0.01
-    return list(zip(radius * np.sin(t), 20 - radius * np.cos(t)))
+    return list(zip(radius * np.sin(t), 20 - radius * np.cos(t), strict=True))
 
 
 def test_synthetic_ring_of_cones(tmp_path):
@@ -96,30 +101,43 @@ def test_synthetic_ring_of_cones(tmp_path):
 
 def test_one_side_with_too_few_cones(tmp_path):
     path = eufs(tmp_path, [(0, 1.5), (5, 1.5)], [(x, -1.5) for x in range(0, 50, 5)])
-    with pytest.raises(TrackError, match=r"map.csv: cannot pair the sides: need at least 3 blue "
-                                         r"\(left\) and 3 yellow \(right\) cones, got 2 blue"):
+    with pytest.raises(
+        TrackError,
+        match=r"map.csv: cannot pair the sides: need at least 3 blue "
+        r"\(left\) and 3 yellow \(right\) cones, got 2 blue",
+    ):
         read_cone_track(path)
 
 
 def test_a_stray_cone_stops_the_chain(tmp_path):
     blue = [(x, 1.5) for x in range(0, 50, 5)] + [(200.0, 80.0)]
     path = eufs(tmp_path, blue, [(x, -1.5) for x in range(0, 50, 5)])
-    with pytest.raises(TrackError, match=r"map.csv: cannot order the blue \(left\) cones into one "
-                                         r"chain: it stops after 10 of 11 cones"):
+    with pytest.raises(
+        TrackError,
+        match=r"map.csv: cannot order the blue \(left\) cones into one "
+        r"chain: it stops after 10 of 11 cones",
+    ):
         read_cone_track(path)
 
 
 def test_a_chain_that_jumps_across_the_track(tmp_path):
     blue = [(x, 1.5) for x in range(0, 25, 5)] + [(x, -3.0) for x in range(25, 50, 5)]
     path = eufs(tmp_path, blue, [(x, -1.5) for x in range(0, 50, 5)])
-    with pytest.raises(TrackError, match=r"map.csv: cannot pair the sides: the ordered blue and "
-                                         r"yellow cone chains cross each other"):
+    with pytest.raises(
+        TrackError,
+        match=r"map.csv: cannot pair the sides: the ordered blue and "
+        r"yellow cone chains cross each other",
+    ):
         read_cone_track(path)
 
 
 def test_non_numeric_cone_coordinate(tmp_path):
-    path = eufs(tmp_path, [(x, 1.5) for x in range(0, 50, 5)], [(x, -1.5) for x in range(0, 50, 5)],
-                extra=["blue,abc,1.5,0,0.01,0.01,0.0"])
+    path = eufs(
+        tmp_path,
+        [(x, 1.5) for x in range(0, 50, 5)],
+        [(x, -1.5) for x in range(0, 50, 5)],
+        extra=["blue,abc,1.5,0,0.01,0.01,0.0"],
+    )
     with pytest.raises(TrackError, match=r"map.csv row 22: x must be a number, got 'abc'"):
         read_cone_map(path)
 
@@ -131,20 +149,30 @@ def test_yaml_without_cone_keys(tmp_path):
         read_cone_map(path)
 
 
-@pytest.mark.parametrize("path", [
-    f"{AMZ}/FSG.yaml", f"{AMZ}/FSI.yaml", f"{AMZ}/acceleration.yaml", f"{AMZ}/skidpad.yaml",
-    f"{EPFL}/fsds_default/fsds_default_cones.csv",
-    f"{EPFL}/fsds_competition_1/fsds_competition_1_cones.csv",
-    f"{EPFL}/acceleration/acceleration_cones.csv", f"{EPFL}/skidpad/skidpad_cones.csv",
-    f"{EUFS}/small_track.csv", f"{EUFS}/acceleration.csv", f"{EUFS}/skidpad.csv",
-])
+@pytest.mark.parametrize(
+    "path",
+    [
+        f"{AMZ}/FSG.yaml",
+        f"{AMZ}/FSI.yaml",
+        f"{AMZ}/acceleration.yaml",
+        f"{AMZ}/skidpad.yaml",
+        f"{EPFL}/fsds_default/fsds_default_cones.csv",
+        f"{EPFL}/fsds_competition_1/fsds_competition_1_cones.csv",
+        f"{EPFL}/acceleration/acceleration_cones.csv",
+        f"{EPFL}/skidpad/skidpad_cones.csv",
+        f"{EUFS}/small_track.csv",
+        f"{EUFS}/acceleration.csv",
+        f"{EUFS}/skidpad.csv",
+    ],
+)
 def test_every_bundled_cone_map_parses(path):
     cones = read_cone_map(data_path(path))
     assert len(cones.blue) >= 14 and len(cones.yellow) >= 14 and len(cones.big_orange) >= 4
 
 
-@pytest.mark.parametrize("path", [f"{AMZ}/skidpad.yaml", f"{EUFS}/skidpad.csv",
-                                  f"{EPFL}/skidpad/skidpad_cones.csv"])
+@pytest.mark.parametrize(
+    "path", [f"{AMZ}/skidpad.yaml", f"{EUFS}/skidpad.csv", f"{EPFL}/skidpad/skidpad_cones.csv"]
+)
 def test_figure_eight_cone_maps_are_refused_with_a_track_error(path):
     # A skidpad's cones do not form one left and one right chain; use the EPFL centerline.
     with pytest.raises(TrackError, match=r"skidpad"):

@@ -89,7 +89,9 @@ def test_header_variants(tmp_path, header):
 
 def test_header_names_decide_the_width_order(tmp_path):
     rows = circle_rows(w_right=4.0, w_left=3.0)  # written in left, right order below
-    track = read_centerline_csv(write(tmp_path, "c.csv", ["x_m,y_m,w_tr_left_m,w_tr_right_m"] + rows))
+    track = read_centerline_csv(
+        write(tmp_path, "c.csv", ["x_m,y_m,w_tr_left_m,w_tr_right_m"] + rows)
+    )
     assert np.allclose(track.width_left, 4.0) and np.allclose(track.width_right, 3.0)
 
 
@@ -104,14 +106,17 @@ def test_closed_detection(tmp_path):
     assert not forced.closed
 
 
-@pytest.mark.parametrize(("row", "message"), [
-    ("1.0,abc,3,4", r"bad.csv row 6: y_m must be a number, got 'abc'"),
-    ("1.0,2.0,,4", r"bad.csv row 6: w_tr_right_m is missing"),
-    ("1.0,2.0,3", r"bad.csv row 6: expected 4 values"),
-    ("1.0,2.0,3,-1.2", r"bad.csv row 6: w_tr_left_m must be > 0 m, got -1.2"),
-    ("1.0,2.0,0,4", r"bad.csv row 6: w_tr_right_m must be > 0 m, got 0"),
-    ("1.0,2.0,3,nan", r"bad.csv row 6: w_tr_left_m must be a finite number"),
-])
+@pytest.mark.parametrize(
+    ("row", "message"),
+    [
+        ("1.0,abc,3,4", r"bad.csv row 6: y_m must be a number, got 'abc'"),
+        ("1.0,2.0,,4", r"bad.csv row 6: w_tr_right_m is missing"),
+        ("1.0,2.0,3", r"bad.csv row 6: expected 4 values"),
+        ("1.0,2.0,3,-1.2", r"bad.csv row 6: w_tr_left_m must be > 0 m, got -1.2"),
+        ("1.0,2.0,0,4", r"bad.csv row 6: w_tr_right_m must be > 0 m, got 0"),
+        ("1.0,2.0,3,nan", r"bad.csv row 6: w_tr_left_m must be a finite number"),
+    ],
+)
 def test_bad_cells_name_file_row_and_value(tmp_path, row, message):
     rows = ["# x_m,y_m,w_tr_right_m,w_tr_left_m"] + circle_rows()
     rows[5] = row
@@ -133,8 +138,11 @@ def test_repeated_consecutive_points(tmp_path):
 
 def test_folding_boundary_from_a_file(tmp_path):
     rows = circle_rows(n=64, radius=4.1, w_right=1.0, w_left=5.2)
-    with pytest.raises(TrackError, match=r"track.csv: the left boundary folds at s = \d+\.\d m: "
-                                         r"radius 4.1 m < width 5.2 m"):
+    with pytest.raises(
+        TrackError,
+        match=r"track.csv: the left boundary folds at s = \d+\.\d m: "
+        r"radius 4.1 m < width 5.2 m",
+    ):
         read_centerline_csv(write(tmp_path, "track.csv", rows), step=0.2)
 
 
@@ -147,7 +155,7 @@ def test_oval_boundary_points():
     track = read_boundary_points_csv(data_path("oval/oval.csv"))
     assert track.closed and track.kind == "circuit"
     assert 400 < track.length < 600
-    assert 10.0 <= track.width.min() and track.width.max() <= 12.0 + 1e-6
+    assert track.width.min() >= 10.0 and track.width.max() <= 12.0 + 1e-6
     pairs = np.loadtxt(data_path("oval/oval.csv"), delimiter=",", skiprows=1)
     assert np.allclose(track.left_boundary[0], pairs[0, :2], atol=1e-6)
     assert np.allclose(track.right_boundary[0], pairs[0, 2:], atol=1e-6)
@@ -161,7 +169,9 @@ def test_six_pair_boundary_file(tmp_path):
     track = read_boundary_points_csv(write(tmp_path, "six.csv", rows), step=0.5)
     assert track.closed and track.kind == "fs"
     assert track.length == pytest.approx(2 * np.pi * 20, rel=5e-3)  # 6-point spline: -0.2 %
-    assert np.allclose(track.width_left, 2.0, atol=0.02) and np.allclose(track.width_right, 2.0, atol=0.02)
+    assert np.allclose(track.width_left, 2.0, atol=0.02) and np.allclose(
+        track.width_right, 2.0, atol=0.02
+    )
     r = np.hypot(*track.gate_point(0.0).T)
     assert np.allclose(r, 18.0, atol=0.1)  # gate_point(0) on the left boundary spline
     assert np.allclose(np.hypot(*track.gate_point(1.0).T), 22.0, atol=0.1)

@@ -457,7 +457,8 @@ def test_options_are_checked(fsg, fsae):
     for bad in (0, -2, 1.5, True, "2"):
         with pytest.raises(LapsimError, match="workers must be an integer >= 1"):
             optimize_gates(fsg, fsae, workers=bad)
-    with pytest.raises(LapsimError, match="unexpected keyword"):
+    with pytest.raises(LapsimError, match="'bogus' is not an option of method 'gates'; it takes "
+                       "gate_step, starts"):
         optimize_line(fsg, fsae, "gates", bogus=1)
 
 

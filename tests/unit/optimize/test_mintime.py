@@ -58,7 +58,7 @@ def test_point_mass_forces_equal_the_kernel(name):
         assert (front, rear) == pytest.approx(kernel.axle_loads(p, v), rel=1e-12)
         assert _numeric(lambda s: om.resistance(pm, s), v)[0] == pytest.approx(
             kernel.resistance(p, v), rel=1e-12)
-        cap = _numeric(lambda s, a: om.lateral_capacity(pm, s, a), v, ay)[0]
+        cap = _numeric(lambda s, a, pm=pm: om.lateral_capacity(pm, s, a), v, ay)[0]
         assert cap == pytest.approx(kernel.lateral_capacity(p, v, abs(ay), 1.0), rel=1e-12)
         assert _numeric(lambda s, a: om.lateral_capacity(pm, s, a), v, -ay)[0] == pytest.approx(cap)
         ellipse = kernel.ellipse_factor(pm.mass * abs(ay), cap)
@@ -66,7 +66,7 @@ def test_point_mass_forces_equal_the_kernel(name):
         assert _numeric(lambda s, a, e: om.ellipse_constraint(pm, s, a, e), v, ay,
                         ellipse)[0] == pytest.approx(0.0, abs=1e-9)
 
-        def worst(fx):  # largest longitudinal constraint value at force fx
+        def worst(fx, v=v, ellipse=ellipse):  # largest longitudinal constraint value at fx
             return max(_numeric(lambda s, f, e: om.longitudinal_constraints(pm, s, f, e),
                                 v, fx, ellipse))
 
@@ -143,7 +143,7 @@ def test_magic_formula_peak_is_tums_load_dependent_friction():
         peak = _numeric(lambda f: om.tire_mu(model.pm, mu_ref, f) * f, load)[0]
         assert peak == pytest.approx(1.0 * load * (1.0 - 0.1 * load / 3000.0), rel=1e-12)
         slips = np.linspace(0.0, 0.3, 3001)
-        forces = [_numeric(lambda a: om.magic_formula(a, peak, 10.0, 2.5, 1.0), a)[0]
+        forces = [_numeric(lambda a, peak=peak: om.magic_formula(a, peak, 10.0, 2.5, 1.0), a)[0]
                   for a in slips[::10]]
         assert max(forces) == pytest.approx(peak, rel=1e-4)
     for ratio in (0.1, 0.5, 0.9):
@@ -157,9 +157,9 @@ def test_the_vehicle_fields_of_the_load_transfer_model_are_validated():
 
     car = load_vehicle("tum-research-car", ["chassis.yaw_inertia=1.5e3 kg*m^2"])
     assert car.chassis.yaw_inertia == 1500.0 and car.chassis.steer_max == 0.35
-    with pytest.raises(ConfigError, match="tire.magic_formula.E must be between -20 and 1"):
+    with pytest.raises(ConfigError, match=r"tire\.magic_formula\.E must be between -20 and 1"):
         load_vehicle("tum-research-car", ["tire.magic_formula.E=1.5"])
-    with pytest.raises(ConfigError, match="chassis.yaw_inertia must be > 0"):
+    with pytest.raises(ConfigError, match=r"chassis\.yaw_inertia must be > 0"):
         load_vehicle("tum-research-car", ["chassis.yaw_inertia=-3"])
 
 
@@ -181,7 +181,7 @@ def test_research_car_and_its_dump_load_without_pint(tmp_path):
 
 
 def test_load_transfer_model_names_the_missing_vehicle_keys():
-    with pytest.raises(LapsimError, match="chassis.yaw_inertia and tire.magic_formula"):
+    with pytest.raises(LapsimError, match=r"chassis\.yaw_inertia and tire\.magic_formula"):
         optimize_line(_ring(), load_vehicle("formula"), "mintime", model="load_transfer")
 
 
@@ -331,7 +331,8 @@ def test_bad_options_are_errors_that_name_them():
         optimize_line(ring, car, "mintime", warm_start="gates")
     with pytest.raises(LapsimError, match="step must be > 0"):
         optimize_line(ring, car, "mintime", step=-1.0)
-    with pytest.raises(LapsimError, match="unexpected keyword argument"):
+    with pytest.raises(LapsimError, match="'iterations' is not an option of method 'mintime'; "
+                       "it takes model, step"):
         optimize_line(ring, car, "mintime", iterations=3)
 
 

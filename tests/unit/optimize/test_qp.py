@@ -8,8 +8,8 @@ import functools
 import numpy as np
 import pytest
 from scipy import sparse
-from scipy.spatial import cKDTree
 from scipy.sparse.linalg import spsolve
+from scipy.spatial import cKDTree
 
 from lapsim.errors import LapsimError
 from lapsim.io.track_files import track_from_centerline

@@ -84,7 +84,9 @@ def test_braking_distance_at_constant_deceleration():
     seg[-1] = 0.0
     bound = np.full(n, 1e3)
     bound[-1] = 0.0
-    back = kernel.backward_pass(pv.params, curvature, seg, bound, False, pv.grip_speed, pv.grip_value)
+    back = kernel.backward_pass(
+        pv.params, curvature, seg, bound, False, pv.grip_speed, pv.grip_value
+    )
     distance_to_stop = length - np.arange(n) * step
     expected = np.sqrt(2 * a * distance_to_stop)
     assert back == pytest.approx(expected, rel=1e-9, abs=1e-9)
@@ -102,8 +104,12 @@ def test_longitudinal_friction_can_have_a_load_sensitivity_of_its_own():
     mu, h, wheelbase, k = 1.2, 0.4, 2.5, -0.2
     ideal = 0.5 + mu * h / wheelbase
     static = 1000.0 * GRAVITY / 4  # tyre load of the 1000 kg test car, 50/50
-    common = (f"tire.load_sensitivity={k}", f"tire.load_ref={2 * static!r}", "brakes.max_decel=50",
-              f"brakes.bias_front={ideal!r}")
+    common = (
+        f"tire.load_sensitivity={k}",
+        f"tire.load_ref={2 * static!r}",
+        "brakes.max_decel=50",
+        f"brakes.bias_front={ideal!r}",
+    )
     own = point_mass_car(*common, "tire.load_sensitivity_long=0")
     shared = point_mass_car(*common)
     n, step = 801, 0.25
@@ -113,8 +119,9 @@ def test_longitudinal_friction_can_have_a_load_sensitivity_of_its_own():
     decel = {}
     for name, car in (("own", own), ("shared", shared)):
         pv = packed(car)
-        back = kernel.backward_pass(pv.params, curvature, seg, bound, False, pv.grip_speed,
-                                    pv.grip_value)
+        back = kernel.backward_pass(
+            pv.params, curvature, seg, bound, False, pv.grip_speed, pv.grip_value
+        )
         decel[name] = back[0] ** 2 / (2 * step * (n - 1))
     assert decel["own"] == pytest.approx(mu * GRAVITY, rel=1e-9)
     mu_shared = mu * (1 - 0.5 * k)
@@ -125,7 +132,8 @@ def test_longitudinal_friction_can_have_a_load_sensitivity_of_its_own():
     # the corners see the lateral friction alone, the same for both
     radius = 40.0
     assert simulate_lap(circle_path(radius), own).speed == pytest.approx(
-        simulate_lap(circle_path(radius), shared).speed, rel=1e-12)
+        simulate_lap(circle_path(radius), shared).speed, rel=1e-12
+    )
     assert own.tire.load_factor(static, longitudinal=True) == 1.0
     assert own.tire.load_factor(static) == pytest.approx(1.1)
     assert shared.tire.load_factor(static, longitudinal=True) == pytest.approx(1.1)
@@ -230,9 +238,9 @@ def test_friction_ellipse_leaves_no_braking_at_the_cornering_limit():
     assert part == pytest.approx(e_mu * fz_rear / (0.5 + e_mu * hl), rel=1e-9)
     # ideal bias for that deceleration: the brakes' own 8 kN limit holds
     ideal = packed(point_mass_car("brakes.bias_front=0.7"))
-    assert kernel.brake_capacity(ideal.params, v * math.sqrt(0.6), 1 / radius, 1.0) == pytest.approx(
-        8000.0, rel=1e-12
-    )
+    assert kernel.brake_capacity(
+        ideal.params, v * math.sqrt(0.6), 1 / radius, 1.0
+    ) == pytest.approx(8000.0, rel=1e-12)
 
 
 def test_kernel_tire_sums_equal_the_reference_tire_model():
@@ -245,20 +253,34 @@ def test_kernel_tire_sums_equal_the_reference_tire_model():
     p = pv.params
     ch, tire = car.chassis, car.tire
     share = ch.weight_dist_front if ch.roll_stiffness_front is None else ch.roll_stiffness_front
-    for speed, ay, gfac in [(0.0, 0.0, 1.0), (30.0, 25.0, 0.97), (80.0, 45.0, 1.02), (10.0, 12.0, 1.0)]:
+    for speed, ay, gfac in [
+        (0.0, 0.0, 1.0),
+        (30.0, 25.0, 0.97),
+        (80.0, 45.0, 1.02),
+        (10.0, 12.0, 1.0),
+    ]:
         front, rear = kernel.axle_loads(p, speed)
         m, h = car.mass, ch.cg_height
         ref = axle_force_capacity(
-            tire.mu_lat, front, lateral_load_transfer(m, ay, h, ch.track_front, share),
-            tire.load_ref, tire.load_sensitivity, gfac,
+            tire.mu_lat,
+            front,
+            lateral_load_transfer(m, ay, h, ch.track_front, share),
+            tire.load_ref,
+            tire.load_sensitivity,
+            gfac,
         ) + axle_force_capacity(
-            tire.mu_lat, rear, lateral_load_transfer(m, ay, h, ch.track_rear, 1 - share),
-            tire.load_ref, tire.load_sensitivity, gfac,
+            tire.mu_lat,
+            rear,
+            lateral_load_transfer(m, ay, h, ch.track_rear, 1 - share),
+            tire.load_ref,
+            tire.load_sensitivity,
+            gfac,
         )
         assert kernel.lateral_capacity(p, speed, ay, gfac) == pytest.approx(ref, rel=1e-12)
         assert kernel._tire_mu_long(p, tire.mu_long * gfac, 0.5 * front) == pytest.approx(
-            friction_coefficient(tire.mu_long, 0.5 * front, tire.load_ref,
-                                 tire.load_sensitivity_longitudinal, gfac),
+            friction_coefficient(
+                tire.mu_long, 0.5 * front, tire.load_ref, tire.load_sensitivity_longitudinal, gfac
+            ),
             rel=1e-12,
         )
 

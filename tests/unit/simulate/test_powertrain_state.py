@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -28,7 +29,7 @@ def test_gears_never_oscillate(track, car):
     lap = simulate_lap(load_track(track), load_vehicle(car))
     events = _shift_events(lap)
     assert events, "a lap without a single gear change"
-    for (t0, d0), (t1, d1) in zip(events, events[1:]):
+    for (t0, d0), (t1, d1) in itertools.pairwise(events):
         if d0 != d1:
             assert t1 - t0 >= GEAR_HOLD_TIME - 1e-9, (t0, d0, t1, d1)
     # the gear changes only by one at a time, and only at the start of a shift
@@ -54,9 +55,14 @@ def test_the_throttle_lag_slows_the_torque_build_up():
     # and the lag is visible: with the pedal floored the torque is below full load for a while
     floored = (np.asarray(slow.limit_names) == "power") & (slow.throttle == 1.0)
     assert np.any(torque[floored] < 0.9 * full[floored])
-    assert np.all(fast.engine_torque[np.asarray(fast.limit_names) == "power"] == pytest.approx(
-        np.asarray(car_fast.engine.torque(fast.engine_speed))[np.asarray(fast.limit_names) == "power"]
-    ))
+    assert np.all(
+        fast.engine_torque[np.asarray(fast.limit_names) == "power"]
+        == pytest.approx(
+            np.asarray(car_fast.engine.torque(fast.engine_speed))[
+                np.asarray(fast.limit_names) == "power"
+            ]
+        )
+    )
 
 
 def test_pedals_are_consistent_with_the_acceleration():

@@ -50,7 +50,9 @@ def test_load_by_path_picks_the_reader():
         assert reader_for(data_path(rel)) == reader
     by_path = load_track(data_path("fsae-cones/amz-fssim/FSG.yaml"))
     assert by_path.length == pytest.approx(load_track("fsg").length)
-    skidpad = load_track(str(data_path("fsae-cones/epfl-track-database/skidpad/skidpad_center_line.csv")))
+    skidpad = load_track(
+        str(data_path("fsae-cones/epfl-track-database/skidpad/skidpad_center_line.csv"))
+    )
     assert not skidpad.closed and skidpad.kind == "fs"
 
 

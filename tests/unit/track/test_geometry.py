@@ -76,7 +76,9 @@ def test_open_path_runs_exactly_between_the_end_points():
     y = np.array([0.0, 3.0, -2.0, 5.0, 4.0])
     path = Path.from_points(x, y, closed=False, step=1.0)
     assert (path.x[0], path.y[0]) == (0.0, 0.0)
-    assert path.x[-1] == pytest.approx(41.0, abs=1e-9) and path.y[-1] == pytest.approx(4.0, abs=1e-9)
+    assert path.x[-1] == pytest.approx(41.0, abs=1e-9) and path.y[-1] == pytest.approx(
+        4.0, abs=1e-9
+    )
     assert len(path.segment_length) == len(path.x) - 1
     assert np.ptp(path.segment_length) / path.segment_length.mean() < 1e-3
 

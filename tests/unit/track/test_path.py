@@ -12,7 +12,9 @@ from lapsim.track.path import Path
 def test_from_arrays_analytic_circle_is_exact():
     n, radius = 360, 25.0
     t = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    path = Path.from_arrays(radius * np.cos(t), radius * np.sin(t), np.full(n, 1 / radius), closed=True)
+    path = Path.from_arrays(
+        radius * np.cos(t), radius * np.sin(t), np.full(n, 1 / radius), closed=True
+    )
     assert path.length == pytest.approx(2 * np.pi * radius, rel=1e-12)
     assert path.segment_length.shape == (n,)
     assert path.distance[0] == 0.0 and path.distance.shape == (n,)

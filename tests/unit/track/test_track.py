@@ -159,9 +159,17 @@ def test_constructor_validation(change, message):
 def test_property_shifted_start_keeps_length(amps, phases, shift):
     n = 300
     t = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    r = 120 + sum(a * np.cos((k + 2) * t + p) for k, (a, p) in enumerate(zip(amps, phases)))
-    track = Track(name="loop", closed=True, step=2.5, x=r * np.cos(t), y=r * np.sin(t),
-                  width_left=np.full(n, 4.0), width_right=np.full(n, 4.0))
+    waves = enumerate(zip(amps, phases, strict=True))
+    r = 120 + sum(a * np.cos((k + 2) * t + p) for k, (a, p) in waves)
+    track = Track(
+        name="loop",
+        closed=True,
+        step=2.5,
+        x=r * np.cos(t),
+        y=r * np.sin(t),
+        width_left=np.full(n, 4.0),
+        width_right=np.full(n, 4.0),
+    )
     moved = track.shifted_start(shift * track.length)
     assert moved.length == pytest.approx(track.length, rel=1e-5)
     assert moved.mirrored().length == pytest.approx(moved.length, rel=1e-12)

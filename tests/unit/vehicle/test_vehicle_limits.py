@@ -31,7 +31,7 @@ def test_a_newline_in_a_file_name_is_named(tmp_path):
 
 
 def test_a_unicode_name_is_fine():
-    assert load_vehicle("fsae", {"name": "Bólido Fórmula ½ – 速い"}).name.startswith("Bólido")
+    assert load_vehicle("fsae", {"name": "Bólido Fórmula ½ \u2013 速い"}).name.startswith("Bólido")
 
 
 def test_the_message_never_carries_a_raw_control_character():

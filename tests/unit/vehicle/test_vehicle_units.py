@@ -99,7 +99,7 @@ def test_wrong_dimension_names_where_value_and_expectation():
     ],
 )
 def test_bad_values_raise_config_error(value, unit, fragment):
-    with pytest.raises(ConfigError, match="^here: expected ") as info:
+    with pytest.raises(ConfigError, match=r"^here: expected ") as info:
         to_si(value, unit, where="here")
     assert fragment in str(info.value)
 
