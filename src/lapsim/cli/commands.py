@@ -57,6 +57,12 @@ PLOTS_HELP = "Write the PNG plots."
 #: Most sectors of ``simulate --sectors`` (the lap simulation's own limit).
 MAX_SECTORS = 1000
 
+# the options that several commands share
+TrackOption = Annotated[str, typer.Option("--track", "-t", metavar="NAME|FILE", help=TRACK_HELP)]
+CarOption = Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help=CAR_HELP)]
+SetOption = Annotated[list[str] | None, typer.Option("--set", metavar="KEY=VALUE", help=SET_HELP)]
+PlotsOption = Annotated[bool, typer.Option("--plots/--no-plots", help=PLOTS_HELP)]
+
 
 #: A plain decimal number: digits, an optional point and exponent (no "1_000", no hex).
 _NUMBER = r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?"
@@ -98,8 +104,8 @@ def _stopped_before(what: str, out: str) -> Interrupted:
 
 @app.command()
 def simulate(
-    track: Annotated[str, typer.Option("--track", "-t", metavar="NAME|FILE", help=TRACK_HELP)],
-    car: Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help=CAR_HELP)],
+    track: TrackOption,
+    car: CarOption,
     out: Annotated[str, typer.Option(
         "--out", "-o", metavar="FOLDER",
         help="Folder for lap.csv, summary.json and the plots (one whole run).")],
@@ -108,11 +114,10 @@ def simulate(
         help="Line to drive: a line.csv of 'lapsim optimize' (lambda per gate) or any CSV with "
         "x_m,y_m columns. Default: the track's reference line.")] = None,
     step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", metavar="KEY=VALUE", help=SET_HELP)] = None,
+    set_: SetOption = None,
     sectors: Annotated[str, typer.Option(
         "--sectors", metavar="N", help=f"Number of equal sectors, 1 to {MAX_SECTORS}.")] = "3",
-    plots: Annotated[bool, typer.Option("--plots/--no-plots", help=PLOTS_HELP)] = True,
+    plots: PlotsOption = True,
 ) -> None:
     """Simulate the fastest lap along a line and write its speed, gear and pedal profile."""
     from lapsim.cli import outputs
@@ -160,8 +165,8 @@ def _method_help() -> str:
 
 @app.command()
 def optimize(
-    track: Annotated[str, typer.Option("--track", "-t", metavar="NAME|FILE", help=TRACK_HELP)],
-    car: Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help=CAR_HELP)],
+    track: TrackOption,
+    car: CarOption,
     out: Annotated[str, typer.Option(
         "--out", "-o", metavar="FOLDER",
         help="Folder for line.csv, lap.csv, summary.json and the plots (with --method all: one "
@@ -175,11 +180,10 @@ def optimize(
     margin_m: Annotated[str | None, typer.Option(
         "--margin-m", metavar="M", help="Clearance between the car's side and the track edge "
         "[m]; default 0.25 m.")] = None,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", metavar="KEY=VALUE", help=SET_HELP)] = None,
+    set_: SetOption = None,
     option: Annotated[list[str] | None, typer.Option(
         "--option", metavar="KEY=VALUE", help=_method_help())] = None,
-    plots: Annotated[bool, typer.Option("--plots/--no-plots", help=PLOTS_HELP)] = True,
+    plots: PlotsOption = True,
 ) -> None:
     """Find the fastest line (or compare every method with --method all)."""
     from lapsim.cli import outputs

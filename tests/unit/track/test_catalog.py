@@ -10,9 +10,9 @@ from lapsim.track.catalog import data_path, list_tracks, load_track, reader_for,
 
 
 def test_list_tracks_covers_every_bundled_track():
-    start = time.perf_counter()
+    start = time.process_time()
     infos = list_tracks()
-    elapsed = time.perf_counter() - start
+    elapsed = time.process_time() - start
     names = {i.name for i in infos}
     assert {"Monza", "berlin_2018", "fsg", "fsi", "acceleration", "skidpad", "oval",
             "fsds_default", "fsds_competition_1", "small_track"} <= names
@@ -20,7 +20,7 @@ def test_list_tracks_covers_every_bundled_track():
     for info in infos:
         assert info.kind in ("circuit", "fs") and info.length_m > 50
         assert 0 < info.width_min_m <= info.width_max_m and info.source
-    assert elapsed < 4.0  # spec: < 2 s; headroom for slow CI machines
+    assert elapsed < 2.0  # [s] of CPU time: what other jobs on the machine do not change
 
 
 @pytest.mark.parametrize(("name", "kind", "closed", "length", "step"), [
@@ -73,6 +73,6 @@ def test_monza_loads_fast_at_1_m():
 
 
 def _timed(fn):
-    start = time.perf_counter()
+    start = time.process_time()
     fn()
-    return time.perf_counter() - start
+    return time.process_time() - start

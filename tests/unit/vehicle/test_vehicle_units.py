@@ -130,9 +130,9 @@ def test_loading_a_preset_is_fast_and_does_not_import_pint():
         """
         import sys, time
         import lapsim.io.vehicle_files as vf
-        start = time.perf_counter()
+        start = time.process_time()
         vf.load_vehicle("fsae")
-        elapsed = time.perf_counter() - start
+        elapsed = time.process_time() - start
         print(elapsed, "pint" in sys.modules)
         """
     )
