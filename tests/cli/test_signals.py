@@ -73,14 +73,17 @@ SIGNALS = {
 }
 
 
-RUNS = {  # method, its options, track, car, seconds from the start of the run to the signal
-    "mincurv": ("mincurv", ["--option", "iterations=10"], "Silverstone", "formula", 1.6),
-    "gates": ("gates", ["--option", "starts=centre,outside"], "fsg", "fsae", 3.0),
+RUNS = {  # method, its options, track, car, step, seconds from the start of the run to the signal
+    # each run takes several times longer than the signal's delay (measured here, uninterrupted:
+    # mincurv 9 s, gates over 40 s, mintime 12 s), so that a faster machine is still inside it
+    "mincurv": ("mincurv", ["--option", "iterations=50", "--option", "tol=1e-12"],
+                "Silverstone", "formula", "1", 1.6),
+    "gates": ("gates", ["--option", "starts=centre"], "Monza", "formula", "2", 3.0),
     # in the mincurv warm start or IPOPT's point-mass stage, and in the double-track stage
-    "mintime-early": ("mintime", ["--option", "model=load_transfer"], "berlin_2018",
-                      "tum-research-car", 2.5),
-    "mintime-ipopt": ("mintime", ["--option", "model=load_transfer"], "berlin_2018",
-                      "tum-research-car", 4.5),
+    "mintime-early": ("mintime", ["--option", "model=load_transfer", "--option", "step=2"],
+                      "Nuerburgring", "tum-research-car", "2", 2.5),
+    "mintime-ipopt": ("mintime", ["--option", "model=load_transfer", "--option", "step=2"],
+                      "Nuerburgring", "tum-research-car", "2", 5.0),
 }
 #: Every run with one of the signals in the default tier, the rest of the matrix in the slow one.
 DEFAULT_TIER = {("mincurv", "SIGINT"), ("gates", "SIGINT twice"), ("mintime-early", "SIGTERM"),
@@ -95,10 +98,10 @@ def tiered(pairs, default):
 @pytest.mark.parametrize(("run", "how"), tiered(
     [(run, how) for run in RUNS for how in SIGNALS], DEFAULT_TIER))
 def test_an_interrupted_optimization_saves_its_best_line_and_exits_130(tmp_path, run, how):
-    method, options, track, car, after = RUNS[run]
+    method, options, track, car, step, after = RUNS[run]
     out = tmp_path / "run"
     proc = start("optimize", "--track", track, "--car", car, "--method", method, *options,
-                 "--step-m", "3" if track != "fsg" else "0.5", "--no-plots", "--out", "run",
+                 "--step-m", step, "--no-plots", "--out", "run",
                  cwd=tmp_path)
     wait_for_temp_folder(proc, tmp_path, "run")
     code, _, err = interrupt(proc, SIGNALS[how], after)
