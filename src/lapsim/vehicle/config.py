@@ -17,7 +17,7 @@ file and the full dotted key.
 220632
 """
 
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import field_validator, model_validator
@@ -42,9 +42,12 @@ from lapsim.vehicle.quantity import (
     _PRESSURE,
     _ROTATION,
     Quantity,
+    QuantityField,
     QuantityList,
+    QuantityListField,
     QuantityPair,
-    Text,
+    QuantityPairField,
+    TextField,
     _fail,
     _Model,
     _num,
@@ -53,6 +56,7 @@ from lapsim.vehicle.quantity import (
 
 __all__ = [
     "Quantity", "QuantityList", "QuantityPair", "Vehicle", "Chassis", "Aero", "Tire",
+    "QuantityField", "QuantityListField", "QuantityPairField",
     "GripSurface", "PolynomialGripSurface", "TableGripSurface", "MagicFormula", "Engine",
     "TorqueCurve", "TorqueSynthesis", "Transmission", "Brakes", "synthesize_torque_curve",
     "MAX_GEARS", "MAX_NAME_LENGTH", "MAX_DESCRIPTION_LENGTH",
@@ -95,15 +99,17 @@ class Chassis(_Model):
         ``mintime``); None means no limit. [rad]
     """
 
-    wheelbase: Quantity("m", ge=0.5, le=6.0, **_LENGTH_HINTS)
-    cg_height: Quantity("m", ge=0.05, le=2.0, **_LENGTH_HINTS)
-    weight_dist_front: Quantity("1", gt=0, lt=1, hints=("%",))
-    track_front: Quantity("m", ge=0.3, le=3.0, **_LENGTH_HINTS)
-    track_rear: Quantity("m", ge=0.3, le=3.0, **_LENGTH_HINTS)
-    width: Quantity("m", ge=0.3, le=3.5, **_LENGTH_HINTS)
-    roll_stiffness_front: Quantity("1", gt=0, lt=1, hints=("%",), optional=True) = None
-    yaw_inertia: Quantity("kg*m^2", gt=0, le=1e6, optional=True) = None
-    steer_max: Quantity("rad", gt=0, le=1.5, optional=True) = None
+    wheelbase: Annotated[float, QuantityField("m", ge=0.5, le=6.0, **_LENGTH_HINTS)]
+    cg_height: Annotated[float, QuantityField("m", ge=0.05, le=2.0, **_LENGTH_HINTS)]
+    weight_dist_front: Annotated[float, QuantityField("1", gt=0, lt=1, hints=("%",))]
+    track_front: Annotated[float, QuantityField("m", ge=0.3, le=3.0, **_LENGTH_HINTS)]
+    track_rear: Annotated[float, QuantityField("m", ge=0.3, le=3.0, **_LENGTH_HINTS)]
+    width: Annotated[float, QuantityField("m", ge=0.3, le=3.5, **_LENGTH_HINTS)]
+    roll_stiffness_front: Annotated[
+        float | None, QuantityField("1", gt=0, lt=1, hints=("%",))
+    ] = None
+    yaw_inertia: Annotated[float | None, QuantityField("kg*m^2", gt=0, le=1e6)] = None
+    steer_max: Annotated[float | None, QuantityField("rad", gt=0, le=1.5)] = None
 
     @model_validator(mode="after")
     def _check(self) -> "Chassis":
@@ -139,10 +145,10 @@ class Aero(_Model):
         Air density (ISA sea level by default). [kg/m^3]
     """
 
-    drag_area: Quantity("m^2", ge=0, le=10)
-    lift_area: Quantity("m^2", ge=-5, le=20) = 0.0
-    balance_front: Quantity("1", ge=0, le=1, hints=("%",)) = 0.5
-    air_density: Quantity("kg/m^3", ge=0.5, le=1.5) = 1.225
+    drag_area: Annotated[float, QuantityField("m^2", ge=0, le=10)]
+    lift_area: Annotated[float, QuantityField("m^2", ge=-5, le=20)] = 0.0
+    balance_front: Annotated[float, QuantityField("1", ge=0, le=1, hints=("%",))] = 0.5
+    air_density: Annotated[float, QuantityField("kg/m^3", ge=0.5, le=1.5)] = 1.225
 
     def drag(self, speed):
         """Drag force 0.5 rho CdA v^2. ``speed`` in [m/s]; returns [N]."""
@@ -181,9 +187,9 @@ class MagicFormula(_Model):
     2.5
     """
 
-    B: Quantity("1", gt=0, le=100)
-    C: Quantity("1", gt=0, le=5)
-    E: Quantity("1", ge=-20, le=1)
+    B: Annotated[float, QuantityField("1", gt=0, le=100)]
+    C: Annotated[float, QuantityField("1", gt=0, le=5)]
+    E: Annotated[float, QuantityField("1", ge=-20, le=1)]
 
 
 class Tire(_Model):
@@ -218,14 +224,14 @@ class Tire(_Model):
         Lateral force against slip angle, for models with tyre slip; None means not given.
     """
 
-    radius: Quantity("m", ge=0.1, le=1.0, **_LENGTH_HINTS)
-    mu_long: Quantity("1", gt=0, le=4)
-    mu_lat: Quantity("1", gt=0, le=4)
-    load_ref: Quantity("N", ge=10, le=50e3)
-    load_sensitivity: Quantity("1", ge=-1, le=1) = 0.0
-    load_sensitivity_long: Quantity("1", ge=-1, le=1) | None = None
-    rolling_resistance: Quantity("1", ge=0, le=0.1) = 0.015
-    pressure: Quantity("Pa", ge=20e3, le=1e6, **_PRESSURE)
+    radius: Annotated[float, QuantityField("m", ge=0.1, le=1.0, **_LENGTH_HINTS)]
+    mu_long: Annotated[float, QuantityField("1", gt=0, le=4)]
+    mu_lat: Annotated[float, QuantityField("1", gt=0, le=4)]
+    load_ref: Annotated[float, QuantityField("N", ge=10, le=50e3)]
+    load_sensitivity: Annotated[float, QuantityField("1", ge=-1, le=1)] = 0.0
+    load_sensitivity_long: Annotated[float, QuantityField("1", ge=-1, le=1)] | None = None
+    rolling_resistance: Annotated[float, QuantityField("1", ge=0, le=0.1)] = 0.015
+    pressure: Annotated[float, QuantityField("Pa", ge=20e3, le=1e6, **_PRESSURE)]
     grip_surface: GripSurface | None = None
     magic_formula: MagicFormula | None = None
 
@@ -284,9 +290,9 @@ class Engine(_Model):
     """
 
     torque_curve: TorqueCurve
-    idle_speed: Quantity("rad/s", ge=30, le=2000, **_ROTATION)
-    rev_limit: Quantity("rad/s", ge=100, le=3000, **_ROTATION)
-    throttle_time_constant: Quantity("s", ge=0, le=2, hints=("ms",)) = 0.05
+    idle_speed: Annotated[float, QuantityField("rad/s", ge=30, le=2000, **_ROTATION)]
+    rev_limit: Annotated[float, QuantityField("rad/s", ge=100, le=3000, **_ROTATION)]
+    throttle_time_constant: Annotated[float, QuantityField("s", ge=0, le=2, hints=("ms",))] = 0.05
 
     @model_validator(mode="after")
     def _check(self) -> "Engine":
@@ -376,13 +382,17 @@ class Transmission(_Model):
         Clutch-slip engine speed for standing starts; None means 1.5 * idle. [rad/s]
     """
 
-    gear_ratios: QuantityList("1", gt=0, le=20, max_items=MAX_GEARS)
+    gear_ratios: Annotated[
+        tuple[float, ...], QuantityListField("1", gt=0, le=20, max_items=MAX_GEARS)
+    ]
     primary_ratio: _Ratio = 1.0
     final_drive: _Ratio
-    efficiency: Quantity("1", gt=0, le=1, hints=("%",)) = 0.9
-    shift_time: Quantity("s", ge=0, le=2, hints=("ms",)) = 0.1
+    efficiency: Annotated[float, QuantityField("1", gt=0, le=1, hints=("%",))] = 0.9
+    shift_time: Annotated[float, QuantityField("s", ge=0, le=2, hints=("ms",))] = 0.1
     driven_axle: Literal["front", "rear", "all"]
-    launch_speed: Quantity("rad/s", ge=30, le=3000, optional=True, **_ROTATION) = None
+    launch_speed: Annotated[
+        float | None, QuantityField("rad/s", ge=30, le=3000, **_ROTATION)
+    ] = None
 
     @field_validator("gear_ratios")
     @classmethod
@@ -413,9 +423,9 @@ class Brakes(_Model):
         Share of the braking force on the front axle, in (0, 1). [-]
     """
 
-    max_force: Quantity("N", ge=100, le=1e6, optional=True) = None
-    max_decel: Quantity("m/s^2", gt=0, le=100, optional=True) = None
-    bias_front: Quantity("1", gt=0, lt=1, hints=("%",))
+    max_force: Annotated[float | None, QuantityField("N", ge=100, le=1e6)] = None
+    max_decel: Annotated[float | None, QuantityField("m/s^2", gt=0, le=100)] = None
+    bias_front: Annotated[float, QuantityField("1", gt=0, lt=1, hints=("%",))]
 
     @model_validator(mode="after")
     def _check(self) -> "Brakes":
@@ -447,9 +457,9 @@ class Vehicle(_Model):
         The parts; see their classes.
     """
 
-    name: Text(MAX_NAME_LENGTH)
-    description: Text(MAX_DESCRIPTION_LENGTH) = ""
-    mass: Quantity("kg", ge=30, le=10e3, hints=("lb",))
+    name: Annotated[str, TextField(MAX_NAME_LENGTH)]
+    description: Annotated[str, TextField(MAX_DESCRIPTION_LENGTH)] = ""
+    mass: Annotated[float, QuantityField("kg", ge=30, le=10e3, hints=("lb",))]
     chassis: Chassis
     aero: Aero
     tire: Tire

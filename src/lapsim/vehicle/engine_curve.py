@@ -7,7 +7,7 @@ are re-exported by :mod:`lapsim.vehicle.config`.
 
 import math
 from collections.abc import Sequence
-from typing import Any, ClassVar
+from typing import Annotated, Any, ClassVar
 
 import numpy as np
 from pydantic import model_validator
@@ -15,9 +15,9 @@ from pydantic import model_validator
 from lapsim.units import describe_dimension, format_quantity, is_bare_number, unit_factor
 from lapsim.vehicle.quantity import (
     _ROTATION,
-    Quantity,
-    QuantityList,
-    Text,
+    QuantityField,
+    QuantityListField,
+    TextField,
     _fail,
     _Model,
     _strictly_increasing,
@@ -53,11 +53,13 @@ class TorqueSynthesis(_Model):
         Torque at idle as a share of the peak torque. [-]
     """
 
-    peak_power: Quantity("W", ge=1e3, le=5e6, display="kW", hints=("kW", "hp"))
-    peak_power_speed: Quantity("rad/s", ge=30, le=3000, **_ROTATION)
-    peak_torque: Quantity("N*m", gt=0, le=20e3)
-    peak_torque_speed: Quantity("rad/s", ge=30, le=3000, **_ROTATION)
-    idle_torque_fraction: Quantity("1", gt=0, le=1, hints=("%",)) = 0.65
+    peak_power: Annotated[
+        float, QuantityField("W", ge=1e3, le=5e6, display="kW", hints=("kW", "hp"))
+    ]
+    peak_power_speed: Annotated[float, QuantityField("rad/s", ge=30, le=3000, **_ROTATION)]
+    peak_torque: Annotated[float, QuantityField("N*m", gt=0, le=20e3)]
+    peak_torque_speed: Annotated[float, QuantityField("rad/s", ge=30, le=3000, **_ROTATION)]
+    idle_torque_fraction: Annotated[float, QuantityField("1", gt=0, le=1, hints=("%",))] = 0.65
 
 
 class TorqueCurve(_Model):
@@ -82,10 +84,12 @@ class TorqueCurve(_Model):
         The peaks a synthetic curve was built from.
     """
 
-    speed: QuantityList("rad/s", ge=0, le=3000, optional=True, **_ROTATION) = None
-    torque: QuantityList("N*m", ge=0, le=20e3, optional=True) = None
+    speed: Annotated[
+        tuple[float, ...] | None, QuantityListField("rad/s", ge=0, le=3000, **_ROTATION)
+    ] = None
+    torque: Annotated[tuple[float, ...] | None, QuantityListField("N*m", ge=0, le=20e3)] = None
     synthetic: bool = False
-    note: Text(2000) = ""
+    note: Annotated[str, TextField(2000)] = ""
     synthesize: TorqueSynthesis | None = None
 
     INPUT_KEYS: ClassVar[tuple[str, ...]] = ("speed_unit", "torque_unit")  # file-only keys

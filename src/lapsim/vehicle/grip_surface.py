@@ -15,9 +15,9 @@ from lapsim.errors import ConfigError
 from lapsim.units import format_quantity
 from lapsim.vehicle.quantity import (
     _PRESSURE,
-    Quantity,
-    QuantityList,
-    QuantityPair,
+    QuantityField,
+    QuantityListField,
+    QuantityPairField,
     _fail,
     _Matrix,
     _Model,
@@ -34,8 +34,10 @@ GRIP_FACTOR_FLOOR = 0.1  # lowest grip factor a surface may return [-]
 class _GripSurfaceBase(_Model):
     """Shared checks and clamping of the grip response surfaces."""
 
-    pressure_range: QuantityPair("Pa", ge=20e3, le=1e6, **_PRESSURE)
-    speed_range: QuantityPair("m/s", ge=0, le=200)
+    pressure_range: Annotated[
+        tuple[float, float], QuantityPairField("Pa", ge=20e3, le=1e6, **_PRESSURE)
+    ]
+    speed_range: Annotated[tuple[float, float], QuantityPairField("m/s", ge=0, le=200)]
 
     def _clamped_inputs(self, pressure, speed):
         p = np.asarray(pressure, dtype=float)
@@ -125,8 +127,8 @@ class PolynomialGripSurface(_GripSurfaceBase):
     """
 
     kind: Literal["polynomial"] = "polynomial"
-    pressure_ref: Quantity("Pa", ge=20e3, le=1e6, **_PRESSURE)
-    speed_ref: Quantity("m/s", gt=0, le=200)
+    pressure_ref: Annotated[float, QuantityField("Pa", ge=20e3, le=1e6, **_PRESSURE)]
+    speed_ref: Annotated[float, QuantityField("m/s", gt=0, le=200)]
     coefficients: _Matrix
 
     @model_validator(mode="after")
@@ -168,8 +170,8 @@ class TableGripSurface(_GripSurfaceBase):
     """
 
     kind: Literal["table"] = "table"
-    pressure: QuantityList("Pa", ge=20e3, le=1e6, **_PRESSURE)
-    speed: QuantityList("m/s", ge=0, le=200)
+    pressure: Annotated[tuple[float, ...], QuantityListField("Pa", ge=20e3, le=1e6, **_PRESSURE)]
+    speed: Annotated[tuple[float, ...], QuantityListField("m/s", ge=0, le=200)]
     factors: _Matrix = Field(alias="factor")
 
     model_config = ConfigDict(frozen=True, extra="forbid", populate_by_name=True)

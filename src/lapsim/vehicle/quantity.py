@@ -1,8 +1,12 @@
 """Shared pydantic plumbing of the vehicle models: physical fields with units and ranges.
 
-:func:`Quantity`, :func:`QuantityList` and :func:`QuantityPair` declare a field in its SI unit
-with a plausible range; a bare number is taken as SI, a string may carry a unit
-(``"7000 rpm"``). :class:`_Model` is the frozen, strict base of every vehicle model. Used by
+:func:`QuantityField`, :func:`QuantityListField` and :func:`QuantityPairField` declare a field
+in its SI unit with a plausible range, as the metadata of its annotation
+(``mass: Annotated[float, QuantityField("kg", ge=30)]``, a float to type checkers); a bare
+number is taken as SI, a string may carry a unit (``"7000 rpm"``). :func:`TextField` does the
+same for names and notes. :func:`Quantity`, :func:`QuantityList`, :func:`QuantityPair` and
+:func:`Text` return the whole annotated type, for models built at run time.
+:class:`_Model` is the frozen, strict base of every vehicle model. Used by
 :mod:`lapsim.vehicle.config`, :mod:`lapsim.vehicle.grip_surface` and
 :mod:`lapsim.vehicle.engine_curve`; the public names are re-exported by
 :mod:`lapsim.vehicle.config`.
@@ -13,13 +17,24 @@ import unicodedata
 from collections.abc import Sequence
 from typing import Annotated, Any
 
-from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field
-from pydantic_core import PydanticCustomError
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    GetCoreSchemaHandler,
+)
+from pydantic.fields import FieldInfo
+from pydantic_core import CoreSchema, PydanticCustomError
 
 from lapsim.errors import ConfigError
 from lapsim.units import is_bare_number, to_si, unit_factor
 
-__all__ = ["Quantity", "QuantityList", "QuantityPair", "Text", "MAX_LIST_ITEMS"]
+__all__ = [
+    "QuantityField", "QuantityListField", "QuantityPairField", "TextField",
+    "Quantity", "QuantityList", "QuantityPair", "Text", "MAX_LIST_ITEMS",
+]
 
 #: Most items in a list of values (a torque table, a grip-surface axis) unless a field says. [-]
 MAX_LIST_ITEMS = 1000
@@ -118,6 +133,85 @@ def _extra(spec: _QuantitySpec, shape: str, description: str | None) -> Any:
     )
 
 
+def _field(spec: _QuantitySpec, shape: str, description: str | None, *metadata: Any) -> FieldInfo:
+    """``Field()`` with the unit keys that also carries ``metadata`` (the validators), so that
+    one object in ``Annotated[...]`` declares the whole field."""
+    info: FieldInfo = _extra(spec, shape, description)
+    info.metadata = [*metadata, *info.metadata]
+    return info
+
+
+class _Checked:
+    """Annotation metadata: every float of the field's value is read by ``spec``.
+
+    The annotation says what the value is, as one of the forms of ``shape``: ``float`` or
+    ``float | None`` (a scalar), ``tuple[float, ...]`` or ``tuple[float, ...] | None`` (a list),
+    ``tuple[float, float]`` (a pair). The schema is that of the same type with each float
+    validated by ``spec``; None is let through only where the annotation allows it. Any other
+    annotation is a mistake in the model and raises TypeError when the model is defined.
+    """
+
+    def __init__(self, spec: _QuantitySpec, shape: str) -> None:
+        self.spec = spec
+        self.shape = shape
+
+    def __get_pydantic_core_schema__(
+        self, source: Any, handler: GetCoreSchemaHandler
+    ) -> CoreSchema:
+        spec = self.spec
+        item = Annotated[float, BeforeValidator(spec)]
+        if self.shape == "scalar" and source is float:
+            return handler(item)
+        if self.shape == "scalar" and source == float | None:
+            return handler(Annotated[float | None, BeforeValidator(lambda v: spec(v, True))])
+        if self.shape == "list" and source == tuple[float, ...]:
+            return handler(tuple[item, ...])
+        if self.shape == "list" and source == tuple[float, ...] | None:
+            return handler(tuple[item, ...] | None)
+        if self.shape == "pair" and source == tuple[float, float]:
+            return handler(tuple[item, item])
+        raise TypeError(f"a {self.shape} quantity field cannot be annotated {source!r}")
+
+
+def QuantityField(
+    unit: str,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    display: str | None = None,
+    hints: Sequence[str] = (),
+    description: str | None = None,
+) -> FieldInfo:
+    """Field of a physical quantity stored in the SI unit ``unit``, for ``Annotated``.
+
+    ``wheelbase: Annotated[float, QuantityField("m", ge=0.5, le=6.0)]``; annotate
+    ``float | None`` for a field that accepts None ("not set").
+
+    Parameters
+    ----------
+    unit : str
+        SI unit of the stored value (``"1"`` for dimensionless).
+    gt, ge, lt, le : float, optional
+        Plausible range in SI (exclusive or inclusive bounds).
+    display : str, optional
+        Unit used to show the value to people (files written by lapsim, range hints), e.g.
+        ``"rpm"`` for ``"rad/s"``.
+    hints : sequence of str
+        Units suggested when a bare number is out of range but would be in range in that unit.
+    description : str, optional
+        Field description for the JSON schema.
+
+    Returns
+    -------
+    pydantic.fields.FieldInfo
+        ``Field(json_schema_extra={"unit": unit, ...})`` carrying the validator of the value.
+    """
+    spec = _QuantitySpec(unit, gt, ge, lt, le, display, hints)
+    return _field(spec, "scalar", description, _Checked(spec, "scalar"))
+
+
 def Quantity(  # noqa: N802  (used like a type)
     unit: str,
     *,
@@ -132,33 +226,13 @@ def Quantity(  # noqa: N802  (used like a type)
 ) -> Any:
     """Annotated float type of a physical field stored in the SI unit ``unit``.
 
-    Parameters
-    ----------
-    unit : str
-        SI unit of the stored value (``"1"`` for dimensionless).
-    gt, ge, lt, le : float, optional
-        Plausible range in SI (exclusive or inclusive bounds).
-    display : str, optional
-        Unit used to show the value to people (files written by lapsim, range hints), e.g.
-        ``"rpm"`` for ``"rad/s"``.
-    hints : sequence of str
-        Units suggested when a bare number is out of range but would be in range in that unit.
-    optional : bool, default False
-        Accept None (field "not set").
-    description : str, optional
-        Field description for the JSON schema.
-
-    Returns
-    -------
-    typing.Annotated
-        ``Annotated[float, BeforeValidator(...), Field(json_schema_extra={"unit": unit, ...})]``.
+    ``Annotated[float, QuantityField(unit, ...)]``, with ``float | None`` if ``optional``; the
+    other keywords are those of :func:`QuantityField`. For models built at run time: a type
+    checker cannot read a call as a type, so annotations write the ``Annotated`` form out.
     """
-    spec = _QuantitySpec(unit, gt, ge, lt, le, display, hints)
-    if optional:
-        return Annotated[
-            float | None, BeforeValidator(lambda v: spec(v, True)), _extra(spec, "scalar", description)
-        ]
-    return Annotated[float, BeforeValidator(spec), _extra(spec, "scalar", description)]
+    field = QuantityField(unit, gt=gt, ge=ge, lt=lt, le=le, display=display, hints=hints,
+                          description=description)
+    return Annotated[float | None, field] if optional else Annotated[float, field]
 
 
 def _spec(unit: str, gt=None, ge=None, lt=None, le=None, display=None, hints=()) -> _QuantitySpec:
@@ -176,18 +250,30 @@ def _at_most(max_items: int, what: str = "items") -> BeforeValidator:
     return BeforeValidator(check)
 
 
+def QuantityListField(unit: str, *, description: str | None = None,
+                      max_items: int = MAX_LIST_ITEMS, **bounds: Any) -> FieldInfo:
+    """Field of a list of values in ``unit``, for ``Annotated[tuple[float, ...], ...]``.
+
+    Annotate ``tuple[float, ...] | None`` for a field that accepts None. ``bounds`` are the
+    keywords of :func:`QuantityField` (``gt``, ``ge``, ``lt``, ``le``, ``display``, ``hints``)
+    and apply to every item; a list longer than ``max_items`` is refused before its items are
+    read.
+    """
+    spec = _spec(unit, **bounds)
+    return _field(spec, "list", description, _Checked(spec, "list"), _at_most(max_items))
+
+
 def QuantityList(unit: str, *, optional: bool = False, description: str | None = None,  # noqa: N802
                  max_items: int = MAX_LIST_ITEMS, **bounds: Any) -> Any:
     """Annotated tuple-of-floats type, a list of values in ``unit``.
 
-    ``bounds`` are the keywords of :func:`Quantity` (``gt``, ``ge``, ``lt``, ``le``,
-    ``display``, ``hints``) and apply to every item; a list longer than ``max_items`` is
-    refused before its items are read.
+    ``Annotated[tuple[float, ...], QuantityListField(unit, ...)]``, with ``| None`` if
+    ``optional``; for models built at run time (see :func:`Quantity`).
     """
-    spec = _spec(unit, **bounds)
-    item = Annotated[float, BeforeValidator(spec)]
-    base = tuple[item, ...] | None if optional else tuple[item, ...]
-    return Annotated[base, _at_most(max_items), _extra(spec, "list", description)]
+    field = QuantityListField(unit, description=description, max_items=max_items, **bounds)
+    if optional:
+        return Annotated[tuple[float, ...] | None, field]
+    return Annotated[tuple[float, ...], field]
 
 
 _CONTROL_NAMES = {"\x1b": "ESC", "\n": "a newline", "\r": "a carriage return", "\t": "a tab",
@@ -200,10 +286,11 @@ def _unsafe(c: str) -> bool:
         "\u202a" <= c <= "\u202e" or "\u2066" <= c <= "\u2069"))
 
 
-def Text(max_length: int, *, description: str | None = None) -> Any:  # noqa: N802
-    """Annotated str type for names and notes: one line of printable text, at most
-    ``max_length`` characters. Control characters (ESC, newlines, tabs, bidirectional
-    overrides) are refused, so that nothing read from a file can steer a terminal."""
+def TextField(max_length: int, *, description: str | None = None) -> FieldInfo:
+    """Field of a name or note, for ``Annotated[str, TextField(...)]``: one line of printable
+    text, at most ``max_length`` characters. Control characters (ESC, newlines, tabs,
+    bidirectional overrides) are refused, so that nothing read from a file can steer a
+    terminal."""
 
     def check(value: Any) -> Any:
         if not isinstance(value, str):
@@ -218,7 +305,15 @@ def Text(max_length: int, *, description: str | None = None) -> Any:  # noqa: N8
                         "plain text on one line")
         return value
 
-    return Annotated[str, BeforeValidator(check), Field(description=description)]
+    info: FieldInfo = Field(description=description)
+    info.metadata = [BeforeValidator(check), *info.metadata]
+    return info
+
+
+def Text(max_length: int, *, description: str | None = None) -> Any:  # noqa: N802
+    """Annotated str type for names and notes, ``Annotated[str, TextField(...)]``; for models
+    built at run time (see :func:`Quantity`)."""
+    return Annotated[str, TextField(max_length, description=description)]
 
 
 def _ordered_pair(pair: tuple[float, float]) -> tuple[float, float]:
@@ -227,13 +322,19 @@ def _ordered_pair(pair: tuple[float, float]) -> tuple[float, float]:
     return pair
 
 
-def QuantityPair(unit: str, *, description: str | None = None, **bounds: Any) -> Any:  # noqa: N802
-    """Annotated ``(low, high)`` type in ``unit`` with low < high; ``bounds`` as in :func:`Quantity`."""
+def QuantityPairField(unit: str, *, description: str | None = None, **bounds: Any) -> FieldInfo:
+    """Field of a ``(low, high)`` pair in ``unit`` with low < high, for
+    ``Annotated[tuple[float, float], ...]``; ``bounds`` as in :func:`QuantityField`."""
     spec = _spec(unit, **bounds)
-    item = Annotated[float, BeforeValidator(spec)]
-    return Annotated[
-        tuple[item, item], AfterValidator(_ordered_pair), _extra(spec, "pair", description)
-    ]
+    return _field(spec, "pair", description, _Checked(spec, "pair"),
+                  AfterValidator(_ordered_pair))
+
+
+def QuantityPair(unit: str, *, description: str | None = None, **bounds: Any) -> Any:  # noqa: N802
+    """Annotated ``(low, high)`` type in ``unit`` with low < high, ``Annotated[tuple[float,
+    float], QuantityPairField(unit, ...)]``; for models built at run time (see :func:`Quantity`)."""
+    return Annotated[tuple[float, float], QuantityPairField(unit, description=description,
+                                                            **bounds)]
 
 
 _Fraction = _QuantitySpec("1", None, None, None, None, None, ())
@@ -243,7 +344,7 @@ _Matrix = Annotated[
     _at_most(MAX_MATRIX_SIDE, "rows"),
     Field(json_schema_extra={"unit": "1", "display_unit": "1", "shape": "matrix"}),
 ]
-_Ratio = Quantity("1", gt=0, le=50)
+_Ratio = Annotated[float, QuantityField("1", gt=0, le=50)]
 
 # Common ranges: speeds of rotation in rpm for people, pressures in psi.
 _ROTATION = {"display": "rpm", "hints": ("rpm",)}
