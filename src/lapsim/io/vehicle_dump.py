@@ -83,8 +83,9 @@ def _quantity_texts(values: Sequence[float], unit: str, display: str) -> list[st
     """Each value as an exact string with a unit, all in the display unit needing fewest digits."""
     best: tuple[int, list[str]] | None = None
     for rank, choice in enumerate(dict.fromkeys((display, *_DISPLAY_CHOICES.get(unit, ())))):
-        numbers = [exact_number(x, choice, si_unit=unit) for x in values]
-        if any(n is None for n in numbers):
+        found = [exact_number(x, choice, si_unit=unit) for x in values]
+        numbers = [n for n in found if n is not None]
+        if len(numbers) < len(found):
             continue
         cost = sum(_digits(n) for n in numbers) + (2 if rank else 0)  # favour the usual unit
         if best is None or cost < best[0]:
@@ -153,7 +154,9 @@ def _emit(model: BaseModel, prefix: str, lines: list[str]) -> None:
 def _emit_torque_curve(curve: TorqueCurve, lines: list[str]) -> None:
     lines.append(f"synthetic = {'true' if curve.synthetic else 'false'}")
     lines.append(f"note = {json.dumps(curve.note, ensure_ascii=False)}")
-    pairs = list(zip(curve.speed, curve.torque, strict=True))
+    speed, torque = curve.speed, curve.torque
+    assert speed is not None and torque is not None  # an Engine's curve: resolved
+    pairs = list(zip(speed, torque, strict=True))
     if curve.synthesize is not None:
         lines.append("# resolved table (rpm: N*m), rebuilt from [synthesize] on load:")
         cells = [f"{format_quantity(w, 'rpm', digits=5).split()[0]}: {t:.1f}" for w, t in pairs]
@@ -161,11 +164,12 @@ def _emit_torque_curve(curve: TorqueCurve, lines: list[str]) -> None:
             lines.append("#   " + ", ".join(cells[start:start + 8]))
         return
     for key, name, unit, si_unit, values in (
-        ("speed_unit", "speed", "rpm", "rad/s", curve.speed),
-        ("torque_unit", "torque", "N*m", "N*m", curve.torque),
+        ("speed_unit", "speed", "rpm", "rad/s", speed),
+        ("torque_unit", "torque", "N*m", "N*m", torque),
     ):
-        numbers = [exact_number(x, unit, si_unit=si_unit) for x in values]
-        if all(n is not None for n in numbers):  # bare numbers in the table's unit
+        found = [exact_number(x, unit, si_unit=si_unit) for x in values]
+        numbers = [n for n in found if n is not None]
+        if len(numbers) == len(found):  # bare numbers in the table's unit
             lines.append(f"{key} = {json.dumps(unit)}")
             lines.append(f"{name} = [" + ", ".join(numbers) + "]")
         else:  # some value has no exact decimal in that unit: write each with its unit

@@ -306,7 +306,9 @@ class Engine(_Model):
             resolved = self._resolve_synthesis(curve)
             if resolved is not curve:
                 object.__setattr__(self, "torque_curve", resolved)  # frozen: set once, here
-        top = self.torque_curve.speed[-1]
+        speed = self.torque_curve.speed
+        assert speed is not None  # a table given, or filled in from the synthesis
+        top = speed[-1]
         if top < self.rev_limit * (1 - 1e-12):
             raise _fail(
                 f"ends at {format_quantity(top, 'rpm', digits=5)}, below rev_limit "
@@ -322,6 +324,7 @@ class Engine(_Model):
         ``engine.torque_curve.torque``; torque alone keeps the synthesized speeds). The request
         is kept only while the table still matches it, so ``model_dump`` round-trips.
         """
+        assert curve.synthesize is not None  # called only for a synthesis request
         try:
             speed, torque, note = synthesize_torque_curve(
                 curve.synthesize, self.idle_speed, self.rev_limit)
@@ -332,10 +335,12 @@ class Engine(_Model):
                 "speed": tuple(float(x) for x in speed),
                 "torque": tuple(float(x) for x in torque), "note": curve.note or note})
         if curve.speed is None:
+            assert curve.torque is not None  # not both None (above)
             if len(curve.torque) != len(speed):
                 raise _fail(f"has {len(curve.torque)} values, but the synthesized table has "
                             f"{len(speed)} speeds", "torque_curve.torque")
             curve = curve.model_copy(update={"speed": tuple(float(x) for x in speed)})
+        assert curve.speed is not None and curve.torque is not None  # TorqueCurve._check
         same = len(curve.speed) == len(speed) and np.allclose(
             curve.speed, speed, rtol=1e-9, atol=0) and np.allclose(
             curve.torque, torque, rtol=1e-9, atol=1e-12)
@@ -351,12 +356,16 @@ class Engine(_Model):
     @property
     def power_peak(self) -> float:
         """Peak power up to the rev limit. [W]"""
-        return _peak_power(self.torque_curve.speed, self.torque_curve.torque, self.rev_limit)[0]
+        curve = self.torque_curve
+        assert curve.speed is not None and curve.torque is not None  # resolved by _check
+        return _peak_power(curve.speed, curve.torque, self.rev_limit)[0]
 
     @property
     def power_peak_speed(self) -> float:
         """Engine speed of the peak power. [rad/s]"""
-        return _peak_power(self.torque_curve.speed, self.torque_curve.torque, self.rev_limit)[1]
+        curve = self.torque_curve
+        assert curve.speed is not None and curve.torque is not None  # resolved by _check
+        return _peak_power(curve.speed, curve.torque, self.rev_limit)[1]
 
 
 # --- driveline and brakes -----------------------------------------------------------------
@@ -436,7 +445,10 @@ class Brakes(_Model):
 
     def decel_limit(self, mass: float) -> float:
         """Brake-system deceleration limit for a mass [kg]; returns [m/s^2]."""
-        return self.max_decel if self.max_decel is not None else self.max_force / mass
+        if self.max_decel is not None:
+            return self.max_decel
+        assert self.max_force is not None  # exactly one of the two (_check)
+        return self.max_force / mass
 
 
 # --- the car -------------------------------------------------------------------------------

@@ -140,6 +140,7 @@ class TorqueCurve(_Model):
 
     def torque_at(self, speed):
         """Full-load torque [N m] at engine ``speed`` [rad/s]; end values held outside."""
+        assert self.speed is not None and self.torque is not None  # the table, as in an Engine
         return np.interp(speed, self.speed, self.torque)
 
 
