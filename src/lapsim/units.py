@@ -169,7 +169,7 @@ def describe_dimension(unit: str) -> str:
 def _registry() -> Any:
     import pint  # noqa: PLC0415  (about 0.7 s with the registry: only on first need)
 
-    reg = pint.UnitRegistry()
+    reg: pint.UnitRegistry = pint.UnitRegistry()
     reg.define("PS = 75 * kilogram_force * meter / second")
     reg.define("gee = 9.80665 * meter / second ** 2")
     return reg

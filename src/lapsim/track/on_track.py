@@ -92,6 +92,7 @@ def place_points(track: Track, points) -> Placement:
             take = dist < best[3]
             best = tuple(np.where(take[:, None] if c.ndim == 2 else take, c, o)
                          for c, o in zip(cand, best, strict=True))
+    assert best is not None  # the loop ran
     j, u_raw, u, _, ab = best
     a = ref[j]
     cross = ab[:, 0] * (pts - a)[:, 1] - ab[:, 1] * (pts - a)[:, 0]
@@ -166,7 +167,8 @@ def check_line(track: Track, points, path_points=None, *, label: str = "line",
     first = _first_off(place, tolerance)
     if first is not None:
         i, tol = first
-        message = _off_message(place, i, f"point {i + 1}", *pts[i], tol)
+        x, y = pts[i]
+        message = _off_message(place, i, f"point {i + 1}", x, y, tol)
         raise TrackError(f"{label}: {message}")
     _check_progress(track, place.s, label)
     if path_points is None:
@@ -183,7 +185,8 @@ def check_line(track: Track, points, path_points=None, *, label: str = "line",
         k = int(np.clip(k, 0, len(pts) - 1))
         nxt = (k + 1) % len(pts) if track.closed else min(k + 1, len(pts) - 1)
         where = f"the spline between points {k + 1} and {nxt + 1}"
-        raise TrackError(f"{label}: " + _off_message(place_d, i, where, *driven[i], tol))
+        x, y = driven[i]
+        raise TrackError(f"{label}: " + _off_message(place_d, i, where, x, y, tol))
     _check_gaps(track, place_d.s, label)
 
 

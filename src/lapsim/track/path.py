@@ -221,6 +221,7 @@ class Path:
     @property
     def normal(self) -> np.ndarray:
         """Unit left normals (heading + 90 deg), ``(n, 2)``. [-]"""
+        assert self.heading is not None  # set by __post_init__
         return geometry.left_normal(self.heading)
 
     def __len__(self) -> int:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import InitVar, dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -84,12 +85,14 @@ def _fold_runs(track: Track, width, sign, side, spline_cache) -> list[Fold]:
     period = knots[-1] if closed else None
 
     def param(i: int) -> float:  # station index (may wrap when closed) -> spline parameter
-        return knots[i % n] + period * (i // n) if closed else knots[min(max(i, 0), n - 1)]
+        if period is None:
+            return knots[min(max(i, 0), n - 1)]
+        return knots[i % n] + period * (i // n)
 
     folds = []
     for run in runs:
         t = np.linspace(param(run[0] - 1), param(run[-1] + 1), 40 * (len(run) + 1) + 1)
-        t = np.mod(t, period) if closed else t
+        t = np.mod(t, period) if period is not None else t
         d1 = spline(t, 1)
         kappa = geometry.curvature_from_derivatives(d1, spline(t, 2))
         w = np.interp(t, knots[:n], width, period=period)
@@ -266,7 +269,9 @@ class Track:
     @property
     def heading(self) -> np.ndarray:
         """Heading of the reference line, unwrapped. [rad]"""
-        return self._centerline.heading
+        heading = self._centerline.heading
+        assert heading is not None  # set by Path.__post_init__
+        return heading
 
     @property
     def curvature(self) -> np.ndarray:
@@ -336,7 +341,7 @@ class Track:
 
     # --- transformed copies -----------------------------------------------------------------
     def _with(self, **changes) -> Track:
-        values = dict(
+        values: dict[str, Any] = dict(
             name=self.name, closed=self.closed, step=self.step, x=self.x, y=self.y,
             width_left=self.width_left, width_right=self.width_right, source=self.source,
             kind=self.kind,
