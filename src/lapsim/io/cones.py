@@ -214,8 +214,8 @@ def _tagged_rows(reader, fields, name, tag_col, x_col, y_col, aliases) -> ConeMa
             pose = np.array([xy[0], xy[1], yaw])
         else:
             groups[tag].append(xy)
-    return ConeMap(*(np.array(groups[k], dtype=float).reshape(-1, 2) for k in groups),
-                   start_pose=pose, timing=None, label=name)
+    blue, yellow, orange, big = (np.array(groups[k], dtype=float).reshape(-1, 2) for k in groups)
+    return ConeMap(blue, yellow, orange, big, start_pose=pose, timing=None, label=name)
 
 
 def read_eufs_csv(path: str | os.PathLike) -> ConeMap:
@@ -305,7 +305,7 @@ def order_chain(points: np.ndarray, start: np.ndarray, forward: np.ndarray, labe
     visited[first] = True
 
     def walk(i: int, direction: np.ndarray) -> list[int]:
-        path = []
+        path: list[int] = []
         while True:
             dist, idx = tree.query(points[i], k=min(k, 10), distance_upper_bound=max_jump)
             best, score = -1, np.inf
@@ -413,7 +413,8 @@ def track_from_cones(
     else:
         start = cones.blue[0]
     if cones.start_pose is not None and len(lines) > 1:
-        lines.sort(key=lambda p: np.hypot(*(p - cones.start_pose[:2])))
+        origin = cones.start_pose[:2]
+        lines.sort(key=lambda p: np.hypot(*(p - origin)))
         start = lines[0]
     forward = _forward_at(cones, start)
     if cones.start_pose is not None:

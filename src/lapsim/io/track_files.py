@@ -17,7 +17,7 @@ the first is under 3 times the median spacing (a repeated first point is dropped
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path as FilePath
 
@@ -138,6 +138,7 @@ def _column_order(header: list[str] | None, columns: tuple[str, ...]) -> list[in
     if not header:
         return default
     names = [h.strip().lstrip("#").strip().lower() for h in header]
+    wanted: list[Callable[..., bool]]
     if columns == CENTERLINE_COLUMNS:
         wanted = [
             lambda h: h in ("x", "x_m"),
@@ -184,7 +185,8 @@ def read_table(name: str, text: str, columns: tuple[str, ...],
     """
     check_row_count(text, name)
     header: list[str] | None = None
-    values, rows = [], []
+    values: list[list[float]] = []
+    rows: list[int] = []
     order: list[int] | None = None
     count: int | None = None
     for lineno, raw in enumerate(text.splitlines(), start=1):
