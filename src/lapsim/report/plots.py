@@ -58,7 +58,7 @@ def plot_track_speed(lap: LapResult, track: Track | None = None, ax: Axes | None
     pts = np.column_stack([x, y]).reshape(-1, 1, 2)
     segs = np.concatenate([pts[:-1], pts[1:]], axis=1)
     speed_kmh = lap.speed * _MPS_TO_KMH
-    lc = LineCollection(segs, cmap="viridis", linewidths=2.5)
+    lc = LineCollection(list(segs), cmap="viridis", linewidths=2.5)
     lc.set_array(speed_kmh[: len(segs)])
     ax.add_collection(lc)
     ax.figure.colorbar(lc, ax=ax, label="speed [km/h]", shrink=0.8)
@@ -109,10 +109,12 @@ def plot_speed(lap: LapResult, ax: Axes | None = None) -> Axes:
 def save_figure(ax: Axes, path) -> None:
     """Save the figure of ``ax`` atomically and close it."""
     import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     from lapsim.io.atomic import atomic_path
 
     fig = ax.figure
+    assert isinstance(fig, Figure)  # not a SubFigure, which cannot be saved on its own
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=130, format=str(path).rsplit(".", 1)[-1])
     plt.close(fig)
@@ -137,7 +139,7 @@ def plot_line(result, track: Track, ax: Axes | None = None, gate_every: int | No
     from matplotlib.collections import LineCollection
 
     gates = np.stack([left, right], axis=1)
-    ax.add_collection(LineCollection(gates, colors="0.75", linewidths=0.5, zorder=0))
+    ax.add_collection(LineCollection(list(gates), colors="0.75", linewidths=0.5, zorder=0))
     ax.set_title(
         f"{track.name} - {result.lap.vehicle}: {result.method} line, {result.lap_time:.3f} s"
     )
