@@ -335,7 +335,7 @@ class _Problem:
         self.lo_full, self.hi_full = lo_full, hi_full
         self.width = track.width[gates]
         self._solve = _smoothing_metric(self.spline.knots, track.closed, smoothing)
-        self._stations = None
+        self._stations: tuple[Any, ...] | None = None  # (c, A, valid, rows, cols, share)
         self._tau = None
         self.last_move = MAX_MOVE  # [m] largest gate move of the last accepted step
         self.evaluations = 0

@@ -263,7 +263,7 @@ def _check_options(track, model, step, warm_start, max_iter, tol) -> None:
             f"mintime: warm_start must be one of {', '.join(WARM_STARTS)}, got {warm_start!r}")
     def positive(value) -> bool:
         return (isinstance(value, (int, float, np.integer, np.floating))
-                and not isinstance(value, bool) and bool(np.isfinite(value)) and value > 0)
+                and not isinstance(value, bool) and bool(np.isfinite(value)) and bool(value > 0))
 
     if step is not None and not positive(step):
         raise LapsimError(f"mintime: step must be > 0 m, got {step!r}")

@@ -185,7 +185,7 @@ class Problem:
         """Run IPOPT from the start point; see :func:`~lapsim.optimize.mintime.optimize_mintime`
         for the options."""
         monitor = _Monitor(self, progress)
-        options = {
+        options: dict[str, Any] = {
             "iteration_callback": monitor,
             "print_time": bool(verbose),
             "ipopt.print_level": 5 if verbose else 0,

@@ -665,7 +665,7 @@ def mincurv(
             qp_time += time.perf_counter() - t0
             newton += sol.iterations
             interrupt.check()
-            if not sol.solved:
+            if sol.z is None:  # not solved
                 status = "solver_failed"
                 message = (f"Clarabel QP solver: {sol.status} after {sol.iterations} "
                            f"iterations at re-linearization {it}")
