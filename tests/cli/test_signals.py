@@ -144,6 +144,9 @@ def test_an_interrupted_simulation_keeps_the_previous_run_or_writes_a_whole_one(
         assert manifest["status"] == "complete"
         return
     assert code == 130, err
+    if "had done its work" in lines[0]:  # the signal came after the new run was in place
+        assert manifest["status"] == "complete"
+        return
     if "nothing written" in lines[0]:
         assert (out / "lap.csv").read_bytes() == before
         assert manifest["status"] == "complete"

@@ -71,6 +71,9 @@ def main(*, process: bool = False) -> None:
     try:
         with interrupt.catching_signals(ignore_after=process):
             code = _run()
+            if code == 0 and interrupt.requested():  # a command too quick to look (tracks)
+                _say(f"interrupted ({interrupt.reason()}) after the command had done its work")
+                code = 130
     except KeyboardInterrupt:  # before the handlers were in place, or a third signal
         _say("interrupted: stopped without saving; the --out folder is as it was")
         sys.exit(130)
