@@ -1,6 +1,6 @@
 """Validated vehicle description: frozen pydantic models, SI inside.
 
-Every physical field is declared with its SI unit by :func:`Quantity`. On load a field accepts a
+Every physical field is declared with its SI unit by :func:`QuantityField`. On load a field accepts a
 bare number (taken as SI) or a string with a unit (``"7000 rpm"``, ``"20.7 psi"``); each field
 also carries a plausible range, and a bare number out of range gets a hint about the unit that
 was probably meant::
@@ -42,11 +42,8 @@ from lapsim.vehicle.quantity import (
     _LENGTH_HINTS,
     _PRESSURE,
     _ROTATION,
-    Quantity,
     QuantityField,
-    QuantityList,
     QuantityListField,
-    QuantityPair,
     QuantityPairField,
     TextField,
     _fail,
@@ -66,11 +63,8 @@ __all__ = [
     "GripSurface",
     "MagicFormula",
     "PolynomialGripSurface",
-    "Quantity",
     "QuantityField",
-    "QuantityList",
     "QuantityListField",
-    "QuantityPair",
     "QuantityPairField",
     "TableGripSurface",
     "Tire",

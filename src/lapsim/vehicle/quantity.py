@@ -4,9 +4,7 @@
 in its SI unit with a plausible range, as the metadata of its annotation
 (``mass: Annotated[float, QuantityField("kg", ge=30)]``, a float to type checkers); a bare
 number is taken as SI, a string may carry a unit (``"7000 rpm"``). :func:`TextField` does the
-same for names and notes. :func:`Quantity`, :func:`QuantityList`, :func:`QuantityPair` and
-:func:`Text` return the whole annotated type, for models built at run time.
-:class:`_Model` is the frozen, strict base of every vehicle model. Used by
+same for names and notes. :class:`_Model` is the frozen, strict base of every vehicle model. Used by
 :mod:`lapsim.vehicle.config`, :mod:`lapsim.vehicle.grip_surface` and
 :mod:`lapsim.vehicle.engine_curve`; the public names are re-exported by
 :mod:`lapsim.vehicle.config`.
@@ -34,13 +32,9 @@ from lapsim.units import is_bare_number, to_si, unit_factor
 
 __all__ = [
     "MAX_LIST_ITEMS",
-    "Quantity",
     "QuantityField",
-    "QuantityList",
     "QuantityListField",
-    "QuantityPair",
     "QuantityPairField",
-    "Text",
     "TextField",
 ]
 
@@ -218,29 +212,6 @@ def QuantityField(
     return _field(spec, "scalar", description, _Checked(spec, "scalar"))
 
 
-def Quantity(
-    unit: str,
-    *,
-    gt: float | None = None,
-    ge: float | None = None,
-    lt: float | None = None,
-    le: float | None = None,
-    display: str | None = None,
-    hints: Sequence[str] = (),
-    optional: bool = False,
-    description: str | None = None,
-) -> Any:
-    """Annotated float type of a physical field stored in the SI unit ``unit``.
-
-    ``Annotated[float, QuantityField(unit, ...)]``, with ``float | None`` if ``optional``; the
-    other keywords are those of :func:`QuantityField`. For models built at run time: a type
-    checker cannot read a call as a type, so annotations write the ``Annotated`` form out.
-    """
-    field = QuantityField(unit, gt=gt, ge=ge, lt=lt, le=le, display=display, hints=hints,
-                          description=description)
-    return Annotated[float | None, field] if optional else Annotated[float, field]
-
-
 def _spec(unit: str, gt=None, ge=None, lt=None, le=None, display=None, hints=()) -> _QuantitySpec:
     return _QuantitySpec(unit, gt, ge, lt, le, display, hints)
 
@@ -267,19 +238,6 @@ def QuantityListField(unit: str, *, description: str | None = None,
     """
     spec = _spec(unit, **bounds)
     return _field(spec, "list", description, _Checked(spec, "list"), _at_most(max_items))
-
-
-def QuantityList(unit: str, *, optional: bool = False, description: str | None = None,
-                 max_items: int = MAX_LIST_ITEMS, **bounds: Any) -> Any:
-    """Annotated tuple-of-floats type, a list of values in ``unit``.
-
-    ``Annotated[tuple[float, ...], QuantityListField(unit, ...)]``, with ``| None`` if
-    ``optional``; for models built at run time (see :func:`Quantity`).
-    """
-    field = QuantityListField(unit, description=description, max_items=max_items, **bounds)
-    if optional:
-        return Annotated[tuple[float, ...] | None, field]
-    return Annotated[tuple[float, ...], field]
 
 
 _CONTROL_NAMES = {"\x1b": "ESC", "\n": "a newline", "\r": "a carriage return", "\t": "a tab",
@@ -316,12 +274,6 @@ def TextField(max_length: int, *, description: str | None = None) -> FieldInfo:
     return info
 
 
-def Text(max_length: int, *, description: str | None = None) -> Any:
-    """Annotated str type for names and notes, ``Annotated[str, TextField(...)]``; for models
-    built at run time (see :func:`Quantity`)."""
-    return Annotated[str, TextField(max_length, description=description)]
-
-
 def _ordered_pair(pair: tuple[float, float]) -> tuple[float, float]:
     if not pair[0] < pair[1]:
         raise _fail(f"must be [low, high] with low < high, got [{_num(pair[0])}, {_num(pair[1])}]")
@@ -334,13 +286,6 @@ def QuantityPairField(unit: str, *, description: str | None = None, **bounds: An
     spec = _spec(unit, **bounds)
     return _field(spec, "pair", description, _Checked(spec, "pair"),
                   AfterValidator(_ordered_pair))
-
-
-def QuantityPair(unit: str, *, description: str | None = None, **bounds: Any) -> Any:
-    """Annotated ``(low, high)`` type in ``unit`` with low < high, ``Annotated[tuple[float,
-    float], QuantityPairField(unit, ...)]``; for models built at run time (see :func:`Quantity`)."""
-    return Annotated[tuple[float, float], QuantityPairField(unit, description=description,
-                                                            **bounds)]
 
 
 _Fraction = _QuantitySpec("1", None, None, None, None, None, ())
