@@ -1,9 +1,9 @@
 """Validated vehicle description: frozen pydantic models, SI inside.
 
-Every physical field is declared with its SI unit by :func:`QuantityField`. On load a field accepts a
-bare number (taken as SI) or a string with a unit (``"7000 rpm"``, ``"20.7 psi"``); each field
-also carries a plausible range, and a bare number out of range gets a hint about the unit that
-was probably meant::
+Every physical field is declared with its SI unit by :func:`QuantityField`. On load a field
+accepts a bare number (taken as SI) or a string with a unit (``"7000 rpm"``, ``"20.7 psi"``);
+each field also carries a plausible range, and a bare number out of range gets a hint about the
+unit that was probably meant::
 
     engine.rev_limit must be between 100 and 3000 rad/s (about 955 to 28600 rpm), got 7100;
     write '7100 rpm' for rpm
