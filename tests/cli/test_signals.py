@@ -109,6 +109,8 @@ def test_an_interrupted_optimization_saves_its_best_line_and_exits_130(tmp_path,
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in err, err
     assert lines[0].startswith("interrupted"), err
+    if run in ("gates", "mintime-ipopt"):  # seconds after loading: inside the method
+        assert out.exists(), err
     if out.exists():
         manifest = assert_whole_run(out)
         summary = json.loads((out / "summary.json").read_text())

@@ -13,6 +13,8 @@ from pathlib import Path
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; move it over ``path`` only if the block succeeds.
 
+    An OSError about the temporary file (a full disk, a permission) names ``path`` instead.
+
     >>> import pathlib, tempfile
     >>> target = pathlib.Path(tempfile.mkdtemp()) / "out.txt"
     >>> with atomic_path(target) as tmp:
@@ -31,6 +33,10 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     try:
         yield tmp
         os.replace(tmp, target)
+    except OSError as exc:  # name the file the caller asked for, not its temporary sibling
+        if exc.filename is None or os.fspath(exc.filename) != os.fspath(tmp):
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), str(target)) from None
     finally:
         if tmp.exists():
             tmp.unlink()

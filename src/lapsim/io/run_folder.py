@@ -232,19 +232,18 @@ class RunFolder:
                  tb: TracebackType | None) -> None:
         self._cleanup()
         if isinstance(exc, OSError) and not isinstance(exc, LapsimError):
-            raise self._os_error(exc) from None
+            name = None if exc.filename is None else os.fspath(exc.filename)
+            if name is None or self._tmp_prefix_in(name):  # a write of this run's: say where
+                raise self._os_error(exc, name) from None
 
-    def _os_error(self, exc: OSError) -> OutputFolderError:
+    def _os_error(self, exc: OSError, name: str | None) -> OutputFolderError:
         """An OSError while writing, named by the file's place in the target, not the
         temporary folder."""
-        name = exc.filename
         where = self.shown
-        if name is not None and self._tmp_prefix_in(os.fspath(name)):
-            rel = Path(os.fspath(name)).relative_to(self.target.parent).parts[1:]
+        if name is not None:
+            rel = Path(name).relative_to(self.target.parent).parts[1:]
             rel = tuple(p for p in rel if not p.startswith("."))
             where = os.path.join(self.shown, *rel) if rel else self.shown
-        elif name is not None:
-            where = os.fspath(name)
         return OutputFolderError(f"cannot write {where}: {exc.strerror or exc}")
 
     def _tmp_prefix_in(self, name: str) -> bool:

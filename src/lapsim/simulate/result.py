@@ -107,15 +107,9 @@ class LapResult:
         )
 
     def to_csv(self, path: str | os.PathLike[str]) -> None:
-        """Write :meth:`to_dataframe` as CSV, atomically.
-
-        A failure to write is an OSError naming ``path``, not the temporary file beside it.
-        """
-        try:
-            with atomic_path(path) as tmp:
-                self.to_dataframe().to_csv(tmp, index=False, float_format="%.10g")
-        except OSError as exc:
-            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
+        """Write :meth:`to_dataframe` as CSV, atomically (an OSError names ``path``)."""
+        with atomic_path(path) as tmp:
+            self.to_dataframe().to_csv(tmp, index=False, float_format="%.10g")
 
     def summary(self) -> dict[str, Any]:
         """Headline figures, JSON-ready."""

@@ -161,3 +161,9 @@ def test_an_os_error_names_the_users_path_not_the_temporary_one(tmp_path):
         raise PermissionError(13, "Permission denied", str(folder.path / "lap.csv"))
     assert str(info.value) == f"cannot write {target / 'lap.csv'}: Permission denied"
     assert not target.exists()
+
+
+def test_an_os_error_about_another_file_is_not_called_a_write_of_the_run(tmp_path):
+    with pytest.raises(FileNotFoundError), RunFolder(tmp_path / "run", command="t"):
+        raise FileNotFoundError(2, "No such file or directory", str(tmp_path / "track.csv"))
+    assert not (tmp_path / "run").exists()
