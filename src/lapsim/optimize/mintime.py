@@ -438,12 +438,14 @@ def _guess_from_point_mass(point_mass, grid, values):
     gets on faster from a start inside the limits than from one beyond them (on the
     handling_track 81 iterations instead of 147, for the same lap time to 0.03 %).
     """
-    from lapsim.optimize.ocp_models import Guess, resistance
+    from lapsim.optimize.ocp_models import Guess
+    from lapsim.vehicle.loads import resistance
 
     v = values["v"]
     factor = DOUBLE_TRACK_START
+    fx = values["fd"] + values["fb"]
     return Guess(offset=values["n"], heading=values["xi"], speed=factor * v,
-                 accel_long=factor**2 * (values["fx"] - resistance(point_mass, v))
+                 accel_long=factor**2 * (fx - resistance(point_mass.params, v))
                  / point_mass.mass, accel_lat=factor**2 * values["ay"],
                  curvature=values["ay"] / (v * v))
 

@@ -10,7 +10,7 @@ import numpy as np
 from lapsim.errors import ConvergenceWarning, SimulationError, TrackError
 
 if TYPE_CHECKING:
-    from lapsim.simulate.params import PackedVehicle
+    from lapsim.vehicle.params import PackedVehicle
     from lapsim.simulate.result import LapResult
     from lapsim.track.path import Path
     from lapsim.track.track import Track
@@ -23,8 +23,9 @@ MAX_SECTORS = 1000
 
 
 def packed(vehicle: Vehicle) -> PackedVehicle:
-    """The kernel arrays of a vehicle, cached per (immutable) vehicle object."""
-    from lapsim.simulate.params import pack_vehicle
+    """The :class:`~lapsim.vehicle.params.PackedVehicle` of a vehicle, cached per (immutable)
+    vehicle object."""
+    from lapsim.vehicle.params import pack_vehicle
 
     hit = _PACK_CACHE.get(id(vehicle))
     if hit is not None and hit[0] is vehicle:
@@ -146,40 +147,35 @@ def simulate_lap(
     if path.x.shape[0] < 3:
         raise SimulationError(f"a path needs at least 3 points, got {path.x.shape[0]}")
     sectors = _check_sectors(sectors, int(path.x.shape[0]))
-    from lapsim.simulate import kernel
+    from lapsim.simulate import driving, kernel
 
-    pv = packed(vehicle)
     curvature = np.ascontiguousarray(path.curvature, dtype=float)
     seg = np.ascontiguousarray(path.segment_length, dtype=float)
     if not path.closed:
         seg = np.append(seg, 0.0)
-    (bound, _back, speed, gear, engine, throttle, brake, limit, shift_dir, shift_elapsed,
-     torque, dt, status, passes) = kernel.simulate(
-        pv.params, curvature, seg, bool(path.closed), pv.ratios, pv.curve_speed,
-        pv.curve_torque, pv.grip_speed, pv.grip_value,
-    )
-    if status == kernel.STATUS_STALLED:
-        i = int(np.argmax(dt == 0.0))
+    out = kernel.simulate(packed(vehicle), curvature, seg, bool(path.closed))
+    if out.status == driving.STATUS_STALLED:
+        i = int(np.argmax(out.trace.dt == 0.0))
         raise SimulationError(
             f"the car cannot move at s = {path.distance[i]:.1f} m of {name or 'the path'}: no "
             "drive force at standstill (check the torque curve, launch speed and first gear)"
         )
-    if status == kernel.STATUS_NOT_PERIODIC:
+    if out.status == driving.STATUS_NOT_PERIODIC:
         warnings.warn(
             f"flying lap of {name or 'the path'}: the speed at the start still changed after "
-            f"{passes} laps; the lap time may be off slightly",
+            f"{out.passes} laps; the lap time may be off slightly",
             ConvergenceWarning,
             stacklevel=2,
         )
-    return _build_result(path, vehicle, name, sectors, bound, speed, gear, engine, throttle,
-                         brake, limit, shift_dir, shift_elapsed, torque, dt, passes, seg)
+    return _build_result(path, vehicle, name, sectors, out, seg)
 
 
-def _build_result(path, vehicle, name, sectors, bound, speed, gear, engine, throttle, brake,
-                  limit, shift_dir, shift_elapsed, torque, dt, passes, seg) -> LapResult:
+def _build_result(path, vehicle, name, sectors, out, seg) -> LapResult:
     from lapsim.simulate import kernel
     from lapsim.simulate.result import LapResult
 
+    tr = out.trace
+    speed, dt = tr.speed, tr.dt
     n = speed.shape[0]
     time, accel_long = kernel.time_and_accel(speed, dt, seg, bool(path.closed))
     lap_time = float(dt.sum())
@@ -204,16 +200,16 @@ def _build_result(path, vehicle, name, sectors, bound, speed, gear, engine, thro
         y=np.asarray(path.y, dtype=float),
         curvature=curvature,
         speed=speed,
-        speed_bound=bound,
+        speed_bound=out.bound,
         accel_long=accel_long,
-        gear=gear + 1,
-        engine_speed=engine,
-        throttle=throttle,
-        brake=brake,
-        limit=limit,
-        shift=shift_dir,
-        shift_elapsed=shift_elapsed,
-        engine_torque=torque,
+        gear=tr.gear + 1,
+        engine_speed=tr.engine_speed,
+        throttle=tr.throttle,
+        brake=tr.brake,
+        limit=tr.limit,
+        shift=tr.shift_dir,
+        shift_elapsed=tr.shift_elapsed,
+        engine_torque=tr.torque,
         lap_time=lap_time,
         sector_times=tuple(float(t) for t in np.diff(marks)),
         length=length,
@@ -221,5 +217,5 @@ def _build_result(path, vehicle, name, sectors, bound, speed, gear, engine, thro
         wheelbase=float(vehicle.chassis.wheelbase),
         track=name,
         vehicle=vehicle.name,
-        passes=int(passes),
+        passes=int(out.passes),
     )

@@ -1,7 +1,9 @@
 """Aerodynamic forces on the whole car.
 
-Pure functions, compiled with numba so that the lap-simulation kernel calls the same code that
-users and tests call. Every argument is SI.
+Like every physics module of :mod:`lapsim.vehicle`, the functions are plain arithmetic on their
+arguments, registered with numba (``register_jitable``): the lap simulation's compiled kernel
+calls them compiled, and the optimal control calls the very same functions on CasADi symbols
+(numbers and numpy arrays work too). Every argument is SI.
 
 References
 ----------
@@ -11,10 +13,10 @@ lift force = 0.5 rho C A v^2).
 
 from __future__ import annotations
 
-from numba import njit
+from numba.extending import register_jitable
 
 
-@njit(cache=True)
+@register_jitable
 def drag_force(speed, drag_area, air_density):
     """Aerodynamic drag, 0.5 rho (Cd A) v^2.
 
@@ -38,7 +40,7 @@ def drag_force(speed, drag_area, air_density):
     return 0.5 * air_density * drag_area * speed * speed
 
 
-@njit(cache=True)
+@register_jitable
 def downforce(speed, lift_area, air_density):
     """Aerodynamic downforce, 0.5 rho (Cl A) v^2 (negative for a car that lifts).
 

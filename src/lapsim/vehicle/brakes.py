@@ -1,9 +1,9 @@
-"""Brakes: the largest brake force, limited by the brakes and by wheel lock-up.
+"""Brakes: how the brake force is shared by the wheels.
 
-With a fixed front share ``bias`` of the brake force, braking moves load
-``(F + R) h / L`` to the front axle (``R`` drag plus rolling resistance, which decelerate too);
-the front axle locks when ``bias F > mu_f (Fz_f + (F + R) h / L)``, the rear when
-``(1 - bias) F > mu_r (Fz_r - (F + R) h / L)``. Solving both for F gives the limits below.
+A fixed share ``bias`` of the brake force goes to the front axle, the rest to the rear, and
+each axle's share is split equally between its two wheels (one hydraulic circuit per axle, no
+per-wheel modulation): in a corner the inner wheel, with less load, locks first. The lap
+simulation (:mod:`lapsim.simulate.limits`) and the optimal control both read these shares.
 
 References
 ----------
@@ -12,41 +12,15 @@ R. Limpert, *Brake Design and Safety*, 3rd ed., SAE, 2011, ch. 7 (braking force 
 
 from __future__ import annotations
 
-from numba import njit
+from numba.extending import register_jitable
 
 
-@njit(cache=True, inline="always")
-def brake_force_limit(max_force, bias_front, mu_front, mu_rear, load_front, load_rear,
-                      resistance, h_over_l):
-    """Largest total brake force before either axle locks or the brakes run out.
+@register_jitable
+def brake_wheel_shares(p):
+    """Share of the total brake force on each front wheel and on each rear wheel. [-]
 
-    Parameters
-    ----------
-    max_force : float
-        Largest force the brakes can make. [N]
-    bias_front : float
-        Front share of the brake force. [-]
-    mu_front, mu_rear : float
-        Longitudinal friction left on each axle (after the friction ellipse). [-]
-    load_front, load_rear : float
-        Axle loads before the braking load transfer (weight and downforce). [N]
-    resistance : float
-        Drag plus rolling resistance, which decelerate the car too. [N]
-    h_over_l : float
-        Centre-of-gravity height over wheelbase. [-]
-
-    Returns
-    -------
-    float
-        Brake force, >= 0. [N]
-
-    >>> round(brake_force_limit(1e5, 0.5, 1.0, 1.0, 5000.0, 5000.0, 0.0, 0.2), 1)
-    7142.9
+    >>> from types import SimpleNamespace
+    >>> brake_wheel_shares(SimpleNamespace(brake_front=0.6))
+    (0.3, 0.2)
     """
-    force = max_force
-    denom = bias_front - mu_front * h_over_l
-    if denom > 0.0:  # otherwise the front cannot lock: transfer outgrows the front share
-        force = min(force, mu_front * (load_front + resistance * h_over_l) / denom)
-    rear = mu_rear * (load_rear - resistance * h_over_l) / ((1.0 - bias_front) + mu_rear * h_over_l)
-    force = min(force, max(rear, 0.0))
-    return max(force, 0.0)
+    return 0.5 * p.brake_front, 0.5 * (1.0 - p.brake_front)

@@ -31,7 +31,6 @@ from lapsim.vehicle.engine_curve import (
     synthesize_torque_curve,
 )
 from lapsim.vehicle.grip_surface import (
-    GRIP_FACTOR_FLOOR,
     GripSurface,
     PolynomialGripSurface,
     TableGripSurface,
@@ -136,6 +135,16 @@ class Chassis(_Model):
         return self
 
     @property
+    def cg_to_front(self) -> float:
+        """Distance from the centre of gravity to the front axle, ``L (1 - w_front)``. [m]"""
+        return self.wheelbase * (1.0 - self.weight_dist_front)
+
+    @property
+    def cg_to_rear(self) -> float:
+        """Distance from the centre of gravity to the rear axle, ``L w_front``. [m]"""
+        return self.wheelbase * self.weight_dist_front
+
+    @property
     def lateral_transfer_front(self) -> float:
         """Share of lateral load transfer on the front axle (resolved default). [-]"""
         if self.roll_stiffness_front is None:
@@ -164,12 +173,16 @@ class Aero(_Model):
     air_density: Annotated[float, QuantityField("kg/m^3", ge=0.5, le=1.5)] = 1.225
 
     def drag(self, speed):
-        """Drag force 0.5 rho CdA v^2. ``speed`` in [m/s]; returns [N]."""
-        return 0.5 * self.air_density * self.drag_area * np.square(speed)
+        """Drag force (:func:`lapsim.vehicle.aero.drag_force`) at ``speed`` [m/s]; [N]."""
+        from lapsim.vehicle.aero import drag_force
+
+        return drag_force(np.asarray(speed, dtype=float), self.drag_area, self.air_density)
 
     def downforce(self, speed):
-        """Downforce 0.5 rho ClA v^2 (negative = lift). ``speed`` in [m/s]; returns [N]."""
-        return 0.5 * self.air_density * self.lift_area * np.square(speed)
+        """Downforce (:func:`lapsim.vehicle.aero.downforce`), negative = lift; [N]."""
+        from lapsim.vehicle.aero import downforce
+
+        return downforce(np.asarray(speed, dtype=float), self.lift_area, self.air_density)
 
 
 # --- tyres -------------------------------------------------------------------------------
@@ -274,14 +287,16 @@ class Tire(_Model):
         return self.load_sensitivity if own is None else own
 
     def load_factor(self, load, longitudinal: bool = False):
-        """Load-sensitivity factor ``1 + s (Fz/load_ref - 1)`` [-] for a tyre ``load`` [N].
-
-        ``s`` is the lateral sensitivity, or the longitudinal one if ``longitudinal``. Floored
-        at 0.1 so that friction never vanishes at very high loads.
+        """Load-sensitivity factor (:func:`lapsim.vehicle.tire.load_factor`) [-] of a tyre
+        ``load`` [N], with the lateral sensitivity or, if ``longitudinal``, the longitudinal
+        one; floored as the lap simulation floors it
+        (:data:`lapsim.vehicle.tire.LOAD_FACTOR_MIN`).
         """
+        from lapsim.vehicle.tire import LOAD_FACTOR_MIN, load_factor
+
         sens = self.load_sensitivity_longitudinal if longitudinal else self.load_sensitivity
-        factor = 1.0 + sens * (np.asarray(load) / self.load_ref - 1.0)
-        return np.maximum(factor, GRIP_FACTOR_FLOOR)
+        factor = load_factor(np.asarray(load, dtype=float), self.load_ref, sens)
+        return np.maximum(factor, LOAD_FACTOR_MIN)
 
 
 # --- engine --------------------------------------------------------------------------------
@@ -524,6 +539,18 @@ class Vehicle(_Model):
         if launch is None:
             return min(1.5 * self.engine.idle_speed, self.engine.rev_limit)
         return launch
+
+    @property
+    def top_speed(self) -> float:
+        """Road speed at the rev limit in top gear. [m/s]"""
+        return self.engine.rev_limit * self.tire.radius / float(self.overall_ratios[-1])
+
+    @property
+    def brake_force_max(self) -> float:
+        """Largest force of the brake system: ``max_force``, or ``mass * max_decel``. [N]"""
+        if self.brakes.max_force is not None:
+            return self.brakes.max_force
+        return self.mass * self.brake_decel_max
 
     @property
     def brake_decel_max(self) -> float:

@@ -1,23 +1,32 @@
-"""Normal loads on the axles: static weight, downforce and load transfer.
+"""Normal loads on the axles and wheels, and how the lateral force is shared by the axles.
 
-Rigid-body steady-state load transfer, without roll-centre geometry: a longitudinal
-acceleration ``ax`` moves ``m ax h / L`` from the front to the rear axle; a lateral acceleration
-``ay`` moves ``m ay h`` (a roll moment) from the inner to the outer wheels, shared between the
-axles in proportion to their roll stiffness.
+Rigid-body, steady-state: a longitudinal acceleration ``ax`` moves ``m ax h / L`` from the
+front to the rear axle; a lateral acceleration ``ay`` moves ``m ay h`` (the roll moment) from
+the inner to the outer wheels, shared between the axles by their share of the roll stiffness;
+downforce adds to each axle by the aero balance. In a steady corner the yaw moments balance, so
+the front axle gives ``m ay b / L`` and the rear ``m ay a / L`` of the lateral force (``a`` and
+``b`` the distances from the centre of gravity to the front and rear axle).
+
+Signs: ``ax`` positive forward; ``ay`` positive to the left (a left-hand corner), which loads
+the right-hand wheels. Plain arithmetic, see :mod:`lapsim.vehicle.aero`.
 
 References
 ----------
-W. F. Milliken and D. L. Milliken, *Race Car Vehicle Dynamics*, 1995, ch. 18 (load transfer).
+W. F. Milliken and D. L. Milliken, *Race Car Vehicle Dynamics*, 1995, ch. 18 (load transfer);
+T. D. Gillespie, *Fundamentals of Vehicle Dynamics*, 1992, ch. 6 (steady-state cornering).
 """
 
 from __future__ import annotations
 
-from numba import njit
+from numba.extending import register_jitable
+
+from lapsim.vehicle.aero import downforce, drag_force
+from lapsim.vehicle.tire import rolling_resistance
 
 
-@njit(cache=True)
+@register_jitable
 def longitudinal_load_transfer(mass, accel_long, cg_height, wheelbase):
-    """Load moved from the front axle to the rear axle under a longitudinal acceleration.
+    """Load moved from the front axle to the rear axle by a longitudinal acceleration.
 
     Parameters
     ----------
@@ -41,29 +50,76 @@ def longitudinal_load_transfer(mass, accel_long, cg_height, wheelbase):
     return mass * accel_long * cg_height / wheelbase
 
 
-@njit(cache=True)
-def lateral_load_transfer(mass, accel_lat, cg_height, track, roll_stiffness_share):
-    """Load moved from the inner to the outer wheel of one axle in a steady corner.
+@register_jitable
+def lateral_load_transfer(mass, accel_lat, cg_height, track, roll_share):
+    """Load moved from the left to the right wheel of one axle by a lateral acceleration.
 
     Parameters
     ----------
     mass : float
         Vehicle mass. [kg]
     accel_lat : float
-        Lateral acceleration (its magnitude is used). [m s^-2]
+        Lateral acceleration, positive to the left. [m s^-2]
     cg_height : float
         Height of the centre of gravity. [m]
     track : float
         Track width of this axle. [m]
-    roll_stiffness_share : float
-        Share of the total roll stiffness carried by this axle. [-]
+    roll_share : float
+        Share of the roll moment this axle carries. [-]
 
     Returns
     -------
     float
-        Load transfer on this axle, >= 0. [N]
+        m ay h share / track, added to the right wheel and taken from the left. [N]
 
     >>> round(lateral_load_transfer(1000.0, 9.81, 0.5, 1.5, 0.5), 1)
     1635.0
     """
-    return mass * abs(accel_lat) * cg_height * roll_stiffness_share / track
+    return mass * accel_lat * cg_height * roll_share / track
+
+
+@register_jitable
+def axle_loads(p, speed, accel_long):
+    """Front and rear axle loads: weight, downforce and longitudinal load transfer. [N]
+
+    ``p`` is a :class:`~lapsim.vehicle.params.VehicleParams`.
+    """
+    weight = p.mass * p.gravity
+    lift = downforce(speed, p.lift_area, p.air_density)
+    shift = longitudinal_load_transfer(p.mass, accel_long, p.cg_height, p.wheelbase)
+    front = weight * p.weight_front + lift * p.aero_front - shift
+    rear = weight * (1.0 - p.weight_front) + lift * (1.0 - p.aero_front) + shift
+    return front, rear
+
+
+@register_jitable
+def wheel_loads(p, speed, accel_long, accel_lat):
+    """Normal loads of the front-left, front-right, rear-left and rear-right wheel. [N]
+
+    :func:`axle_loads` shared by the wheels, with :func:`lateral_load_transfer` on each axle.
+    With ``accel_lat >= 0`` the left wheels are the inner ones.
+    """
+    front, rear = axle_loads(p, speed, accel_long)
+    roll_f = lateral_load_transfer(p.mass, accel_lat, p.cg_height, p.track_front, p.roll_front)
+    roll_r = lateral_load_transfer(p.mass, accel_lat, p.cg_height, p.track_rear,
+                                   1.0 - p.roll_front)
+    return 0.5 * front - roll_f, 0.5 * front + roll_f, 0.5 * rear - roll_r, 0.5 * rear + roll_r
+
+
+@register_jitable
+def lateral_force_split(p, force_lat):
+    """Lateral force of the front and rear axle that balances the yaw moment in a steady
+    corner: ``F b / L`` and ``F a / L``. [N]
+
+    >>> from types import SimpleNamespace
+    >>> lateral_force_split(SimpleNamespace(cg_to_front=1.2, cg_to_rear=1.8, wheelbase=3.0), 3000.0)
+    (1800.0, 1200.0)
+    """
+    return (force_lat * p.cg_to_rear / p.wheelbase, force_lat * p.cg_to_front / p.wheelbase)
+
+
+@register_jitable
+def resistance(p, speed):
+    """Drag plus rolling resistance on the weight and downforce. [N]"""
+    load = p.mass * p.gravity + downforce(speed, p.lift_area, p.air_density)
+    return drag_force(speed, p.drag_area, p.air_density) + rolling_resistance(p.rolling, load)

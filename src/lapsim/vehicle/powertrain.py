@@ -1,6 +1,9 @@
-"""Engine and driveline: engine speed, torque at the wheels, and the best gear.
+"""Engine and driveline: engine speed, torque at the wheels, the drive force of a gear, and how
+the drive force is shared by the wheels.
 
-All engine speeds are in rad/s (the command line and the files show rpm).
+All engine speeds are in rad/s (the command line and the files show rpm). The drive force of
+the driven axle is split equally between its two wheels (an open differential); with all
+wheels driven, the front axle takes the static front weight share (a fixed centre split).
 
 References
 ----------
@@ -10,10 +13,16 @@ torque curve, gearing and driveline efficiency).
 
 from __future__ import annotations
 
-from numba import njit
+import numpy as np
+from numba.extending import register_jitable
+
+from lapsim.vehicle.params import DRIVEN_FRONT, DRIVEN_REAR
+
+#: An engine speed this close below the rev limit counts as at it. [-]
+REV_LIMIT_TOL = 1e-9
 
 
-@njit(cache=True, inline="always")
+@register_jitable
 def engine_speed_from_road_speed(speed, overall_ratio, wheel_radius):
     """Engine speed with the clutch closed, ``v / r * i``.
 
@@ -37,7 +46,7 @@ def engine_speed_from_road_speed(speed, overall_ratio, wheel_radius):
     return speed / wheel_radius * overall_ratio
 
 
-@njit(cache=True)
+@register_jitable
 def engine_torque(engine_speed, curve_speed, curve_torque):
     """Full-load engine torque, linearly interpolated in the torque table (0 outside it).
 
@@ -73,7 +82,7 @@ def engine_torque(engine_speed, curve_speed, curve_torque):
     return curve_torque[lo] + frac * (curve_torque[hi] - curve_torque[lo])
 
 
-@njit(cache=True)
+@register_jitable
 def wheel_force(engine_torque_value, overall_ratio, efficiency, wheel_radius):
     """Drive force at the contact patches from an engine torque.
 
@@ -99,44 +108,72 @@ def wheel_force(engine_torque_value, overall_ratio, efficiency, wheel_radius):
     return engine_torque_value * overall_ratio * efficiency / wheel_radius
 
 
-@njit(cache=True, inline="always")
-def traction_limit(driven, mu_front, mu_rear, load_front, load_rear, resistance, h_over_l):
-    """Largest drive force the driven axle can put down, with longitudinal load transfer.
+@register_jitable
+def gear_force(p, t, speed, gear):
+    """Full-load drive force in ``gear`` (0 = first) at a road speed. [N]
 
-    Accelerating moves ``(F - R) h / L`` from the front to the rear axle (``R`` drag plus rolling
-    resistance): a rear-driven car gains grip as it pulls, a front-driven one loses it; with all
-    wheels driven the sum of both axles' friction holds.
+    The engine turns at the road speed through the gear, held at the launch speed in first
+    gear (clutch slip); no force at or above the rev limit, or below idle in the other gears.
+    ``p`` and ``t`` are the car's :class:`~lapsim.vehicle.params.VehicleParams` and
+    :class:`~lapsim.vehicle.params.VehicleTables`.
+    """
+    ratio = t.ratios[gear]
+    w = engine_speed_from_road_speed(speed, ratio, p.wheel_radius)
+    if w >= p.rev_limit * (1.0 - REV_LIMIT_TOL):
+        return 0.0
+    if gear == 0:
+        w = max(w, p.launch)
+    elif w < p.idle:
+        return 0.0
+    torque = engine_torque(w, t.curve_speed, t.curve_torque)
+    return wheel_force(torque, ratio, p.efficiency, p.wheel_radius)
+
+
+@register_jitable
+def drive_wheel_shares(p):
+    """Share of the drive force on each front wheel and on each rear wheel. [-]
+
+    >>> from types import SimpleNamespace
+    >>> drive_wheel_shares(SimpleNamespace(driven=1, weight_front=0.45))
+    (0.0, 0.5)
+    """
+    if p.driven == DRIVEN_FRONT:
+        return 0.5, 0.0
+    if p.driven == DRIVEN_REAR:
+        return 0.0, 0.5
+    return 0.5 * p.weight_front, 0.5 * (1.0 - p.weight_front)
+
+
+def drive_force_envelope(p, t, step: float = 0.25) -> tuple[np.ndarray, np.ndarray]:
+    """Full-load drive force in the best gear against road speed, 0 to the top speed.
+
+    In each gear the force of :func:`gear_force`, with the engine held at the rev limit once it
+    reaches it (as the lap simulation drives there); the upper envelope over the gears, the
+    force of a powertrain that shifts without losing time.
 
     Parameters
     ----------
-    driven : int
-        0 front, 1 rear, 2 all wheels.
-    mu_front, mu_rear : float
-        Longitudinal friction left on each axle (after the friction ellipse). [-]
-    load_front, load_rear : float
-        Axle loads before the load transfer (weight and downforce). [N]
-    resistance : float
-        Drag plus rolling resistance. [N]
-    h_over_l : float
-        Centre-of-gravity height over wheelbase. [-]
+    p, t : VehicleParams, VehicleTables
+    step : float
+        Sampling step. [m s^-1]
 
     Returns
     -------
-    float
-        Drive force, >= 0. [N]
-
-    >>> round(traction_limit(1, 1.0, 1.0, 5000.0, 5000.0, 0.0, 0.2), 1)
-    6250.0
+    speed, force : ndarray
+        [m s^-1], [N]
     """
-    total = mu_front * load_front + mu_rear * load_rear
-    if driven == 2:
-        return total
-    if driven == 1:
-        # F <= mu_r (Fz_r + (F - R) h/L)
-        denom = 1.0 - mu_rear * h_over_l
-        if denom <= 0.0:
-            return total
-        return max(min(mu_rear * (load_rear - resistance * h_over_l) / denom, total), 0.0)
-    # front: F <= mu_f (Fz_f - (F - R) h/L)
-    return max(min(mu_front * (load_front + resistance * h_over_l) / (1.0 + mu_front * h_over_l),
-                   total), 0.0)
+    cap = float(p.speed_cap)
+    speed = np.linspace(0.0, cap, max(int(np.ceil(cap / step)), 8) + 1)
+    force = np.zeros_like(speed)
+    for i, v in enumerate(speed):
+        best = 0.0
+        for g, ratio in enumerate(t.ratios):
+            w = engine_speed_from_road_speed(v, ratio, p.wheel_radius)
+            if w > p.rev_limit * (1.0 + REV_LIMIT_TOL) or (g > 0 and w < p.idle):
+                continue
+            if g == 0:
+                w = max(w, p.launch)
+            torque = engine_torque(min(w, p.rev_limit), t.curve_speed, t.curve_torque)
+            best = max(best, wheel_force(torque, ratio, p.efficiency, p.wheel_radius))
+        force[i] = best
+    return speed, force

@@ -1,0 +1,364 @@
+"""The driving pass of the lap simulation: stepped in time with the powertrain state.
+
+Gear (most drive force, one gear at a time, no quick reversal), shifts in progress (no drive
+torque), engine speed, throttle and the delivered torque with a first-order lag on its
+build-up, the rev limit, and traction from :func:`lapsim.simulate.limits.traction_capacity`.
+The speed is the smaller of what the car can reach and the braking pass's profile, so it
+never exceeds the speed bound. Compiled ``nogil`` with numba.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from lapsim.simulate.limits import cornering_resistance, speed_grip, traction_capacity
+from lapsim.vehicle.powertrain import (
+    REV_LIMIT_TOL,
+    engine_speed_from_road_speed,
+    engine_torque,
+    gear_force,
+    wheel_force,
+)
+
+#: Shortest time between two shifts in opposite directions (stops gear hunting). [s]
+GEAR_HOLD_TIME = 1.0
+#: A non-forced shift needs this much more drive force in the new gear. [-]
+GEAR_HYSTERESIS = 0.02
+#: A down-shift must leave the engine at most this share of the rev limit, so that a short
+#: lift does not end in an up-shift at the limiter moments later. [-]
+DOWNSHIFT_REV_SHARE = 0.95
+#: No up-shift when the car must brake within this many shift distances (v * shift time):
+#: the shift would cost its time without drive and gain nothing after it. [-]
+UPSHIFT_LOOKAHEAD = 2.0
+
+# What limits the car at a point (names in lapsim.simulate.result.LIMIT_NAMES).
+LIMIT_CORNERING = 0
+LIMIT_TRACTION = 1
+LIMIT_POWER = 2
+LIMIT_REV = 3
+LIMIT_BRAKING = 4
+LIMIT_SHIFT = 5
+
+STATUS_OK = 0
+STATUS_STALLED = 1
+STATUS_NOT_PERIODIC = 2
+
+
+class DriveState(NamedTuple):
+    """The powertrain state at the start of a step."""
+
+    speed: float  # [m s^-1]
+    gear: int  # 0 = first
+    torque: float  # delivered engine torque [N m]
+    shift_remaining: float  # time left of the shift in progress [s]
+    shift_dir: int  # +1 up, -1 down, 0 none
+    shift_elapsed: float  # time since the shift in progress began [s]
+    since_shift: float  # time since the last shift began [s]
+    last_dir: int  # direction of the last shift
+    dt_prev: float  # previous step's time (first estimate for the throttle lag) [s]
+
+
+class Step(NamedTuple):
+    """What one step of the driving pass gives."""
+
+    speed: float  # at the end of the segment [m s^-1]
+    torque: float  # delivered engine torque after it [N m]
+    dt: float  # time to drive the segment [s]
+    limit: int  # LIMIT_* code
+    throttle: float  # [-]
+    brake: float  # [-]
+    torque_used: float  # engine torque the step needs [N m]
+    engine_speed: float  # [rad s^-1]
+
+
+class Trace(NamedTuple):
+    """Per-point outputs of the driving pass, every array of the path's length."""
+
+    speed: np.ndarray
+    gear: np.ndarray
+    engine_speed: np.ndarray
+    throttle: np.ndarray
+    brake: np.ndarray
+    limit: np.ndarray
+    shift_dir: np.ndarray
+    shift_elapsed: np.ndarray
+    torque: np.ndarray
+    dt: np.ndarray
+
+
+@njit(cache=True, nogil=True)
+def new_trace(n):
+    """A :class:`Trace` of ``n`` points, zeros."""
+    return Trace(np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n),
+                 np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
+                 np.zeros(n), np.zeros(n), np.zeros(n))
+
+
+@njit(cache=True, nogil=True)
+def best_gear(p, t, speed):
+    """Index of the gear with the most drive force at a speed (within idle and rev limit)."""
+    best = -1
+    best_force = -1.0
+    n_gears = t.ratios.shape[0]
+    for g in range(n_gears):
+        w = engine_speed_from_road_speed(speed, t.ratios[g], p.wheel_radius)
+        if w >= p.rev_limit * (1.0 - REV_LIMIT_TOL):
+            continue
+        if g > 0 and w < p.idle:
+            continue
+        force = gear_force(p, t, speed, g)
+        if force > best_force:
+            best_force = force
+            best = g
+    if best < 0:
+        # over the rev limit in every gear (top gear) or below idle in every gear (first)
+        w_top = engine_speed_from_road_speed(speed, t.ratios[n_gears - 1], p.wheel_radius)
+        best = n_gears - 1 if w_top >= p.idle else 0
+    return best
+
+
+@njit(cache=True, nogil=True)
+def start_state(p, t, speed):
+    """The state of a car at ``speed`` in its best gear with the full-load torque delivered."""
+    gear = best_gear(p, t, speed)
+    w = engine_speed_from_road_speed(speed, t.ratios[gear], p.wheel_radius)
+    if gear == 0:
+        w = max(w, p.launch)
+    torque = engine_torque(w, t.curve_speed, t.curve_torque)
+    return DriveState(speed, gear, torque, 0.0, 0, 0.0, 1e9, 0, 0.1)
+
+
+@njit(cache=True, nogil=True)
+def _braking_ahead(back, seg, start, speed, distance, closed):
+    """Whether the car must slow below ``speed`` (or an open course ends) within ``distance``."""
+    n = back.shape[0]
+    k = start
+    covered = 0.0
+    while covered < distance:
+        if back[k] < speed * (1.0 - 1e-9):
+            return True
+        if k == n - 1 and not closed:
+            return True
+        covered += seg[k]
+        k = k + 1 if k + 1 < n else 0
+    return False
+
+
+@njit(cache=True, nogil=True, inline="always")
+def drive_step(p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting):
+    """One step of the driving pass, once the gear for it is chosen.
+
+    Parameters are the state at the start of the segment: speed ``v`` [m/s], delivered engine
+    torque ``t_del`` [N m], the previous step's time ``dt_prev`` [s] (first estimate for the
+    throttle lag), the segment's curvature [1/m] and length [m], the braking profile at its
+    end [m/s], the gear (0 = first: clutch slip at launch) and whether a shift is in progress
+    (no drive torque). Returns a :class:`Step`. The racing-line gradient
+    (:mod:`lapsim.simulate.adjoint`) differentiates this function.
+    """
+    mass = p.mass
+    radius = p.wheel_radius
+    ratio = t.ratios[gear]
+    rev = p.rev_limit
+    tau = p.throttle_tau
+    force_tol = 1e-9 * mass * p.gravity  # below this a force is rounding noise [N]
+    gfac = speed_grip(t, v)
+    w = engine_speed_from_road_speed(v, ratio, radius)
+    if gear == 0:
+        w = max(w, p.launch)
+    # at the rev limiter the engine can hold the limit (the speed is capped below)
+    t_full = engine_torque(min(w, rev), t.curve_speed, t.curve_torque)
+    # --- what the car can reach -------------------------------------------------------------
+    res = cornering_resistance(p, t, v, kappa, gfac)
+    f_traction = traction_capacity(p, v, kappa, gfac, res)
+    lagging = (not shifting) and tau > 0.0 and t_del < t_full
+    dt_est = dt_prev
+    v_next = 0.0
+    f_engine = 0.0
+    for _it in range(2 if lagging else 1):
+        if shifting:
+            t_avail = 0.0
+        elif lagging:
+            t_avail = t_del + (t_full - t_del) * (1.0 - math.exp(-dt_est / tau))
+        else:
+            t_avail = t_full
+        f_engine = wheel_force(t_avail, ratio, p.efficiency, radius)
+        f_drive = min(f_engine, f_traction)
+        v2 = v * v + 2.0 * ds * (f_drive - res) / mass
+        v_next = math.sqrt(v2) if v2 > 0.0 else 0.0
+        if v + v_next > 1e-9:
+            dt_est = 2.0 * ds / (v + v_next)
+    if shifting:
+        limit = LIMIT_SHIFT
+    elif f_traction < f_engine:
+        limit = LIMIT_TRACTION
+    else:
+        limit = LIMIT_POWER
+    v_cap = v_back_next
+    rev_binds = False
+    if not shifting:
+        v_rev = rev * radius / ratio
+        if v_rev <= v_cap:
+            v_cap = v_rev
+            rev_binds = True
+    if v_next >= v_cap:
+        v_next = v_cap
+        f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
+        if rev_binds:
+            limit = LIMIT_REV
+        else:
+            limit = LIMIT_BRAKING if f_req < -force_tol else LIMIT_CORNERING
+    else:
+        f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
+    # --- pedals and delivered torque --------------------------------------------------------
+    throttle = 0.0
+    brake = 0.0
+    t_used = 0.0
+    if f_req < -force_tol:
+        brake = min(-f_req / p.brake_force, 1.0)
+        if not shifting:
+            t_del = 0.0
+    elif not shifting:
+        # driving (or coasting, f_req ~ 0); during a shift the torque before it is kept,
+        # so that it comes back as it was once the new gear is in
+        t_used = max(f_req, 0.0) * radius / (ratio * p.efficiency)
+        if limit == LIMIT_POWER:
+            throttle = 1.0  # pedal floored; the delivered torque may still be building up
+        elif t_full > 0.0:
+            throttle = min(max(t_used / t_full, 0.0), 1.0)
+        t_del = t_used
+    dt = 2.0 * ds / (v + v_next) if v + v_next > 1e-9 else 0.0
+    return Step(v_next, t_del, dt, limit, throttle, brake, t_used, w)
+
+
+@njit(cache=True, nogil=True)
+def choose_gear(p, t, s, back, seg, j, closed):
+    """The gear for the next step and the shift it starts, if any: returns a new state."""
+    gear = s.gear
+    w_cur = engine_speed_from_road_speed(s.speed, t.ratios[gear], p.wheel_radius)
+    f_cur = gear_force(p, t, s.speed, gear)
+    target = gear
+    f_best = f_cur * (1.0 + GEAR_HYSTERESIS)
+    forced = False
+    up_ok = s.last_dir >= 0 or s.since_shift >= GEAR_HOLD_TIME
+    down_ok = s.last_dir <= 0 or s.since_shift >= GEAR_HOLD_TIME
+    n_gears = t.ratios.shape[0]
+    if gear + 1 < n_gears and up_ok:
+        if w_cur >= p.rev_limit * (1.0 - 1e-6):
+            target = gear + 1  # on the limiter: up, unless that reverses a fresh shift
+            forced = True
+        else:
+            f_up = gear_force(p, t, s.speed, gear + 1)
+            if f_up > f_best:
+                target = gear + 1
+                f_best = f_up
+        # an up-shift pays only if the car keeps accelerating for a while after it
+        if target > gear and _braking_ahead(
+            back, seg, j, s.speed, UPSHIFT_LOOKAHEAD * s.speed * p.shift_time, closed
+        ):
+            target = gear
+            forced = False
+            f_best = f_cur * (1.0 + GEAR_HYSTERESIS)
+    if gear > 0 and not forced and down_ok:
+        w_down = engine_speed_from_road_speed(s.speed, t.ratios[gear - 1], p.wheel_radius)
+        if w_cur < p.idle:
+            target = gear - 1
+        elif w_down < DOWNSHIFT_REV_SHARE * p.rev_limit:
+            if gear_force(p, t, s.speed, gear - 1) > f_best:
+                target = gear - 1
+    if target == gear:
+        return DriveState(s.speed, gear, s.torque, s.shift_remaining, 0, s.shift_elapsed,
+                          s.since_shift, s.last_dir, s.dt_prev)
+    direction = 1 if target > gear else -1
+    return DriveState(s.speed, target, s.torque, p.shift_time, direction, 0.0, 0.0, direction,
+                      s.dt_prev)
+
+
+# columns of the per-point record of a pass (see forward_lap)
+_R_SPEED, _R_GEAR, _R_TORQUE, _R_SHIFT_REM, _R_SHIFT_DIR, _R_SINCE, _R_LAST_DIR, _R_DT = range(8)
+RECORD_WIDTH = 8
+
+
+@njit(cache=True, nogil=True)
+def _same_as_record(rec, s, since_clipped):
+    return (abs(rec[_R_SPEED] - s.speed) <= 1e-12 * max(s.speed, 1.0)
+            and int(rec[_R_GEAR]) == s.gear
+            and abs(rec[_R_TORQUE] - s.torque) <= 1e-9 * max(abs(s.torque), 1.0)
+            and abs(max(rec[_R_SHIFT_REM], 0.0) - max(s.shift_remaining, 0.0)) <= 1e-12
+            and int(rec[_R_SHIFT_DIR]) == s.shift_dir
+            and abs(rec[_R_SINCE] - since_clipped) <= 1e-12
+            and int(rec[_R_LAST_DIR]) == s.last_dir
+            and abs(rec[_R_DT] - s.dt_prev) <= 1e-12 * s.dt_prev)
+
+
+@njit(cache=True, nogil=True)
+def forward_lap(p, t, curvature, seg, back, closed, start, s, trace, record, compare):
+    """One driving pass from point ``start`` in state ``s``; fills ``trace``.
+
+    ``record`` (n x :data:`RECORD_WIDTH`) keeps the state at the start of each step. With
+    ``compare`` (a repeat pass of a flying lap) the pass stops as soon as its state equals the
+    previous pass's at the same point: from there on that pass's results stand.
+
+    Returns ``(state at the end, status, synced)``.
+    """
+    n = back.shape[0]
+    status = STATUS_OK
+    steps = n if closed else n - 1
+    i = start
+    for _ in range(steps):
+        j = i + 1 if i + 1 < n else 0
+        rec = record[i]
+        since_clipped = min(s.since_shift, GEAR_HOLD_TIME)
+        if compare and _same_as_record(rec, s, since_clipped):
+            return s, status, True
+        rec[_R_SPEED] = s.speed
+        rec[_R_GEAR] = s.gear
+        rec[_R_TORQUE] = s.torque
+        rec[_R_SHIFT_REM] = s.shift_remaining
+        rec[_R_SHIFT_DIR] = s.shift_dir
+        rec[_R_SINCE] = since_clipped
+        rec[_R_LAST_DIR] = s.last_dir
+        rec[_R_DT] = s.dt_prev
+        if s.shift_remaining <= 0.0:
+            s = choose_gear(p, t, s, back, seg, j, closed)
+        shifting = s.shift_remaining > 0.0
+        st = drive_step(p, t, s.speed, s.torque, s.dt_prev, curvature[i], seg[i], back[j], s.gear,
+                        shifting)
+        if s.speed + st.speed <= 1e-9:
+            status = STATUS_STALLED
+        trace.speed[i] = s.speed
+        trace.gear[i] = s.gear
+        trace.engine_speed[i] = st.engine_speed
+        trace.throttle[i] = st.throttle
+        trace.brake[i] = st.brake
+        trace.limit[i] = st.limit
+        trace.shift_dir[i] = s.shift_dir if shifting else 0
+        trace.shift_elapsed[i] = s.shift_elapsed if shifting else 0.0
+        trace.torque[i] = st.torque_used
+        trace.dt[i] = st.dt
+        if status != STATUS_OK:
+            break
+        shift_rem = s.shift_remaining - st.dt if shifting else s.shift_remaining
+        shift_elapsed = s.shift_elapsed + st.dt if shifting else s.shift_elapsed
+        s = DriveState(st.speed, s.gear, st.torque, shift_rem, s.shift_dir, shift_elapsed,
+                       s.since_shift + st.dt, s.last_dir, st.dt if st.dt > 0.0 else s.dt_prev)
+        i = j
+    return s, status, False
+
+
+@njit(cache=True, nogil=True)
+def same_state(a, b):
+    """Whether two powertrain states at the start line lead to the same lap."""
+    if abs(a.speed - b.speed) > 1e-9 * max(a.speed, 1.0):
+        return False
+    if a.gear != b.gear or a.shift_dir != b.shift_dir or a.last_dir != b.last_dir:
+        return False
+    if abs(a.torque - b.torque) > 1e-6 * max(abs(a.torque), 1.0):
+        return False
+    if abs(max(a.shift_remaining, 0.0) - max(b.shift_remaining, 0.0)) > 1e-9:
+        return False
+    # the time since the last shift matters only until the hold time has passed
+    return abs(min(a.since_shift, GEAR_HOLD_TIME) - min(b.since_shift, GEAR_HOLD_TIME)) <= 1e-9

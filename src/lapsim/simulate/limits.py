@@ -1,0 +1,312 @@
+"""The car's limits at one point of a line: the cornering speed bound, the largest brake force
+and the largest drive force.
+
+A quasi-steady four-wheel model, built from the formulas of :mod:`lapsim.vehicle` (the optimal
+control's point-mass model states the same physics as constraints):
+
+* wheel loads from weight, downforce, longitudinal and lateral load transfer
+  (:func:`~lapsim.vehicle.loads.wheel_loads`), load-sensitive tyres
+  (:func:`~lapsim.vehicle.tire.tire_grip_bounded`);
+* each axle gives the share of the lateral force that balances the yaw moment
+  (:func:`~lapsim.vehicle.loads.lateral_force_split`), so the axle that saturates first sets
+  the cornering limit;
+* the friction ellipse per axle: an axle using the share ``u`` of its lateral capacity has
+  ``sqrt(1 - u^2)`` of each wheel's longitudinal capacity left;
+* brake and drive forces are shared by fixed wheel shares (brake bias, equal left and right;
+  :mod:`lapsim.vehicle.brakes`, :mod:`lapsim.vehicle.powertrain`), so the first wheel to reach
+  its limit sets the force; the longitudinal load transfer of that force is part of the solve.
+
+Compiled ``nogil`` with numba; ``p`` and ``t`` are the car's
+:class:`~lapsim.vehicle.params.VehicleParams` and :class:`~lapsim.vehicle.params.VehicleTables`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from lapsim.vehicle.brakes import brake_wheel_shares
+from lapsim.vehicle.loads import lateral_force_split, resistance, wheel_loads
+from lapsim.vehicle.powertrain import drive_wheel_shares
+from lapsim.vehicle.tire import (
+    ellipse_factor,
+    grip_factor,
+    rolling_resistance,
+    slip_drag,
+    tire_grip_bounded,
+    uniform_lookup,
+)
+
+#: Newton steps at most for a brake or drive force limit, and their relative tolerance.
+FORCE_ITERATIONS = 12
+FORCE_TOL = 1e-12
+
+
+@njit(cache=True, nogil=True)
+def speed_grip(t, speed):
+    """Grip factor of the tyres at ``speed`` (the pressure/speed response surface). [-]"""
+    return grip_factor(speed, t.grip_speed, t.grip_value)
+
+
+@njit(cache=True, nogil=True)
+def axle_lateral_margins(p, speed, accel_long, accel_lat, gfac):
+    """Lateral capacity minus the lateral force needed, of the front and of the rear axle. [N]
+
+    ``accel_lat`` is the magnitude of the lateral acceleration (left wheels inner).
+    """
+    fl, fr, rl, rr = wheel_loads(p, speed, accel_long, accel_lat)
+    mu = p.mu_lat * gfac
+    cap_f = tire_grip_bounded(mu, fl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
+        mu, fr, p.load_ref, p.load_sens_lat)
+    cap_r = tire_grip_bounded(mu, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
+        mu, rr, p.load_ref, p.load_sens_lat)
+    need_f, need_r = lateral_force_split(p, p.mass * accel_lat)
+    return cap_f - need_f, cap_r - need_r
+
+
+@njit(cache=True, nogil=True)
+def _axle_usage(need, margin):
+    """Share of an axle's lateral capacity used, from the force needed and the margin. [-]"""
+    cap = need + margin
+    if cap <= 0.0:
+        return 1.0
+    return need / cap
+
+
+@njit(cache=True, nogil=True)
+def axle_slip(t, usage):
+    """Slip angle of an axle's tyres when they give the share ``usage`` of their peak lateral
+    force (0 for a car without a slip model). [rad]"""
+    table = t.slip_angle
+    return uniform_lookup(min(usage, 1.0), 1.0 / (table.shape[0] - 1), table)
+
+
+@njit(cache=True, nogil=True)
+def cornering_resistance(p, t, speed, curvature, gfac):
+    """Drag, rolling resistance and the slip drag of the tyres in a steady corner. [N]
+
+    The slip drag (:func:`~lapsim.vehicle.tire.slip_drag`) of each axle at the slip angle its
+    share of the lateral force needs (the wheel loads without longitudinal transfer).
+    """
+    res = resistance(p, speed)
+    accel_lat = speed * speed * abs(curvature)
+    if accel_lat <= 0.0 or t.slip_angle[t.slip_angle.shape[0] - 1] <= 0.0:
+        return res
+    margin_f, margin_r = axle_lateral_margins(p, speed, 0.0, accel_lat, gfac)
+    need_f, need_r = lateral_force_split(p, p.mass * accel_lat)
+    slip_f = axle_slip(t, _axle_usage(need_f, margin_f))
+    slip_r = axle_slip(t, _axle_usage(need_r, margin_r))
+    return res + slip_drag(need_f, slip_f) + slip_drag(need_r, slip_r)
+
+
+@njit(cache=True, nogil=True)
+def cornering_margin(p, t, speed_sq, curvature_abs):
+    """Margin of the axle nearer its limit in a steady corner at speed^2 ``speed_sq``. [N]"""
+    speed = math.sqrt(speed_sq)
+    gfac = speed_grip(t, speed)
+    front, rear = axle_lateral_margins(p, speed, 0.0, speed_sq * curvature_abs, gfac)
+    return min(front, rear)
+
+
+@njit(cache=True, nogil=True)
+def _solve_bound(p, t, ka, hi, u0):
+    """Root in u = v^2 of the cornering margin on (0, hi), from the first guess u0."""
+    tol_force = 1e-9 * p.mass * p.gravity
+    lo = 0.0
+    if not (0.0 < u0 < hi):
+        u0 = 0.5 * hi
+    f0 = cornering_margin(p, t, u0, ka)
+    if abs(f0) <= tol_force:
+        return u0
+    if f0 > 0.0:
+        lo = u0
+    else:
+        hi = u0
+    u1 = u0 * (1.0 - 1e-4) if f0 < 0.0 else min(u0 * (1.0 + 1e-4), 0.5 * (u0 + hi))
+    f1 = cornering_margin(p, t, u1, ka)
+    for _ in range(60):
+        if f1 >= 0.0:
+            lo = max(lo, u1)
+        else:
+            hi = min(hi, u1)
+        if abs(f1) <= tol_force or abs(u1 - u0) <= 1e-11 * u1 or hi - lo <= 1e-11 * hi:
+            break
+        u2 = u1 - f1 * (u1 - u0) / (f1 - f0) if f1 != f0 else 0.5 * (lo + hi)
+        if not (lo <= u2 <= hi):
+            u2 = 0.5 * (lo + hi)
+        u0, f0 = u1, f1
+        u1 = u2
+        f1 = cornering_margin(p, t, u1, ka)
+    # converged from either side (to ~1e-11 relative in v^2) or bracketed to that width
+    if f1 >= 0.0 or abs(f1) <= tol_force or abs(u1 - u0) <= 1e-11 * u1:
+        return u1
+    return lo
+
+
+@njit(cache=True, nogil=True)
+def _linear_guess(p, t, ka):
+    """Bound in v^2 for constant friction with downforce and no load transfer. [m^2 s^-2]"""
+    mu = p.mu_lat * speed_grip(t, 0.0)
+    denom = p.mass * ka - mu * 0.5 * p.air_density * p.lift_area
+    return mu * p.mass * p.gravity / denom if denom > 0.0 else -1.0
+
+
+@njit(cache=True, nogil=True)
+def _capped_curvature(p, t):
+    """Largest |kappa| on which the car can still corner at its top speed. [1/m]"""
+    hi_u = p.speed_cap * p.speed_cap
+    lo = 0.0
+    hi = 1.0
+    if cornering_margin(p, t, hi_u, hi) >= 0.0:
+        return hi
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if cornering_margin(p, t, hi_u, mid) >= 0.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-12 * hi:
+            break
+    return lo
+
+
+@njit(cache=True, nogil=True)
+def speed_bound(p, t, curvature):
+    """Vehicle-dynamics speed bound at every point of a path, capped at the top speed. [m s^-1]
+
+    Solves ``cornering_margin(v^2, |kappa|) = 0`` for u = v^2 by a safeguarded secant method on
+    [0, cap^2]; the margin at top speed falls with |kappa|, so one threshold decides which
+    points are capped, and each solve starts from the neighbour's solution scaled by the
+    curvature ratio. With no aero and constant friction the root is sqrt(mu g / |kappa|).
+    """
+    n = curvature.shape[0]
+    out = np.empty(n)
+    cap = p.speed_cap
+    hi = cap * cap
+    # with positive load sensitivity the margin need not fall with |kappa|: check every point
+    ka_cap = _capped_curvature(p, t) if p.load_sens_lat <= 0.0 else 0.0
+    prev_u = -1.0
+    prev_ka = 0.0
+    for i in range(n):
+        ka = abs(curvature[i])
+        if ka < 1e-12 or ka <= ka_cap:
+            out[i] = cap
+            prev_u = -1.0
+            continue
+        if hi > 0.0 and cornering_margin(p, t, hi, ka) >= 0.0:
+            out[i] = cap
+            prev_u = -1.0
+            continue
+        guess = prev_u * prev_ka / ka if prev_u > 0.0 else _linear_guess(p, t, ka)
+        u = _solve_bound(p, t, ka, hi, guess)
+        out[i] = math.sqrt(u)
+        prev_u = u
+        prev_ka = ka
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _axle_state(mu, load_a, load_b, ref, k, need, dz):
+    """Lateral capacity of an axle from its wheel loads, the share ``e`` of the longitudinal
+    capacity its lateral use leaves, and ``de/dF`` when each wheel's load moves by ``dz`` per
+    unit of the force F."""
+    cap = tire_grip_bounded(mu, load_a, ref, k) + tire_grip_bounded(mu, load_b, ref, k)
+    if cap <= 0.0 or need >= cap:
+        return 0.0, 0.0
+    usage = need / cap
+    e = ellipse_factor(usage)
+    if e <= 0.0:
+        return 0.0, 0.0
+    # d cap / dF = sum of d grip / d Fz * dz over both wheels (a lifted wheel adds nothing)
+    dcap = 0.0
+    if load_a > 0.0:
+        dcap += mu * (1.0 + k * (2.0 * load_a / ref - 1.0)) * dz
+    if load_b > 0.0:
+        dcap += mu * (1.0 + k * (2.0 * load_b / ref - 1.0)) * dz
+    # e = sqrt(1 - u^2), u = need / cap: de/dF = (u / e) (u / cap) dcap/dF
+    return e, usage * usage / (e * cap) * dcap
+
+
+@njit(cache=True, nogil=True)
+def _wheel_force_limit(p, speed, accel_lat, gfac, share_f, share_r, sign, res, cap):
+    """Largest total force shared by fixed wheel shares before a wheel reaches its limit. [N]
+
+    ``sign`` is -1 for a brake force (the car decelerates by (F + R) / m) and +1 for a drive
+    force (accelerates by (F - R) / m); ``share_f`` and ``share_r`` are the shares of each front
+    and each rear wheel, ``cap`` the largest force wanted. Each wheel's limit
+    ``share F - sign c_rr Fz = e(F) grip(Fz(F))`` (``e`` the ellipse factor of its axle, the
+    loads with the load transfer of the force itself, the rolling resistance ``c_rr Fz`` a
+    longitudinal tyre force too) is solved by Newton from the current force, and the smallest
+    over the wheels taken; from F = 0 this converges in a few steps.
+    """
+    mass = p.mass
+    mu_x = p.mu_long * gfac
+    mu_y = p.mu_lat * gfac
+    ref = p.load_ref
+    k_x = p.load_sens_long
+    k_y = p.load_sens_lat
+    # a force F changes each front wheel's load by -sign h / (2 L) F (rear: +)
+    dz_f = -sign * 0.5 * p.cg_height / p.wheelbase
+    dz_r = -dz_f
+    need_f, need_r = lateral_force_split(p, mass * accel_lat)
+    force = 0.0
+    for _ in range(FORCE_ITERATIONS):
+        fl, fr, rl, rr = wheel_loads(p, speed, (sign * force - res) / mass, accel_lat)
+        e_f, de_f = _axle_state(mu_y, fl, fr, ref, k_y, need_f, dz_f)
+        e_r, de_r = _axle_state(mu_y, rl, rr, ref, k_y, need_r, dz_r)
+        best = cap
+        for w in range(4):
+            front = w < 2
+            share = share_f if front else share_r
+            if share <= 0.0:
+                continue
+            if front:
+                e, de, dz, z = e_f, de_f, dz_f, (fl if w == 0 else fr)
+            else:
+                e, de, dz, z = e_r, de_r, dz_r, (rl if w == 2 else rr)
+            grip = tire_grip_bounded(mu_x, z, ref, k_x)
+            dgrip = mu_x * (1.0 + k_x * (2.0 * z / ref - 1.0)) * dz if z > 0.0 else 0.0
+            # the tyre's rolling resistance is longitudinal force too: it adds to a brake
+            # force and takes from a drive force
+            value = e * grip + sign * rolling_resistance(p.rolling, max(z, 0.0))
+            slope = e * dgrip + de * grip + sign * p.rolling * dz  # d value / dF
+            denom = share - slope
+            if denom <= 0.0:
+                if value < share * force:
+                    best = min(best, force)  # at the limit already, and it only tightens
+                continue  # this wheel's grip grows faster than its share of the force
+            limit = (value - slope * force) / denom
+            if limit < best:
+                best = limit
+        best = max(best, 0.0)
+        if abs(best - force) <= FORCE_TOL * max(force, mass):
+            return best
+        force = best
+    return force
+
+
+@njit(cache=True, nogil=True)
+def brake_capacity(p, speed, curvature, gfac, res):
+    """Largest brake force: the brake system, and the first wheel to lock with the bias, the
+    load transfer of braking and the friction ellipse of its axle. [N]
+
+    ``res`` is the resistance that decelerates the car besides the brakes
+    (:func:`cornering_resistance`). [N]
+    """
+    share_f, share_r = brake_wheel_shares(p)
+    return _wheel_force_limit(p, speed, speed * speed * abs(curvature), gfac, share_f, share_r,
+                              -1.0, res, p.brake_force)
+
+
+@njit(cache=True, nogil=True)
+def traction_capacity(p, speed, curvature, gfac, res):
+    """Largest drive force before a driven wheel spins: equal left and right, the load transfer
+    of accelerating and the friction ellipse of its axle. [N]
+
+    ``res`` is the resistance the drive force works against (:func:`cornering_resistance`). [N]
+    """
+    share_f, share_r = drive_wheel_shares(p)
+    return _wheel_force_limit(p, speed, speed * speed * abs(curvature), gfac, share_f, share_r,
+                              1.0, res, np.inf)
