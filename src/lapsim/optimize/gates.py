@@ -107,6 +107,7 @@ from lapsim.errors import LapsimError
 from lapsim.optimize import gates_gradient as gg
 from lapsim.optimize.common import lambda_limits, make_result, offset_to_lambda
 from lapsim.optimize.result import SUCCESSFUL
+from lapsim.simulate.adjoint import simulate_geometry
 
 if TYPE_CHECKING:
     from lapsim.optimize.result import LineResult
@@ -416,7 +417,7 @@ class _Problem:
         direction, distance along the line of every sample [m])``."""
         self.evaluations += 1
         geom = gg.line_geometry(self.spline, lam)
-        out = gg.simulate_geometry(self.pv, geom)
+        out = simulate_geometry(self.pv, geom)
         distance = np.concatenate([[0.0], np.cumsum(geom.segment_length)[:-1]])
         return out[11], out[3], out[8], distance
 

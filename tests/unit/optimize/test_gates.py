@@ -173,10 +173,11 @@ def test_the_compiled_hot_path_releases_the_gil():
     # must be compiled nogil (and stay cached)
     from numba.core.registry import CPUDispatcher
 
-    from lapsim.simulate import kernel
+    from lapsim.simulate import adjoint, kernel
 
-    for module in (kernel, gg):
-        jitted = [f for f in vars(module).values()
+    # the lap simulation; its adjoint and the spline of the gates
+    for modules in ((kernel,), (adjoint, gg)):
+        jitted = [f for module in modules for f in vars(module).values()
                   if isinstance(f, CPUDispatcher) and f.py_func.__module__ == module.__name__]
         assert len(jitted) >= 8
         for f in jitted:
