@@ -30,9 +30,9 @@ def gradient_cost(track_name: str, car_name: str, gate_step: float) -> None:
     import numpy as np
 
     import lapsim
-    from lapsim.optimize import gates_gradient as gg
     from lapsim.optimize.common import offset_to_lambda
     from lapsim.optimize.gates import design_gates
+    from lapsim.optimize.gates import spline as gg
     from lapsim.simulate.lap import packed
 
     track, car = lapsim.load_track(track_name), lapsim.load_vehicle(car_name)

@@ -16,11 +16,13 @@ from scipy.spatial import cKDTree
 
 from lapsim.errors import LapsimError
 from lapsim.io.vehicle_files import load_vehicle
-from lapsim.optimize import gates as gates_module
-from lapsim.optimize import gates_gradient as gg
 from lapsim.optimize.api import centerline, optimize_line
 from lapsim.optimize.common import DEFAULT_MARGIN, lambda_limits, offset_to_lambda
-from lapsim.optimize.gates import design_gates, optimize_gates, start_lines
+from lapsim.optimize.gates import crossings, design_gates, optimize_gates, start_lines
+from lapsim.optimize.gates import descent as gates_descent
+from lapsim.optimize.gates import options as gates_options
+from lapsim.optimize.gates import problem as gates_problem
+from lapsim.optimize.gates import spline as gg
 from lapsim.optimize.result import SUCCESSFUL
 from lapsim.simulate.lap import packed
 from lapsim.track import geometry
@@ -92,7 +94,7 @@ def test_windowed_influence_matches_the_dense_solve():
 def test_station_lambda_puts_every_station_on_its_gate_and_on_the_line(fsg):
     spline, lam = _spline(fsg, 4.0)
     lam = lam + 0.1 * np.sin(np.arange(spline.size) / 5.0)
-    full = gg.station_lambda(fsg, spline, lam)
+    full = crossings.station_lambda(fsg, spline, lam)
     assert full[spline.gates] == pytest.approx(lam, abs=1e-12)
     t = np.linspace(spline.knots[0], spline.knots[-1], 20000, endpoint=False)
     k = np.searchsorted(spline.knots, t, side="right") - 1
@@ -108,7 +110,7 @@ def test_station_lambda_puts_every_station_on_its_gate_and_on_the_line(fsg):
         u = np.clip(np.sum((pts - a) * (b - a), axis=1) / np.sum((b - a) ** 2, axis=1), 0, 1)
         dist = np.minimum(dist, np.hypot(*(a + u[:, None] * (b - a) - pts).T))
     assert np.max(dist) < 2e-5
-    c, a, _ = gg.station_map(fsg, spline, lam)
+    c, a, _ = crossings.station_map(fsg, spline, lam)
     inner = np.setdiff1d(np.arange(len(fsg)), spline.gates)
     assert (c + a @ lam)[inner] == pytest.approx(full[inner], abs=1e-7)  # Newton tolerance
 
@@ -410,26 +412,26 @@ def test_no_step_gains_is_a_stall_when_the_gradient_promises_a_gain(fsg, fsae):
     # the rule behind "stalled" against "converged", at the centre start, whose gradient is far
     # from small (promised gain measured: 2e-3 s, 1e-7 of the lap time is 2.4e-6 s)
     lo, hi = lambda_limits(fsg, fsae)
-    opts = gates_module._check_options(fsg, 4.0, "centre", 50, 1e-7, 1e-4, None, "lbfgs", 0.5,
-                                       None, 1)
+    opts = gates_options._check_options(fsg, 4.0, "centre", 50, 1e-7, 1e-4, None, "lbfgs",
+                                        0.5, None, 1)
     gates = design_gates(fsg, opts.gate_step)
     lam = start_lines(fsg, fsae, ("centre",), lo, hi, None)["centre"][gates]
-    problem = gates_module._Problem(fsg, fsae, packed(fsae), gates, lam, lo, hi, opts.smoothing)
+    problem = gates_problem._Problem(fsg, fsae, packed(fsae), gates, lam, lo, hi, opts.smoothing)
     problem.refresh(lam)
     lam = problem.project(lam)
     value, grad = problem.value_grad(lam)
-    status, message = gates_module._no_step_gains(problem, lam, value, grad, opts)
+    status, message = gates_descent._no_step_gains(problem, lam, value, grad, opts)
     assert status == "stalled" and message.startswith("stalled: no step along the gradient")
     promised = float(re.search(rf"should gain {_NUMBER} s", message)[1])
     assert promised > 100 * opts.tol * value
     # the same gradient with a tolerance above its promise: converged, the gradient is small
-    loose = gates_module._check_options(fsg, 4.0, "centre", 50, 10 * promised / value, 1e-4,
-                                        None, "lbfgs", 0.5, None, 1)
-    status, message = gates_module._no_step_gains(problem, lam, value, grad, loose)
+    loose = gates_options._check_options(fsg, 4.0, "centre", 50, 10 * promised / value,
+                                         1e-4, None, "lbfgs", 0.5, None, 1)
+    status, message = gates_descent._no_step_gains(problem, lam, value, grad, loose)
     assert status == "converged" and message.startswith("projected gradient small")
     # every design gate at its lower bound, the gradient pushing further out: the bounds block it
-    status, message = gates_module._no_step_gains(problem, problem.lo.copy(), value,
-                                                  np.ones_like(grad), opts)
+    status, message = gates_descent._no_step_gains(problem, problem.lo.copy(), value,
+                                                   np.ones_like(grad), opts)
     assert status == "converged" and message.startswith("the bounds block the gradient")
 
 

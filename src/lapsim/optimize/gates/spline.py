@@ -1,72 +1,6 @@
-"""Lap time of a line through the gates and its gradient with respect to the gate lambdas.
-
-The line
---------
-The design variables are ``lam_k``, one per *design gate* ``k`` (a subset of the track's
-stations). The gate points ``P_k = left_k + lam_k (right_k - left_k)`` are joined by an
-interpolating cubic spline (periodic when closed, natural ends when open) whose knot parameters
-``t_k`` are **fixed** (the chord lengths of a reference line, normally the start line). With the
-knots fixed the spline is linear in the points: its second derivatives at the knots are
-``M = Z P`` with ``Z = A^-1 C`` from the tridiagonal spline system (de Boor, ch. IV), and the
-line is evaluated for the lap simulation at fixed parameter sub-samples ``tau_s`` (about one
-per track step). Position, first and second derivative at every sample are then fixed sparse
-linear maps of ``P``: ``r = W0 P``, ``r' = W1 P``, ``r'' = W2 P``. ``Z`` is dense but its entries
-decay by ``2 - sqrt(3) = 0.27`` per knot away from the diagonal, so it is computed column by
-column on a window of knots and truncated where it falls below :data:`BASIS_TOL`; moving one
-gate then changes the samples only within about a dozen knots of it.
-
-The simulation reads curvature ``kappa = (x' y'' - y' x'') / |r'|^3`` at each sample and the
-segment lengths (chords bent into circular arcs of the mean end curvature, as
-:class:`lapsim.track.path.Path` does), so ``d(kappa, seg) / d lam`` is sparse and exact (chain
-rule, no finite differences).
-
-The lap time
-------------
-``T = sum dt`` from :func:`lapsim.simulate.kernel.simulate`. Its gradient with respect to the
-curvature and segment length of every sample comes from an adjoint (reverse) sweep of the
-simulation's three stages, with the discrete decisions of the nominal run (gear, shift in
-progress, which of the bound / backward profile / reach binds) held fixed:
-
-1. speed bound: ``d bound / d kappa`` by the implicit function theorem on the cornering margin
-   (``lateral_capacity - m v^2 |kappa|`` = 0), its partial derivatives by central differences;
-2. backward pass ``back_i = min(bound_i, reach(back_{i+1}, kappa_i, seg_i))``: where the reach
-   binds, its partial derivatives by forward differences of the kernel's own
-   ``brake_capacity`` / ``resistance``;
-3. forward pass, a recursion in the continuous state (speed, delivered torque, previous time
-   step): each step is replayed by :func:`_drive_step` (the kernel's forward step after the
-   gear decision, built from the kernel's own functions) *at the kernel's recorded state*, and
-   its 4 x 6 Jacobian is taken by forward differences; a closed lap's periodic start state is
-   handled by repeating the reverse sweep with the start state's adjoint as the end state's
-   seed. Where the speed is exactly the cornering bound (the apex), the friction ellipse
-   ``sqrt(1 - (m v^2 kappa / capacity)^2)`` sits on its singular edge: the partial derivatives in
-   speed and curvature are both huge and cancel (a brute-force check was off by a factor 50
-   before this was handled). There the speed is a function of that point's own curvature,
-   ``v = bound(kappa)``, so the step is differentiated along ``(d bound / d kappa, 1)`` and no
-   adjoint flows back through the speed.
-
-One gradient costs a simulation, 7 step evaluations per point and a few sparse products, about
-4-5 simulations' worth whatever the number of gates (measured in ``benchmarks/bench_gates.py``;
-a finite-difference gradient costs two simulations per gate). Against central differences with
-a small step it agrees to a cosine of 0.9999 and a norm ratio within 1-2 % (fsg, Monza; see
-``tests/unit/optimize/test_gates.py``). The lap time is only piecewise smooth, so differences
-with steps of 1e-4..1e-3 in lambda straddle gear switches and do not agree with anything.
-The replay calls the kernel's own step (:func:`lapsim.simulate.kernel.drive_step`) and so
-reproduces the kernel's speeds bit for bit (:attr:`GradientInfo.replay_error`, tested).
-
-Between design gates
---------------------
-:func:`station_lambda` cuts every track gate with the spline (Newton on the spline parameter),
-which gives the lambdas of :meth:`Track.line` for the returned line; :func:`station_map`
-linearizes those lambdas in the design lambdas, so the optimizer can keep the line inside the
-bounds at every station and not only at the design gates (a line clipped at the stations
-afterwards has kinks whose curvature spikes cost tenths of a second).
-
-References
-----------
-C. de Boor, "A Practical Guide to Splines", Springer 1978, ch. IV (the cubic spline system).
-A. Griewank and A. Walther, "Evaluating Derivatives", 2nd ed., SIAM 2008 (reverse mode of a
-recursion).
-"""
+"""The line through the design gates: a cubic spline with fixed knots as sparse linear maps of
+the gate points, its sampled geometry (curvature, segment lengths) and that geometry's adjoint,
+and the lap time on it with its gradient in the design lambdas."""
 
 from __future__ import annotations
 
@@ -86,7 +20,6 @@ BASIS_TOL = 1e-9
 _WINDOW = 40
 
 
-# --- the spline parameterisation ------------------------------------------------------------
 def _spline_rows(h: np.ndarray, closed: bool, m: int):
     """Tridiagonal rows of ``A M = C P`` (sub, diagonal, super of A and of C)."""
     if closed:
@@ -309,7 +242,6 @@ def build_spline(track, gates, lam_ref, sample_step: float | None = None) -> Gat
                       sparse.csr_matrix(stacked.T))
 
 
-# --- geometry of the sampled line and its adjoint ----------------------------------------------
 @dataclass(frozen=True, slots=True, eq=False)
 class LineGeometry:
     """The sampled line: what the simulation reads, plus what the adjoint needs.
@@ -403,14 +335,14 @@ def geometry_adjoint(spline: GateSpline, geom: LineGeometry, g_kappa, g_seg) -> 
     return np.sum(g_p * spline.span, axis=1)
 
 
-# --- the lap time and its gradient -------------------------------------------------------------
 def lap_time(spline: GateSpline, pv, lam) -> float:
     """Lap time of the line through the design gates at ``lam``; inf if the car stalls. [s]"""
     return sampled_lap_time(pv, line_geometry(spline, lam))
 
 
 def lap_time_gradient(spline: GateSpline, pv, lam):
-    """Lap time and its gradient with respect to the design lambdas (see the module docstring).
+    """Lap time and its gradient with respect to the design lambdas (the adjoint of
+    :func:`lapsim.simulate.adjoint.lap_time_sensitivities`, then :func:`geometry_adjoint`).
 
     Parameters
     ----------
@@ -435,104 +367,3 @@ def lap_time_gradient(spline: GateSpline, pv, lam):
         return lap, np.zeros(spline.size), info
     grad = geometry_adjoint(spline, geom, info.g_kappa, info.g_seg)
     return lap, grad, info
-
-
-# --- from the design gates to every gate of the track ----------------------------------------
-def _evaluate(spline: GateSpline, pts: np.ndarray, second: np.ndarray, tau: np.ndarray):
-    """Position and first derivative of the spline at parameters ``tau`` (inside the knots)."""
-    t = spline.knots
-    m = spline.size
-    k = np.clip(np.searchsorted(t, tau, side="right") - 1, 0, len(t) - 2)
-    h = t[k + 1] - t[k]
-    b = ((tau - t[k]) / h)[:, None]
-    a = 1.0 - b
-    k1 = (k + 1) % m
-    p0, p1, m0, m1 = pts[k], pts[k1], second[k], second[k1]
-    hh = h[:, None]
-    r = a * p0 + b * p1 + ((a**3 - a) * m0 + (b**3 - b) * m1) * hh**2 / 6.0
-    d1 = (p1 - p0) / hh + (-(3 * a**2 - 1) * m0 + (3 * b**2 - 1) * m1) * hh / 6.0
-    return r, d1
-
-
-def station_lambda(track, spline: GateSpline, lam, tau0=None) -> np.ndarray:
-    """Lambda at every gate of ``track`` where the line through the design gates crosses it.
-
-    Each gate is cut with the spline by Newton's method on the spline parameter (started
-    where the station lies between its two design gates); a gate that Newton does not settle
-    on within 1 um takes the lambda interpolated linearly between the design gates instead.
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        In [0, 1]. [-]
-    """
-    return np.clip(_cut_gates(track, spline, lam, tau0)[0], 0.0, 1.0)
-
-
-def station_map(track, spline: GateSpline, lam, tau0=None):
-    """Lambda at every station as an affine function ``c + A lam`` of the design lambdas,
-    linearized at ``lam``: the spline point at the parameter where it crosses the station's
-    gate now, projected on that gate (exact at ``lam``; moving the line slides the crossing
-    along it, a second-order error).
-
-    Returns
-    -------
-    c : ndarray, shape (n,)
-        [-]
-    A : scipy.sparse.csr_matrix, shape (n, m)
-        [-]
-    tau : ndarray, shape (n,)
-        The spline parameter of each crossing (a warm start for the next call). [m]
-    """
-    _, tau, ok = _cut_gates(track, spline, lam, tau0)
-    t = spline.knots
-    k = np.clip(np.searchsorted(t, tau, side="right") - 1, 0, len(t) - 2)
-    frac = np.clip((tau - t[k]) / (t[k + 1] - t[k]), 0.0, 1.0)
-    w = sample_weights(t, spline.influence, k, frac, derivatives=False)[0].tocoo()
-    left = np.asarray(track.gate_left, dtype=float)
-    span = np.asarray(track.gate_right, dtype=float) - left
-    width2 = np.sum(span * span, axis=1)
-    i, j = w.row, w.col
-    keep = ok[i]
-    i, j, v = i[keep], j[keep], w.data[keep]
-    along = np.sum(spline.span[j] * span[i], axis=1) / width2[i]
-    offset = np.sum((spline.left[j] - left[i]) * span[i], axis=1) / width2[i]
-    n = len(track)
-    c = np.bincount(i, v * offset, minlength=n)
-    a = sparse.csr_matrix((v * along, (i, j)), shape=(n, spline.size))
-    return c, a, tau
-
-
-def _cut_gates(track, spline: GateSpline, lam, tau0=None):
-    """Where the spline crosses every gate: lambda, spline parameter and a success mask."""
-    lam = np.asarray(lam, dtype=float)
-    n = len(track)
-    gates, t = spline.gates, spline.knots
-    closed = spline.closed
-    pts = spline.points(lam)
-    second = spline.influence @ pts
-    station = np.arange(n)
-    g_ext = np.append(gates, gates[0] + n) if closed else gates
-    k = np.clip(np.searchsorted(g_ext, station, side="right") - 1, 0, len(g_ext) - 2)
-    frac = (station - g_ext[k]) / (g_ext[k + 1] - g_ext[k])
-    lam_ext = np.append(lam, lam[0]) if closed else lam
-    guess = lam_ext[k] + frac * (lam_ext[k + 1] - lam_ext[k])
-    tau = t[k] + frac * (t[k + 1] - t[k]) if tau0 is None else np.array(tau0, dtype=float)
-    left = np.asarray(track.gate_left, dtype=float)
-    span = np.asarray(track.gate_right, dtype=float) - left
-    width = np.hypot(span[:, 0], span[:, 1])
-    lo_t, hi_t = t[0], t[-1]
-    for it in range(13):
-        r, d1 = _evaluate(spline, pts, second, tau)
-        f = span[:, 0] * (r[:, 1] - left[:, 1]) - span[:, 1] * (r[:, 0] - left[:, 0])
-        if it == 12 or np.max(np.abs(f) / width) < 1e-9:
-            break
-        df = span[:, 0] * d1[:, 1] - span[:, 1] * d1[:, 0]
-        tau = tau - f / np.where(df != 0.0, df, 1.0)
-        tau = np.mod(tau - lo_t, hi_t - lo_t) + lo_t if closed else np.clip(tau, lo_t, hi_t)
-    mu = np.sum((r - left) * span, axis=1) / width**2
-    ok = (np.abs(f) / width < 1e-6) & (mu >= -0.5) & (mu <= 1.5) & (np.abs(mu - guess) < 0.5)
-    out = np.where(ok, mu, guess)
-    out[gates] = lam
-    ok[gates] = False  # the design gates carry their own bounds
-    return out, tau, ok
