@@ -77,6 +77,9 @@ CUT_STEP = 0.25
 CUT_WINDOW = 4
 #: Share of the point-mass speeds the load-transfer model starts from. [-]
 DOUBLE_TRACK_START = 0.95
+#: Inset of the optimization's lateral bounds from the track's limit lines, so that the line
+#: mapped back onto the track's gates needs no clipping there (see :func:`_grid_limits`). [m]
+LIMIT_BUFFER = 0.05
 
 
 def optimize_mintime(
@@ -179,7 +182,7 @@ def optimize_mintime(
     stages = []
     try:
         grid = _grid(track, step)
-        n_min, n_max = lateral_limits(grid, vehicle, margin)
+        n_min, n_max = _grid_limits(track, grid, vehicle, margin)
         guess = _guess_on_grid(track, grid, start, n_min, n_max)
         options = {"tol": tol, "verbose": verbose, "progress": progress}
         fixed = None if track.closed else {"v": ocp_models.SPEED_MIN}
@@ -448,6 +451,27 @@ def _guess_from_point_mass(point_mass, grid, values):
                  accel_long=factor**2 * (fx - resistance(point_mass.params, v))
                  / point_mass.mass, accel_lat=factor**2 * values["ay"],
                  curvature=values["ay"] / (v * v))
+
+
+def _grid_limits(track: Track, grid: Track, vehicle, margin) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets on the grid's stations between which the car stays within the track's own
+    lambda limits, less :data:`LIMIT_BUFFER`. [m]
+
+    The track's limit lines (its gates at the lambda limits) are cut with the grid's gates:
+    the grid's reference line is smoothed, so its gates point a little differently, and the
+    same clearance measured along them would let the line cross the track's limits by a few
+    centimetres, which the final clip to the limits then bends into curvature spikes that the
+    lap simulation must brake for.
+    """
+    lateral_limits(grid, vehicle, margin)  # the car fits the grid (a clear error if not)
+    lam_lo, lam_hi = lambda_limits(track, vehicle, margin)
+    near = _abreast(grid, track)
+    to_left = _cut(grid, track.gate_point(lam_lo), near)
+    to_right = _cut(grid, track.gate_point(lam_hi), near)
+    n_max = grid.width_left - to_left - LIMIT_BUFFER
+    n_min = grid.width_left - to_right + LIMIT_BUFFER
+    middle = 0.5 * (n_min + n_max)
+    return np.minimum(n_min, middle), np.maximum(n_max, middle)
 
 
 def _to_track_lambda(track, grid, vehicle, margin, offset):

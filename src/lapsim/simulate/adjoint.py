@@ -14,15 +14,9 @@ import numpy as np
 from numba import njit
 
 from lapsim.simulate import kernel
-from lapsim.simulate.kernel import (
-    P_LAUNCH,
-    P_MASS,
-    P_SPEED_CAP,
-    brake_capacity,
-    grip_factor,
-    lateral_capacity,
-    resistance,
-)
+from lapsim.simulate.braking import braking_reach
+from lapsim.simulate.driving import STATUS_STALLED, drive_step
+from lapsim.simulate.limits import cornering_margin
 from lapsim.vehicle.powertrain import engine_torque
 
 #: Relative step of the finite differences of the kernel's step functions. [-]
@@ -43,26 +37,24 @@ class SampledLine(Protocol):
 
 
 @njit(cache=True, nogil=True)
-def _drive_step(p, x, ratio, first, shifting, cs, ct, gs, gv, out):
+def _drive_step(p, t, x, gear, shifting, out):
     """One forward step of the kernel after its gear decision, as a vector function.
 
     ``x = [speed, delivered torque, previous dt, curvature, segment length, backward-profile
     speed at the next point]``; ``out = [dt, next speed, next delivered torque, next previous
-    dt]``. A thin wrapper of :func:`lapsim.simulate.kernel.drive_step`, the very step the lap
+    dt]``. A thin wrapper of :func:`lapsim.simulate.driving.drive_step`, the very step the lap
     simulation runs, so that the replay is the simulation.
     """
-    v_next, t_del, dt, _limit, _throttle, _brake, _used, _w = kernel.drive_step(
-        p, x[0], x[1], x[2], x[3], x[4], x[5], ratio, first, shifting, cs, ct, gs, gv
-    )
-    out[0] = dt
-    out[1] = v_next
-    out[2] = t_del
-    out[3] = dt if dt > 0.0 else x[2]
+    step = drive_step(p, t, x[0], x[1], x[2], x[3], x[4], x[5], gear, shifting)
+    out[0] = step.dt
+    out[1] = step.speed
+    out[2] = step.torque
+    out[3] = step.dt if step.dt > 0.0 else x[2]
 
 
 @njit(cache=True, nogil=True)
-def _drive_jacobians(p, curvature, seg, bound, slope, back, closed, ratios, gear, shift_dir,
-                     speed, dt, start, t0, dp0, cs, ct, gs, gv, jac):
+def _drive_jacobians(p, t, curvature, seg, bound, slope, back, closed, gear, shift_dir,
+                     speed, dt, start, t0, dp0, jac):
     """Jacobian of every forward step at the kernel's own states (its recorded speeds and time
     steps; the delivered torque replayed from ``t0``), by forward differences; returns the
     largest difference between the replayed and the recorded next speeds. [m s^-1]
@@ -94,7 +86,7 @@ def _drive_jacobians(p, curvature, seg, bound, slope, back, closed, ratios, gear
         x[3] = curvature[i]
         x[4] = seg[i]
         x[5] = back[j]
-        _drive_step(p, x, ratios[g], g == 0, shifting, cs, ct, gs, gv, base)
+        _drive_step(p, t, x, g, shifting, base)
         on_bound = speed[i] == bound[i]
         for c in range(6):
             for q in range(6):
@@ -108,7 +100,7 @@ def _drive_jacobians(p, curvature, seg, bound, slope, back, closed, ratios, gear
                 continue
             if on_bound and c == 3:
                 xp[0] = x[0] + slope[i] * h
-            _drive_step(p, xp, ratios[g], g == 0, shifting, cs, ct, gs, gv, pert)
+            _drive_step(p, t, xp, g, shifting, pert)
             for r in range(4):
                 jac[s, r, c] = (pert[r] - base[r]) / h
         err = max(err, abs(base[1] - speed[j]))
@@ -140,14 +132,7 @@ def _drive_reverse(jac, start, n, steps, seed, weight, g_kappa, g_seg, g_back):
 
 
 @njit(cache=True, nogil=True)
-def _reach(p, v, kappa, ds, gs, gv):
-    gfac = grip_factor(v, gs, gv)
-    decel = (brake_capacity(p, v, kappa, gfac) + resistance(p, v)) / p[P_MASS]
-    return math.sqrt(v * v + 2.0 * decel * ds)
-
-
-@njit(cache=True, nogil=True)
-def _brake_reverse(p, curvature, seg, bound, back, closed, gs, gv, g_back, g_kappa, g_seg):
+def _brake_reverse(p, t, curvature, seg, bound, back, closed, g_back, g_kappa, g_seg):
     """Reverse sweep of the backward pass; ``g_back`` is consumed, returns ``dT/d bound``."""
     n = bound.shape[0]
     start = int(np.argmin(bound)) if closed else n - 1
@@ -162,13 +147,13 @@ def _brake_reverse(p, curvature, seg, bound, back, closed, gs, gv, g_back, g_kap
             continue
         if back[i] < bound[i]:
             v, k, ds = back[j], curvature[i], seg[i]
-            base = _reach(p, v, k, ds, gs, gv)
+            base = braking_reach(p, t, v, k, ds)
             hv = _FD_REL * max(v, 1.0)
             hk = _FD_REL * max(abs(k), 1e-4)
             hs = _FD_REL * max(ds, 1e-3)
-            g_back[j] += gb * (_reach(p, v + hv, k, ds, gs, gv) - base) / hv
-            g_kappa[i] += gb * (_reach(p, v, k + hk, ds, gs, gv) - base) / hk
-            g_seg[i] += gb * (_reach(p, v, k, ds + hs, gs, gv) - base) / hs
+            g_back[j] += gb * (braking_reach(p, t, v + hv, k, ds) - base) / hv
+            g_kappa[i] += gb * (braking_reach(p, t, v, k + hk, ds) - base) / hk
+            g_seg[i] += gb * (braking_reach(p, t, v, k, ds + hs) - base) / hs
         else:
             g_bound[i] += gb
     g_bound[start] += g_back[start]
@@ -176,17 +161,11 @@ def _brake_reverse(p, curvature, seg, bound, back, closed, gs, gv, g_back, g_kap
 
 
 @njit(cache=True, nogil=True)
-def _margin(p, u, ka, gs, gv):
-    v = math.sqrt(u)
-    return lateral_capacity(p, v, u * ka, grip_factor(v, gs, gv)) - p[P_MASS] * u * ka
-
-
-@njit(cache=True, nogil=True)
-def bound_slope(p, curvature, bound, gs, gv):
+def bound_slope(p, t, curvature, bound):
     """``d bound / d kappa`` at every point (0 where the top speed caps it). [m^2 s^-1]"""
     n = curvature.shape[0]
     out = np.zeros(n)
-    cap = p[P_SPEED_CAP]
+    cap = p.speed_cap
     for i in range(n):
         ka = abs(curvature[i])
         if ka < 1e-12 or bound[i] >= cap * (1.0 - 1e-12):
@@ -194,8 +173,8 @@ def bound_slope(p, curvature, bound, gs, gv):
         u = bound[i] * bound[i]
         hu = 1e-6 * u
         hk = 1e-6 * ka
-        m_u = (_margin(p, u + hu, ka, gs, gv) - _margin(p, u - hu, ka, gs, gv)) / (2 * hu)
-        m_k = (_margin(p, u, ka + hk, gs, gv) - _margin(p, u, ka - hk, gs, gv)) / (2 * hk)
+        m_u = (cornering_margin(p, t, u + hu, ka) - cornering_margin(p, t, u - hu, ka)) / (2 * hu)
+        m_k = (cornering_margin(p, t, u, ka + hk) - cornering_margin(p, t, u, ka - hk)) / (2 * hk)
         if m_u == 0.0:
             continue
         du = -m_k / m_u
@@ -216,16 +195,14 @@ class GradientInfo:
 
 
 def simulate_geometry(pv, geom: SampledLine):
-    """Run :func:`lapsim.simulate.kernel.simulate` on a sampled line (raw outputs)."""
-    return kernel.simulate(pv.params, geom.curvature, geom.segment_length, geom.closed,
-                           pv.ratios, pv.curve_speed, pv.curve_torque, pv.grip_speed,
-                           pv.grip_value)
+    """Run :func:`lapsim.simulate.kernel.simulate` on a sampled line (its KernelLap)."""
+    return kernel.simulate(pv, geom.curvature, geom.segment_length, geom.closed)
 
 
 def sampled_lap_time(pv, geom: SampledLine) -> float:
     """Lap time of a sampled line; inf if the car stalls. [s]"""
     out = simulate_geometry(pv, geom)
-    return float(out[11].sum()) if out[12] != kernel.STATUS_STALLED else math.inf
+    return float(out.trace.dt.sum()) if out.status != STATUS_STALLED else math.inf
 
 
 def lap_time_sensitivities(pv, geom: SampledLine) -> tuple[float, GradientInfo]:
@@ -234,7 +211,7 @@ def lap_time_sensitivities(pv, geom: SampledLine) -> tuple[float, GradientInfo]:
 
     Parameters
     ----------
-    pv : lapsim.simulate.params.PackedVehicle
+    pv : lapsim.vehicle.params.PackedVehicle
         The packed car (:func:`lapsim.simulate.lap.packed`).
     geom : SampledLine
         The sampled line.
@@ -246,13 +223,15 @@ def lap_time_sensitivities(pv, geom: SampledLine) -> tuple[float, GradientInfo]:
     info : GradientInfo
     """
     kappa, seg, closed = geom.curvature, geom.segment_length, geom.closed
-    (bound, back, speed, gear, _engine, _thr, _brk, _limit, shift_dir, _se, torque, dt, status,
-     _passes) = simulate_geometry(pv, geom)
+    out = simulate_geometry(pv, geom)
+    bound, back, status = out.bound, out.back, out.status
+    tr = out.trace
+    speed, gear, shift_dir, torque, dt = tr.speed, tr.gear, tr.shift_dir, tr.torque, tr.dt
+    p, t = pv
     n = len(kappa)
     g_kappa, g_seg, g_back = np.zeros(n), np.zeros(n), np.zeros(n)
-    if status == kernel.STATUS_STALLED:
+    if status == STATUS_STALLED:
         return math.inf, GradientInfo(int(status), 0.0, g_kappa, g_seg)
-    args = (pv.curve_speed, pv.curve_torque, pv.grip_speed, pv.grip_value)
     steps = n if closed else n - 1
     jac = np.zeros((steps, 4, 6))
     if closed:
@@ -265,12 +244,11 @@ def lap_time_sensitivities(pv, geom: SampledLine) -> tuple[float, GradientInfo]:
     else:
         start = 0
         g0 = gear[0]
-        w0 = pv.params[P_LAUNCH] if g0 == 0 else 0.0
-        t0, dp0 = engine_torque(w0, pv.curve_speed, pv.curve_torque), 0.1
-    slope = bound_slope(pv.params, kappa, bound, pv.grip_speed, pv.grip_value)
-    replay_error = _drive_jacobians(pv.params, kappa, seg, bound, slope, back, closed,
-                                    pv.ratios, gear, shift_dir, speed, dt, start, t0, dp0,
-                                    *args, jac)
+        w0 = p.launch if g0 == 0 else 0.0
+        t0, dp0 = engine_torque(w0, t.curve_speed, t.curve_torque), 0.1
+    slope = bound_slope(p, t, kappa, bound)
+    replay_error = _drive_jacobians(p, t, kappa, seg, bound, slope, back, closed, gear,
+                                    shift_dir, speed, dt, start, t0, dp0, jac)
     seed = np.zeros(3)
     seed = _drive_reverse(jac, start, n, steps, seed, 1.0, g_kappa, g_seg, g_back)
     if closed:  # periodic start state: its adjoint seeds the end state again
@@ -278,8 +256,7 @@ def lap_time_sensitivities(pv, geom: SampledLine) -> tuple[float, GradientInfo]:
             if not np.any(seed):
                 break
             seed = _drive_reverse(jac, start, n, steps, seed, 0.0, g_kappa, g_seg, g_back)
-    g_bound = _brake_reverse(pv.params, kappa, seg, bound, back, closed, pv.grip_speed,
-                             pv.grip_value, g_back, g_kappa, g_seg)
+    g_bound = _brake_reverse(p, t, kappa, seg, bound, back, closed, g_back, g_kappa, g_seg)
     g_kappa += g_bound * slope
     info = GradientInfo(int(status), replay_error, g_kappa, g_seg)
     return float(dt.sum()), info

@@ -47,20 +47,35 @@ def _spline(track, gate_step):
     return gg.build_spline(track, gates, lam), lam
 
 
-def _fd_gradient(spline, pv, lam, h):
+def _one_sided_differences(spline, pv, lam, h):
+    """Forward and backward differences of the lap time in every design lambda."""
+    base = gg.lap_time(spline, pv, lam)
     eye = np.eye(spline.size)
-    return np.array([(gg.lap_time(spline, pv, lam + h * e) - gg.lap_time(spline, pv, lam - h * e))
-                     / (2 * h) for e in eye])
+    up = np.array([gg.lap_time(spline, pv, lam + h * e) for e in eye])
+    down = np.array([gg.lap_time(spline, pv, lam - h * e) for e in eye])
+    return (up - base) / h, (base - down) / h
 
 
-def _assert_adjoint_matches_differences(spline, pv, lam):
-    """The adjoint gradient against central differences (h = 1e-5): a replay of the kernel's
-    own step, the same direction (cosine > 0.99) and length (within 5 %)."""
+def _assert_adjoint_matches_differences(spline, pv, lam, h=1e-7):
+    """The adjoint gradient against finite differences (h = 1e-7): a replay of the kernel's own
+    step, the same direction (cosine > 0.999) and length (within 2 %) as the differences.
+
+    The lap time is piecewise smooth: a gear decision or the axle that limits a corner can
+    switch near the line, and where the line is straight the inner wheel changes side with the
+    sign of the curvature (with an open differential the traction falls with |kappa|: a kink).
+    A difference that straddles such a point measures the jump or the kink, not the gradient:
+    on fsg's and the skidpad's centre lines some lie within 1e-5 of the line, none within 1e-7.
+    Only components whose forward and backward differences agree (to 5 %) are compared, and
+    they must be at least 90 % of all.
+    """
     _, grad, info = gg.lap_time_gradient(spline, pv, lam)
     assert info.replay_error < 1e-9
-    fd = _fd_gradient(spline, pv, lam, 1e-5)
-    assert grad @ fd / (np.linalg.norm(grad) * np.linalg.norm(fd)) > 0.99
-    assert np.linalg.norm(grad) / np.linalg.norm(fd) == pytest.approx(1.0, abs=0.05)
+    fwd, bwd = _one_sided_differences(spline, pv, lam, h)
+    smooth = np.abs(fwd - bwd) <= 0.05 * np.maximum(np.abs(fwd), np.abs(bwd)) + 1e-6
+    assert smooth.mean() >= 0.9, f"only {smooth.sum()} of {smooth.size} components are smooth"
+    g, fd = grad[smooth], 0.5 * (fwd + bwd)[smooth]
+    assert g @ fd / (np.linalg.norm(g) * np.linalg.norm(fd)) > 0.999
+    assert np.linalg.norm(g) / np.linalg.norm(fd) == pytest.approx(1.0, abs=0.02)
 
 
 # --- the spline ---------------------------------------------------------------------------------
@@ -175,13 +190,14 @@ def test_the_compiled_hot_path_releases_the_gil():
     # must be compiled nogil (and stay cached)
     from numba.core.registry import CPUDispatcher
 
-    from lapsim.simulate import adjoint, kernel
+    from lapsim.simulate import adjoint, braking, driving, kernel, limits
 
-    # the lap simulation; its adjoint and the spline of the gates
-    for modules in ((kernel,), (adjoint, gg)):
+    # the lap simulation (the physics of lapsim.vehicle is compiled into these); its adjoint
+    # and the spline of the gates
+    for modules, least in (((kernel, limits, braking, driving), 20), ((adjoint, gg), 6)):
         jitted = [f for module in modules for f in vars(module).values()
                   if isinstance(f, CPUDispatcher) and f.py_func.__module__ == module.__name__]
-        assert len(jitted) >= 8
+        assert len(jitted) >= least
         for f in jitted:
             assert f.targetoptions.get("nogil") is True, f.__name__
             assert type(f._cache).__name__ == "FunctionCache", f.__name__

@@ -142,4 +142,4 @@ class _Problem:
         geom = line_geometry(self.spline, lam)
         out = simulate_geometry(self.pv, geom)
         distance = np.concatenate([[0.0], np.cumsum(geom.segment_length)[:-1]])
-        return out[11], out[3], out[8], distance
+        return out.trace.dt, out.trace.gear, out.trace.shift_dir, distance

@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 from scipy import sparse
 
-from lapsim.simulate import kernel
+from lapsim.simulate.driving import STATUS_STALLED
 from lapsim.simulate.adjoint import lap_time_sensitivities, sampled_lap_time
 
 #: Entries of the spline's influence matrix ``Z`` below this share of their column's largest
@@ -363,7 +363,7 @@ def lap_time_gradient(spline: GateSpline, pv, lam):
     """
     geom = line_geometry(spline, lam)
     lap, info = lap_time_sensitivities(pv, geom)
-    if info.status == kernel.STATUS_STALLED:
+    if info.status == STATUS_STALLED:
         return lap, np.zeros(spline.size), info
     grad = geometry_adjoint(spline, geom, info.g_kappa, info.g_seg)
     return lap, grad, info
