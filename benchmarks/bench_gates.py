@@ -124,8 +124,8 @@ def _key(res):
 def solve(track_name: str, car_name: str, parallel=(None,), serial: bool = True) -> None:
     """``gates`` with every start, serially (``workers=1``) and with each of ``parallel``."""
     import lapsim
-    from lapsim.optimize.api import centerline
-    from lapsim.optimize.qp import mincurv
+    from lapsim.optimize.centerline import centerline
+    from lapsim.optimize.mincurv import mincurv
 
     track, car = lapsim.load_track(track_name), lapsim.load_vehicle(car_name)
     base = centerline(track, car)

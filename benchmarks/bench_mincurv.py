@@ -1,4 +1,5 @@
-"""Benchmark: the minimum-curvature and shortest-path lines (lapsim.optimize.qp).
+"""Benchmark: the minimum-curvature and shortest-path lines (lapsim.optimize.mincurv,
+lapsim.optimize.shortest).
 
 Prints figures; asserts nothing. For Silverstone (5.9 km) and berlin_2018 (2.3 km) with the
 formula car and modena_2019 (2.0 km) with the TUM research car, all at a 3 m step: the
@@ -30,13 +31,14 @@ def import_cost() -> None:
     code = (
         "import time; t0 = time.perf_counter(); import clarabel; t1 = time.perf_counter();"
         "import osqp; t2 = time.perf_counter();"
-        "import lapsim.optimize.qp, lapsim.optimize.api; t3 = time.perf_counter();"
+        "import lapsim.optimize.mincurv, lapsim.optimize.shortest, lapsim.optimize.api;"
+        "t3 = time.perf_counter();"
         "print(f'{t1 - t0:.4f} {t2 - t1:.4f} {t3 - t2:.4f}')"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     t_clarabel, t_osqp, t_lapsim = (float(v) for v in out.stdout.split())
     print(f"imports in a fresh process: clarabel {t_clarabel * 1e3:.0f} ms, osqp "
-          f"{t_osqp * 1e3:.0f} ms; lapsim.optimize.qp + api "
+          f"{t_osqp * 1e3:.0f} ms; lapsim.optimize.mincurv + shortest + api "
           f"(numpy, scipy, the track and vehicle modules) {t_lapsim * 1e3:.0f} ms")
 
 

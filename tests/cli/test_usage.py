@@ -9,7 +9,7 @@ from importlib import import_module
 
 import pytest
 
-from lapsim.optimize.methods import METHODS, OPTIONS
+from lapsim.optimize.methods import API_KEYWORDS, METHODS, OPTIONS
 from tests.cli.test_cli import run_inprocess
 
 
@@ -39,6 +39,9 @@ def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
          "'bogus' is not an option of method 'gates'; it takes gate_step, starts, max_iter"),
         (("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--method", "shortest",
           "--option", "tol=1"), "it takes no options"),
+        (("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--method", "mincurv",
+          "--option", "solver=x"),  # a Python-only keyword (API_KEYWORDS) is no --option
+         "'solver' is not an option of method 'mincurv'; it takes iterations, tol, step"),
         (("optimize", "--track", "fsg", "--car", "fsae", "--out", ""), "--out is empty"),
         (("cars", "--set", "mass=3kg"), "--set applies to the car given with --show"),
     ],
@@ -62,11 +65,14 @@ def test_help_is_exit_0_and_shows_units_defaults_and_method_options():
 
 
 def test_the_option_table_matches_every_methods_signature():
+    """Every keyword of a method is a command-line option (OPTIONS) or, after those, one only
+    the Python API takes (API_KEYWORDS: solver settings objects)."""
+    assert set(API_KEYWORDS) == set(OPTIONS) == set(METHODS)
     for method, (module, name) in METHODS.items():
         params = inspect.signature(getattr(import_module(module), name)).parameters
         keys = [p for p, v in params.items() if v.kind is inspect.Parameter.KEYWORD_ONLY
                 and p not in ("margin", "progress")]
-        assert tuple(keys) == OPTIONS[method], method
+        assert tuple(keys) == OPTIONS[method] + API_KEYWORDS[method], method
 
 
 def test_an_unexpected_error_is_one_line_exit_1_with_a_debug_hint(tmp_path, monkeypatch,

@@ -18,7 +18,8 @@ from lapsim.errors import LapsimError
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.optimize import gates as gates_module
 from lapsim.optimize import gates_gradient as gg
-from lapsim.optimize.api import centerline, optimize_line
+from lapsim.optimize.api import optimize_line
+from lapsim.optimize.centerline import centerline
 from lapsim.optimize.common import DEFAULT_MARGIN, lambda_limits, offset_to_lambda
 from lapsim.optimize.gates import design_gates, optimize_gates, start_lines
 from lapsim.optimize.result import SUCCESSFUL

@@ -1,8 +1,10 @@
-"""Shortest-path and minimum-curvature lines (lapsim.optimize.qp): known optima on a ring, real
-circuits against the centerline and TUM's published race line, statuses and options."""
+"""Shortest-path and minimum-curvature lines (lapsim.optimize.shortest, .mincurv and the
+curvature QP under mincurv, .curvature_qp): known optima on a ring, real circuits against the
+centerline and TUM's published race line, statuses, options and solver settings."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import numpy as np
@@ -14,9 +16,19 @@ from scipy.spatial import cKDTree
 from lapsim.errors import LapsimError
 from lapsim.io.track_files import track_from_centerline
 from lapsim.io.vehicle_files import load_vehicle
-from lapsim.optimize import qp
+from lapsim.optimize import mincurv as mincurv_module
 from lapsim.optimize.api import optimize_line
 from lapsim.optimize.common import DEFAULT_MARGIN, lambda_limits, lambda_to_offset, lateral_limits
+from lapsim.optimize.curvature_qp import (
+    KAPPA_SCALE,
+    ClarabelSettings,
+    curvature_model,
+    knot_weights,
+    solve_bounded_qp,
+    spline_state,
+)
+from lapsim.optimize.mincurv import DEFAULT_TOL, mincurv
+from lapsim.optimize.shortest import OsqpSettings, shortest
 from lapsim.track import geometry
 from lapsim.track.catalog import data_path, load_track
 from lapsim.track.track import Track
@@ -58,9 +70,9 @@ def test_ring_optimum_hugs_the_expected_edge(formula, clockwise, method, edge):
 
 
 def test_mincurv_on_a_ring_takes_one_step(formula):
-    result = qp.mincurv(ring(), formula)
+    result = mincurv(ring(), formula)
     assert result.iterations == 1
-    assert len(result.history) == 1 and result.extra["curvature_error"][0] < qp.DEFAULT_TOL
+    assert len(result.history) == 1 and result.extra["curvature_error"][0] < DEFAULT_TOL
     # the outer edge has the smallest curvature there is on the ring
     expected = 1.0 / (RING_RADIUS + 0.5 * RING_WIDTH - 0.5 * formula.chassis.width - DEFAULT_MARGIN)
     assert result.extra["curvature_rms_1pm"] == pytest.approx(expected, rel=1e-4)
@@ -99,7 +111,7 @@ def test_mincurv_beats_the_centerline(circuit):
     assert res.lap_time < base.lap_time
     assert res.extra["curvature_rms_1pm"] < np.sqrt(np.mean(base.path.curvature**2))
     assert len(res.history) == res.iterations == len(res.extra["curvature_error"])
-    assert res.extra["curvature_error"][-1] < qp.DEFAULT_TOL
+    assert res.extra["curvature_error"][-1] < DEFAULT_TOL
 
 
 def test_shortest_is_shorter_than_the_centerline(circuit):
@@ -131,8 +143,9 @@ def test_mincurv_is_near_tums_race_line():
 
     Measured with the formula car: mean 0.64 m, median 0.49 m, 95th percentile 1.45 m. TUM's
     line comes within about 0.45 m of the edges (this one 1.25 m), and their linearization
-    freezes the heading, which biases the line towards shorter ones (see the module
-    docstring), so some stretches differ by a few metres. Tolerances: about 1.5x measured.
+    freezes the heading, which biases the line towards shorter ones (see
+    ``docs/methods/mincurv.md``), so some stretches differ by a few metres. Tolerances: about
+    1.5x measured.
     """
     tum = np.loadtxt(data_path("racetrack-database/racelines/Monza.csv"), delimiter=",")
     line = geometry.resample_points(solved("Monza")["mincurv"].path.points, True, 0.1).points
@@ -144,7 +157,7 @@ def test_mincurv_is_near_tums_race_line():
 def test_coarser_optimization_step_stays_close(formula):
     monza = solved("Monza")
     track = monza["track"]
-    res = qp.mincurv(track, formula, step=10.0)
+    res = mincurv(track, formula, step=10.0)
     assert res.extra["optimized_gates"] == pytest.approx(len(track) / 5, abs=2)
     lo, hi = lambda_limits(track, formula)
     assert np.all(res.lam >= lo - 1e-9) and np.all(res.lam <= hi + 1e-9)
@@ -174,14 +187,14 @@ def test_curvature_model_is_exact_to_first_order(closed):
     gate = track.gate_right - track.gate_left
     gate_dir = gate / np.hypot(gate[:, 0], gate[:, 1])[:, None]
     points = track.gate_left + 0.4 * gate
-    model = qp.curvature_model(points, gate_dir, closed)
+    model = curvature_model(points, gate_dir, closed)
     n = len(points)
     kappa0 = geometry.curvature_from_derivatives(*_knot_derivatives(points, closed))
-    np.testing.assert_allclose(qp.KAPPA_SCALE * (model.L @ model.z0 - model.ell), kappa0,
+    np.testing.assert_allclose(KAPPA_SCALE * (model.L @ model.z0 - model.ell), kappa0,
                                atol=1e-12)
     weight = _knot_weights(points, closed)
     np.testing.assert_allclose(model.R @ model.z0 - model.rho,
-                               np.sqrt(weight / model.w_ref) * kappa0 / qp.KAPPA_SCALE,
+                               np.sqrt(weight / model.w_ref) * kappa0 / KAPPA_SCALE,
                                atol=1e-9)
     rng = np.random.default_rng(1)
     move = 0.05 * np.sin(np.arange(n) / 5.0) + 0.01 * rng.standard_normal(n)
@@ -189,11 +202,11 @@ def test_curvature_model_is_exact_to_first_order(closed):
     for scale in (1.0, 0.5):
         u = scale * move
         z = np.concatenate([u, spsolve(model.E[:, n:].tocsc(), model.r - model.E[:, :n] @ u)])
-        linear = qp.KAPPA_SCALE * (model.L @ z - model.ell)
+        linear = KAPPA_SCALE * (model.L @ z - model.ell)
         moved = points + u[:, None] * gate_dir
         actual = geometry.curvature_from_derivatives(*_knot_derivatives(moved, closed))
         errors.append(np.max(np.abs(linear - actual)))
-        residual = np.sqrt(_knot_weights(moved, closed) / model.w_ref) * actual / qp.KAPPA_SCALE
+        residual = np.sqrt(_knot_weights(moved, closed) / model.w_ref) * actual / KAPPA_SCALE
         residual_errors.append(np.max(np.abs(model.R @ z - model.rho - residual)))
     # the errors are second order
     assert errors[1] / errors[0] == pytest.approx(0.25, abs=0.03)
@@ -217,7 +230,7 @@ def test_objective_is_the_integral_of_the_squared_curvature_over_the_line():
     def state(crowding):
         t = np.linspace(0.0, 2.0 * np.pi, 400, endpoint=False)
         t = t + crowding * np.sin(2.0 * t)
-        return qp._spline_state(np.column_stack([30.0 * np.cos(t), 15.0 * np.sin(t)]), True)
+        return spline_state(np.column_stack([30.0 * np.cos(t), 15.0 * np.sin(t)]), True)
 
     t = np.linspace(0.0, 2.0 * np.pi, 100_000, endpoint=False)  # exact: kappa = ab / r^3
     r = np.hypot(30.0 * np.sin(t), 15.0 * np.cos(t))
@@ -225,7 +238,7 @@ def test_objective_is_the_integral_of_the_squared_curvature_over_the_line():
     ends, sides = state(-0.4), state(0.4)  # spacing 0.05 to 0.85 m, 0.09 to 0.55 m
     for s in (ends, sides):
         assert s.objective == pytest.approx(exact, rel=1e-3)  # measured 1.4e-4 and 5.5e-4
-        np.testing.assert_allclose(qp._knot_weights(s.h, True), s.weight)
+        np.testing.assert_allclose(knot_weights(s.h, True), s.weight)
         assert s.weight.sum() == pytest.approx(s.h.sum())
     # the plain sum (times the mean spacing) counts the crowded part more: measured 2.6 and
     # 0.81 times the integral
@@ -246,7 +259,7 @@ SMALL_QP = (sparse.diags([2.0, 2.0]), np.array([-6.0, -6.0]), sparse.csr_matrix(
 
 def test_bounded_qp_solve_meets_the_kkt_conditions():
     P, q, E, r, lo, hi = SMALL_QP
-    sol = qp._solve_bounded_qp(P, q, E, r, lo, hi)
+    sol = solve_bounded_qp(P, q, E, r, lo, hi)
     assert sol.solved and sol.status == "Solved", sol.status
     np.testing.assert_allclose(sol.z, [1.0, 1.0], atol=1e-7)
     assert sol.y_hi[0] == pytest.approx(8.0, rel=1e-6)  # d objective / d bound = 2 * 2 * 2
@@ -261,12 +274,11 @@ def test_bounded_qp_solve_meets_the_kkt_conditions():
 
 def test_bounded_qp_failures_have_no_solution_and_name_the_status():
     P, q, E, r, lo, hi = SMALL_QP
-    infeasible = qp._solve_bounded_qp(P, q, sparse.csr_matrix([[1.0, 0.0]]), np.array([5.0]),
-                                      lo, hi)  # z0 = 5 outside [-1, 1]
+    infeasible = solve_bounded_qp(P, q, sparse.csr_matrix([[1.0, 0.0]]), np.array([5.0]),
+                                  lo, hi)  # z0 = 5 outside [-1, 1]
     assert not infeasible.solved and infeasible.z is None
     assert infeasible.status == "PrimalInfeasible"
-    stopped = qp._solve_bounded_qp(P, q, E, r, lo, hi,
-                                   settings={**qp.CLARABEL_SETTINGS, "max_iter": 1})
+    stopped = solve_bounded_qp(P, q, E, r, lo, hi, settings=ClarabelSettings(max_iter=1))
     assert not stopped.solved and stopped.status == "MaxIterations"
 
 
@@ -277,11 +289,11 @@ def small_track():
 
 
 def test_line_is_the_same_from_another_start_and_in_the_mirror(small_track, formula):
-    base = qp.mincurv(small_track, formula)
-    mirrored = qp.mincurv(small_track.mirrored(), formula)
+    base = mincurv(small_track, formula)
+    mirrored = mincurv(small_track.mirrored(), formula)
     np.testing.assert_allclose(1.0 - mirrored.lam, base.lam, atol=1e-8)
     k = 37  # stations
-    shifted = qp.mincurv(small_track.shifted_start(k * small_track.length / len(small_track)),
+    shifted = mincurv(small_track.shifted_start(k * small_track.length / len(small_track)),
                          formula)
     np.testing.assert_allclose(shifted.lam, np.roll(base.lam, -k), atol=1e-8)
     # The same line, resampled at 6 m from another start: the simulated lap time depends on
@@ -292,7 +304,7 @@ def test_line_is_the_same_from_another_start_and_in_the_mirror(small_track, form
 
 def test_progress_is_called_once_per_iteration(small_track, formula):
     calls = []
-    res = qp.mincurv(small_track, formula, progress=calls.append, iterations=3, tol=1e-12)
+    res = mincurv(small_track, formula, progress=calls.append, iterations=3, tol=1e-12)
     assert res.status == "max_iterations" and not res.success
     assert [c["iteration"] for c in calls] == [1, 2, 3]
     assert [c["lap_time"] for c in calls] == pytest.approx(list(res.history))
@@ -304,34 +316,32 @@ def test_interrupt_returns_the_best_line_so_far(small_track, formula):
         if info["iteration"] == 2:
             raise KeyboardInterrupt
 
-    res = qp.mincurv(small_track, formula, progress=stop_at_second)
+    res = mincurv(small_track, formula, progress=stop_at_second)
     assert res.status == "interrupted" and not res.success
     assert res.iterations == 2
     assert res.lap_time == pytest.approx(min(res.history), abs=1e-9)
 
 
 def test_solver_failure_returns_the_best_line_so_far(small_track, formula, monkeypatch):
-    real = qp._solve_bounded_qp
+    real = mincurv_module.solve_curvature_qp
     calls = []
 
-    def fail_second(*args, **kwargs):  # Clarabel stopped after one iteration in the 2nd QP
-        calls.append(1)
+    def fail_second(model, u_lo, u_hi, settings):  # Clarabel stopped after one iteration
+        calls.append(1)                               # in the 2nd QP
         if len(calls) == 2:
-            kwargs["settings"] = {**qp.CLARABEL_SETTINGS, "max_iter": 1}
-        return real(*args, **kwargs)
+            settings = dataclasses.replace(settings, max_iter=1)
+        return real(model, u_lo, u_hi, settings)
 
-    monkeypatch.setattr(qp, "_solve_bounded_qp", fail_second)
-    res = qp.mincurv(small_track, formula, tol=1e-12)
+    monkeypatch.setattr(mincurv_module, "solve_curvature_qp", fail_second)
+    res = mincurv(small_track, formula, tol=1e-12)
     assert res.status == "solver_failed" and not res.success
     assert "Clarabel" in res.message and "MaxIterations" in res.message
     assert "re-linearization 2" in res.message
     assert res.iterations == 1 and res.lap_time == pytest.approx(res.history[0], abs=1e-9)
 
 
-def test_solver_failure_before_any_line_returns_the_reference_line(small_track, formula,
-                                                                   monkeypatch):
-    monkeypatch.setitem(qp.CLARABEL_SETTINGS, "max_iter", 1)
-    res = qp.mincurv(small_track, formula)
+def test_solver_failure_before_any_line_returns_the_reference_line(small_track, formula):
+    res = mincurv(small_track, formula, solver=ClarabelSettings(max_iter=1))
     lo, hi = lambda_limits(small_track, formula)
     reference = np.clip(small_track.width_left / small_track.width, lo, hi)  # offset 0
     assert res.status == "solver_failed" and res.iterations == 0
@@ -339,11 +349,29 @@ def test_solver_failure_before_any_line_returns_the_reference_line(small_track, 
     np.testing.assert_allclose(res.lam, reference)
 
 
-def test_shortest_reports_osqp_failure(small_track, formula, monkeypatch):
-    monkeypatch.setitem(qp.OSQP_SETTINGS, "max_iter", 1)
-    res = qp.shortest(small_track, formula)
+def test_shortest_reports_osqp_failure(small_track, formula):
+    res = shortest(small_track, formula, solver=OsqpSettings(max_iter=1))
     assert res.status == "solver_failed" and not res.success
     assert "maximum iterations reached" in res.message
+
+
+@pytest.mark.parametrize("method, settings", [("mincurv", ClarabelSettings(max_iter=1)),
+                                              ("shortest", OsqpSettings(max_iter=1))])
+def test_solver_settings_reach_the_solver_through_optimize_line(small_track, formula, method,
+                                                                 settings):
+    assert optimize_line(small_track, formula, method, solver=settings).status == "solver_failed"
+
+
+@pytest.mark.parametrize("method, settings", [("mincurv", {"max_iter": 1}),
+                                              ("shortest", ClarabelSettings())])
+def test_solver_settings_of_the_wrong_type_are_errors(small_track, formula, method, settings):
+    with pytest.raises(LapsimError, match="solver"):
+        optimize_line(small_track, formula, method, solver=settings)
+
+
+def test_solver_settings_are_frozen():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ClarabelSettings().max_iter = 1
 
 
 @pytest.mark.parametrize("options, word", [

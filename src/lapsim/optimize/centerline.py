@@ -1,0 +1,45 @@
+"""``centerline``: the track's reference line as a racing line, the baseline every other
+method must beat (the model and a measured figure: ``docs/methods/centerline.md``)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from lapsim.optimize.common import make_result, offset_to_lambda
+
+if TYPE_CHECKING:
+    from lapsim.optimize.result import LineResult
+    from lapsim.track.track import Track
+    from lapsim.vehicle.config import Vehicle
+
+__all__ = ["centerline"]
+
+Progress = Callable[[dict[str, Any]], None]
+
+
+def centerline(
+    track: Track, vehicle: Vehicle, *, margin: float | None = None, progress: Progress | None = None
+) -> LineResult:
+    """The track's reference line, the baseline every other method must beat.
+
+    That is lambda = w_left / (w_left + w_right) at every gate (offset 0), the exact middle
+    of a gate (lambda = 0.5) only where the two widths are equal; ``margin`` and ``progress``
+    are not used.
+
+    Examples
+    --------
+    >>> from lapsim.track.catalog import load_track
+    >>> from lapsim.io.vehicle_files import load_vehicle
+    >>> centerline(load_track("fsg"), load_vehicle("fsae")).iterations
+    0
+    """
+    started = time.perf_counter()
+    lam = offset_to_lambda(track, np.zeros(len(track.x)))
+    return make_result(
+        track, vehicle, "centerline", lam, status="converged",
+        message="the track's reference line", iterations=0, started=started,
+    )
