@@ -2,9 +2,9 @@
 
 The 20 racetrack-database circuits and the 4 TUM tracks with each full-size car preset, and
 the closed Formula Student courses with the FS car, at the default step (2 m for circuits,
-0.5 m for FS courses). Not the open courses: on the skidpad the minimum-curvature line is
-the outer edge of its circles, which is slower there than the centerline (see
-``lapsim.optimize.qp``); on the acceleration runs both are the same straight line.
+0.5 m for FS courses). Not the open courses: on the skidpad the two lap times differ by a few
+hundredths of a second (``docs/methods/mincurv.md``), too little to test; on the acceleration
+runs both are the same straight line.
 
 Slow (about 45 s): run with ``make test-slow``.
 """

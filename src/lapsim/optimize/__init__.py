@@ -1,8 +1,9 @@
 """Racing-line optimization.
 
-Methods (all through :func:`lapsim.optimize.api.optimize_line`):
+Methods (all through :func:`lapsim.optimize.api.optimize_line`; the models of the first three
+in ``docs/methods/``):
 
-- ``centerline``: lambda = 0.5 at every gate, the baseline;
+- ``centerline``: the track's reference line, the baseline;
 - ``shortest``: the shortest path through the gates (a QP);
 - ``mincurv``: the minimum-curvature line (a QP, re-linearized until the curvature error is small);
 - ``gates``: lambda per gate as design variables, lap time from the lap simulation, gradient
