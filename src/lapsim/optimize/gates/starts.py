@@ -59,7 +59,7 @@ def start_lines(track: Track, vehicle: Vehicle, names, lo, hi, margin) -> dict[s
             out[name] = centre + np.where(bias > 0, bias * (hi - centre), -bias * (lo - centre))
         elif name == "mincurv":
             try:
-                from lapsim.optimize.qp import mincurv
+                from lapsim.optimize.mincurv import mincurv
             except ImportError as exc:  # the QP methods are optional for this one
                 _log.warning("gates: no mincurv start (%s)", exc)
                 continue
