@@ -57,10 +57,10 @@ def best_run(fn, repeats: int = REPEATS):
 def bench_track(name: str, car_name: str) -> None:
     import numpy as np
 
+    from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
     from lapsim.optimize.api import optimize_line
     from lapsim.simulate.lap import simulate_lap
-    from lapsim.track.catalog import load_track
 
     track, car = load_track(name, step=3.0), load_vehicle(car_name)
     n = len(track)

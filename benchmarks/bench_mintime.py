@@ -84,8 +84,8 @@ def main() -> None:
 
     del casadi  # imported here only so that no run below pays for the import
 
+    from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
-    from lapsim.track.catalog import load_track
 
     print(f"import casadi in a fresh process: {imp * 1e3:.0f} ms")
     research, formula = load_vehicle("tum-research-car"), load_vehicle("formula")

@@ -19,7 +19,7 @@ from typing import Any
 __version__ = "0.1.0"
 
 _LAZY = {
-    "load_track": ("lapsim.track.catalog", "load_track"),
+    "load_track": ("lapsim.io.track_catalog", "load_track"),
     "Track": ("lapsim.track.track", "Track"),
     "Path": ("lapsim.track.path", "Path"),
     "load_vehicle": ("lapsim.io.vehicle_files", "load_vehicle"),

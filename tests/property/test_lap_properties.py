@@ -9,9 +9,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.simulate.lap import simulate_lap
-from lapsim.track.catalog import load_track
 
 TRACKS = ["Monza", "Budapest", "Spielberg", "modena_2019", "fsg"]
 CARS = ["subaru-wrx-sti-2010", "fsae", "formula"]

@@ -35,9 +35,9 @@ def golden_name(track: str, car: str) -> str:
 
 
 def compute(track: str, car: str, step: float) -> dict:
+    from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
     from lapsim.simulate.lap import simulate_lap
-    from lapsim.track.catalog import load_track
 
     lap = simulate_lap(load_track(track, step=step), load_vehicle(car))
     trace_d = np.arange(0.0, lap.length, TRACE_STEP)

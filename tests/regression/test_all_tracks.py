@@ -10,9 +10,9 @@ import functools
 import numpy as np
 import pytest
 
+from lapsim.io.track_catalog import load_track, track_names
 from lapsim.io.vehicle_files import load_vehicle, preset_names
 from lapsim.simulate.lap import simulate_lap
-from lapsim.track.catalog import load_track, track_names
 
 pytestmark = pytest.mark.slow
 

@@ -40,10 +40,10 @@ import functools
 import numpy as np
 import pytest
 
+from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.optimize.api import optimize_line
 from lapsim.optimize.common import lambda_limits
-from lapsim.track.catalog import load_track
 
 pytestmark = pytest.mark.slow
 

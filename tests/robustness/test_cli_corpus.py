@@ -108,7 +108,7 @@ def runs(request, corpus_root) -> dict[str, Run]:
               if getattr(item, "originalname", "") == "test_refused_with_one_clear_line"
               and hasattr(item, "callspec")}
     chosen = [c for c in CASES if c.id in wanted]
-    warm = "import lapsim.cli, lapsim.io.vehicle_files, lapsim.track.catalog, lapsim.io.cones"
+    warm = "import lapsim.cli, lapsim.io.vehicle_files, lapsim.io.track_catalog, lapsim.io.cones"
     subprocess.run([sys.executable, "-c", warm], env=child_environment(), check=True,
                    timeout=120)  # compiled once before the runs are timed
     with ThreadPoolExecutor(max_workers=WORKERS) as pool:

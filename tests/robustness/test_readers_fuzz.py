@@ -20,8 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from lapsim.errors import LapsimError, terminal_safe
-from lapsim.io import cones, line_files, track_files, vehicle_files
-from lapsim.track import catalog
+from lapsim.io import cones, line_files, track_catalog, track_files, vehicle_files
 from lapsim.units import to_si
 
 FUZZ = settings(max_examples=100, deadline=timedelta(seconds=10), derandomize=True,
@@ -55,7 +54,7 @@ READERS = {
     "cone_map": (".csv", cones.read_cone_map),
     "line": (".csv", line_files.read_line),
     "vehicle": (".toml", vehicle_files.load_vehicle),
-    "load_track": (".csv", catalog.load_track),
+    "load_track": (".csv", track_catalog.load_track),
 }
 
 #: Byte strings that look a little like the real formats, so that the readers get past the

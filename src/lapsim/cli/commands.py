@@ -127,9 +127,9 @@ def simulate(
     n_sectors = _count("--sectors", sectors, MAX_SECTORS)
     sets = outputs.parse_sets(set_ or [])
     check_target(out)
+    from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
     from lapsim.simulate.lap import simulate_lap
-    from lapsim.track.catalog import load_track
 
     with RunFolder(out, command="simulate", argv=_argv()) as folder:
         line_data = outputs.read_line_file(line)
@@ -218,10 +218,10 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     from rich.console import Console
 
     from lapsim.cli import outputs
+    from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
     from lapsim.optimize.api import optimize_line
     from lapsim.optimize.common import lateral_limits
-    from lapsim.track.catalog import load_track
 
     vehicle = load_vehicle(car, overrides=sets)
     trk = load_track(track, step=step_m)
@@ -263,7 +263,7 @@ def tracks() -> None:
     from rich.markup import escape
     from rich.table import Table
 
-    from lapsim.track.catalog import list_tracks
+    from lapsim.io.track_catalog import list_tracks
 
     table = Table(title="bundled tracks")
     for col in ("name", "kind", "layout", "length [m]", "width [m]", "source"):

@@ -228,7 +228,7 @@ def _check_options(track, gate_step, starts, max_iter, tol, step_tol, max_time, 
 def design_gates(track: Track, gate_step: float) -> np.ndarray:
     """Station indices of about one design gate per ``gate_step`` [m] (open: both ends).
 
-    >>> from lapsim.track.catalog import load_track
+    >>> from lapsim.io.track_catalog import load_track
     >>> track = load_track("fsg")          # 309 m, a station every 0.5 m
     >>> len(track), len(design_gates(track, 2.0))
     (617, 154)

@@ -177,7 +177,7 @@ def shortest(
 
     Examples
     --------
-    >>> from lapsim.track.catalog import load_track
+    >>> from lapsim.io.track_catalog import load_track
     >>> from lapsim.io.vehicle_files import load_vehicle
     >>> shortest(load_track("Monza"), load_vehicle("formula")).status
     'converged'
@@ -629,7 +629,7 @@ def mincurv(
 
     Examples
     --------
-    >>> from lapsim.track.catalog import load_track
+    >>> from lapsim.io.track_catalog import load_track
     >>> from lapsim.io.vehicle_files import load_vehicle
     >>> res = mincurv(load_track("Monza", step=3.0), load_vehicle("formula"))
     >>> res.status, res.lap_time < 90.0

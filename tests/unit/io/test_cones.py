@@ -6,7 +6,7 @@ import yaml
 
 from lapsim.errors import TrackError
 from lapsim.io.cones import read_cone_map, read_cone_track
-from lapsim.track.catalog import data_path
+from lapsim.io.track_catalog import data_path
 
 AMZ = "fsae-cones/amz-fssim"
 EPFL = "fsae-cones/epfl-track-database"

@@ -10,7 +10,7 @@ import pytest
 
 from lapsim.errors import TrackError
 from lapsim.io import cones, line_files, text, track_files
-from lapsim.track.catalog import load_track
+from lapsim.io.track_catalog import load_track
 
 HEADER = "x_m,y_m,w_tr_right_m,w_tr_left_m"
 

@@ -15,6 +15,7 @@ from scipy.interpolate import CubicSpline
 from scipy.spatial import cKDTree
 
 from lapsim.errors import LapsimError
+from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.optimize import gates as gates_module
 from lapsim.optimize import gates_gradient as gg
@@ -24,7 +25,6 @@ from lapsim.optimize.gates import design_gates, optimize_gates, start_lines
 from lapsim.optimize.result import SUCCESSFUL
 from lapsim.simulate.lap import packed
 from lapsim.track import geometry
-from lapsim.track.catalog import load_track
 from lapsim.track.track import Track
 from tests.conftest import GRAVITY, point_mass_car
 

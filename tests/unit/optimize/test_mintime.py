@@ -12,13 +12,13 @@ import pytest
 from scipy.spatial import cKDTree
 
 from lapsim.errors import LapsimError
+from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.optimize import ocp_models as om
 from lapsim.optimize.api import optimize_line
 from lapsim.optimize.common import lambda_limits, lambda_to_offset, lateral_limits
 from lapsim.simulate import kernel
 from lapsim.simulate.params import pack_vehicle
-from lapsim.track.catalog import load_track
 from lapsim.track.track import Track
 from lapsim.vehicle import loads
 from tests.conftest import GRAVITY, point_mass_car

@@ -12,13 +12,13 @@ from scipy.sparse.linalg import spsolve
 from scipy.spatial import cKDTree
 
 from lapsim.errors import LapsimError
+from lapsim.io.track_catalog import data_path, load_track
 from lapsim.io.track_files import track_from_centerline
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.optimize import qp
 from lapsim.optimize.api import optimize_line
 from lapsim.optimize.common import DEFAULT_MARGIN, lambda_limits, lambda_to_offset, lateral_limits
 from lapsim.track import geometry
-from lapsim.track.catalog import data_path, load_track
 from lapsim.track.track import Track
 
 RING_RADIUS = 50.0  # [m]

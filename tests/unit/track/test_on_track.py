@@ -98,7 +98,7 @@ def test_open_course_must_run_start_to_finish(strip):
 @pytest.mark.parametrize("name", ["Austin", "Monza", "Sochi"])
 def test_published_racing_lines_lie_on_their_tracks(name):
     from lapsim.io.line_files import read_line
-    from lapsim.track.catalog import data_path, load_track
+    from lapsim.io.track_catalog import data_path, load_track
     from lapsim.track.path import Path
 
     track = load_track(name)

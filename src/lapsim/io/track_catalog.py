@@ -1,4 +1,5 @@
-"""The bundled tracks, and ``load_track`` for a bundled name or a file path.
+"""The bundled tracks, and ``load_track`` for a bundled name or a file path (beside
+``load_vehicle`` in :mod:`lapsim.io.vehicle_files`).
 
 >>> track = load_track("Monza", step=1.0)
 >>> [info.name for info in list_tracks()][:3]

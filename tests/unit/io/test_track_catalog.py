@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lapsim.errors import TrackError
-from lapsim.track.catalog import data_path, list_tracks, load_track, reader_for, track_names
+from lapsim.io.track_catalog import data_path, list_tracks, load_track, reader_for, track_names
 
 
 def test_list_tracks_covers_every_bundled_track():
