@@ -12,7 +12,6 @@ from lapsim.io.vehicle_files import load_vehicle
 from lapsim.track.path import Path
 
 DATA = FsPath(__file__).parent / "data"
-SHARED = FsPath(__file__).resolve().parents[2] / "shared" / "data"
 GRAVITY = 9.80665
 
 
@@ -34,11 +33,6 @@ def straight_path(length: float, step: float = 1.0) -> Path:
     n = int(round(length / step)) + 1
     x = np.linspace(0.0, length, n)
     return Path.from_arrays(x, np.zeros(n), np.zeros(n), closed=False)
-
-
-@pytest.fixture
-def car_factory():
-    return point_mass_car
 
 
 @pytest.fixture

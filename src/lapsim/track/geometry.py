@@ -60,17 +60,6 @@ class Resampled:
     length: float
 
 
-def as_points(x, y) -> np.ndarray:
-    """Stack coordinates into an ``(n, 2)`` float array.
-
-    Parameters
-    ----------
-    x, y : array_like, shape (n,)
-        Coordinates. [m]
-    """
-    return np.column_stack([np.asarray(x, dtype=float), np.asarray(y, dtype=float)])
-
-
 def segment_lengths(points: np.ndarray, closed: bool) -> np.ndarray:
     """Euclidean length of each polyline segment.
 
