@@ -78,8 +78,7 @@ def test_imports_point_one_way(folder, forbidden, exempt):
     assert (PACKAGE / folder).is_dir()
     found = violations(folder, forbidden, exempt)
     new = sorted(found - PENDING)
-    assert not new, "imports against the layering: " + ", ".join(f"{m} imports {i}"
-                                                                for m, i in new)
+    assert not new, "imports against the layering: " + ", ".join(f"{m} imports {i}" for m, i in new)
 
 
 def test_pending_exceptions_still_exist():
@@ -99,8 +98,12 @@ def test_the_checker_sees_every_kind_of_import(tmp_path):
         "def f():\n    from lapsim.optimize import api\n"
     )
     assert imported_modules(source, "lapsim.track.m") >= {
-        "lapsim.io.cones", "lapsim.io", "lapsim.io.text", "lapsim.track.geometry",
-        "lapsim.simulate.result", "lapsim.optimize.api",
+        "lapsim.io.cones",
+        "lapsim.io",
+        "lapsim.io.text",
+        "lapsim.track.geometry",
+        "lapsim.simulate.result",
+        "lapsim.optimize.api",
     }
     catalog = imported_modules(PACKAGE / "io" / "track_catalog.py")
     assert {"lapsim.io.track_files", "lapsim.io.cones", "lapsim.track.track"} <= catalog
