@@ -6,12 +6,14 @@ Regenerate on purpose only (after a deliberate model change), and say why in the
 
 This writes every golden of the lap simulation: the three runs of :data:`RUNS` (read by
 ``test_golden.py``) and ``all_tracks.json``, the lap and sector times of every bundled track
-with every bundled car (read by ``test_all_tracks.py``); about a minute on 2 cores. Each file's ``generated`` entry says how it was made (command, commit, date, machine). The
-lap simulation is deterministic: the stored files, made at commit c2b7ff2 (2026-12-14, machine
-not recorded), were reproduced to 1.1e-11 s and 1e-11 m/s at commit b2d8ac6 on an Intel Xeon
+with every bundled car (read by ``test_all_tracks.py``); about 15 s on 2 cores. Each file's
+``generated`` entry says how it was made (command, commit, date, machine). The lap simulation
+is deterministic: the three runs' files, made at commit c2b7ff2 (2026-12-14, machine not
+recorded), were reproduced to 1.1e-11 s and 1e-11 m/s at commit b2d8ac6 on an Intel Xeon
 (Emerald Rapids) with OpenBLAS's SkylakeX, Haswell and Prescott kernels, with
 NUMBA_CPU_NAME=generic and with NumPy's loops at SSE4.2; the tolerances of ``test_golden.py``
-are for deliberate model changes that should not move a figure, not for machines.
+are for deliberate model changes that should not move a figure, not for machines (for
+``all_tracks.json``, see ``test_all_tracks.py``).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Every bundled track with every bundled car: runs, respects the bound, and gives the stored
 lap and sector times.
 
-Slow (about a minute): run with ``make test-slow``.
+Slow tier (about 10 s on 2 cores with a warm numba cache): run with ``make test-slow``.
 
 The stored figures are ``golden/all_tracks.json``, one entry per track and car at the default
 step, with how they were made (command, commit, date, machine) in its ``generated`` entry.
