@@ -10,6 +10,9 @@ import pandas as pd
 import pytest
 
 from lapsim.cli import main
+from lapsim.io.track_catalog import load_track
+from lapsim.io.vehicle_files import load_vehicle
+from lapsim.simulate.lap import simulate_lap
 
 COLUMNS = [
     "distance_m", "time_s", "x_m", "y_m", "curvature_1pm", "speed_mps", "speed_bound_mps",
@@ -62,15 +65,19 @@ def test_simulate_writes_lap_summary_and_plots(tmp_path):
 def test_set_overrides_change_the_result(tmp_path, monkeypatch, capsys):
     base, heavy = tmp_path / "base", tmp_path / "heavy"
     args = ("simulate", "--track", "fsg", "--car", "fsae", "--no-plots")
+    sets = ["mass=400kg", "engine.rev_limit=12000rpm"]
     assert run_inprocess(monkeypatch, capsys, *args, "--out", str(base))[0] == 0
     code, _, err = run_inprocess(
-        monkeypatch, capsys, *args, "--out", str(heavy), "--set", "mass=400kg",
-        "--set", "engine.rev_limit=12000rpm",
+        monkeypatch, capsys, *args, "--out", str(heavy), "--set", sets[0], "--set", sets[1]
     )
     assert code == 0, err
     t0 = json.loads((base / "summary.json").read_text())["lap_time_s"]
     t1 = json.loads((heavy / "summary.json").read_text())["lap_time_s"]
-    assert t1 > t0
+    # the same figures as the Python API with the same overrides (JSON keeps every bit)
+    track = load_track("fsg")
+    assert t0 == simulate_lap(track, load_vehicle("fsae")).lap_time
+    assert t1 == simulate_lap(track, load_vehicle("fsae", overrides=sets)).lap_time
+    assert t1 > t0 * 1.01
 
 
 def test_resimulating_a_saved_line_gives_the_same_lap(tmp_path, monkeypatch, capsys):
@@ -87,7 +94,10 @@ def test_resimulating_a_saved_line_gives_the_same_lap(tmp_path, monkeypatch, cap
     assert code == 0, err
     t0 = json.loads((first / "summary.json").read_text())["lap_time_s"]
     t1 = json.loads((second / "summary.json").read_text())["lap_time_s"]
-    assert t1 == pytest.approx(t0, rel=2e-3)
+    # the line is a spline fitted again through the stations lap.csv keeps, so the lap differs
+    # a little (measured at commit 2cce58b: 1.2e-7 of the lap on Budapest, 9.2e-7 on Monza
+    # with the same car, 1.2e-8 on fsg with fsae)
+    assert t1 == pytest.approx(t0, rel=1e-5)
 
 
 def test_tracks_and_cars_lists(monkeypatch, capsys):

@@ -59,8 +59,9 @@ def test_resampled_step_is_uniform_from_irregular_points():
     path = Path.from_points(x, y, closed=True, step=2.0)
     seg = path.segment_length
     assert np.ptp(seg) / seg.mean() < 1e-3  # spec: uniform to better than 1 %
-    assert seg.mean() == pytest.approx(2.0, rel=0.05)
-    assert len(seg) == len(path.x)
+    assert len(seg) == len(path.x) == round(path.length / 2.0)  # the count the step gives
+    # spacing length / round(length / step): within half a station over the length of 2 m
+    assert seg.mean() == pytest.approx(2.0, rel=0.5 / len(seg))
     # the stations are uniform in the spline's own arc length (to ~1e-9)
     spline = geometry.fit_spline(np.column_stack([x, y]), closed=True)
     res = geometry.resample_spline(spline, 2.0, closed=True)

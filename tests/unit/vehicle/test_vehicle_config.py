@@ -120,7 +120,11 @@ def test_resolved_synthetic_curve_survives_model_dump():
                     rev_limit="7000 rpm")
     again = Engine.model_validate(engine.model_dump())
     assert again == engine
-    assert again.torque_curve.synthesize is not None
+    peaks = again.torque_curve.synthesize
+    assert peaks is not None
+    assert (peaks.peak_power, peaks.peak_power_speed) == pytest.approx((305 * HP, 6000 * RPM))
+    assert (peaks.peak_torque, peaks.peak_torque_speed) == pytest.approx((290 * LBF_FT, 4000 * RPM))
+    assert again.torque_curve.torque == engine.torque_curve.torque
 
 
 def test_explicit_torque_values_win_over_the_synthesis():
