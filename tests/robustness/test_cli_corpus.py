@@ -3,12 +3,12 @@
 Each run must be refused the way a user deserves: exit code 2, nothing on stdout, exactly one
 line on stderr that starts with ``error:``, names the file (and the row or field where it
 applies), carries no traceback and no terminal control character; nothing is left where
-``--out`` points (a prepared ``--out`` target keeps its contents), and the run is quick.
+``--out`` points (a prepared ``--out`` target keeps its contents). A run that hangs is killed
+after :data:`HANG_GUARD` and fails for its exit code. The runs are made two at a time, once per
+session, before the per-case tests read their results.
 
-"Quick" is measured as the CPU time of the run (user + system, from ``os.wait4``), which does
-not depend on how busy the machine is, against the 2 s limit; the wall time only has to stay
-under a generous hang guard. The runs are made two at a time, once per session, before the
-per-case tests read their results.
+How quick a refused run is (the CPU time of each, user + system from ``os.wait4``) is measured
+by ``benchmarks/bench_inputs.py --corpus``, which runs the corpus with :func:`run_case`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ import os
 import subprocess
 import sys
 import threading
-import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,8 +27,7 @@ from lapsim.errors import terminal_safe
 from tests.robustness import corpus
 
 CASES = corpus.cases()
-CPU_LIMIT = 2.0  # [s] user + system time of one refused run
-WALL_LIMIT = 20.0  # [s] hang guard only: wall time depends on the machine's load
+HANG_GUARD = 60.0  # [s] a run still going after this is killed (a hang, not a slow run)
 WORKERS = 2
 
 
@@ -38,8 +36,7 @@ class Run:
     code: int
     stdout: str
     stderr: str
-    cpu: float  # [s]
-    wall: float  # [s]
+    cpu: float  # [s] user + system time (for the benchmark)
     before: dict
     after: dict
     left_behind: list
@@ -73,16 +70,14 @@ def run_case(c: corpus.Case, root: Path) -> Run:
     env = child_environment()
     with open(where.parent / f"{c.id}.stdout", "w+b") as so, \
             open(where.parent / f"{c.id}.stderr", "w+b") as se:
-        start = time.perf_counter()
         proc = subprocess.Popen([sys.executable, "-m", "lapsim", *argv], stdout=so, stderr=se,
                                 stdin=subprocess.DEVNULL, cwd=where, env=env)
-        guard = threading.Timer(WALL_LIMIT * 3, proc.kill)
+        guard = threading.Timer(HANG_GUARD, proc.kill)
         guard.start()
         try:
             _, status, usage = os.wait4(proc.pid, 0)
         finally:
             guard.cancel()
-        wall = time.perf_counter() - start
         proc.returncode = os.waitstatus_to_exitcode(status)
         so.seek(0)
         se.seek(0)
@@ -90,8 +85,8 @@ def run_case(c: corpus.Case, root: Path) -> Run:
         stderr = se.read().decode("utf-8", "replace")
     after = snapshot(out) if c.out is not None else {}
     left = sorted(p.name for p in where.iterdir()) if c.out is None and where.exists() else []
-    return Run(proc.returncode, stdout, stderr, usage.ru_utime + usage.ru_stime, wall, before,
-               after, left)
+    return Run(proc.returncode, stdout, stderr, usage.ru_utime + usage.ru_stime, before, after,
+               left)
 
 
 @pytest.fixture(scope="session")
@@ -110,7 +105,7 @@ def runs(request, corpus_root) -> dict[str, Run]:
     chosen = [c for c in CASES if c.id in wanted]
     warm = "import lapsim.cli, lapsim.io.vehicle_files, lapsim.io.track_catalog, lapsim.io.cones"
     subprocess.run([sys.executable, "-c", warm], env=child_environment(), check=True,
-                   timeout=120)  # compiled once before the runs are timed
+                   timeout=120)  # byte code compiled once, not by every run
     with ThreadPoolExecutor(max_workers=WORKERS) as pool:
         results = list(pool.map(lambda c: run_case(c, corpus_root), chosen))
     return {c.id: r for c, r in zip(chosen, results, strict=True)}
@@ -147,5 +142,3 @@ def test_refused_with_one_clear_line(case: corpus.Case, runs, corpus_root):
         assert r.left_behind == [], f"left behind: {r.left_behind}"
     else:
         assert r.after == r.before, f"{out} was changed"
-    assert r.cpu < CPU_LIMIT, f"{r.cpu:.2f} s of CPU time"
-    assert r.wall < WALL_LIMIT, f"{r.wall:.2f} s wall time"

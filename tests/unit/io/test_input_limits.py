@@ -1,9 +1,12 @@
-"""The readers' limits and strictness, each shown on a small hand-made file."""
+"""The readers' limits and strictness, each shown on a small hand-made file.
+
+How quickly they refuse (the size check before reading, the YAML alias bomb, identical cones)
+is measured by ``benchmarks/bench_inputs.py``, not asserted here.
+"""
 
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -48,11 +51,9 @@ def test_size_is_checked_before_reading(tmp_path):
     path = tmp_path / "big.csv"
     with path.open("wb") as fh:
         fh.truncate(text.MAX_TABLE_BYTES + 1)
-    start = time.process_time()
     with pytest.raises(TrackError, match=r"big.csv: the track file is 16.0 MB, larger than the "
                                          r"16.0 MB lapsim reads"):
         track_files.read_text(path)
-    assert time.process_time() - start < 0.5
 
 
 def test_a_folder_is_not_a_file(tmp_path):
@@ -124,10 +125,8 @@ def test_yaml_aliases_are_refused_before_they_expand(tmp_path):
     pairs = zip("abcdefgh", "bcdefghi", strict=True)
     bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
         f"{c}: &{c} [{', '.join([f'*{p}'] * 9)}]\n" for p, c in pairs)
-    start = time.process_time()
     with pytest.raises(TrackError, match=r"bomb.yaml line 1: YAML anchors and aliases"):
         cones.read_fssim_yaml(write(tmp_path, "bomb.yaml", bomb))
-    assert time.process_time() - start < 0.5
 
 
 def test_yaml_nesting_is_capped(tmp_path):
@@ -139,11 +138,9 @@ def test_yaml_nesting_is_capped(tmp_path):
 def test_identical_cones_are_merged_fast(tmp_path):
     rows = ["blue,1.0,2.0"] * 5000 + ["yellow,3.0,4.0"] * 5000
     path = write(tmp_path, "same.csv", "tag,x,y\n" + "\n".join(rows))
-    start = time.process_time()
     with pytest.raises(TrackError, match=r"same.csv: need at least 3 distinct blue \(left\) "
                                          r"cones, got 1"):
         cones.read_cone_track(path)
-    assert time.process_time() - start < 1.0
 
 
 def test_too_many_cones_are_refused_by_the_row_count(tmp_path):

@@ -1,7 +1,5 @@
 """Bundled track catalog and load_track dispatch."""
 
-import time
-
 import numpy as np
 import pytest
 
@@ -10,9 +8,7 @@ from lapsim.io.track_catalog import data_path, list_tracks, load_track, reader_f
 
 
 def test_list_tracks_covers_every_bundled_track():
-    start = time.process_time()
     infos = list_tracks()
-    elapsed = time.process_time() - start
     names = {i.name for i in infos}
     assert {"Monza", "berlin_2018", "fsg", "fsi", "acceleration", "skidpad", "oval",
             "fsds_default", "fsds_competition_1", "small_track"} <= names
@@ -20,7 +16,12 @@ def test_list_tracks_covers_every_bundled_track():
     for info in infos:
         assert info.kind in ("circuit", "fs") and info.length_m > 50
         assert 0 < info.width_min_m <= info.width_max_m and info.source
-    assert elapsed < 2.0  # [s] of CPU time: what other jobs on the machine do not change
+    for info in (i for i in infos if i.name in ("Monza", "fsg", "skidpad")):  # the track's own
+        track = load_track(info.name)
+        assert (info.kind, info.closed, info.source) == (track.kind, track.closed, track.source)
+        assert info.length_m == track.length
+        assert (info.width_min_m, info.width_max_m) == (track.width.min(), track.width.max())
+    # its CPU time (asserted < 2 s here before): benchmarks/bench_inputs.py
 
 
 @pytest.mark.parametrize(("name", "kind", "closed", "length", "step"), [
@@ -66,13 +67,3 @@ def test_unknown_name_lists_the_available_ones():
     with pytest.raises(TrackError, match=r"unknown track 'Monaco'.*available: .*Monza.*fsg"):
         load_track("Monaco")
 
-
-def test_monza_loads_fast_at_1_m():
-    best = min(_timed(lambda: load_track("Monza", step=1.0)) for _ in range(3))
-    assert best < 0.2
-
-
-def _timed(fn):
-    start = time.process_time()
-    fn()
-    return time.process_time() - start

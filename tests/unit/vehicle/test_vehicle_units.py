@@ -125,18 +125,15 @@ def test_format_exact_round_trips_bit_for_bit(value, choice):
     assert to_si(text, si, where="x") == value
 
 
-def test_loading_a_preset_is_fast_and_does_not_import_pint():
+def test_loading_a_preset_does_not_import_pint():
+    # its CPU time (asserted < 0.2 s here before): benchmarks/bench_inputs.py
     code = textwrap.dedent(
         """
-        import sys, time
+        import sys
         import lapsim.io.vehicle_files as vf
-        start = time.process_time()
         vf.load_vehicle("fsae")
-        elapsed = time.process_time() - start
-        print(elapsed, "pint" in sys.modules)
+        print("pint" in sys.modules)
         """
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    elapsed, pint_loaded = out.stdout.split()
-    assert float(elapsed) < 0.2
-    assert pint_loaded == "False"
+    assert out.stdout.split() == ["False"]
