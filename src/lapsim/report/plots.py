@@ -107,7 +107,12 @@ def plot_speed(lap: LapResult, ax: Axes | None = None) -> Axes:
 
 
 def save_figure(ax: Axes, path) -> None:
-    """Save the figure of ``ax`` atomically and close it."""
+    """Save the figure of ``ax`` atomically and close it (also when the save fails).
+
+    The file's extension gives the format (``.png``, ``.svg``, ``.pdf``, ...).
+    """
+    from pathlib import Path
+
     import matplotlib.pyplot as plt
     from matplotlib.figure import Figure
 
@@ -115,9 +120,14 @@ def save_figure(ax: Axes, path) -> None:
 
     fig = ax.figure
     assert isinstance(fig, Figure)  # not a SubFigure, which cannot be saved on its own
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=130, format=str(path).rsplit(".", 1)[-1])
-    plt.close(fig)
+    try:
+        fmt = Path(path).suffix[1:].lower()
+        if not fmt:
+            raise ValueError(f"{path}: no file extension to tell the image format (.png, .svg)")
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=130, format=fmt)
+    finally:
+        plt.close(fig)
 
 
 def plot_line(result, track: Track, ax: Axes | None = None, gate_every: int | None = None) -> Axes:
