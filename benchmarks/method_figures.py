@@ -44,9 +44,9 @@ def tum() -> None:
     from scipy.spatial import cKDTree
 
     from lapsim import load_track, load_vehicle, optimize_line
+    from lapsim.io.track_catalog import data_path
     from lapsim.optimize.curvature_qp import spline_state
     from lapsim.track import geometry
-    from lapsim.track.catalog import data_path
 
     car = load_vehicle("formula")
     for name, margin in [(name, margin) for margin in (None, 0.0)

@@ -32,7 +32,7 @@ def centerline(
 
     Examples
     --------
-    >>> from lapsim.track.catalog import load_track
+    >>> from lapsim.io.track_catalog import load_track
     >>> from lapsim.io.vehicle_files import load_vehicle
     >>> centerline(load_track("fsg"), load_vehicle("fsae")).iterations
     0

@@ -186,7 +186,7 @@ def mincurv(
 
     Examples
     --------
-    >>> from lapsim.track.catalog import load_track
+    >>> from lapsim.io.track_catalog import load_track
     >>> from lapsim.io.vehicle_files import load_vehicle
     >>> res = mincurv(load_track("Monza", step=3.0), load_vehicle("formula"))
     >>> res.status, res.lap_time < 90.0

@@ -161,14 +161,17 @@ def optimize_mintime(
     started = time.perf_counter()
     _check_options(track, model, step, warm_start, max_iter, tol)
     step = default_grid_step(track, model) if step is None else float(step)
+    from importlib import import_module
+
     from lapsim.optimize import ocp_models
-    from lapsim.optimize.api import optimize_line
+    from lapsim.optimize.methods import METHODS
     from lapsim.optimize.ocp_nlp import Problem
 
     point_mass = ocp_models.PointMass.from_vehicle(vehicle)
     ocp = point_mass if model == "point_mass" else ocp_models.DoubleTrack.from_vehicle(vehicle)
     try:
-        start = optimize_line(track, vehicle, warm_start, margin=margin)
+        module, name = METHODS[warm_start]
+        start = getattr(import_module(module), name)(track, vehicle, margin=margin)
     except KeyboardInterrupt:
         start = None
     if start is None or start.status == "interrupted" or interrupt.requested():

@@ -85,7 +85,8 @@ class PointMass:
     Attributes
     ----------
     params, tables : VehicleParams, VehicleTables
-        The car, as the lap simulation's kernel reads it (:func:`lapsim.vehicle.params.pack_vehicle`).
+        The car, as the lap simulation's kernel reads it
+        (:func:`lapsim.vehicle.params.pack_vehicle`).
     envelope_speed : ndarray
         Speeds of the engine-force envelope, 0 to the top speed. [m s^-1]
     envelope_force : ndarray
@@ -225,7 +226,8 @@ def grip_constraints(pm: PointMass, v, ay, fd, fb, gfac, res) -> list:
     :meth:`PointMass.cornering_resistance`) and of ``ay``; each axle's lateral use, its share of
     ``m ay`` (:func:`~lapsim.vehicle.loads.lateral_force_split`) over its capacity; each wheel's
     longitudinal use, its share of ``fd`` and ``fb`` (drive and brake wheel shares) less its
-    rolling resistance, over its capacity; and :func:`~lapsim.vehicle.tire.ellipse_excess` of the two per wheel.
+    rolling resistance, over its capacity; and :func:`~lapsim.vehicle.tire.ellipse_excess` of
+    the two per wheel.
     """
     p = pm.params
     accel_long = (fd + fb - res) / p.mass

@@ -110,7 +110,7 @@ def shortest(
 
     Examples
     --------
-    >>> from lapsim.track.catalog import load_track
+    >>> from lapsim.io.track_catalog import load_track
     >>> from lapsim.io.vehicle_files import load_vehicle
     >>> shortest(load_track("Monza"), load_vehicle("formula")).status
     'converged'

@@ -264,11 +264,10 @@ def choose_gear(p, t, s, back, seg, j, closed):
             f_best = f_cur * (1.0 + GEAR_HYSTERESIS)
     if gear > 0 and not forced and down_ok:
         w_down = engine_speed_from_road_speed(s.speed, t.ratios[gear - 1], p.wheel_radius)
-        if w_cur < p.idle:
+        below_idle = w_cur < p.idle
+        if below_idle or (w_down < DOWNSHIFT_REV_SHARE * p.rev_limit
+                          and gear_force(p, t, s.speed, gear - 1) > f_best):
             target = gear - 1
-        elif w_down < DOWNSHIFT_REV_SHARE * p.rev_limit:
-            if gear_force(p, t, s.speed, gear - 1) > f_best:
-                target = gear - 1
     if target == gear:
         return DriveState(s.speed, gear, s.torque, s.shift_remaining, 0, s.shift_elapsed,
                           s.since_shift, s.last_dir, s.dt_prev)

@@ -10,11 +10,11 @@ import numpy as np
 from lapsim.errors import ConvergenceWarning, SimulationError, TrackError
 
 if TYPE_CHECKING:
-    from lapsim.vehicle.params import PackedVehicle
     from lapsim.simulate.result import LapResult
     from lapsim.track.path import Path
     from lapsim.track.track import Track
     from lapsim.vehicle.config import Vehicle
+    from lapsim.vehicle.params import PackedVehicle
 
 _PACK_CACHE: dict[int, tuple[Any, PackedVehicle]] = {}
 
@@ -130,7 +130,7 @@ def simulate_lap(
     ------
     TrackError
         With a Track: the car is wider than the track somewhere (the car-fit check the
-        optimizers share, :func:`lapsim.optimize.common.lateral_limits`, with no margin), or
+        optimizers share, :func:`lapsim.track.clearance.lateral_limits`, with no margin), or
         the x/y line leaves the track or does not cover it.
     SimulationError
         Bad ``sectors``, or a car that cannot move.
@@ -139,7 +139,7 @@ def simulate_lap(
 
     _check_sectors(sectors)  # the type and the cap, before any work
     if isinstance(where, Track):
-        from lapsim.optimize.common import lateral_limits
+        from lapsim.track.clearance import lateral_limits
 
         lateral_limits(where, vehicle, margin=0.0)  # the car must fit between the boundaries
     path, where_name = _resolve_path(where, line, line_label)

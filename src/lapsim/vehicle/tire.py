@@ -165,8 +165,8 @@ def magic_formula(slip, peak, b, c, e, ops=math):
 def magic_formula_slip(ratio, b, c, e):
     """Slip angle at which the Magic Formula gives ``ratio`` of its peak (rising branch). [rad]
 
-    ``ratio`` (array) is clipped to [0, 1] (1: the slip of the peak); Newton on ``x - E (x - atan x) = tan(asin(r)/C)``,
-    monotone for E <= 1.
+    ``ratio`` (array) is clipped to [0, 1] (1: the slip of the peak); Newton on
+    ``x - E (x - atan x) = tan(asin(r) / C)``, monotone for E <= 1.
     """
     ratio = np.clip(np.abs(ratio), 0.0, 1.0)
     inner = np.tan(np.arcsin(ratio) / c)

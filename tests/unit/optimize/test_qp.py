@@ -14,6 +14,7 @@ from scipy.sparse.linalg import spsolve
 from scipy.spatial import cKDTree
 
 from lapsim.errors import LapsimError
+from lapsim.io.track_catalog import data_path, load_track
 from lapsim.io.track_files import track_from_centerline
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.optimize import mincurv as mincurv_module
@@ -30,7 +31,6 @@ from lapsim.optimize.curvature_qp import (
 from lapsim.optimize.mincurv import DEFAULT_TOL, mincurv
 from lapsim.optimize.shortest import OsqpSettings, shortest
 from lapsim.track import geometry
-from lapsim.track.catalog import data_path, load_track
 from lapsim.track.track import Track
 
 RING_RADIUS = 50.0  # [m]

@@ -10,8 +10,8 @@ import numpy as np
 from numba import njit
 from scipy import sparse
 
-from lapsim.simulate.driving import STATUS_STALLED
 from lapsim.simulate.adjoint import lap_time_sensitivities, sampled_lap_time
+from lapsim.simulate.driving import STATUS_STALLED
 
 #: Entries of the spline's influence matrix ``Z`` below this share of their column's largest
 #: are dropped (they decay by 0.27 per knot, so about 16 knots each side are kept). [-]

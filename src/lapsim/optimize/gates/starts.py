@@ -20,7 +20,7 @@ _log = logging.getLogger(__name__)
 def design_gates(track: Track, gate_step: float) -> np.ndarray:
     """Station indices of about one design gate per ``gate_step`` [m] (open: both ends).
 
-    >>> from lapsim.track.catalog import load_track
+    >>> from lapsim.io.track_catalog import load_track
     >>> track = load_track("fsg")          # 309 m, a station every 0.5 m
     >>> len(track), len(design_gates(track, 2.0))
     (617, 154)
