@@ -39,9 +39,9 @@ from lapsim.vehicle.tire import (
     uniform_lookup,
 )
 
-#: Newton steps at most for a brake or drive force limit, and their relative tolerance.
-FORCE_ITERATIONS = 12
-FORCE_TOL = 1e-12
+#: Regula falsi steps at most for a brake or drive force limit, and their relative tolerance.
+FORCE_ITERATIONS = 60
+FORCE_TOL = 1e-11
 
 
 @njit(cache=True, nogil=True)
@@ -103,11 +103,37 @@ def cornering_resistance(p, t, speed, curvature, gfac):
 
 @njit(cache=True, nogil=True)
 def cornering_margin(p, t, speed_sq, curvature_abs):
-    """Margin of the axle nearer its limit in a steady corner at speed^2 ``speed_sq``. [N]"""
+    """Margin of the tyres nearest their limit in a steady corner at speed^2 ``speed_sq``. [N]
+
+    The lateral margin of each axle, and of each driven wheel the longitudinal force left,
+    by its axle's friction ellipse, over its share of the force that holds the speed against
+    drag, rolling and slip resistance: the smallest of these. Zero at the highest speed the
+    car can hold on the curvature, with the drive it needs to hold it.
+    """
     speed = math.sqrt(speed_sq)
     gfac = speed_grip(t, speed)
-    front, rear = axle_lateral_margins(p, speed, 0.0, speed_sq * curvature_abs, gfac)
-    return min(front, rear)
+    accel_lat = speed_sq * curvature_abs
+    lat_f, lat_r = axle_lateral_margins(p, speed, 0.0, accel_lat, gfac)
+    margin = min(lat_f, lat_r)
+    res = cornering_resistance(p, t, speed, curvature_abs, gfac)
+    if res <= 0.0:
+        return margin
+    share_f, share_r = drive_wheel_shares(p)
+    need_f, need_r = lateral_force_split(p, p.mass * accel_lat)
+    e_f = ellipse_factor(_axle_usage(need_f, lat_f))
+    e_r = ellipse_factor(_axle_usage(need_r, lat_r))
+    loads = wheel_loads(p, speed, 0.0, accel_lat)
+    mu = p.mu_long * gfac
+    for w in range(4):
+        share = share_f if w < 2 else share_r
+        if share <= 0.0:
+            continue
+        e = e_f if w < 2 else e_r
+        z = loads[w]
+        grip = e * tire_grip_bounded(mu, z, p.load_ref, p.load_sens_long)
+        need = share * res - rolling_resistance(p.rolling, max(z, 0.0))
+        margin = min(margin, grip - need)
+    return margin
 
 
 @njit(cache=True, nogil=True)
@@ -208,25 +234,34 @@ def speed_bound(p, t, curvature):
 
 
 @njit(cache=True, nogil=True)
-def _axle_state(mu, load_a, load_b, ref, k, need, dz):
-    """Lateral capacity of an axle from its wheel loads, the share ``e`` of the longitudinal
-    capacity its lateral use leaves, and ``de/dF`` when each wheel's load moves by ``dz`` per
-    unit of the force F."""
-    cap = tire_grip_bounded(mu, load_a, ref, k) + tire_grip_bounded(mu, load_b, ref, k)
-    if cap <= 0.0 or need >= cap:
-        return 0.0, 0.0
-    usage = need / cap
-    e = ellipse_factor(usage)
-    if e <= 0.0:
-        return 0.0, 0.0
-    # d cap / dF = sum of d grip / d Fz * dz over both wheels (a lifted wheel adds nothing)
-    dcap = 0.0
-    if load_a > 0.0:
-        dcap += mu * (1.0 + k * (2.0 * load_a / ref - 1.0)) * dz
-    if load_b > 0.0:
-        dcap += mu * (1.0 + k * (2.0 * load_b / ref - 1.0)) * dz
-    # e = sqrt(1 - u^2), u = need / cap: de/dF = (u / e) (u / cap) dcap/dF
-    return e, usage * usage / (e * cap) * dcap
+def _force_slack(p, speed, accel_lat, gfac, share_f, share_r, sign, res, force):
+    """The smallest, over the wheels that carry a share of ``force``, of the longitudinal
+    force a wheel can still give (its axle's ellipse factor times its grip, with the rolling
+    resistance) less its share of ``force``, with the load transfer of ``force``. [N]"""
+    mass = p.mass
+    fl, fr, rl, rr = wheel_loads(p, speed, (sign * force - res) / mass, accel_lat)
+    mu_y = p.mu_lat * gfac
+    mu_x = p.mu_long * gfac
+    need_f, need_r = lateral_force_split(p, mass * accel_lat)
+    cap_f = tire_grip_bounded(mu_y, fl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
+        mu_y, fr, p.load_ref, p.load_sens_lat)
+    cap_r = tire_grip_bounded(mu_y, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
+        mu_y, rr, p.load_ref, p.load_sens_lat)
+    e_f = ellipse_factor(_axle_usage(need_f, cap_f - need_f))
+    e_r = ellipse_factor(_axle_usage(need_r, cap_r - need_r))
+    slack = np.inf
+    for w in range(4):
+        front = w < 2
+        share = share_f if front else share_r
+        if share <= 0.0:
+            continue
+        z = (fl if w == 0 else fr) if front else (rl if w == 2 else rr)
+        grip = (e_f if front else e_r) * tire_grip_bounded(mu_x, z, p.load_ref, p.load_sens_long)
+        # the tyre's rolling resistance is longitudinal force too: it adds to a brake force
+        # and takes from a drive force
+        value = grip + sign * rolling_resistance(p.rolling, max(z, 0.0))
+        slack = min(slack, value - share * force)
+    return slack
 
 
 @njit(cache=True, nogil=True)
@@ -235,56 +270,47 @@ def _wheel_force_limit(p, speed, accel_lat, gfac, share_f, share_r, sign, res, c
 
     ``sign`` is -1 for a brake force (the car decelerates by (F + R) / m) and +1 for a drive
     force (accelerates by (F - R) / m); ``share_f`` and ``share_r`` are the shares of each front
-    and each rear wheel, ``cap`` the largest force wanted. Each wheel's limit
-    ``share F - sign c_rr Fz = e(F) grip(Fz(F))`` (``e`` the ellipse factor of its axle, the
-    loads with the load transfer of the force itself, the rolling resistance ``c_rr Fz`` a
-    longitudinal tyre force too) is solved by Newton from the current force, and the smallest
-    over the wheels taken; from F = 0 this converges in a few steps.
+    and each rear wheel, ``cap`` the largest force wanted. The root of :func:`_force_slack`
+    (which falls with F: each wheel's share grows faster than the grip the load transfer
+    brings it), bracketed from F = 0 and found by the Illinois variant of regula falsi.
     """
-    mass = p.mass
-    mu_x = p.mu_long * gfac
-    mu_y = p.mu_lat * gfac
-    ref = p.load_ref
-    k_x = p.load_sens_long
-    k_y = p.load_sens_lat
-    # a force F changes each front wheel's load by -sign h / (2 L) F (rear: +)
-    dz_f = -sign * 0.5 * p.cg_height / p.wheelbase
-    dz_r = -dz_f
-    need_f, need_r = lateral_force_split(p, mass * accel_lat)
-    force = 0.0
+    lo = 0.0
+    f_lo = _force_slack(p, speed, accel_lat, gfac, share_f, share_r, sign, res, lo)
+    if f_lo <= 0.0:
+        return 0.0
+    # bracket: a first estimate from the slack at F = 0, then doubling
+    hi = f_lo / max(share_f, share_r)
+    if hi > cap:
+        hi = cap
+    f_hi = _force_slack(p, speed, accel_lat, gfac, share_f, share_r, sign, res, hi)
+    doublings = 0
+    while f_hi > 0.0:
+        if hi >= cap:
+            return cap
+        lo, f_lo = hi, f_hi
+        hi = min(2.0 * hi, cap)
+        f_hi = _force_slack(p, speed, accel_lat, gfac, share_f, share_r, sign, res, hi)
+        doublings += 1
+        if doublings > 60:
+            return hi
+    tol = FORCE_TOL * max(hi, p.mass)
+    side = 0
     for _ in range(FORCE_ITERATIONS):
-        fl, fr, rl, rr = wheel_loads(p, speed, (sign * force - res) / mass, accel_lat)
-        e_f, de_f = _axle_state(mu_y, fl, fr, ref, k_y, need_f, dz_f)
-        e_r, de_r = _axle_state(mu_y, rl, rr, ref, k_y, need_r, dz_r)
-        best = cap
-        for w in range(4):
-            front = w < 2
-            share = share_f if front else share_r
-            if share <= 0.0:
-                continue
-            if front:
-                e, de, dz, z = e_f, de_f, dz_f, (fl if w == 0 else fr)
-            else:
-                e, de, dz, z = e_r, de_r, dz_r, (rl if w == 2 else rr)
-            grip = tire_grip_bounded(mu_x, z, ref, k_x)
-            dgrip = mu_x * (1.0 + k_x * (2.0 * z / ref - 1.0)) * dz if z > 0.0 else 0.0
-            # the tyre's rolling resistance is longitudinal force too: it adds to a brake
-            # force and takes from a drive force
-            value = e * grip + sign * rolling_resistance(p.rolling, max(z, 0.0))
-            slope = e * dgrip + de * grip + sign * p.rolling * dz  # d value / dF
-            denom = share - slope
-            if denom <= 0.0:
-                if value < share * force:
-                    best = min(best, force)  # at the limit already, and it only tightens
-                continue  # this wheel's grip grows faster than its share of the force
-            limit = (value - slope * force) / denom
-            if limit < best:
-                best = limit
-        best = max(best, 0.0)
-        if abs(best - force) <= FORCE_TOL * max(force, mass):
-            return best
-        force = best
-    return force
+        mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+        f_mid = _force_slack(p, speed, accel_lat, gfac, share_f, share_r, sign, res, mid)
+        if f_mid > 0.0:
+            lo, f_lo = mid, f_mid
+            if side == 1:
+                f_hi *= 0.5
+            side = 1
+        else:
+            hi, f_hi = mid, f_mid
+            if side == -1:
+                f_lo *= 0.5
+            side = -1
+        if hi - lo <= tol or f_mid == 0.0:
+            break
+    return lo
 
 
 @njit(cache=True, nogil=True)

@@ -17,10 +17,13 @@ from lapsim.io.vehicle_files import load_vehicle
 from lapsim.optimize import ocp_models as om
 from lapsim.optimize.api import optimize_line
 from lapsim.optimize.common import lambda_limits, lambda_to_offset, lateral_limits
-from lapsim.simulate import kernel
-from lapsim.simulate.params import pack_vehicle
+from lapsim.optimize.mintime import LIMIT_BUFFER
+from lapsim.simulate import driving, limits
 from lapsim.track.track import Track
 from lapsim.vehicle import loads
+from lapsim.vehicle.params import pack_vehicle
+from lapsim.vehicle.powertrain import drive_force_envelope, gear_force
+from lapsim.vehicle.tire import magic_formula, magic_formula_slip, tire_grip
 from tests.conftest import GRAVITY, point_mass_car
 
 CARS = ["formula", "fsae", "subaru-wrx-sti-2010", "tum-research-car"]
@@ -44,51 +47,70 @@ def _numeric(expr_fn, *args):
     return [float(v) for v in values]
 
 
-# --- the point-mass physics equals the kernel's --------------------------------------------
+# --- the point-mass model states the lap simulation's limits ------------------------------
 
 
 @pytest.mark.parametrize("name", CARS)
-def test_point_mass_forces_equal_the_kernel(name):
-    car = load_vehicle(name)
-    pm = om.PointMass.from_vehicle(car)
-    p = pm.params
+def test_point_mass_grip_constraints_bind_at_the_kernels_limits(name):
+    # one physics: the kernel's largest brake and drive forces are exactly where the optimal
+    # control's wheel constraints become active (the same lapsim.vehicle functions, solved by
+    # the kernel, stated as constraints by the optimal control)
+    pm = om.PointMass.from_vehicle(load_vehicle(name))
+    p, t = pm.params, pm.tables
     for v, kappa in [(8.0, 0.05), (25.0, 0.01), (45.0, -0.004), (60.0, 0.0015), (30.0, 0.0)]:
+        if v >= pm.speed_cap:
+            continue
         ay = v * v * kappa
-        front, rear = _numeric(lambda s: om.axle_loads(pm, s), v)
-        assert (front, rear) == pytest.approx(kernel.axle_loads(p, v), rel=1e-12)
-        assert _numeric(lambda s: om.resistance(pm, s), v)[0] == pytest.approx(
-            kernel.resistance(p, v), rel=1e-12)
-        cap = _numeric(lambda s, a, pm=pm: om.lateral_capacity(pm, s, a), v, ay)[0]
-        assert cap == pytest.approx(kernel.lateral_capacity(p, v, abs(ay), 1.0), rel=1e-12)
-        assert _numeric(lambda s, a: om.lateral_capacity(pm, s, a), v, -ay)[0] == pytest.approx(cap)
-        ellipse = kernel.ellipse_factor(pm.mass * abs(ay), cap)
-        # the ellipse constraint is active exactly at the kernel's ellipse factor
-        assert _numeric(lambda s, a, e: om.ellipse_constraint(pm, s, a, e), v, ay,
-                        ellipse)[0] == pytest.approx(0.0, abs=1e-9)
+        gfac = limits.speed_grip(t, v)
+        res = limits.cornering_resistance(p, t, v, kappa, gfac)
+        assert _numeric(lambda s, a: pm.cornering_resistance(s, a, gfac), v, ay)[0] == (
+            pytest.approx(res, rel=2e-3))  # the slip angles: a spline of the kernel's table
 
-        def worst(fx, v=v, ellipse=ellipse):  # largest longitudinal constraint value at fx
-            return max(_numeric(lambda s, f, e: om.longitudinal_constraints(pm, s, f, e),
-                                v, fx, ellipse))
+        def worst(fd, fb, v=v, ay=ay, gfac=gfac, res=res):
+            return max(_numeric(lambda s, a, d, b: om.grip_constraints(pm, s, a, d, b, gfac, res),
+                                v, ay, fd, fb))
 
-        brake = min(kernel.brake_capacity(p, v, kappa, 1.0), pm.brake_force)
-        traction = kernel.traction_capacity(p, v, kappa, 1.0)
+        brake = limits.brake_capacity(p, v, kappa, gfac, res)
+        traction = limits.traction_capacity(p, v, kappa, gfac, res)
         if brake > 1.0:
-            assert worst(-brake * (1 - 1e-6)) <= 0.0
+            assert worst(0.0, -brake * (1 - 1e-6)) <= 0.0
             if brake < pm.brake_force * (1 - 1e-9):  # else the variable's bound limits it
-                assert worst(-brake * (1 + 1e-4)) > 0.0
+                assert worst(0.0, -brake * (1 + 1e-4)) > 0.0
         if traction > 1.0:
-            assert worst(traction * (1 - 1e-6)) <= 0.0 < worst(traction * (1 + 1e-4))
+            assert worst(traction * (1 - 1e-6), 0.0) <= 0.0 < worst(traction * (1 + 1e-4), 0.0)
+
+
+@pytest.mark.parametrize("name", CARS)
+def test_point_mass_cornering_limit_is_the_kernels_speed_bound(name):
+    # the kernel's speed bound is the highest speed the car can hold on a curvature: with the
+    # drive force that holds it (drag, rolling and slip resistance) the optimal control's
+    # tightest wheel constraint is active there, and a little faster it is violated
+    pm = om.PointMass.from_vehicle(load_vehicle(name))
+    p, t = pm.params, pm.tables
+    for radius in (15.0, 60.0, 250.0):
+        v = float(limits.speed_bound(p, t, np.array([1.0 / radius]))[0])
+        if v >= pm.speed_cap * (1 - 1e-9):
+            continue
+        gfac = limits.speed_grip(t, v)
+
+        def worst(speed, gfac=gfac, radius=radius):  # holding ``speed`` on the circle
+            res = limits.cornering_resistance(p, t, speed, 1.0 / radius, gfac)
+            return max(_numeric(
+                lambda s, a, d: om.grip_constraints(pm, s, a, d, 0.0, gfac, res),
+                speed, speed * speed / radius, res))
+
+        assert abs(worst(v)) < 1e-6
+        assert worst(v * (1 - 1e-4)) < 0.0 < worst(v * (1 + 1e-4))
 
 
 @pytest.mark.parametrize("name", CARS)
 def test_drive_force_envelope_is_the_kernels_best_gear_force(name):
     pv = pack_vehicle(load_vehicle(name))
-    p = pv.params
-    speed, force = om.drive_force_envelope(pv)
-    assert speed[-1] == pytest.approx(p[kernel.P_SPEED_CAP])
+    p, t = pv
+    speed, force = drive_force_envelope(p, t)
+    assert speed[-1] == pytest.approx(p.speed_cap)
     for v, f in zip(speed[5:-1:7], force[5:-1:7], strict=True):
-        g = kernel.best_gear(p, v, pv.ratios, pv.curve_speed, pv.curve_torque)
-        expected = kernel._gear_force(p, v, pv.ratios[g], g == 0, pv.curve_speed, pv.curve_torque)
+        expected = gear_force(p, t, v, driving.best_gear(p, t, v))
         assert f == pytest.approx(expected, rel=1e-9)
     pm = om.PointMass.from_vehicle(load_vehicle(name))
     spline = _numeric(pm.drive_force, float(speed[len(speed) // 2]))[0]
@@ -100,7 +122,7 @@ def test_grip_factor_against_speed_follows_the_kernels():
     pm = om.PointMass.from_vehicle(car)
     assert not pm.constant_grip
     for v in (5.0, 22.25, 40.0, 61.5):
-        expected = kernel.grip_factor(v, pm.grip_speed, pm.grip_value)
+        expected = limits.speed_grip(pm.tables, v)
         assert _numeric(pm.grip_factor, v)[0] == pytest.approx(expected, rel=1e-4)
     assert om.PointMass.from_vehicle(load_vehicle("formula")).grip_factor(30.0) == 1.0
 
@@ -116,23 +138,22 @@ def test_research_car_drive_force_is_tums_limit():
 # --- the load-transfer model's pieces ----------------------------------------------------------
 
 
-def test_wheel_loads_are_weight_downforce_and_the_kernels_load_transfer():
+def test_wheel_loads_are_weight_downforce_and_load_transfer():
     car = load_vehicle("tum-research-car")
-    model = om.DoubleTrack.from_vehicle(car)
-    p = model.pm.params
+    p, _ = pack_vehicle(car)
     ch = car.chassis
     for v, ax, ay in [(20.0, -8.0, 5.0), (50.0, 3.0, -12.0), (65.0, 0.0, 0.0)]:
-        fl, fr, rl, rr = _numeric(lambda *a: model.wheel_loads(*a), v, ax, ay)
-        front, rear = kernel.axle_loads(p, v)
-        shift = loads.longitudinal_load_transfer(car.mass, ax, ch.cg_height, ch.wheelbase)
+        fl, fr, rl, rr = _numeric(lambda *a: loads.wheel_loads(p, *a), v, ax, ay)
+        lift = 0.5 * car.aero.air_density * car.aero.lift_area * v * v
+        shift = car.mass * ax * ch.cg_height / ch.wheelbase
+        front = car.mass * GRAVITY * ch.weight_dist_front + lift * car.aero.balance_front
+        rear = car.mass * GRAVITY + lift - front
         assert fl + fr == pytest.approx(front - shift)
         assert rl + rr == pytest.approx(rear + shift)
-        roll_f = loads.lateral_load_transfer(car.mass, ay, ch.cg_height, ch.track_front,
-                                             ch.lateral_transfer_front)
-        roll_r = loads.lateral_load_transfer(car.mass, ay, ch.cg_height, ch.track_rear,
-                                             1.0 - ch.lateral_transfer_front)
-        assert fr - fl == pytest.approx(2.0 * math.copysign(roll_f, ay))  # left turn: load right
-        assert rr - rl == pytest.approx(2.0 * math.copysign(roll_r, ay))
+        roll = car.mass * ay * ch.cg_height
+        share = ch.lateral_transfer_front
+        assert fr - fl == pytest.approx(2.0 * roll * share / ch.track_front)  # left turn: right
+        assert rr - rl == pytest.approx(2.0 * roll * (1.0 - share) / ch.track_rear)
 
 
 def test_magic_formula_peak_is_tums_load_dependent_friction():
@@ -140,15 +161,16 @@ def test_magic_formula_peak_is_tums_load_dependent_friction():
     model = om.DoubleTrack.from_vehicle(car)
     mu_ref = car.tire.mu_lat
     for load in (1500.0, 3000.0, 6000.0):
-        peak = _numeric(lambda f: om.tire_mu(model.pm, mu_ref, f) * f, load)[0]
+        p = model.pm.params
+        peak = _numeric(lambda f: tire_grip(mu_ref, f, p.load_ref, p.load_sens_lat), load)[0]
         assert peak == pytest.approx(1.0 * load * (1.0 - 0.1 * load / 3000.0), rel=1e-12)
         slips = np.linspace(0.0, 0.3, 3001)
-        forces = [_numeric(lambda a, peak=peak: om.magic_formula(a, peak, 10.0, 2.5, 1.0), a)[0]
+        forces = [_numeric(lambda a, peak=peak: magic_formula(a, peak, 10.0, 2.5, 1.0, ops=ca), a)[0]
                   for a in slips[::10]]
         assert max(forces) == pytest.approx(peak, rel=1e-4)
     for ratio in (0.1, 0.5, 0.9):
-        slip = om._magic_formula_slip(np.array([ratio]), 10.0, 2.5, 1.0)[0]
-        assert _numeric(lambda a: om.magic_formula(a, 1.0, 10.0, 2.5, 1.0), slip)[0] == (
+        slip = magic_formula_slip(np.array([ratio]), 10.0, 2.5, 1.0)[0]
+        assert _numeric(lambda a: magic_formula(a, 1.0, 10.0, 2.5, 1.0, ops=ca), slip)[0] == (
             pytest.approx(ratio, rel=1e-9))
 
 
@@ -194,7 +216,8 @@ def test_on_a_ring_the_point_mass_line_hugs_the_inner_edge():
     result = optimize_line(ring, car, "mintime")  # from the mincurv line, the outer edge
     assert result.success, result.message
     offset = lambda_to_offset(ring, result.lam)
-    inner = lateral_limits(ring, car)[1]
+    # the optimization's bounds sit LIMIT_BUFFER inside the car's limits (see _grid_limits)
+    inner = lateral_limits(ring, car)[1] - LIMIT_BUFFER
     assert np.all(offset > inner - 0.01)
     radius = 50.0 - inner[0]
     expected = 2 * math.pi * math.sqrt(radius / (1.2 * GRAVITY))  # v = sqrt(mu g R)
