@@ -294,10 +294,13 @@ def _wheel_force_limit(p, speed, accel_lat, gfac, share_f, share_r, sign, res, c
         if doublings > 60:
             return hi
     tol = FORCE_TOL * max(hi, p.mass)
+    tol_force = FORCE_TOL * p.mass * p.gravity  # a slack this small is the limit [N]
     side = 0
     for _ in range(FORCE_ITERATIONS):
         mid = hi - f_hi * (hi - lo) / (f_hi - f_lo)
         f_mid = _force_slack(p, speed, accel_lat, gfac, share_f, share_r, sign, res, mid)
+        if abs(f_mid) <= tol_force:
+            return mid
         if f_mid > 0.0:
             lo, f_lo = mid, f_mid
             if side == 1:
@@ -308,7 +311,7 @@ def _wheel_force_limit(p, speed, accel_lat, gfac, share_f, share_r, sign, res, c
             if side == -1:
                 f_lo *= 0.5
             side = -1
-        if hi - lo <= tol or f_mid == 0.0:
+        if hi - lo <= tol:
             break
     return lo
 

@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from lapsim.simulate import kernel
+from scipy.optimize import brentq
+
+from lapsim.simulate import braking, limits
 from lapsim.simulate.lap import packed, simulate_lap
 from lapsim.track.path import Path
 from tests.conftest import GRAVITY, circle_path, point_mass_car, straight_path
@@ -84,9 +86,7 @@ def test_braking_distance_at_constant_deceleration():
     seg[-1] = 0.0
     bound = np.full(n, 1e3)
     bound[-1] = 0.0
-    back = kernel.backward_pass(
-        pv.params, curvature, seg, bound, False, pv.grip_speed, pv.grip_value
-    )
+    back = braking.backward_pass(pv.params, pv.tables, curvature, seg, bound, False)
     distance_to_stop = length - np.arange(n) * step
     expected = np.sqrt(2 * a * distance_to_stop)
     assert back == pytest.approx(expected, rel=1e-9, abs=1e-9)
@@ -96,11 +96,9 @@ def test_braking_distance_at_constant_deceleration():
 
 def test_longitudinal_friction_can_have_a_load_sensitivity_of_its_own():
     # Tyres at half their reference load (load_ref = 2 x the static tyre load): with the lateral
-    # sensitivity k = -0.2 shared, mu = 1.2 (1 - k / 2) = 1.32 both ways; with
-    # load_sensitivity_long = 0 braking keeps mu = 1.2 while the corners keep the lateral gain.
-    # Braking on a straight with the bias B at the ideal split for 1.2 g (1/2 + mu h / L) is
-    # bounded by front lock-up, B a <= mu g (1/2 + a h / (g L)), and rear lock-up,
-    # (1 - B) a <= mu g (1/2 - a h / (g L)), as the friction coefficient sees the static load.
+    # sensitivity k = -0.2 shared, mu = 1.2 (1 - k / 2) = 1.32 both ways at the static load;
+    # with load_sensitivity_long = 0 braking keeps mu = 1.2 while the corners keep the lateral
+    # gain. Braking on a straight with the bias B at the ideal split for 1.2 g (1/2 + mu h / L).
     mu, h, wheelbase, k = 1.2, 0.4, 2.5, -0.2
     ideal = 0.5 + mu * h / wheelbase
     static = 1000.0 * GRAVITY / 4  # tyre load of the 1000 kg test car, 50/50
@@ -119,16 +117,21 @@ def test_longitudinal_friction_can_have_a_load_sensitivity_of_its_own():
     decel = {}
     for name, car in (("own", own), ("shared", shared)):
         pv = packed(car)
-        back = kernel.backward_pass(
-            pv.params, curvature, seg, bound, False, pv.grip_speed, pv.grip_value
-        )
+        back = braking.backward_pass(pv.params, pv.tables, curvature, seg, bound, False)
         decel[name] = back[0] ** 2 / (2 * step * (n - 1))
     assert decel["own"] == pytest.approx(mu * GRAVITY, rel=1e-9)
-    mu_shared = mu * (1 - 0.5 * k)
-    hl = h / wheelbase
-    front = 0.5 * mu_shared * GRAVITY / (ideal - mu_shared * hl)
-    rear = 0.5 * mu_shared * GRAVITY / (1 - ideal + mu_shared * hl)
-    assert decel["shared"] == pytest.approx(min(front, rear), rel=1e-9)
+    # shared: each wheel's friction at its own load, with the load transfer of braking:
+    # B F / 2 = mu (1 + k (z / Fz0 - 1)) z on a front wheel, z = Fz + F h / (2 L) (rear: 1 - B,
+    # z = Fz - F h / (2 L)); the first wheel to lock sets F
+    fz0 = 2 * static
+
+    def wheel(force, share, sign):
+        z = static + sign * force * h / (2 * wheelbase)
+        return mu * (1 + k * (z / fz0 - 1)) * z - share * force / 2
+
+    front = brentq(wheel, 0.0, 1e5, args=(ideal, 1.0), xtol=1e-9)
+    rear = brentq(wheel, 0.0, 1e5, args=(1 - ideal, -1.0), xtol=1e-9)
+    assert decel["shared"] == pytest.approx(min(front, rear) / 1000.0, rel=1e-9)
     # the corners see the lateral friction alone, the same for both
     radius = 40.0
     assert simulate_lap(circle_path(radius), own).speed == pytest.approx(
@@ -208,84 +211,141 @@ def test_traction_limit_of_a_rear_driven_car_with_load_transfer():
     m, mu, h, wb = 1000.0, 1.2, 0.4, 2.5
     fz_rear = 0.5 * m * GRAVITY
     expected = mu * fz_rear / (1 - mu * h / wb)
-    got = kernel.traction_capacity(pv.params, 0.0, 0.0, 1.0)
-    assert got == pytest.approx(expected, rel=1e-12)
+    got = limits.traction_capacity(pv.params, 0.0, 0.0, 1.0, 0.0)
+    assert got == pytest.approx(expected, rel=1e-9)
     front = packed(point_mass_car("transmission.driven_axle=front"))
-    assert kernel.traction_capacity(front.params, 0.0, 0.0, 1.0) == pytest.approx(
-        mu * fz_rear / (1 + mu * h / wb), rel=1e-12
+    assert limits.traction_capacity(front.params, 0.0, 0.0, 1.0, 0.0) == pytest.approx(
+        mu * fz_rear / (1 + mu * h / wb), rel=1e-9
     )
+
+
+def test_with_an_open_differential_the_inner_wheel_spins_first():
+    # rear drive on a circle below the cornering limit: each rear wheel takes half the drive
+    # force, so the inner one, unloaded by the roll moment, sets it:
+    # F / 2 = e mu (Fz_r / 2 + F h / (2 L) - m ay h / (2 t)),  e = sqrt(1 - u^2),
+    # u = (m ay / 2) / (mu (Fz_r + F h / L))  (the rear axle's half of the lateral force)
+    car = point_mass_car("transmission.driven_axle=rear")
+    p = packed(car).params
+    m, mu, h, wb, track = 1000.0, 1.2, 0.4, 2.5, 1.6
+    radius, v = 40.0, 15.0
+    ay = v * v / radius
+
+    def slack(force):
+        rear = 0.5 * m * GRAVITY + force * h / wb
+        usage = 0.5 * m * ay / (mu * rear)
+        inner = 0.5 * rear - m * ay * h * 0.5 / track
+        return math.sqrt(1 - usage**2) * mu * inner - 0.5 * force
+
+    expected = brentq(slack, 0.0, 2e4, xtol=1e-10)
+    got = limits.traction_capacity(p, v, 1.0 / radius, 1.0, 0.0)
+    assert got == pytest.approx(expected, rel=1e-9)
+    # the same on a straight: both wheels alike, the whole axle
+    assert limits.traction_capacity(p, v, 0.0, 1.0, 0.0) == pytest.approx(
+        mu * 0.5 * m * GRAVITY / (1 - mu * h / wb), rel=1e-9)
+
+
+def test_the_axle_that_saturates_first_sets_the_cornering_speed():
+    # yaw balance: the front axle gives m ay b / L = m ay w_f of the lateral force. Without load
+    # sensitivity an axle's capacity is mu Fz, so with downforce shared 30/70 on a car weighted
+    # 50/50 the front saturates first: m v^2 w_f / R = mu (m g w_f + q ClA a_f v^2)
+    lift, rho, mu, m, radius = 2.0, 1.225, 1.2, 1000.0, 60.0
+    car = point_mass_car(f"aero.lift_area={lift}", "aero.balance_front=0.3")
+    q = 0.5 * rho * lift
+    v_front = math.sqrt(mu * m * GRAVITY * 0.5 / (m * 0.5 / radius - mu * q * 0.3))
+    v_rear = math.sqrt(mu * m * GRAVITY * 0.5 / (m * 0.5 / radius - mu * q * 0.7))
+    assert v_front < v_rear
+    lap = simulate_lap(circle_path(radius), car)
+    assert lap.speed_bound == pytest.approx(v_front, rel=1e-9)
+    # the same downforce shared as the weight: both axles at once, the point-mass figure
+    even = simulate_lap(circle_path(radius), point_mass_car(f"aero.lift_area={lift}"))
+    assert even.speed_bound == pytest.approx(
+        math.sqrt(mu * m * GRAVITY / (m / radius - mu * q)), rel=1e-9)
+
+
+def test_more_roll_stiffness_on_an_axle_costs_that_axle_grip():
+    # with a negative load sensitivity the axle that takes more of the roll moment loses more
+    # grip: the front (roll share 0.7) saturates first, at the ay where
+    # mu [(1 - k) A + k / Fz0 (A^2 / 2 + 2 T^2)] = m ay / 2, A = m g / 2, T = m ay h 0.7 / t
+    k, h, track, mu, m = -0.2, 0.4, 1.6, 1.2, 1000.0
+    fz0 = m * GRAVITY / 4
+    car = point_mass_car(f"tire.load_sensitivity={k}", f"tire.load_ref={fz0!r}",
+                         "chassis.roll_stiffness_front=0.7")
+    axle = m * GRAVITY / 2
+
+    def margin(ay, share):
+        transfer = m * ay * h * share / track
+        capacity = mu * ((1 - k) * axle + k / fz0 * (axle**2 / 2 + 2 * transfer**2))
+        return capacity - m * ay / 2
+
+    ay_front = brentq(margin, 1.0, 20.0, args=(0.7,), xtol=1e-12)
+    ay_rear = brentq(margin, 1.0, 20.0, args=(0.3,), xtol=1e-12)
+    assert ay_front < ay_rear
+    radius = 40.0
+    lap = simulate_lap(circle_path(radius), car)
+    assert lap.speed_bound == pytest.approx(math.sqrt(ay_front * radius), rel=1e-7)
 
 
 def test_load_transfer_formulas():
     from lapsim.vehicle.loads import lateral_load_transfer, longitudinal_load_transfer
 
     assert longitudinal_load_transfer(800.0, 5.0, 0.3, 2.0) == pytest.approx(800 * 5 * 0.3 / 2)
+    # signed: a left-hand corner (ay > 0) loads the right wheels
     assert lateral_load_transfer(800.0, -10.0, 0.3, 1.5, 0.6) == pytest.approx(
-        800 * 10 * 0.3 * 0.6 / 1.5
+        -800 * 10 * 0.3 * 0.6 / 1.5
     )
 
 
 def test_friction_ellipse_leaves_no_braking_at_the_cornering_limit():
     car = point_mass_car()
-    pv = packed(car)
+    p = packed(car).params
     radius = 50.0
     v = math.sqrt(1.2 * GRAVITY * radius)
-    assert kernel.brake_capacity(pv.params, v, 1 / radius, 1.0) == pytest.approx(0.0, abs=1e-6)
-    part = kernel.brake_capacity(pv.params, v * math.sqrt(0.6), 1 / radius, 1.0)
-    # lateral demand 0.6 of the capacity leaves e = sqrt(1 - 0.36) = 0.8 of the braking grip;
-    # with 50 % front bias the rear axle locks first: 0.5 F = e mu (Fz_r - F h / L)
-    e_mu, hl, fz_rear = 0.8 * 1.2, 0.4 / 2.5, 0.5 * 1000 * GRAVITY
-    assert part == pytest.approx(e_mu * fz_rear / (0.5 + e_mu * hl), rel=1e-9)
+    assert limits.brake_capacity(p, v, 1 / radius, 1.0, 0.0) == pytest.approx(0.0, abs=1e-6)
+    # part way: braking moves load to the front, so the rear axle's lateral use grows with the
+    # brake force F; with 50 % bias each rear wheel takes F / 4 and the inner one locks first:
+    # F / 4 = e mu (Fz_r / 2 - F h / (2 L) - m ay h / (2 t)), e = sqrt(1 - u^2),
+    # u = (m ay / 2) / (mu (Fz_r - F h / L))
+    m, mu, h, wb, track = 1000.0, 1.2, 0.4, 2.5, 1.6
+    speed = v * math.sqrt(0.6)
+    ay = speed**2 / radius
+
+    def slack(force):
+        rear = 0.5 * m * GRAVITY - force * h / wb
+        usage = 0.5 * m * ay / (mu * rear)
+        inner = 0.5 * rear - m * ay * h * 0.5 / track
+        return math.sqrt(max(1 - usage**2, 0.0)) * mu * inner - 0.25 * force
+
+    expected = brentq(slack, 0.0, 8000.0, xtol=1e-10)
+    part = limits.brake_capacity(p, speed, 1 / radius, 1.0, 0.0)
+    assert part == pytest.approx(expected, rel=1e-9)
     # ideal bias for that deceleration: the brakes' own 8 kN limit holds
-    ideal = packed(point_mass_car("brakes.bias_front=0.7"))
-    assert kernel.brake_capacity(
-        ideal.params, v * math.sqrt(0.6), 1 / radius, 1.0
-    ) == pytest.approx(8000.0, rel=1e-12)
+    ideal = packed(point_mass_car("brakes.bias_front=0.7", "tire.mu_long=3.0")).params
+    assert limits.brake_capacity(ideal, speed, 1 / radius, 1.0, 0.0) == pytest.approx(
+        8000.0, rel=1e-12)
 
 
-def test_kernel_tire_sums_equal_the_reference_tire_model():
-    # the kernel inlines the tire model without divisions; it must agree with lapsim.vehicle
-    from lapsim.vehicle.loads import lateral_load_transfer
-    from lapsim.vehicle.tire import axle_force_capacity, friction_coefficient
+def test_slip_drag_is_the_lateral_force_times_the_slip_angle():
+    # a car with a Magic Formula: in a steady corner each axle's tyres slip at the angle where
+    # they give the axle's share of the lateral force, which costs F a of drive
+    from lapsim.vehicle.loads import lateral_force_split, resistance
+    from lapsim.vehicle.tire import magic_formula_slip
 
-    car = load_vehicle_any("formula")
-    pv = packed(car)
-    p = pv.params
-    ch, tire = car.chassis, car.tire
-    share = ch.weight_dist_front if ch.roll_stiffness_front is None else ch.roll_stiffness_front
-    for speed, ay, gfac in [
-        (0.0, 0.0, 1.0),
-        (30.0, 25.0, 0.97),
-        (80.0, 45.0, 1.02),
-        (10.0, 12.0, 1.0),
-    ]:
-        front, rear = kernel.axle_loads(p, speed)
-        m, h = car.mass, ch.cg_height
-        ref = axle_force_capacity(
-            tire.mu_lat,
-            front,
-            lateral_load_transfer(m, ay, h, ch.track_front, share),
-            tire.load_ref,
-            tire.load_sensitivity,
-            gfac,
-        ) + axle_force_capacity(
-            tire.mu_lat,
-            rear,
-            lateral_load_transfer(m, ay, h, ch.track_rear, 1 - share),
-            tire.load_ref,
-            tire.load_sensitivity,
-            gfac,
-        )
-        assert kernel.lateral_capacity(p, speed, ay, gfac) == pytest.approx(ref, rel=1e-12)
-        assert kernel._tire_mu_long(p, tire.mu_long * gfac, 0.5 * front) == pytest.approx(
-            friction_coefficient(
-                tire.mu_long, 0.5 * front, tire.load_ref, tire.load_sensitivity_longitudinal, gfac
-            ),
-            rel=1e-12,
-        )
-
-
-def load_vehicle_any(name):
     from lapsim.io.vehicle_files import load_vehicle
 
-    return load_vehicle(name)
+    car = load_vehicle("tum-research-car")
+    p, t = packed(car)
+    mf = car.tire.magic_formula
+    for speed, radius in ((20.0, 60.0), (45.0, 250.0)):
+        ay = speed**2 / radius
+        margins = limits.axle_lateral_margins(p, speed, 0.0, ay, 1.0)
+        needs = lateral_force_split(p, p.mass * ay)
+        slip = [float(magic_formula_slip(np.array([need / (need + margin)]), mf.B, mf.C, mf.E)[0])
+                for need, margin in zip(needs, margins, strict=True)]
+        expected = resistance(p, speed) + needs[0] * slip[0] + needs[1] * slip[1]
+        got = limits.cornering_resistance(p, t, speed, 1.0 / radius, 1.0)
+        assert got == pytest.approx(expected, rel=2e-3)  # the slip angles: a 257-point table
+        assert got > resistance(p, speed) * 1.05
+    # no Magic Formula: no slip model, no slip drag
+    formula = packed(load_vehicle("formula"))
+    assert limits.cornering_resistance(formula.params, formula.tables, 30.0, 0.02, 1.0) == (
+        resistance(formula.params, 30.0))
