@@ -82,17 +82,7 @@ def main() -> None:
         )
         pv = packed(car)
         seg = np.ascontiguousarray(path.segment_length)
-        args = (
-            pv.params,
-            path.curvature,
-            seg,
-            True,
-            pv.ratios,
-            pv.curve_speed,
-            pv.curve_torque,
-            pv.grip_speed,
-            pv.grip_value,
-        )
+        args = (pv, np.ascontiguousarray(path.curvature), seg, True)
         kbest = (
             min(timeit.repeat(lambda args=args: kernel.simulate(*args), number=reps, repeat=5))
             / reps

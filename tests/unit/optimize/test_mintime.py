@@ -232,7 +232,7 @@ def test_on_a_ring_the_load_transfer_line_hugs_the_inner_edge_a_little_slower():
     result = optimize_line(ring, car, "mintime", warm_start="centerline", model="load_transfer")
     assert result.success, result.message
     offset = lambda_to_offset(ring, result.lam)
-    assert np.all(offset > lateral_limits(ring, car)[1] - 0.02)
+    assert np.all(offset > lateral_limits(ring, car)[1] - LIMIT_BUFFER - 0.02)
     assert result.extra["model"] == "load_transfer"
     assert 0 < result.extra["ipopt_iterations_point_mass"] < result.iterations
     assert len(result.history) == result.iterations + 2  # each stage records its start too

@@ -348,7 +348,7 @@ def lap_time_gradient(spline: GateSpline, pv, lam):
     ----------
     spline : GateSpline
         From :func:`build_spline`.
-    pv : lapsim.simulate.params.PackedVehicle
+    pv : lapsim.vehicle.params.PackedVehicle
         The packed car (:func:`lapsim.simulate.lap.packed`).
     lam : ndarray, shape (m,)
         Lambda at the design gates. [-]
