@@ -11,8 +11,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from numba import njit
 
+from lapsim._jit import njit
 from lapsim.simulate import kernel
 from lapsim.simulate.braking import braking_reach
 from lapsim.simulate.driving import STATUS_STALLED, drive_step

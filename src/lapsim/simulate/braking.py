@@ -6,8 +6,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from lapsim._jit import njit
 from lapsim.simulate.limits import brake_capacity, cornering_resistance, speed_grip
 
 

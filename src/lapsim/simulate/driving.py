@@ -13,8 +13,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from lapsim._jit import njit
 from lapsim.simulate.limits import cornering_resistance, speed_grip, traction_capacity
 from lapsim.vehicle.powertrain import (
     REV_LIMIT_TOL,

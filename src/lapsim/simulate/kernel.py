@@ -13,8 +13,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from lapsim._jit import njit
 from lapsim.simulate.braking import backward_pass
 from lapsim.simulate.driving import (
     RECORD_WIDTH,

@@ -25,8 +25,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from lapsim._jit import njit
 from lapsim.vehicle.brakes import brake_wheel_shares
 from lapsim.vehicle.loads import lateral_force_split, resistance, wheel_loads
 from lapsim.vehicle.powertrain import drive_wheel_shares

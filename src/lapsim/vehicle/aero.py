@@ -13,7 +13,7 @@ lift force = 0.5 rho C A v^2).
 
 from __future__ import annotations
 
-from numba.extending import register_jitable
+from lapsim._jit import register_jitable
 
 
 @register_jitable

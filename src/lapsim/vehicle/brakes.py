@@ -12,7 +12,7 @@ R. Limpert, *Brake Design and Safety*, 3rd ed., SAE, 2011, ch. 7 (braking force 
 
 from __future__ import annotations
 
-from numba.extending import register_jitable
+from lapsim._jit import register_jitable
 
 
 @register_jitable

@@ -18,8 +18,7 @@ T. D. Gillespie, *Fundamentals of Vehicle Dynamics*, 1992, ch. 6 (steady-state c
 
 from __future__ import annotations
 
-from numba.extending import register_jitable
-
+from lapsim._jit import register_jitable
 from lapsim.vehicle.aero import downforce, drag_force
 from lapsim.vehicle.tire import rolling_resistance
 

@@ -14,8 +14,8 @@ torque curve, gearing and driveline efficiency).
 from __future__ import annotations
 
 import numpy as np
-from numba.extending import register_jitable
 
+from lapsim._jit import register_jitable
 from lapsim.vehicle.params import DRIVEN_FRONT, DRIVEN_REAR
 
 #: An engine speed this close below the rev limit counts as at it. [-]

@@ -26,7 +26,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba.extending import register_jitable
+
+from lapsim._jit import register_jitable
 
 #: Lowest load factor the lap simulation lets the load-sensitivity law give (it keeps the
 #: friction positive on huge loads; no real tyre load comes near it). [-]

@@ -400,7 +400,10 @@ def test_every_start_ends_with_the_status_its_figures_call_for(three_ways):
     minima = {m["start"]: m for m in three_ways.extra["local_minima"]}
     assert set(minima) == {"outside", "mincurv", "centre"}
     for m in minima.values():
-        assert m["lap_time_s"] < m["start_lap_time_s"], m["start"]
+        # like with like: the returned line against the start, both on the track's line (the
+        # best line checked, the start included), and the objective on the sampled spline
+        assert m["lap_time_s"] <= m["start_line_lap_time_s"], m["start"]
+        assert m["model_lap_time_s"] < m["start_lap_time_s"], m["start"]
         message = m["message"]
         if m["status"] == "stalled":
             assert message.startswith("stalled: no step along the gradient gains")

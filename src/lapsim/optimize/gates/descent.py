@@ -42,6 +42,7 @@ class _Run:
     line_lap_time: float = math.inf  # [s] best lap time on track.line of the checked iterates
     line_lam: np.ndarray | None = None  # its lambdas at every station
     line_iteration: int = -1
+    start_line_lap_time: float = math.inf  # [s] the start's lap time on track.line
     evaluations: int = 0  # lap simulations on the sampled spline, with or without gradient
     gradients: int = 0  # of which with the gradient
     solve_time: float = 0.0  # [s] wall-clock time of the start, its start line included
@@ -238,6 +239,7 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
         run.status, run.message = "solver_failed", "the car stalls on the start line"
         return run
     run.check(problem, lam, 0)
+    run.start_line_lap_time = run.line_lap_time
     pairs: list = []
     quiet = 0
     held = np.zeros(len(lam), dtype=bool)

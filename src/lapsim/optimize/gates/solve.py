@@ -42,6 +42,7 @@ def _minima(track, runs, full, laps, tol) -> list[dict]:
             "start": run.start,
             "lap_time_s": float(laps[i]),
             "start_lap_time_s": float(run.start_lap_time),
+            "start_line_lap_time_s": float(run.start_line_lap_time),
             "iterations": int(run.iterations),
             "solve_time_s": float(run.solve_time),
             "model_lap_time_s": float(run.lap_time),
@@ -125,7 +126,8 @@ def optimize_gates(
         "interrupted" (Ctrl-C; the best line so far), "not_improved" (no start improved on
         its start line) or "solver_failed" (the car stalls on every start line).
         ``history``: lap time per iteration of the returned start [s]. ``extra``:
-        ``local_minima`` (list of dicts: ``start``, ``lap_time_s``, ``start_lap_time_s``,
+        ``local_minima`` (list of dicts: ``start``, ``lap_time_s``, ``start_lap_time_s`` (on
+        the sampled spline), ``start_line_lap_time_s`` (the start on the track's line),
         ``iterations``, ``solve_time_s`` (wall clock of that start), ``status``, ``message``,
         ``distinct``, ``same_as``, ``max_offset_to_best_m``, ``lam_fingerprint``),
         ``start``, ``gate_step_m``,

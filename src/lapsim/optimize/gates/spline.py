@@ -7,9 +7,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from scipy import sparse
 
+from lapsim._jit import njit
 from lapsim.simulate.adjoint import lap_time_sensitivities, sampled_lap_time
 from lapsim.simulate.driving import STATUS_STALLED
 

@@ -1,0 +1,98 @@
+"""numba for lapsim: the decorators, with a compiled-code cache that cannot go stale.
+
+numba's on-disk cache (``cache=True``) checks only the source file of the function it
+compiled: a kernel in :mod:`lapsim.simulate` that calls a formula of :mod:`lapsim.vehicle`
+would keep running the old formula after that formula changed (an edit, or an upgrade that
+leaves the kernel's file alone). So lapsim's compiled code is cached in a folder of its own
+per version of that code: ``numba-<key>`` where the key hashes the content of every module
+with compiled code (:data:`COMPILED`). It lives in the package's ``__pycache__`` when that can
+be written, else in the user's cache folder (``$XDG_CACHE_HOME`` or ``~/.cache``, under
+``lapsim/<install>``); a ``NUMBA_CACHE_DIR`` set by the user holds it instead (under
+``lapsim/<install>``). Folders of older keys that lapsim made there are removed when a new
+one is made. (numba has one cache folder setting for the process: numba code of other
+packages run in the same process caches there too.)
+
+Every lapsim module with compiled code imports ``njit`` and ``register_jitable`` from here,
+so the cache folder is set before the first function is decorated.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+from pathlib import Path
+
+from numba import njit
+from numba.core import config
+from numba.extending import register_jitable
+
+__all__ = ["COMPILED", "cache_dir", "njit", "register_jitable", "source_key"]
+
+_PACKAGE = Path(__file__).resolve().parent
+#: The package folders whose modules are compiled (or are called by compiled code).
+COMPILED = ("vehicle", "simulate", "optimize/gates")
+_PREFIX = "numba-"
+
+
+def source_key(package: Path = _PACKAGE) -> str:
+    """A hash of the content of every module with compiled code. [-]"""
+    digest = hashlib.sha1()
+    for folder in COMPILED:
+        for path in sorted((package / folder).glob("*.py")):
+            digest.update(path.relative_to(package).as_posix().encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _writable(folder: Path) -> bool:
+    probe = folder
+    while not probe.exists():
+        if probe.parent == probe:
+            return False
+        probe = probe.parent
+    return probe.is_dir() and os.access(probe, os.W_OK | os.X_OK)
+
+
+def cache_dir(package: Path = _PACKAGE) -> Path | None:
+    """The folder of this version's compiled code; None when none can be written (numba then
+    keeps its own default and does not cache where it cannot write)."""
+    # shared folders hold one subfolder per installed copy of lapsim, so that two copies do
+    # not remove each other's code
+    install = hashlib.sha1(str(package).encode()).hexdigest()[:12]
+    user = os.environ.get("NUMBA_CACHE_DIR")
+    home = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    roots = ([Path(user) / "lapsim" / install] if user
+             else [package / "__pycache__", home / "lapsim" / install])
+    key = _PREFIX + source_key(package)
+    for root in roots:
+        if _writable(root):
+            return root / key
+    return None
+
+
+def _prune(folder: Path) -> None:
+    """Remove the folders of other keys that lapsim made beside ``folder``."""
+    try:
+        siblings = list(folder.parent.glob(_PREFIX + "*"))
+    except OSError:
+        return
+    for old in siblings:
+        if old != folder and old.is_dir() and len(old.name) == len(folder.name):
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def _configure() -> None:
+    folder = cache_dir()
+    if folder is None:
+        return
+    if not folder.exists():
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            return
+        _prune(folder)
+    config.CACHE_DIR = str(folder)
+
+
+_configure()
