@@ -80,6 +80,8 @@ DOUBLE_TRACK_START = 0.95
 #: Inset of the optimization's lateral bounds from the track's limit lines, so that the line
 #: mapped back onto the track's gates needs no clipping there (see :func:`_grid_limits`). [m]
 LIMIT_BUFFER = 0.05
+#: Half length of the bump that moves a line back inside a limit it crosses. [m]
+EASE_LENGTH = 20.0
 
 
 def optimize_mintime(
@@ -478,11 +480,45 @@ def _grid_limits(track: Track, grid: Track, vehicle, margin) -> tuple[np.ndarray
 
 
 def _to_track_lambda(track, grid, vehicle, margin, offset):
-    """Lambda per track gate of the line with ``offset`` at the grid stations."""
+    """Lambda per track gate of the line with ``offset`` at the grid stations.
+
+    Where the line still crosses a limit (by a few centimetres, where the track's width has a
+    notch narrower than the grid's station spacing), it is moved back by a smooth bump
+    (:func:`_ease_into_limits`), not clipped: a clip is a kink, whose curvature spike the lap
+    simulation must brake for.
+    """
     points = np.column_stack([grid.x, grid.y]) + np.asarray(offset)[:, None] * grid.normal
     lam = _cut(track, points, _abreast(track, grid)) / track.width
     lam_left, lam_right = lambda_limits(track, vehicle, margin)
-    return np.clip(lam, lam_left, lam_right)
+    return _ease_into_limits(track, lam, lam_left, lam_right)
+
+
+def _ease_into_limits(track, lam, lo, hi) -> np.ndarray:
+    """``lam`` moved inside ``[lo, hi]`` by raised-cosine bumps :data:`EASE_LENGTH` long each
+    side of every gate that crosses a limit, as large there as the crossing. [-]"""
+    over_lo = np.maximum(lo - lam, 0.0)
+    over_hi = np.maximum(lam - hi, 0.0)
+    if not (over_lo.any() or over_hi.any()):
+        return lam
+    n = len(lam)
+    half = max(int(np.ceil(EASE_LENGTH / grid_step(track))), 1)
+    reach = np.arange(-half, half + 1)
+    bump = 0.5 * (1.0 + np.cos(np.pi * reach / (half + 1)))
+    out = lam.copy()
+    for over, sign in ((over_lo, 1.0), (over_hi, -1.0)):
+        push = np.zeros(n)
+        for i in np.flatnonzero(over):
+            idx = i + reach
+            if track.closed:
+                idx %= n
+            else:
+                keep = (idx >= 0) & (idx < n)
+                idx, w = idx[keep], bump[keep]
+                push[idx] = np.maximum(push[idx], over[i] * w)
+                continue
+            push[idx] = np.maximum(push[idx], over[i] * bump)
+        out += sign * push
+    return np.clip(out, lo, hi)
 
 
 def _best_line(track, vehicle, stages, lam_of, start):

@@ -103,36 +103,35 @@ def cornering_resistance(p, t, speed, curvature, gfac):
 
 @njit(cache=True, nogil=True)
 def cornering_margin(p, t, speed_sq, curvature_abs):
-    """Margin of the tyres nearest their limit in a steady corner at speed^2 ``speed_sq``. [N]
+    """Margin of the tyres nearest their limit on a curvature at speed^2 ``speed_sq``. [N]
 
-    The lateral margin of each axle, and of each driven wheel the longitudinal force left,
-    by its axle's friction ellipse, over its share of the force that holds the speed against
-    drag, rolling and slip resistance: the smallest of these. Zero at the highest speed the
-    car can hold on the curvature, with the drive it needs to hold it.
+    The car coasts: no drive or brake force, decelerated by drag, rolling and slip resistance
+    (whose load transfer moves load to the front). The smallest slack of the wheels (each
+    wheel's friction ellipse with its axle's lateral use and its rolling resistance), or of
+    an axle's lateral capacity: zero at the highest speed the car can take the curvature at.
     """
     speed = math.sqrt(speed_sq)
     gfac = speed_grip(t, speed)
     accel_lat = speed_sq * curvature_abs
-    lat_f, lat_r = axle_lateral_margins(p, speed, 0.0, accel_lat, gfac)
-    margin = min(lat_f, lat_r)
     res = cornering_resistance(p, t, speed, curvature_abs, gfac)
-    if res <= 0.0:
-        return margin
-    share_f, share_r = drive_wheel_shares(p)
+    fl, fr, rl, rr = wheel_loads(p, speed, -res / p.mass, accel_lat)
+    mu_y = p.mu_lat * gfac
+    cap_f = tire_grip_bounded(mu_y, fl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
+        mu_y, fr, p.load_ref, p.load_sens_lat)
+    cap_r = tire_grip_bounded(mu_y, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
+        mu_y, rr, p.load_ref, p.load_sens_lat)
     need_f, need_r = lateral_force_split(p, p.mass * accel_lat)
-    e_f = ellipse_factor(_axle_usage(need_f, lat_f))
-    e_r = ellipse_factor(_axle_usage(need_r, lat_r))
-    loads = wheel_loads(p, speed, 0.0, accel_lat)
-    mu = p.mu_long * gfac
+    margin = min(cap_f - need_f, cap_r - need_r)
+    if p.rolling <= 0.0:
+        return margin
+    e_f = ellipse_factor(_axle_usage(need_f, cap_f - need_f))
+    e_r = ellipse_factor(_axle_usage(need_r, cap_r - need_r))
+    mu_x = p.mu_long * gfac
     for w in range(4):
-        share = share_f if w < 2 else share_r
-        if share <= 0.0:
-            continue
+        z = (fl if w == 0 else fr) if w < 2 else (rl if w == 2 else rr)
         e = e_f if w < 2 else e_r
-        z = loads[w]
-        grip = e * tire_grip_bounded(mu, z, p.load_ref, p.load_sens_long)
-        need = share * res - rolling_resistance(p.rolling, max(z, 0.0))
-        margin = min(margin, grip - need)
+        grip = e * tire_grip_bounded(mu_x, z, p.load_ref, p.load_sens_long)
+        margin = min(margin, grip - rolling_resistance(p.rolling, max(z, 0.0)))
     return margin
 
 
