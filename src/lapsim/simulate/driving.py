@@ -15,7 +15,12 @@ from typing import NamedTuple
 import numpy as np
 
 from lapsim._jit import njit
-from lapsim.simulate.limits import cornering_resistance, speed_grip, traction_capacity
+from lapsim.simulate.limits import (
+    cornering_resistance,
+    speed_grip,
+    traction_allows,
+    traction_capacity,
+)
 from lapsim.vehicle.powertrain import (
     REV_LIMIT_TOL,
     engine_speed_from_road_speed,
@@ -173,7 +178,9 @@ def drive_step(p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting):
     t_full = engine_torque(min(w, rev), t.curve_speed, t.curve_torque)
     # --- what the car can reach -------------------------------------------------------------
     res = cornering_resistance(p, t, v, kappa, gfac)
-    f_traction = traction_capacity(p, v, kappa, gfac, res)
+    # the traction limit is solved for only when the engine's force might exceed it (most
+    # steps are power-limited, and a check is one evaluation where the solve is several)
+    f_traction = -1.0
     lagging = (not shifting) and tau > 0.0 and t_del < t_full
     dt_est = dt_prev
     v_next = 0.0
@@ -186,14 +193,16 @@ def drive_step(p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting):
         else:
             t_avail = t_full
         f_engine = wheel_force(t_avail, ratio, p.efficiency, radius)
-        f_drive = min(f_engine, f_traction)
+        if f_traction < 0.0 and not traction_allows(p, v, kappa, gfac, res, f_engine):
+            f_traction = traction_capacity(p, v, kappa, gfac, res)
+        f_drive = f_engine if f_traction < 0.0 else min(f_engine, f_traction)
         v2 = v * v + 2.0 * ds * (f_drive - res) / mass
         v_next = math.sqrt(v2) if v2 > 0.0 else 0.0
         if v + v_next > 1e-9:
             dt_est = 2.0 * ds / (v + v_next)
     if shifting:
         limit = LIMIT_SHIFT
-    elif f_traction < f_engine:
+    elif 0.0 <= f_traction < f_engine:
         limit = LIMIT_TRACTION
     else:
         limit = LIMIT_POWER

@@ -106,9 +106,10 @@ def cornering_margin(p, t, speed_sq, curvature_abs):
     """Margin of the tyres nearest their limit on a curvature at speed^2 ``speed_sq``. [N]
 
     The car coasts: no drive or brake force, decelerated by drag, rolling and slip resistance
-    (whose load transfer moves load to the front). The smallest slack of the wheels (each
-    wheel's friction ellipse with its axle's lateral use and its rolling resistance), or of
-    an axle's lateral capacity: zero at the highest speed the car can take the curvature at.
+    (whose load transfer moves load to the front). The smaller of the axles' lateral margins:
+    zero at the highest speed the car can take the curvature at. (The rolling resistance
+    uses a little of each tyre's ellipse too; it moves the limit by about (c_rr / mu)^2 / 2,
+    1e-4, and is left out here, where the solve runs most often.)
     """
     speed = math.sqrt(speed_sq)
     gfac = speed_grip(t, speed)
@@ -121,18 +122,7 @@ def cornering_margin(p, t, speed_sq, curvature_abs):
     cap_r = tire_grip_bounded(mu_y, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
         mu_y, rr, p.load_ref, p.load_sens_lat)
     need_f, need_r = lateral_force_split(p, p.mass * accel_lat)
-    margin = min(cap_f - need_f, cap_r - need_r)
-    if p.rolling <= 0.0:
-        return margin
-    e_f = ellipse_factor(_axle_usage(need_f, cap_f - need_f))
-    e_r = ellipse_factor(_axle_usage(need_r, cap_r - need_r))
-    mu_x = p.mu_long * gfac
-    for w in range(4):
-        z = (fl if w == 0 else fr) if w < 2 else (rl if w == 2 else rr)
-        e = e_f if w < 2 else e_r
-        grip = e * tire_grip_bounded(mu_x, z, p.load_ref, p.load_sens_long)
-        margin = min(margin, grip - rolling_resistance(p.rolling, max(z, 0.0)))
-    return margin
+    return min(cap_f - need_f, cap_r - need_r)
 
 
 @njit(cache=True, nogil=True)
@@ -338,3 +328,12 @@ def traction_capacity(p, speed, curvature, gfac, res):
     share_f, share_r = drive_wheel_shares(p)
     return _wheel_force_limit(p, speed, speed * speed * abs(curvature), gfac, share_f, share_r,
                               1.0, res, np.inf)
+
+
+@njit(cache=True, nogil=True)
+def traction_allows(p, speed, curvature, gfac, res, force):
+    """Whether the driven wheels can put down the drive ``force`` (at most the
+    :func:`traction_capacity`) against the resistance ``res``."""
+    share_f, share_r = drive_wheel_shares(p)
+    return _force_slack(p, speed, speed * speed * abs(curvature), gfac, share_f, share_r, 1.0,
+                        res, force) >= 0.0

@@ -12,6 +12,7 @@ import time
 import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
+from scipy.optimize import brentq
 from scipy.spatial import cKDTree
 
 from lapsim.errors import LapsimError
@@ -494,14 +495,25 @@ def _ring(radius=60.0, half_width=5.0, step=2.0):
 
 
 def test_on_a_ring_the_fastest_line_is_the_inside_edge():
-    # no aero, constant friction: t = 2 pi sqrt(r / (mu g)) falls with r, so the line hugs the
-    # inner (left, counter-clockwise) edge at the car's half width plus the margin. A known
-    # optimum that any correct optimizer must find: measured "converged" at 13.727 s after 13 or
-    # 14 iterations with OpenBLAS's SkylakeX, Haswell and SandyBridge kernels and with NumPy at
-    # SSE4.2; with OPENBLAS_CORETYPE=Prescott gates "stalls" at 13.968 s with part of the line
-    # 3.8 m off the edge (a step that should gain 7.7 ms costs 0.4 ms, no gear involved), and
-    # this test fails there: a defect of the optimizer, reported in issue 7, not of the test.
-    track, car = _ring(), point_mass_car()
+    # no aero, no drag: the lateral limit ay_max does not depend on the radius, so
+    # t = 2 pi sqrt(r / ay_max) falls with r and the line hugs the inner (left,
+    # counter-clockwise) edge at the car's half width plus the margin: a known optimum any
+    # correct optimizer must find. The car has a load sensitivity and more roll stiffness at
+    # the front, so the front axle saturates first (ay_max by hand below). A perfectly neutral
+    # car (both axles at their limit at once) can neither brake nor accelerate at the limit:
+    # on a ring its lap time is set by the largest curvature of the line, which is not
+    # differentiable there, and a gradient method cannot start.
+    k, h, track_width, mu, m = -0.2, 0.4, 1.6, 1.2, 1000.0
+    track = _ring()
+    car = point_mass_car(f"tire.load_sensitivity={k}", "chassis.roll_stiffness_front=0.6")
+    fz0, axle = car.tire.load_ref, m * GRAVITY / 2
+
+    def front_margin(ay):  # the front axle: (1 - k) A + k / Fz0 (A^2 / 2 + 2 T^2), T = m ay h 0.6 / t
+        transfer = m * ay * h * 0.6 / track_width
+        capacity = mu * ((1 - k) * axle + k / fz0 * (axle**2 / 2 + 2 * transfer**2))
+        return capacity - m * ay / 2
+
+    ay_max = brentq(front_margin, 1.0, 20.0, xtol=1e-12)
     lo, hi = lambda_limits(track, car)
     starts = start_lines(track, car, ("inside", "outside"), lo, hi, None)
     assert np.all(starts["inside"] < 0.5) and np.all(starts["outside"] > 0.5)
@@ -509,8 +521,7 @@ def test_on_a_ring_the_fastest_line_is_the_inside_edge():
     assert res.success
     assert np.max(np.abs(res.lam - lo) * track.width) < 0.02  # [m]
     r_inside = 60.0 - 5.0 + 0.5 * car.chassis.width + 0.25
-    assert res.lap_time == pytest.approx(2 * math.pi * math.sqrt(r_inside / (1.2 * GRAVITY)),
-                                         rel=2e-3)
+    assert res.lap_time == pytest.approx(2 * math.pi * math.sqrt(r_inside / ay_max), rel=2e-3)
 
 
 @pytest.mark.slow

@@ -82,9 +82,13 @@ def test_point_mass_grip_constraints_bind_at_the_kernels_limits(name):
 
 @pytest.mark.parametrize("name", CARS)
 def test_point_mass_cornering_limit_is_the_kernels_speed_bound(name):
-    # the kernel's speed bound is the highest speed the car can hold on a curvature: with the
-    # drive force that holds it (drag, rolling and slip resistance) the optimal control's
-    # tightest wheel constraint is active there, and a little faster it is violated
+    # the kernel's speed bound is the highest speed at which the car can coast on a curvature
+    # (no drive or brake force; drag, rolling and slip resistance decelerate it): there the
+    # optimal control's axle that saturates first is at its lateral limit, and with the
+    # rolling resistance in its tyres' ellipses a little slower is feasible, a little faster
+    # is not
+    from lapsim.vehicle.loads import lateral_force_split, wheel_loads
+
     pm = om.PointMass.from_vehicle(load_vehicle(name))
     p, t = pm.params, pm.tables
     for radius in (15.0, 60.0, 250.0):
@@ -93,14 +97,18 @@ def test_point_mass_cornering_limit_is_the_kernels_speed_bound(name):
             continue
         gfac = limits.speed_grip(t, v)
 
-        def worst(speed, gfac=gfac, radius=radius):  # holding ``speed`` on the circle
+        def coasting(speed, gfac=gfac, radius=radius):
             res = limits.cornering_resistance(p, t, speed, 1.0 / radius, gfac)
-            return max(_numeric(
-                lambda s, a, d: om.grip_constraints(pm, s, a, d, 0.0, gfac, res),
-                speed, speed * speed / radius, res))
+            ay = speed * speed / radius
+            lat = om.wheel_grip(p, wheel_loads(p, speed, -res / p.mass, ay), gfac)
+            need_f, need_r = lateral_force_split(p, p.mass * ay)
+            usage = max(need_f / (lat[0] + lat[1]), need_r / (lat[2] + lat[3]))
+            worst = max(_numeric(
+                lambda s, a: om.grip_constraints(pm, s, a, 0.0, 0.0, gfac, res), speed, ay))
+            return usage, worst
 
-        assert abs(worst(v)) < 1e-6
-        assert worst(v * (1 - 1e-4)) < 0.0 < worst(v * (1 + 1e-4))
+        assert coasting(v)[0] == pytest.approx(1.0, rel=1e-9)
+        assert coasting(v * (1 - 1e-3))[1] < 0.0 < coasting(v * (1 + 1e-3))[1]
 
 
 @pytest.mark.parametrize("name", CARS)
@@ -225,7 +233,7 @@ def test_on_a_ring_the_point_mass_line_hugs_the_inner_edge():
     assert result.lap_time == pytest.approx(expected, rel=2e-3)
 
 
-def test_on_a_ring_the_load_transfer_line_hugs_the_inner_edge_a_little_slower():
+def test_on_a_ring_the_load_transfer_line_hugs_the_inner_edge_as_the_point_mass_does():
     ring = _ring()
     car = load_vehicle("tum-research-car")
     point_mass = optimize_line(ring, car, "mintime", warm_start="centerline")
@@ -236,10 +244,13 @@ def test_on_a_ring_the_load_transfer_line_hugs_the_inner_edge_a_little_slower():
     assert result.extra["model"] == "load_transfer"
     assert 0 < result.extra["ipopt_iterations_point_mass"] < result.iterations
     assert len(result.history) == result.iterations + 2  # each stage records its start too
-    # the lateral transfer (roll stiffness shared 50/50, weight 47/53) and the drive force
-    # against drag and rolling resistance cost the double track a little grip on the circle
+    # both models hold the speed at which the driven inner wheel can still supply drag, rolling
+    # and slip resistance; the double track shares the lateral force between inner and outer
+    # tyre by their slip and so spares the inner driven wheel a little (measured: 0.35 %
+    # faster); the point mass's optimal control and the lap simulation agree
     ocp, ocp_point_mass = result.extra["lap_time_ocp_s"], point_mass.extra["lap_time_ocp_s"]
-    assert ocp_point_mass < ocp < 1.03 * ocp_point_mass
+    assert ocp == pytest.approx(ocp_point_mass, rel=0.01)
+    assert ocp_point_mass == pytest.approx(point_mass.lap_time, rel=1e-3)
 
 
 @pytest.fixture(scope="module")
