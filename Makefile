@@ -39,7 +39,10 @@ $(VENV)/.dev-installed: pyproject.toml $(VENV)/.lock-installed
 	$(PIP) check
 	touch $(VENV)/.installed $@
 
+# numba compiles each method's kernels on their first call; compile them all now, once (a
+# quick check when the cache is warm already), so that the first run of any method is quick.
 install: $(VENV)/.installed
+	$(BIN)/lapsim warmup
 
 dev: $(VENV)/.dev-installed
 
@@ -55,6 +58,7 @@ test-slow: dev
 
 bench: install
 	$(BIN)/python benchmarks/bench_simulate.py
+	$(BIN)/python benchmarks/bench_startup.py
 
 # ruff, then mypy even when ruff found something; fails if either did
 lint: dev

@@ -102,6 +102,16 @@ def _stopped_before(what: str, out: str) -> Interrupted:
                        f"{out} is as it was")
 
 
+def _compiled_first(out: str) -> None:
+    """Compile every method's kernels first if nothing has (a plain ``pip install``), saying
+    so on stderr; see :mod:`lapsim.warmup`."""
+    from lapsim.warmup import ensure_warm
+
+    report = ensure_warm(notify=lambda text: typer.echo(text, err=True))
+    if report is not None and report.interrupted:
+        raise _stopped_before("the kernels were compiled", out)
+
+
 @app.command()
 def simulate(
     track: TrackOption,
@@ -127,6 +137,7 @@ def simulate(
     n_sectors = _count("--sectors", sectors, MAX_SECTORS)
     sets = outputs.parse_sets(set_ or [])
     check_target(out)
+    _compiled_first(out)
     from lapsim.io.vehicle_files import load_vehicle
     from lapsim.simulate.lap import simulate_lap
     from lapsim.track.catalog import load_track
@@ -202,6 +213,7 @@ def optimize(
         check_options(method, options, where="--option")
     sets = outputs.parse_sets(set_ or [])
     check_target(out)
+    _compiled_first(out)
     with RunFolder(out, command="optimize", argv=_argv()) as folder:
         status = _optimize_into(folder.path, track, car, methods, step, margin, sets,
                                 options, plots, out)
@@ -308,3 +320,27 @@ def cars(
             info.name, f"{info.mass:.0f}", f"{info.power_peak / 1000:.0f}", escape(info.description)
         )
     Console(width=160).print(table)
+
+
+@app.command()
+def warmup(
+    force: Annotated[bool, typer.Option(
+        "--force", help="Compile again even if the cache is warm already.")] = False,
+) -> int:
+    """Compile the kernels of the lap simulation and of every method once (numba caches them),
+    so that the first run of each is as quick as the next."""
+    from lapsim import warmup as warm
+
+    report, path = warm.run(force=force, notify=lambda text: typer.echo(text, err=True))
+    where = f"recorded in {path}" if path else "nowhere writable to record it"
+    if report is None:
+        typer.echo(f"lapsim's kernels are compiled already ({where}); --force compiles again")
+        return 0
+    if report.interrupted:
+        raise Interrupted(f"interrupted ({interrupt.reason()}) while compiling: nothing "
+                          "recorded; run 'lapsim warmup' again")
+    for step in report.failed:
+        typer.echo(f"warm-up of {step.name} failed: {step.error}", err=True)
+    done = ", ".join(s.name for s in report.steps if not s.error)
+    typer.echo(f"compiled in {report.seconds:.1f} s: {done} ({where})")
+    return 1 if report.failed else 0

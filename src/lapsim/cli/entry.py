@@ -48,7 +48,7 @@ def _usage_error(exc: BaseException) -> tuple[int, str] | None:
     if name == "NoArgsIsHelpError" or not message:
         message = "missing command"
     if name in ("NoArgsIsHelpError",) or message.lower().startswith("missing command"):
-        message = ("missing command; expected one of simulate, optimize, tracks, cars "
+        message = ("missing command; expected one of simulate, optimize, tracks, cars, warmup "
                    f"(see '{path} --help')")
     else:
         message = f"{message.rstrip('.')} (see '{path} --help')"

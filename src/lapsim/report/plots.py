@@ -5,7 +5,7 @@ Matplotlib is imported inside the functions so that importing lapsim stays quick
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -30,6 +30,34 @@ def _new_axes(ax: Axes | None, figsize: tuple[float, float]) -> Axes:
 def gear_changes(lap: LapResult) -> np.ndarray:
     """Indices of the points where a new gear is engaged."""
     return np.flatnonzero(np.diff(lap.gear)) + 1
+
+
+Corner = Literal["lower left", "lower right", "upper left", "upper right"]
+#: Legend locations by corner of the axes, keyed by (right, top).
+_CORNERS: dict[tuple[int, int], Corner] = {
+    (0, 0): "lower left", (1, 0): "lower right", (0, 1): "upper left", (1, 1): "upper right"}
+
+
+def emptiest_corner(ax: Axes, x: np.ndarray, y: np.ndarray, share: float = 0.3) -> Corner:
+    """The legend location of the corner of ``ax`` that the points ``x, y`` cover least: a
+    quick stand-in for matplotlib's ``loc="best"``, which measures every artist (slow with
+    the hundreds of gear labels of a circuit). ``share`` is the corner's size, a fraction of
+    each axis. [-]
+
+    >>> import matplotlib.figure
+    >>> ax = matplotlib.figure.Figure().add_subplot(xlim=(0, 1), ylim=(0, 1))
+    >>> emptiest_corner(ax, np.array([0.1, 0.9, 0.9]), np.array([0.9, 0.1, 0.9]))
+    'lower left'
+    """
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    u = (np.asarray(x, dtype=float) - x0) / ((x1 - x0) or 1.0)
+    v = (np.asarray(y, dtype=float) - y0) / ((y1 - y0) or 1.0)
+    counts: dict[Corner, int] = {}
+    for (right, top), name in _CORNERS.items():
+        in_u = u >= 1.0 - share if right else u <= share
+        in_v = v >= 1.0 - share if top else v <= share
+        counts[name] = int(np.count_nonzero(in_u & in_v))
+    return min(counts, key=counts.__getitem__)  # ties: the first, lower left
 
 
 def plot_track_speed(lap: LapResult, track: Track | None = None, ax: Axes | None = None) -> Axes:
@@ -63,15 +91,17 @@ def plot_track_speed(lap: LapResult, track: Track | None = None, ax: Axes | None
     ax.add_collection(lc)
     ax.figure.colorbar(lc, ax=ax, label="speed [km/h]", shrink=0.8)
     idx = gear_changes(lap)
-    if idx.size:
-        ax.scatter(lap.x[idx], lap.y[idx], s=18, color="crimson", zorder=3, label="gear change")
-        for i in idx:
-            ax.annotate(str(int(lap.gear[i])), (lap.x[i], lap.y[i]), fontsize=7,
-                        xytext=(3, 3), textcoords="offset points", color="crimson")
-        ax.legend(loc="best", fontsize=8)
     ax.plot(lap.x[0], lap.y[0], marker="s", color="k", ms=6, label="start")
     ax.set_aspect("equal")
     ax.autoscale_view()
+    if idx.size:
+        changes = ax.scatter(lap.x[idx], lap.y[idx], s=18, color="crimson", zorder=3,
+                             label="gear change")
+        for i in idx:
+            # a gear label next to its marker never moves the axes (the layout skips them)
+            ax.annotate(str(int(lap.gear[i])), (lap.x[i], lap.y[i]), fontsize=7, xytext=(3, 3),
+                        textcoords="offset points", color="crimson").set_in_layout(False)
+        ax.legend(handles=[changes], loc=emptiest_corner(ax, x, y), fontsize=8)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(f"{lap.track or 'line'} - {lap.vehicle}: {lap.lap_time:.3f} s")

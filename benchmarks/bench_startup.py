@@ -1,0 +1,109 @@
+"""Benchmark: how long a ``lapsim`` process takes in all, start-up included.
+
+Run with ``make bench`` (or ``python benchmarks/bench_startup.py``). Prints a table; asserts
+nothing. Every figure is the wall time of a whole process (``subprocess.run``), the best of
+``--repeat`` runs after one untimed run (which warms the numba cache and the disk cache), with
+the spread (median and worst) beside it. Since the machines are noisy, each best time is also
+given as a ratio to a baseline measured in the same run, a process that only imports numpy;
+``python -c pass`` shows what the interpreter alone costs.
+
+Targets (issue 8): ``lapsim --version`` under 0.3 s; ``simulate --track Monza --car formula
+--no-plots`` under 0.8 s; ``optimize --track berlin_2018 --car tum-research-car --method
+mincurv --step-m 3 --no-plots`` under 0.7 s, plots adding well under 0.5 s.
+
+``--first-use`` measures what a user's first run of each method costs instead: with an empty
+numba cache (a fresh ``NUMBA_CACHE_DIR``), ``lapsim warmup`` once, then each method twice on
+``fsg`` with ``fsae`` (the first run and a warm run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SIMULATE = ["simulate", "--track", "Monza", "--car", "formula"]
+OPTIMIZE = ["optimize", "--track", "berlin_2018", "--car", "tum-research-car", "--method",
+            "mincurv", "--step-m", "3"]
+FIRST_USE_METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
+
+
+def lapsim_command() -> list[str]:
+    """The ``lapsim`` script beside this interpreter (what a user runs), else ``-m lapsim``."""
+    script = Path(sys.executable).with_name("lapsim")
+    return [str(script)] if script.is_file() else [sys.executable, "-m", "lapsim"]
+
+
+def cases(out: Path) -> list[tuple[str, list[str]]]:
+    lapsim = lapsim_command()
+    return [
+        ("python -c pass", [sys.executable, "-c", "pass"]),
+        ("python -c 'import numpy' (baseline)", [sys.executable, "-c", "import numpy"]),
+        ("lapsim --version", [*lapsim, "--version"]),
+        ("simulate Monza formula --no-plots", [*lapsim, *SIMULATE, "--out", str(out / "s1"),
+                                               "--no-plots"]),
+        ("simulate Monza formula (plots)", [*lapsim, *SIMULATE, "--out", str(out / "s2")]),
+        ("optimize berlin mincurv --no-plots", [*lapsim, *OPTIMIZE, "--out", str(out / "o1"),
+                                                "--no-plots"]),
+        ("optimize berlin mincurv (plots)", [*lapsim, *OPTIMIZE, "--out", str(out / "o2")]),
+    ]
+
+
+def wall(argv: list[str], env: dict[str, str] | None = None) -> float:
+    """Wall time of one process; raises if it fails. [s]"""
+    started = time.perf_counter()
+    res = subprocess.run(argv, capture_output=True, text=True, env=env)
+    elapsed = time.perf_counter() - started
+    if res.returncode != 0:
+        raise RuntimeError(f"{' '.join(argv)} exited {res.returncode}: {res.stderr.strip()}")
+    return elapsed
+
+
+def startup(repeat: int) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = []
+        for label, argv in cases(Path(tmp)):
+            wall(argv)  # untimed: warms the caches
+            times = [wall(argv) for _ in range(repeat)]
+            rows.append((label, min(times), statistics.median(times), max(times)))
+    base = rows[1][1]
+    print(f"lapsim start-up: wall time of a whole process, best of {repeat} "
+          f"({os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at the end)")
+    print(f"{'command':40s} {'best s':>8s} {'median':>8s} {'worst':>8s} {'x numpy':>8s}")
+    for label, best, median, worst in rows:
+        print(f"{label:40s} {best:8.3f} {median:8.3f} {worst:8.3f} {best / base:8.2f}")
+
+
+def first_use() -> None:
+    lapsim = lapsim_command()
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache"))
+        print(f"first use with an empty numba cache ({env['NUMBA_CACHE_DIR']})")
+        print(f"lapsim warmup: {wall([*lapsim, 'warmup'], env):.2f} s")
+        print(f"{'fsg / fsae, --no-plots':24s} {'first s':>8s} {'warm s':>8s} {'diff':>8s}")
+        for method in FIRST_USE_METHODS:
+            argv = [*lapsim, "optimize", "--track", "fsg", "--car", "fsae", "--method", method,
+                    "--no-plots", "--out", str(Path(tmp) / method)]
+            first, warm = wall(argv, env), wall(argv, env)
+            print(f"{method:24s} {first:8.2f} {warm:8.2f} {first - warm:8.2f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeat", type=int, default=7, help="timed runs per command")
+    parser.add_argument("--first-use", action="store_true",
+                        help="measure the first run of each method after a warm-up instead")
+    args = parser.parse_args()
+    if args.first_use:
+        first_use()
+    else:
+        startup(args.repeat)
+
+
+if __name__ == "__main__":
+    main()
