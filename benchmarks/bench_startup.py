@@ -3,9 +3,12 @@
 Run with ``make bench`` (or ``python benchmarks/bench_startup.py``). Prints a table; asserts
 nothing. Every figure is the wall time of a whole process (``subprocess.run``), the best of
 ``--repeat`` runs after one untimed run (which warms the numba cache and the disk cache), with
-the spread (median and worst) beside it. Since the machines are noisy, each best time is also
-given as a ratio to a baseline measured in the same run, a process that only imports numpy;
-``python -c pass`` shows what the interpreter alone costs.
+the spread (median and worst) beside it. Since the machines are noisy, each command's runs
+alternate with runs of a baseline, a process that only imports numpy, and its best time is also
+given as a ratio to the baseline's best over the same stretch; ``python -c pass`` shows what the
+interpreter alone costs. ``--versus SRC`` also runs every command with ``PYTHONPATH=SRC`` (the
+``src`` folder of another checkout, e.g. the commit before a change), alternating with this
+one, and prints both.
 
 Targets (issue 8): ``lapsim --version`` under 0.3 s; ``simulate --track Monza --car formula
 --no-plots`` under 0.8 s; ``optimize --track berlin_2018 --car tum-research-car --method
@@ -45,12 +48,13 @@ def cases(out: Path) -> list[tuple[str, list[str]]]:
         ("python -c pass", [sys.executable, "-c", "pass"]),
         ("python -c 'import numpy' (baseline)", [sys.executable, "-c", "import numpy"]),
         ("lapsim --version", [*lapsim, "--version"]),
-        ("simulate Monza formula --no-plots", [*lapsim, *SIMULATE, "--out", str(out / "s1"),
-                                               "--no-plots"]),
-        ("simulate Monza formula (plots)", [*lapsim, *SIMULATE, "--out", str(out / "s2")]),
-        ("optimize berlin mincurv --no-plots", [*lapsim, *OPTIMIZE, "--out", str(out / "o1"),
-                                                "--no-plots"]),
-        ("optimize berlin mincurv (plots)", [*lapsim, *OPTIMIZE, "--out", str(out / "o2")]),
+        ("lapsim simulate Monza formula --no-plots",
+         [*lapsim, *SIMULATE, "--out", str(out / "s1"), "--no-plots"]),
+        ("lapsim simulate Monza formula (plots)", [*lapsim, *SIMULATE, "--out", str(out / "s2")]),
+        ("lapsim optimize berlin mincurv --no-plots",
+         [*lapsim, *OPTIMIZE, "--out", str(out / "o1"), "--no-plots"]),
+        ("lapsim optimize berlin mincurv (plots)",
+         [*lapsim, *OPTIMIZE, "--out", str(out / "o2")]),
     ]
 
 
@@ -64,19 +68,34 @@ def wall(argv: list[str], env: dict[str, str] | None = None) -> float:
     return elapsed
 
 
-def startup(repeat: int) -> None:
+def startup(repeat: int, versus: str | None) -> None:
+    envs = {"": None}
+    if versus:
+        envs[" [versus]"] = dict(os.environ, PYTHONPATH=versus)
+    baseline = cases(Path("."))[1][1]
+    rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        rows = []
         for label, argv in cases(Path(tmp)):
-            wall(argv)  # untimed: warms the caches
-            times = [wall(argv) for _ in range(repeat)]
-            rows.append((label, min(times), statistics.median(times), max(times)))
-    base = rows[1][1]
+            runs = envs if "lapsim" in label else {"": None}
+            for env in runs.values():
+                wall(argv, env)  # untimed: warms the caches
+            times: dict[str, list[float]] = {tag: [] for tag in runs}
+            base: list[float] = []
+            for _ in range(repeat):
+                base.append(wall(baseline))
+                for tag, env in runs.items():
+                    times[tag].append(wall(argv, env))
+            for tag, t in times.items():
+                rows.append((label + tag, min(t), statistics.median(t), max(t), min(base)))
     print(f"lapsim start-up: wall time of a whole process, best of {repeat} "
           f"({os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at the end)")
-    print(f"{'command':40s} {'best s':>8s} {'median':>8s} {'worst':>8s} {'x numpy':>8s}")
-    for label, best, median, worst in rows:
-        print(f"{label:40s} {best:8.3f} {median:8.3f} {worst:8.3f} {best / base:8.2f}")
+    if versus:
+        print(f"[versus]: with PYTHONPATH={versus}")
+    print(f"{'command':50s} {'best s':>7s} {'median':>7s} {'worst':>7s} {'numpy':>7s} "
+          f"{'x numpy':>7s}")
+    for label, best, median, worst, base_best in rows:
+        print(f"{label:50s} {best:7.3f} {median:7.3f} {worst:7.3f} {base_best:7.3f} "
+              f"{best / base_best:7.2f}")
 
 
 def first_use() -> None:
@@ -96,13 +115,15 @@ def first_use() -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=7, help="timed runs per command")
+    parser.add_argument("--versus", metavar="SRC",
+                        help="also run each command with PYTHONPATH=SRC, alternating")
     parser.add_argument("--first-use", action="store_true",
                         help="measure the first run of each method after a warm-up instead")
     args = parser.parse_args()
     if args.first_use:
         first_use()
     else:
-        startup(args.repeat)
+        startup(args.repeat, args.versus)
 
 
 if __name__ == "__main__":
