@@ -254,7 +254,11 @@ def _locked(path: Path) -> Iterator[None]:
         yield
         return
     with fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+        except OSError:  # a file system without locks
+            yield
+            return
         try:
             yield
         finally:
@@ -273,11 +277,15 @@ def ensure_warm(notify: Callable[[str], None] | None = None) -> WarmupReport | N
     ensure_cache_location()
     if _active or not auto_enabled():
         return None
-    path = marker_path()
-    if path is None:  # nowhere to record it: warming up on every run would cost more
-        return None
-    key = fingerprint()
-    if is_warm(path, key):
+    try:
+        path = marker_path()
+        if path is None:  # nowhere to record it: warming up on every run would cost more
+            return None
+        key = fingerprint()
+        if is_warm(path, key):
+            return None
+    except OSError as exc:  # an unreadable install: run as if warm, numba compiles lazily
+        _log.debug("lapsim: warm-up check failed (%s)", exc)
         return None
     with _locked(path):
         if is_warm(path, key):  # another process warmed it while this one waited
