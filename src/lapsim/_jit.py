@@ -7,7 +7,7 @@ leaves the kernel's file alone). So lapsim's compiled code is cached in a folder
 per version of that code: ``numba-<key>`` where the key hashes the content of every module
 with compiled code (:data:`COMPILED`). It lives in the package's ``__pycache__`` when that can
 be written, else in the user's cache folder (``$XDG_CACHE_HOME`` or ``~/.cache``, under
-``lapsim/<install>``); a ``NUMBA_CACHE_DIR`` set by the user holds it instead (under
+``lapsim/<install>``), else in the temporary folder; a ``NUMBA_CACHE_DIR`` set by the user holds it instead (under
 ``lapsim/<install>``). Folders of older keys that lapsim made there are removed when a new
 one is made. (numba has one cache folder setting for the process: numba code of other
 packages run in the same process caches there too.)
@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import tempfile
 from pathlib import Path
 
 from numba import njit
@@ -62,8 +63,10 @@ def cache_dir(package: Path = _PACKAGE) -> Path | None:
     install = hashlib.sha1(str(package).encode()).hexdigest()[:12]
     user = os.environ.get("NUMBA_CACHE_DIR")
     home = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    temp = Path(tempfile.gettempdir()) / f"lapsim-numba-{uid}" / install
     roots = ([Path(user) / "lapsim" / install] if user
-             else [package / "__pycache__", home / "lapsim" / install])
+             else [package / "__pycache__", home / "lapsim" / install, temp])
     key = _PREFIX + source_key(package)
     for root in roots:
         if _writable(root):
