@@ -7,10 +7,10 @@ leaves the kernel's file alone). So lapsim's compiled code is cached in a folder
 per version of that code: ``numba-<key>`` where the key hashes the content of every module
 with compiled code (:data:`COMPILED`). It lives in the package's ``__pycache__`` when that can
 be written, else in the user's cache folder (``$XDG_CACHE_HOME`` or ``~/.cache``, under
-``lapsim/<install>``), else in the temporary folder; a ``NUMBA_CACHE_DIR`` set by the user holds it instead (under
-``lapsim/<install>``). Folders of older keys that lapsim made there are removed when a new
-one is made. (numba has one cache folder setting for the process: numba code of other
-packages run in the same process caches there too.)
+``lapsim/<install>``), else in the temporary folder; a ``NUMBA_CACHE_DIR`` set by the user
+holds it instead (under ``lapsim/<install>``). Folders of older keys that lapsim made there
+are removed when a new one is made. (numba has one cache folder setting for the process:
+numba code of other packages run in the same process caches there too.)
 
 Every lapsim module with compiled code imports ``njit`` and ``register_jitable`` from here,
 so the cache folder is set before the first function is decorated.
@@ -95,7 +95,7 @@ def _configure() -> None:
         except OSError:
             return
         _prune(folder)
-    config.CACHE_DIR = str(folder)
+    config.CACHE_DIR = str(folder)  # type: ignore[attr-defined]
 
 
 _configure()

@@ -1,42 +1,10 @@
 """``mintime``: the minimum-lap-time racing line as an optimal control problem (CasADi, IPOPT).
 
-The car is described in curvilinear coordinates along the track's reference line (lateral
-offset ``n``, heading relative to the line ``xi``, speed ``v``, and for the load-transfer model
-side slip and yaw rate), with distance ``s`` as the independent variable, so the lap time is
-``integral of dt/ds ds``. :mod:`lapsim.optimize.ocp_nlp` transcribes it on a uniform ``s`` grid
-by the trapezoidal rule and IPOPT solves it with the exact Hessian and MUMPS. A closed circuit
-is periodic (a flying lap). An open course (a Formula Student acceleration run or autocross)
-starts at ``SPEED_MIN``, 1 m/s, the lowest speed of the s-domain model (``dt/ds = 1/v``), with
-the line free at both ends; the lap simulation starts it from rest, so the optimal control
-time is shorter by the fraction of a second the car takes to reach 1 m/s (about ``1 m/s / a``,
-0.1 s at 1 g). The start is the ``mincurv`` line with the lap simulation's speed profile on it. A
-small penalty on the rate of change of the controls keeps them from chattering between
-stations (it changes the lap time by well under 0.1 %).
-
-The grid is the track resampled at ``step`` with its reference line lightly smoothed (the
-model integrates the reference curvature, which is noisy from station to station on real
-circuits); lines move between the grid and the track's gates as curves, by cutting the
-spline through a line's points with each gate, so the line the lap simulation drives is the
-line the optimizer saw.
-
-The models live in :mod:`lapsim.optimize.ocp_models`. ``"point_mass"`` is the lap simulation's
-own physics, so the re-simulated lap agrees with the optimal control lap to about 0.5 % (the
-lap simulation integrates with a first-order scheme that is that much optimistic at 2 m; at
-0.5 m they agree to 0.2 %). It ignores the time lost in gear shifts and the throttle lag,
-which the lap simulation has: a car with shifts re-simulates slower (the formula car by
-0.7 % on the Nuerburgring); cars without (the TUM research car) agree. ``"load_transfer"`` is
-a double-track model with yaw dynamics, load transfer and Magic-Formula tyres, solved from the
-point-mass solution on the same grid; its line re-simulated with the point-mass lap simulation
-is not expected to agree with its own lap time.
-
-References
-----------
-F. Christ, A. Wischnewski, A. Heilmeier and B. Lohmann, "Time-optimal trajectory planning for a
-race car considering variable tyre-road friction coefficients", Vehicle System Dynamics 59(4),
-2021. A. Wächter and L. T. Biegler, "On the implementation of an interior-point filter
-line-search algorithm for large-scale nonlinear programming", Math. Program. 106, 2006 (IPOPT).
-J. A. E. Andersson et al., "CasADi: a software framework for nonlinear optimization and optimal
-control", Math. Program. Comput. 11, 2019.
+The car's models are in :mod:`lapsim.optimize.ocp_models`, the transcription in
+:mod:`lapsim.optimize.ocp_nlp`; this module builds the grid, the start and the bounds, runs
+the point-mass (and, for ``"load_transfer"``, then the double-track) solve and returns the
+line on the track's gates. The method, its equations, references and measured figures:
+``docs/methods/mintime.md``.
 """
 
 from __future__ import annotations

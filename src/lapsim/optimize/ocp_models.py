@@ -1,24 +1,11 @@
 """Vehicle models of the minimum-lap-time optimal control problem, as CasADi expressions.
 
-The functions here take CasADi ``SX`` symbols of one station (the transcription in
-:mod:`lapsim.optimize.ocp_nlp` differentiates them once and maps them over every station) or
-plain numbers and numpy arrays, and return expressions of the same kind. Curvilinear
-coordinates along the reference line: ``n`` lateral offset of the car's centre (left
-positive), ``xi`` heading of the car relative to the reference line, ``s`` distance along it,
-``kappa`` its curvature (left positive). Every formula of the car comes from
-:mod:`lapsim.vehicle`, the functions the lap simulation's kernel runs compiled.
-
-Two models (equations and references: ``docs/methods/mintime.md``):
-
-* :class:`PointMass`, the lap simulation's quasi-steady four-wheel model
-  (:mod:`lapsim.simulate.limits`) as smooth constraints: wheel loads with longitudinal and
-  lateral load transfer, the yaw-moment split of the lateral force between the axles,
-  load-sensitive tyres, the friction ellipse of each wheel with the axle's lateral use, brake
-  and drive forces shared by fixed wheel shares; drag and rolling resistance; the
-  powertrain's full-load force in the best gear.
-* :class:`DoubleTrack`: four wheels with yaw inertia and side slip, Magic-Formula lateral
-  tyre forces with a load-dependent peak and a friction ellipse per tyre, in the spirit of the
-  double-track model of Christ et al. (2019).
+Each model gives, at one station of the grid, dt/ds, the rates d/ds of its states and its path
+constraints, from CasADi ``SX`` symbols (or numbers); :mod:`lapsim.optimize.ocp_nlp`
+transcribes them. Every formula of the car comes from :mod:`lapsim.vehicle`, the functions the
+lap simulation's kernel runs compiled. :class:`PointMass` is the lap simulation's four-wheel
+quasi-steady model as smooth constraints; :class:`DoubleTrack` adds yaw inertia, side slip and
+Magic-Formula tyres. Equations and references: ``docs/methods/mintime.md``.
 """
 
 from __future__ import annotations

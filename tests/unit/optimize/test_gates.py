@@ -508,7 +508,7 @@ def test_on_a_ring_the_fastest_line_is_the_inside_edge():
     car = point_mass_car(f"tire.load_sensitivity={k}", "chassis.roll_stiffness_front=0.6")
     fz0, axle = car.tire.load_ref, m * GRAVITY / 2
 
-    def front_margin(ay):  # the front axle: (1 - k) A + k / Fz0 (A^2 / 2 + 2 T^2), T = m ay h 0.6 / t
+    def front_margin(ay):  # mu ((1 - k) A + k / Fz0 (A^2 / 2 + 2 T^2)), T = m ay h 0.6 / t
         transfer = m * ay * h * 0.6 / track_width
         capacity = mu * ((1 - k) * axle + k / fz0 * (axle**2 / 2 + 2 * transfer**2))
         return capacity - m * ay / 2

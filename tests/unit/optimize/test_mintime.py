@@ -63,7 +63,7 @@ def test_point_mass_grip_constraints_bind_at_the_kernels_limits(name):
         ay = v * v * kappa
         gfac = limits.speed_grip(t, v)
         res = limits.cornering_resistance(p, t, v, kappa, gfac)
-        assert _numeric(lambda s, a: pm.cornering_resistance(s, a, gfac), v, ay)[0] == (
+        assert _numeric(lambda s, a, g=gfac: pm.cornering_resistance(s, a, g), v, ay)[0] == (
             pytest.approx(res, rel=2e-3))  # the slip angles: a spline of the kernel's table
 
         def worst(fd, fb, v=v, ay=ay, gfac=gfac, res=res):
@@ -168,12 +168,12 @@ def test_magic_formula_peak_is_tums_load_dependent_friction():
     car = load_vehicle("tum-research-car")
     model = om.DoubleTrack.from_vehicle(car)
     mu_ref = car.tire.mu_lat
+    p = model.pm.params
     for load in (1500.0, 3000.0, 6000.0):
-        p = model.pm.params
         peak = _numeric(lambda f: tire_grip(mu_ref, f, p.load_ref, p.load_sens_lat), load)[0]
         assert peak == pytest.approx(1.0 * load * (1.0 - 0.1 * load / 3000.0), rel=1e-12)
         slips = np.linspace(0.0, 0.3, 3001)
-        forces = [_numeric(lambda a, peak=peak: magic_formula(a, peak, 10.0, 2.5, 1.0, ops=ca), a)[0]
+        forces = [_numeric(lambda a, d=peak: magic_formula(a, d, 10.0, 2.5, 1.0, ops=ca), a)[0]
                   for a in slips[::10]]
         assert max(forces) == pytest.approx(peak, rel=1e-4)
     for ratio in (0.1, 0.5, 0.9):

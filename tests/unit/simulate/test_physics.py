@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from scipy.optimize import brentq
 
 from lapsim.simulate import braking, limits
@@ -327,10 +326,9 @@ def test_friction_ellipse_leaves_no_braking_at_the_cornering_limit():
 def test_slip_drag_is_the_lateral_force_times_the_slip_angle():
     # a car with a Magic Formula: in a steady corner each axle's tyres slip at the angle where
     # they give the axle's share of the lateral force, which costs F a of drive
+    from lapsim.io.vehicle_files import load_vehicle
     from lapsim.vehicle.loads import lateral_force_split, resistance
     from lapsim.vehicle.tire import magic_formula_slip
-
-    from lapsim.io.vehicle_files import load_vehicle
 
     car = load_vehicle("tum-research-car")
     p, t = packed(car)

@@ -10,8 +10,8 @@ import pytest
 
 from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
-from lapsim.simulate.lap import simulate_lap
 from lapsim.simulate.driving import GEAR_HOLD_TIME
+from lapsim.simulate.lap import simulate_lap
 from lapsim.track.path import Path
 from tests.conftest import point_mass_car
 

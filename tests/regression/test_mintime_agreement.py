@@ -1,0 +1,56 @@
+"""One physics, one lap time: ``mintime``'s optimal-control lap against the lap simulation of
+its own line, on every bundled circuit with the TUM research car.
+
+The point-mass model states the lap simulation's physics as constraints, so the two laps
+differ only by discretization (the optimal control's trapezoidal rule on its grid, the lap
+simulation's steps): within 0.5 %. The load-transfer model is a double track with yaw inertia
+and Magic-Formula tyres, which the lap simulation's quasi-steady four-wheel model approximates
+(the same loads, tyres, yaw-moment split of the lateral force, wheel shares of brake and drive
+forces and slip drag, without the transients): within 1 %. TUM's margin (0.7 m a side) and the
+default grids. About 15-60 s a circuit and model on 2 cores, so the slow tier; ``-rA`` prints
+the figures of every run (the issue note's table).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from lapsim.io.track_catalog import list_tracks, load_track
+from lapsim.io.vehicle_files import load_vehicle
+from lapsim.optimize.api import optimize_line
+
+CIRCUITS = [t.name for t in list_tracks() if t.kind == "circuit"]
+TOLERANCE = {"point_mass": 0.005, "load_transfer": 0.01}
+#: TUM's published minimum-time lap of its research car on berlin_2018. [s]
+TUM_BERLIN = 85.8
+MARGIN = 0.7
+
+
+@pytest.fixture(scope="module")
+def research_car():
+    return load_vehicle("tum-research-car")
+
+
+def _run(track, car, model):
+    result = optimize_line(load_track(track), car, "mintime", margin=MARGIN, model=model)
+    ocp, sim = result.extra["lap_time_ocp_s"], result.lap_time
+    print(f"{track} {model}: optimal control {ocp:.3f} s, lap simulation {sim:.3f} s, "
+          f"{100 * (ocp - sim) / sim:+.2f} %, {result.status}")
+    return result, ocp, sim
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", list(TOLERANCE))
+@pytest.mark.parametrize("track", CIRCUITS)
+def test_optimal_control_and_lap_simulation_agree(track, model, research_car):
+    result, ocp, sim = _run(track, research_car, model)
+    assert result.status == "converged", result.message
+    assert ocp == pytest.approx(sim, rel=TOLERANCE[model])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", list(TOLERANCE))
+def test_berlin_is_within_two_percent_of_tums_run(model, research_car):
+    _, ocp, sim = _run("berlin_2018", research_car, model)
+    assert ocp == pytest.approx(TUM_BERLIN, rel=0.02)
+    assert sim == pytest.approx(TUM_BERLIN, rel=0.02)
