@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import subprocess
 import sys
@@ -10,6 +11,7 @@ from importlib import import_module
 import pytest
 
 from lapsim.optimize.methods import API_KEYWORDS, METHODS, OPTIONS
+from lapsim.optimize.options import OPTION_CLASSES
 from tests.cli.test_cli import run_inprocess
 
 
@@ -65,14 +67,19 @@ def test_help_is_exit_0_and_shows_units_defaults_and_method_options():
 
 
 def test_the_option_table_matches_every_methods_signature():
-    """Every keyword of a method is a command-line option (OPTIONS) or, after those, one only
-    the Python API takes (API_KEYWORDS: solver settings objects)."""
-    assert set(API_KEYWORDS) == set(OPTIONS) == set(METHODS)
+    """Every method takes its options object (whose fields are the command-line options,
+    OPTIONS), then the keywords only the Python API takes (API_KEYWORDS: solver settings
+    objects), and the options as keywords."""
+    assert set(API_KEYWORDS) == set(OPTIONS) == set(METHODS) == set(OPTION_CLASSES)
     for method, (module, name) in METHODS.items():
+        cls = OPTION_CLASSES[method]
+        assert OPTIONS[method] == tuple(f.name for f in dataclasses.fields(cls)), method
         params = inspect.signature(getattr(import_module(module), name)).parameters
         keys = [p for p, v in params.items() if v.kind is inspect.Parameter.KEYWORD_ONLY
                 and p not in ("margin", "progress")]
-        assert tuple(keys) == OPTIONS[method] + API_KEYWORDS[method], method
+        assert tuple(keys) == ("options", *API_KEYWORDS[method]), method
+        assert params["options"].annotation == f"{cls.__name__} | None", method
+        assert list(params.values())[-1].kind is inspect.Parameter.VAR_KEYWORD, method
 
 
 def test_an_unexpected_error_is_one_line_exit_1_with_a_debug_hint(tmp_path, monkeypatch,

@@ -188,18 +188,19 @@ def optimize(
     """Find the fastest line (or compare every method with --method all)."""
     from lapsim.cli import outputs
     from lapsim.io.run_folder import RunFolder, check_target
-    from lapsim.optimize.methods import METHOD_NAMES, check_options
+    from lapsim.optimize.methods import METHOD_NAMES, build_options
+
     step = _number("--step-m", step_m, "m")
     margin = _number("--margin-m", margin_m, "m", zero=True)
     if method != "all" and method not in METHOD_NAMES:
         raise LapsimError(f"--method {method!r} is not a method; expected one of "
                           f"{', '.join(METHOD_NAMES)} or all")
     methods = list(METHOD_NAMES) if method == "all" else [method]
-    options = outputs.parse_options(option or [])
-    if options and len(methods) > 1:
+    keywords = outputs.parse_options(option or [])
+    if keywords and len(methods) > 1:
         raise LapsimError("--option applies to one method: give --method too")
-    if options:
-        check_options(method, options, where="--option")
+    # checked once, before any work: an unknown key or a bad value is a usage error
+    options = build_options(method, keywords, where="--option") if keywords else None
     sets = outputs.parse_sets(set_ or [])
     check_target(out)
     with RunFolder(out, command="optimize", argv=_argv()) as folder:
@@ -221,6 +222,7 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
     from lapsim.optimize.api import optimize_line
+    from lapsim.optimize.result import LineStatus
     from lapsim.track.clearance import lateral_limits
 
     vehicle = load_vehicle(car, overrides=sets)
@@ -233,10 +235,10 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     for name in methods:
         with console.status(f"{name}: starting", spinner="dots") as spinner:
             result = optimize_line(trk, vehicle, name, margin=margin_m,
-                                   progress=outputs.progress_to(spinner, name), **options)
+                                   progress=outputs.progress_to(spinner, name), options=options)
         sub = folder / name if len(methods) > 1 else folder
         summary = outputs.write_line_run(sub, result, trk, plots)
-        if result.status == "interrupted" or interrupt.requested():
+        if result.status == LineStatus.INTERRUPTED or interrupt.requested():
             status = "interrupted"
             if summary["status"] != "interrupted":  # the stop came after the method had ended
                 summary["method_status"] = summary["status"]

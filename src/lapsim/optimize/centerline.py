@@ -10,6 +10,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lapsim.optimize.common import make_result, offset_to_lambda
+from lapsim.optimize.diagnostics import Diagnostics
+from lapsim.optimize.options import CenterlineOptions
+from lapsim.optimize.result import LineStatus
 
 if TYPE_CHECKING:
     from lapsim.optimize.result import LineResult
@@ -21,14 +24,14 @@ __all__ = ["centerline"]
 Progress = Callable[[dict[str, Any]], None]
 
 
-def centerline(
-    track: Track, vehicle: Vehicle, *, margin: float | None = None, progress: Progress | None = None
-) -> LineResult:
+def centerline(track: Track, vehicle: Vehicle, *, margin: float | None = None,
+               progress: Progress | None = None, options: CenterlineOptions | None = None,
+               **keywords: Any) -> LineResult[Diagnostics]:
     """The track's reference line, the baseline every other method must beat.
 
     That is lambda = w_left / (w_left + w_right) at every gate (offset 0), the exact middle
     of a gate (lambda = 0.5) only where the two widths are equal; ``margin`` and ``progress``
-    are not used.
+    are not used, and the method takes no options (:class:`CenterlineOptions` has none).
 
     Examples
     --------
@@ -38,8 +41,10 @@ def centerline(
     0
     """
     started = time.perf_counter()
+    CenterlineOptions.build(options, keywords)
     lam = offset_to_lambda(track, np.zeros(len(track.x)))
     return make_result(
-        track, vehicle, "centerline", lam, status="converged",
+        track, vehicle, "centerline", lam, status=LineStatus.CONVERGED,
         message="the track's reference line", iterations=0, started=started,
+        diagnostics=Diagnostics(),
     )

@@ -7,11 +7,12 @@ The clearance to the edges (:func:`lateral_limits`) is the car-fit check of
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
-from lapsim.optimize.result import STATUSES, SUCCESSFUL, LineResult
+from lapsim.optimize.diagnostics import Diagnostics
+from lapsim.optimize.result import LineResult, LineStatus
 from lapsim.track.clearance import DEFAULT_MARGIN, check_margin, lateral_limits
 
 __all__ = ["DEFAULT_MARGIN", "check_margin", "lateral_limits"]
@@ -19,6 +20,9 @@ __all__ = ["DEFAULT_MARGIN", "check_margin", "lateral_limits"]
 if TYPE_CHECKING:
     from lapsim.track.track import Track
     from lapsim.vehicle.config import Vehicle
+
+D = TypeVar("D", bound=Diagnostics)
+
 
 def grid_step(track: Track) -> float:
     """Station spacing of a uniformly spaced track; an open one has one interval fewer than
@@ -50,27 +54,25 @@ def make_result(
     method: str,
     lam,
     *,
-    status: str,
+    status: LineStatus,
     message: str,
     iterations: int,
     started: float,
+    diagnostics: D,
     history=(),
-    extra: dict[str, Any] | None = None,
-) -> LineResult:
+) -> LineResult[D]:
     """Simulate the lap on the line through ``lam`` and wrap everything in a LineResult.
 
     ``started`` is the ``time.perf_counter()`` value when the method began.
     """
     from lapsim.simulate.lap import simulate_lap
 
-    if status not in STATUSES:
-        raise ValueError(f"unknown status {status!r}; expected one of {STATUSES}")
+    status = LineStatus(status)
     lam = np.clip(np.asarray(lam, dtype=float), 0.0, 1.0)
     path = track.line(lam)
     lap = simulate_lap(path, vehicle, name=track.name)
     return LineResult(
         method=method,
-        success=status in SUCCESSFUL,
         status=status,
         message=message,
         iterations=int(iterations),
@@ -79,5 +81,5 @@ def make_result(
         lam=lam,
         path=path,
         lap=lap,
-        extra=dict(extra or {}),
+        diagnostics=diagnostics,
     )

@@ -27,6 +27,9 @@ from lapsim.optimize.curvature_qp import (
     solve_curvature_qp,
     spline_state,
 )
+from lapsim.optimize.diagnostics import MincurvDiagnostics
+from lapsim.optimize.options import MincurvOptions
+from lapsim.optimize.result import LineStatus
 from lapsim.track import geometry
 
 if TYPE_CHECKING:
@@ -38,8 +41,6 @@ __all__ = ["mincurv"]
 
 Progress = Callable[[dict[str, Any]], None]
 
-DEFAULT_ITERATIONS = 10  # 2 to 5 on most circuits, up to 8 where the line moves far (see mincurv)
-DEFAULT_TOL = 1e-3  # [1/m] largest |linearized - actual| curvature at the gates
 LINE_SEARCH_HALVINGS = 8
 
 
@@ -60,12 +61,11 @@ def _line_search(state, slope, lam, move, lo, hi, left, gate, closed):
     return 0.0, lam, state
 
 
-def _gate_subset(track: Track, step) -> np.ndarray:
+def _gate_subset(track: Track, step: float | None) -> np.ndarray:
     """Indices of the gates to optimize on: all, or about one per ``step`` [m]."""
     n = len(track)
     if step is None:
         return np.arange(n)
-    step = _positive_option(track, "step", step, "m", "of metres")
     k = max(1, int(round(step * (n if track.closed else n - 1) / track.length)))
     if track.closed:
         m = max(8, int(round(n / k)))
@@ -109,38 +109,16 @@ def _smooth_cover(v: np.ndarray, half: int, mode: str) -> np.ndarray:
     return out
 
 
-def _check_options(track: Track, iterations, tol) -> tuple[int, float]:
-    if isinstance(iterations, bool) or not isinstance(iterations, (int, np.integer)) \
-            or iterations < 1:
-        raise LapsimError(f"{track.name}: mincurv option iterations must be an integer >= 1, "
-                          f"got {iterations!r}")
-    return int(iterations), _positive_option(track, "tol", tol, "1/m", "in 1/m")
-
-
-def _positive_option(track: Track, name: str, value, unit: str, number: str) -> float:
-    """``value`` as a finite float > 0, or a LapsimError naming the option ``name``, the
-    ``number`` it must be (``"of metres"``) and its ``unit``."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise LapsimError(f"{track.name}: mincurv option {name} must be a number {number}, "
-                          f"got {value!r}") from None
-    if not (np.isfinite(out) and out > 0):
-        raise LapsimError(f"{track.name}: mincurv option {name} must be > 0 {unit}, got {out}")
-    return out
-
-
 def mincurv(
     track: Track,
     vehicle: Vehicle,
     *,
     margin: float | None = None,
     progress: Progress | None = None,
-    iterations: int = DEFAULT_ITERATIONS,
-    tol: float = DEFAULT_TOL,
-    step: float | None = None,
+    options: MincurvOptions | None = None,
     solver: ClarabelSettings | None = None,
-) -> LineResult:
+    **keywords: Any,
+) -> LineResult[MincurvDiagnostics]:
     """The minimum-curvature line: minimize the integral of the squared curvature over the
     arc length of the spline through the gate points, ``sum w_i kappa_i^2`` at the gates
     (see ``docs/methods/mincurv.md``).
@@ -148,7 +126,8 @@ def mincurv(
     Parameters
     ----------
     track : Track
-        The track; one unknown per gate (or per ``step``), starting on the reference line.
+        The track; one unknown per gate (or per option ``step``), starting on the reference
+        line.
     vehicle : Vehicle
         Its half width plus ``margin`` keeps the car's centre away from the edges.
     margin : float, optional
@@ -157,20 +136,15 @@ def mincurv(
         Called after each re-linearization with ``iteration``, ``lap_time`` [s],
         ``curvature_error`` [1/m], ``step_length`` [-], ``newton_iterations`` (Clarabel's
         interior-point iterations for that QP) and ``message``.
-    iterations : int
-        Most re-linearizations (QP solves), >= 1. Two to five are enough on most bundled
-        circuits at the default ``tol``; where the line moves by metres for several iterations
-        before it settles (Norisring 8, Austin and Shanghai up to 7) the default allows for it.
-    tol : float
-        Converged when, after a full step, the largest difference between the linearized
-        curvature and that of the spline through the new points is below this, > 0. [1/m]
-    step : float, optional
-        Optimize on about one gate per ``step`` (coarser than the track's step: a smaller QP);
-        the line is the spline through those points, cut with every gate and pushed smoothly
-        inside the bounds where it bulges out between them. Default: every gate. [m]
+    options : MincurvOptions, optional
+        ``iterations``, ``tol`` and ``step`` (see :class:`MincurvOptions`), default
+        ``MincurvOptions()``.
     solver : ClarabelSettings, optional
         Clarabel's settings for each QP, default ``ClarabelSettings()`` (Python API only,
         not a command-line option).
+    **keywords
+        The fields of :class:`MincurvOptions`, set on top of ``options``
+        (``mincurv(track, car, iterations=3)``).
 
     Returns
     -------
@@ -178,30 +152,31 @@ def mincurv(
         ``status`` "converged" or "max_iterations" with the last line; "solver_failed" (the
         QP solver's status in ``message``) or "interrupted" (Ctrl-C) with the best line so far
         (lowest lap time; the reference line clipped into the bounds if no QP finished).
-        ``history``: lap time after each re-linearization [s]. ``extra``:
-        ``curvature_error`` [1/m], ``step_length`` [-] and ``max_move_m`` [m] per
-        re-linearization, ``curvature_rms_1pm`` of the returned line [1/m], ``qp_time_s``
-        (set-up and solve of the QPs) [s], ``newton_iterations`` (Clarabel's iterations) in
-        all, ``optimized_gates``.
+        ``history``: lap time after each re-linearization [s]. ``diagnostics``
+        (:class:`~lapsim.optimize.diagnostics.MincurvDiagnostics`): ``curvature_error``
+        [1/m], ``step_length`` [-] and ``max_move`` [m] per re-linearization,
+        ``curvature_rms`` of the returned line [1/m], ``qp_time`` (set-up and solve of the
+        QPs) [s], ``newton_iterations`` (Clarabel's iterations) in all, ``optimized_gates``.
 
     Examples
     --------
     >>> from lapsim.io.track_catalog import load_track
     >>> from lapsim.io.vehicle_files import load_vehicle
     >>> res = mincurv(load_track("Monza", step=3.0), load_vehicle("formula"))
-    >>> res.status, res.lap_time < 90.0
-    ('converged', True)
+    >>> res.status == "converged", res.lap_time < 90.0
+    (True, True)
     """
     from lapsim.simulate.lap import simulate_lap
 
     started = time.perf_counter()
-    iterations, tol = _check_options(track, iterations, tol)
+    opts = MincurvOptions.build(options, keywords)
+    iterations, tol = opts.iterations, opts.tol
     solver = ClarabelSettings() if solver is None else solver
     if not isinstance(solver, ClarabelSettings):
         raise LapsimError(f"{track.name}: mincurv option solver must be a ClarabelSettings, "
                           f"got {solver!r}")
     lo_all, hi_all = lambda_limits(track, vehicle, margin)
-    idx = _gate_subset(track, step)
+    idx = _gate_subset(track, opts.step)
     n = len(idx)
     lo, hi = lo_all[idx], hi_all[idx]
     left, gate = track.gate_left[idx], (track.gate_right - track.gate_left)[idx]
@@ -214,7 +189,7 @@ def mincurv(
     best_time = np.inf
     history, errors, steps, moves = [], [], [], []
     qp_time, newton, done = 0.0, 0, 0
-    status, message = "max_iterations", ""
+    status, message = LineStatus.MAX_ITERATIONS, ""
     state = spline_state(left + lam[:, None] * gate, track.closed)
     try:
         for it in range(1, iterations + 1):
@@ -227,7 +202,7 @@ def mincurv(
             newton += sol.iterations
             interrupt.check()
             if sol.z is None:  # not solved
-                status = "solver_failed"
+                status = LineStatus.SOLVER_FAILED
                 message = (f"Clarabel QP solver: {sol.status} after {sol.iterations} "
                            f"iterations at re-linearization {it}")
                 break
@@ -239,7 +214,7 @@ def mincurv(
                                                      lo, hi, left, gate, track.closed)
             kappa = new_state.curvature
             if alpha == 0.0:
-                status = "converged"
+                status = LineStatus.CONVERGED
                 message = f"re-linearization {it}: no decrease along the QP step; stationary"
                 break
             lam = lam_new
@@ -263,24 +238,21 @@ def mincurv(
                           "step_length": alpha, "newton_iterations": sol.iterations,
                           "message": message})
             if error < tol and alpha == 1.0:
-                status = "converged"
+                status = LineStatus.CONVERGED
                 break
     except KeyboardInterrupt:
-        status = "interrupted"
+        status = LineStatus.INTERRUPTED
         message = f"interrupted after {done} re-linearization(s); the best line so far"
-    if status in ("converged", "max_iterations"):
+    if status in (LineStatus.CONVERGED, LineStatus.MAX_ITERATIONS):
         result_lam, path = last_lam, last_path
     else:
         result_lam, path = best_lam, best_path
     path = track.line(result_lam) if path is None else path
-    extra = {
-        "curvature_error": errors,
-        "step_length": steps,
-        "max_move_m": moves,
-        "curvature_rms_1pm": float(np.sqrt(np.mean(path.curvature**2))),
-        "qp_time_s": qp_time,
-        "newton_iterations": newton,
-        "optimized_gates": n,
-    }
+    diagnostics = MincurvDiagnostics(
+        curvature_error=tuple(errors), step_length=tuple(steps), max_move=tuple(moves),
+        curvature_rms=float(np.sqrt(np.mean(path.curvature**2))), qp_time=qp_time,
+        newton_iterations=newton, optimized_gates=n,
+    )
     return make_result(track, vehicle, "mincurv", result_lam, status=status, message=message,
-                       iterations=done, started=started, history=history, extra=extra)
+                       iterations=done, started=started, history=history,
+                       diagnostics=diagnostics)

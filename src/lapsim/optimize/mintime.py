@@ -43,7 +43,8 @@ from __future__ import annotations
 
 import logging
 import time
-from typing import TYPE_CHECKING
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -56,6 +57,9 @@ from lapsim.optimize.common import (
     make_result,
     offset_to_lambda,
 )
+from lapsim.optimize.diagnostics import MintimeDiagnostics
+from lapsim.optimize.options import MODELS, WARM_STARTS, MintimeOptions
+from lapsim.optimize.result import LineStatus
 from lapsim.track.geometry import fit_spline
 
 if TYPE_CHECKING:
@@ -65,8 +69,8 @@ if TYPE_CHECKING:
 
 _log = logging.getLogger(__name__)
 
-MODELS = ("point_mass", "load_transfer")
-WARM_STARTS = ("mincurv", "centerline")
+__all__ = ["MODELS", "WARM_STARTS", "MintimeOptions", "default_grid_step", "optimize_mintime"]
+
 #: Default optimization grid step of each model. [m]
 DEFAULT_STEP = {"point_mass": 2.0, "load_transfer": 3.0}
 #: Gaussian smoothing of the grid's reference line, in stations (see :func:`_grid`). [-]
@@ -88,13 +92,9 @@ def optimize_mintime(
     *,
     margin: float | None = None,
     progress=None,
-    model: str = "point_mass",
-    step: float | None = None,
-    warm_start: str = "mincurv",
-    max_iter: int = 1000,
-    tol: float = 1e-6,
-    verbose: bool = False,
-) -> LineResult:
+    options: MintimeOptions | None = None,
+    **keywords: Any,
+) -> LineResult[MintimeDiagnostics]:
     """Minimum-lap-time line and speed profile by optimal control.
 
     Parameters
@@ -111,32 +111,24 @@ def optimize_mintime(
         optimal control lap time of the iterate) [s], ``infeasibility`` (largest constraint
         violation, scaled) [-], ``message``. Raising KeyboardInterrupt in it stops the solve
         like Ctrl-C does.
-    model : {"point_mass", "load_transfer"}
-        The vehicle model, see :mod:`lapsim.optimize.ocp_models`.
-    step : float, optional
-        Station spacing of the optimization grid; default 2 m (point mass) or 3 m (load
-        transfer) on circuits, a quarter of that on Formula Student courses (see
-        :func:`default_grid_step`). [m]
-    warm_start : {"mincurv", "centerline"}
-        The starting line; its simulated speed profile is the starting speed.
-    max_iter : int
-        IPOPT iteration limit (both stages of the load-transfer model together); stopping
-        there gives status ``"max_iterations"``.
-    tol : float
-        IPOPT's convergence tolerance. [-]
-    verbose : bool
-        Show IPOPT's own output (silenced by default).
+    options : MintimeOptions, optional
+        ``model``, ``step``, ``warm_start``, ``max_iter``, ``tol``, ``verbose`` (see
+        :class:`~lapsim.optimize.options.MintimeOptions`), default ``MintimeOptions()``.
+    **keywords
+        The fields of :class:`~lapsim.optimize.options.MintimeOptions`, set on top of
+        ``options`` (``optimize_mintime(track, car, model="load_transfer")``).
 
     Returns
     -------
     LineResult
         ``iterations`` counts IPOPT iterations; ``history`` is the optimal control lap time
-        of every iterate (each stage's start included) [s]. ``extra`` holds
-        ``lap_time_ocp_s`` (the optimal control lap time) and ``lap_time_sim_s`` (the lap
-        simulation on the line) [s], ``model``, ``ipopt_iterations``, ``ipopt_status``,
-        ``step_m``, ``warm_start``, ``lap_time_start_s`` and the times ``time_warm_start_s``,
-        ``time_build_s``, ``time_ipopt_s`` [s]; the load-transfer model adds
-        ``ipopt_iterations_point_mass`` and ``lap_time_ocp_point_mass_s``.
+        of every iterate (each stage's start included) [s]. ``diagnostics``
+        (:class:`~lapsim.optimize.diagnostics.MintimeDiagnostics`) holds ``lap_time_ocp``
+        (the optimal control lap time) and ``lap_time_sim`` (the lap simulation on the line)
+        [s], ``model``, ``ipopt_iterations``, ``ipopt_status``, ``step`` [m], ``warm_start``,
+        ``lap_time_start`` and the times ``time_warm_start``, ``time_build``, ``time_ipopt``
+        [s]; the load-transfer model adds ``ipopt_iterations_point_mass`` and
+        ``lap_time_ocp_point_mass``.
 
         A stopped, failed or interrupted (Ctrl-C) solve returns ``success=False``, status
         ``"max_iterations"``, ``"solver_failed"`` or ``"interrupted"`` and the fastest line by
@@ -155,12 +147,13 @@ def optimize_mintime(
     >>> from lapsim import load_track, load_vehicle, optimize_line
     >>> car = load_vehicle("tum-research-car")
     >>> res = optimize_line(load_track("berlin_2018"), car, "mintime")
-    >>> round(res.extra["lap_time_ocp_s"]), round(res.lap_time)
+    >>> round(res.diagnostics.lap_time_ocp), round(res.lap_time)
     (83, 83)
     """
     started = time.perf_counter()
-    _check_options(track, model, step, warm_start, max_iter, tol)
-    step = default_grid_step(track, model) if step is None else float(step)
+    opts = MintimeOptions.build(options, keywords)
+    model, warm_start, max_iter = opts.model, opts.warm_start, opts.max_iter
+    step = default_grid_step(track, model) if opts.step is None else opts.step
     from importlib import import_module
 
     from lapsim.optimize import ocp_models
@@ -174,44 +167,45 @@ def optimize_mintime(
         start = getattr(import_module(module), name)(track, vehicle, margin=margin)
     except KeyboardInterrupt:
         start = None
-    if start is None or start.status == "interrupted" or interrupt.requested():
+    if start is None or start.status == LineStatus.INTERRUPTED or interrupt.requested():
         lam = offset_to_lambda(track, np.zeros(len(track))) if start is None else start.lam
         which = "reference line" if start is None else f"{warm_start} start's best line"
-        return make_result(track, vehicle, "mintime", lam, status="interrupted",
+        return make_result(track, vehicle, "mintime", lam, status=LineStatus.INTERRUPTED,
                            message=f"interrupted in the {warm_start} warm start; returning the "
                            f"{which}", iterations=0, started=started,
-                           extra={"model": model, "warm_start": warm_start})
-    timing = {"time_warm_start_s": time.perf_counter() - started}
+                           diagnostics=MintimeDiagnostics(model=model, warm_start=warm_start))
+    time_warm_start = time.perf_counter() - started
     stages = []
     try:
         grid = _grid(track, step)
         n_min, n_max = _grid_limits(track, grid, vehicle, margin)
         guess = _guess_on_grid(track, grid, start, n_min, n_max)
-        options = {"tol": tol, "verbose": verbose, "progress": progress}
+        solve = {"tol": opts.tol, "verbose": opts.verbose, "progress": progress}
         fixed = None if track.closed else {"v": ocp_models.SPEED_MIN}
         if model == "load_transfer":
             # the point mass on the same grid first: its line and speeds are a far better
             # start for the double track than the mincurv line (about half the iterations)
             stages.append(Problem(point_mass, grid, n_min, n_max, guess, fixed).solve(
-                max_iter=max_iter, **options))
-            if stages[0].status == "converged":
+                max_iter=max_iter, **solve))
+            if stages[0].status == LineStatus.CONVERGED:
                 guess = _guess_from_point_mass(point_mass, grid, stages[0].values)
         if interrupt.requested():
             raise KeyboardInterrupt
-        if not stages or stages[0].status in ("converged", "solver_failed"):
+        if not stages or stages[0].status in (LineStatus.CONVERGED, LineStatus.SOLVER_FAILED):
             budget = max_iter - sum(stage.iterations for stage in stages)
             stages.append(Problem(ocp, grid, n_min, n_max, guess, fixed).solve(
-                max_iter=max(budget, 0), **options))
+                max_iter=max(budget, 0), **solve))
     except KeyboardInterrupt:  # while building a problem (IPOPT's own stop is handled there)
         if not stages:
-            return make_result(track, vehicle, "mintime", start.lam, status="interrupted",
+            return make_result(track, vehicle, "mintime", start.lam,
+                               status=LineStatus.INTERRUPTED,
                                message=f"interrupted before IPOPT started; returning the "
                                f"{warm_start} start", iterations=0, started=started,
-                               extra={"model": model, "warm_start": warm_start, **timing})
-        stages[-1].status, stages[-1].message = "interrupted", "interrupted"
+                               diagnostics=MintimeDiagnostics(
+                                   model=model, warm_start=warm_start,
+                                   time_warm_start=time_warm_start))
+        stages[-1].status, stages[-1].message = LineStatus.INTERRUPTED, "interrupted"
     outcome = stages[-1]
-    timing["time_ipopt_s"] = sum(stage.solve_time for stage in stages)
-    timing["time_build_s"] = sum(stage.build_time for stage in stages)
     iterations = sum(stage.iterations for stage in stages)
     history = [t for stage in stages for t in stage.history]
 
@@ -224,31 +218,36 @@ def optimize_mintime(
         message = f"point mass: {stages[0].message}; load transfer: {message}"
     elif model == "load_transfer":
         message = f"point-mass stage: {message}; the load-transfer model was not solved"
-    if status != "converged":
+    if status != LineStatus.CONVERGED:
         lam, which = _best_line(track, vehicle, stages, lam_of, start)
         message += f"; returning {which}"
-    extra = {"model": model, "step_m": grid_step(grid), "warm_start": warm_start,
-             "lap_time_ocp_s": outcome.lap_time, "ipopt_iterations": iterations,
-             "ipopt_status": outcome.ipopt_status, "lap_time_start_s": start.lap_time, **timing}
-    if model == "load_transfer":
-        extra["ipopt_iterations_point_mass"] = stages[0].iterations
-        extra["lap_time_ocp_point_mass_s"] = stages[0].lap_time
+    two_stages = model == "load_transfer"
+    diagnostics = MintimeDiagnostics(
+        model=model, step=grid_step(grid), warm_start=warm_start,
+        lap_time_ocp=outcome.lap_time, ipopt_iterations=iterations,
+        ipopt_status=outcome.ipopt_status, lap_time_start=start.lap_time,
+        time_warm_start=time_warm_start,
+        time_ipopt=sum(stage.solve_time for stage in stages),
+        time_build=sum(stage.build_time for stage in stages),
+        ipopt_iterations_point_mass=stages[0].iterations if two_stages else None,
+        lap_time_ocp_point_mass=stages[0].lap_time if two_stages else None)
     result = make_result(track, vehicle, "mintime", lam, status=status, message=message,
-                         iterations=iterations, started=started, history=history, extra=extra)
-    result.extra["lap_time_sim_s"] = result.lap_time
+                         iterations=iterations, started=started, history=history,
+                         diagnostics=diagnostics)
+    result = replace(result, diagnostics=replace(diagnostics, lap_time_sim=result.lap_time))
     # the lap simulation judges lines with the point mass's physics: only there is a line that
     # re-simulates slower than the start a worse line (the load-transfer model may rightly
     # prefer a line the point mass drives more slowly)
     # (an equal time is a start that was optimal already, a straight say: the solve stands)
-    if (model == "point_mass" and status == "converged"
+    if (model == "point_mass" and status == LineStatus.CONVERGED
             and result.lap_time > start.lap_time * (1.0 + 1e-9)):
         return make_result(
-            track, vehicle, "mintime", start.lam, status="not_improved",
+            track, vehicle, "mintime", start.lam, status=LineStatus.NOT_IMPROVED,
             message=(f"IPOPT converged, but the line re-simulates in {result.lap_time:.3f} s, not "
                      f"faster than the {warm_start} start ({start.lap_time:.3f} s); returning the "
                      "start"),
             iterations=iterations, started=started, history=history,
-            extra=dict(result.extra, lap_time_sim_s=start.lap_time))
+            diagnostics=replace(diagnostics, lap_time_sim=start.lap_time))
     return result
 
 
@@ -259,24 +258,6 @@ def default_grid_step(track: Track, model: str) -> float:
     from lapsim.track.track import default_step
 
     return DEFAULT_STEP[model] * default_step(track.kind) / default_step("circuit")
-
-
-def _check_options(track, model, step, warm_start, max_iter, tol) -> None:
-    if model not in MODELS:
-        raise LapsimError(f"mintime: model must be one of {', '.join(MODELS)}, got {model!r}")
-    if warm_start not in WARM_STARTS:
-        raise LapsimError(
-            f"mintime: warm_start must be one of {', '.join(WARM_STARTS)}, got {warm_start!r}")
-    def positive(value) -> bool:
-        return (isinstance(value, (int, float, np.integer, np.floating))
-                and not isinstance(value, bool) and bool(np.isfinite(value)) and bool(value > 0))
-
-    if step is not None and not positive(step):
-        raise LapsimError(f"mintime: step must be > 0 m, got {step!r}")
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-        raise LapsimError(f"mintime: max_iter must be an integer >= 0, got {max_iter!r}")
-    if not positive(tol):
-        raise LapsimError(f"mintime: tol must be > 0, got {tol!r}")
 
 
 # --- the grid, the warm start and mapping lines between the grid and the track's gates -------

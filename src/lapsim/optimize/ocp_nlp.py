@@ -21,6 +21,7 @@ from scipy import sparse
 
 from lapsim import interrupt
 from lapsim.optimize.common import grid_step
+from lapsim.optimize.result import LineStatus
 
 #: An iterate counts as feasible when no constraint (in the problem's scaling) is violated by
 #: more than this. [-]
@@ -35,7 +36,7 @@ _MAX_ITER = ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
 class Outcome:
     """What one IPOPT solve returned: lapsim status, IPOPT's status, the iterate, the record."""
 
-    status: str
+    status: LineStatus
     message: str
     ipopt_status: str
     iterations: int
@@ -230,17 +231,17 @@ class Problem:
         solve_time = time.perf_counter() - began
         interrupted = interrupted or monitor.interrupted or ipopt_status == "User_Requested_Stop"
         if interrupted:
-            status = "interrupted"
+            status = LineStatus.INTERRUPTED
             message = f"interrupted after {iterations} IPOPT iterations"
         elif ipopt_status in _CONVERGED:
-            status = "converged"
+            status = LineStatus.CONVERGED
             message = f"IPOPT: {ipopt_status} in {iterations} iterations"
         elif ipopt_status in _MAX_ITER:
-            status = "max_iterations"
+            status = LineStatus.MAX_ITERATIONS
             message = (f"IPOPT stopped at the iteration limit ({ipopt_status}, {iterations} "
                        "iterations)")
         else:
-            status = "solver_failed"
+            status = LineStatus.SOLVER_FAILED
             message = f"IPOPT failed: {ipopt_status} after {iterations} iterations"
         best = None if monitor.best is None else self.unpack(monitor.best)
         return Outcome(

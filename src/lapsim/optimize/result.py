@@ -2,44 +2,52 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 import numpy as np
 
 if TYPE_CHECKING:
     import pandas as pd
 
+    from lapsim.optimize.diagnostics import Diagnostics
     from lapsim.simulate.result import LapResult
     from lapsim.track.path import Path
 
-#: Values of :attr:`LineResult.status`.
-STATUSES = (
-    "converged",  # the method's own convergence test holds
-    "max_iterations",  # stopped at the iteration limit; the best line so far is returned
-    "interrupted",  # Ctrl-C or a callback asked to stop; the best line so far is returned
-    "solver_failed",  # the QP/NLP solver reported failure; the best line so far is returned
-    "not_improved",  # finished, but no better than the starting line
-    "stalled",  # no step gains though the gradient promises one (a discrete switch blocks it)
-)
+
+class LineStatus(StrEnum):
+    """How a method ended (:attr:`LineResult.status`); a member equals its text
+    (``LineStatus.CONVERGED == "converged"``), which ``summary.json`` carries."""
+
+    CONVERGED = "converged"  # the method's own convergence test holds
+    MAX_ITERATIONS = "max_iterations"  # stopped at the iteration limit; the best line so far
+    INTERRUPTED = "interrupted"  # Ctrl-C or a callback asked to stop; the best line so far
+    SOLVER_FAILED = "solver_failed"  # the QP/NLP solver reported failure; the best line so far
+    NOT_IMPROVED = "not_improved"  # finished, but no better than the starting line
+    STALLED = "stalled"  # no step gains though the gradient promises one (a discrete switch)
+
+
 #: Statuses that end a method by its own stopping rule (``LineResult.success``). A stall is
 #: one: ``gates`` stops, as an Armijo search must, when even its smallest step along the
 #: gradient gains nothing; the lap time is piecewise smooth (a gear change moves with the
 #: line), and the status and message say that this, not a small gradient, ended it.
-SUCCESSFUL = ("converged", "stalled")
+SUCCESSFUL = (LineStatus.CONVERGED, LineStatus.STALLED)
+
+D = TypeVar("D", bound="Diagnostics")
 
 
 @dataclass(frozen=True, slots=True, eq=False)
-class LineResult:
+class LineResult(Generic[D]):
     """A racing line found by one method, and the lap simulated on it.
 
     A failed or interrupted solve still returns the best line found, with ``success=False``
-    and a ``status``/``message`` that say what happened.
+    and a ``status``/``message`` that say what happened. ``diagnostics`` holds the method's
+    own figures (:mod:`lapsim.optimize.diagnostics`, e.g. ``GatesDiagnostics.local_minima``).
     """
 
     method: str
-    success: bool
-    status: str
+    status: LineStatus
     message: str
     iterations: int
     solve_time: float  # [s] wall-clock time of the whole method, imports excluded
@@ -47,7 +55,18 @@ class LineResult:
     lam: np.ndarray  # [-] lambda per gate of the track (0 = left boundary, 1 = right)
     path: Path  # the line, resampled at the track's step
     lap: LapResult  # the lap simulation on ``path``
-    extra: dict[str, Any] = field(default_factory=dict)  # method-specific figures
+    diagnostics: D  # the method's own figures
+
+    @property
+    def success(self) -> bool:
+        """Whether the method ended by its own stopping rule (``status`` in SUCCESSFUL)."""
+        return self.status in SUCCESSFUL
+
+    @property
+    def extra(self) -> dict[str, Any]:
+        """The diagnostics as ``summary.json`` gives them (the keys with their units), a new
+        dict on every call: for scripts written against the former dict of figures."""
+        return self.diagnostics.summary()
 
     @property
     def lap_time(self) -> float:
@@ -76,13 +95,12 @@ class LineResult:
             "method": self.method,
             "lap_time_s": self.lap_time,
             "success": bool(self.success),
-            "status": self.status,
+            "status": self.status.value,
             "message": self.message,
             "iterations": int(self.iterations),
             "solve_time_s": float(self.solve_time),
             "history_s": [float(t) for t in self.history],
             "line_length_m": float(self.path.length),
         }
-        for key, value in self.extra.items():
-            out[key] = value
+        out.update(self.diagnostics.summary())
         return out

@@ -18,6 +18,9 @@ from scipy import sparse
 from lapsim import interrupt
 from lapsim.errors import LapsimError
 from lapsim.optimize.common import lambda_limits, make_result, offset_to_lambda
+from lapsim.optimize.diagnostics import ShortestDiagnostics
+from lapsim.optimize.options import ShortestOptions
+from lapsim.optimize.result import LineStatus
 from lapsim.track import geometry
 
 if TYPE_CHECKING:
@@ -83,8 +86,10 @@ def shortest(
     *,
     margin: float | None = None,
     progress: Progress | None = None,
+    options: ShortestOptions | None = None,
     solver: OsqpSettings | None = None,
-) -> LineResult:
+    **keywords: Any,
+) -> LineResult[ShortestDiagnostics]:
     """The shortest path through the gates: minimize the sum of squared segment lengths.
 
     Parameters
@@ -97,6 +102,8 @@ def shortest(
         Clearance between the car's side and the edge, default 0.25 m. [m]
     progress : callable, optional
         Called once, after the solve, with ``iteration``, ``lap_time`` [s] and ``message``.
+    options : ShortestOptions, optional
+        ``shortest`` takes no options; a keyword option is an error.
     solver : OsqpSettings, optional
         OSQP's settings, default ``OsqpSettings()`` (Python API only, not a command-line
         option).
@@ -106,16 +113,17 @@ def shortest(
     LineResult
         ``status`` "converged", or "solver_failed" / "interrupted" with the reference line
         clipped into the bounds; OSQP's status text in ``message``;
-        ``extra["line_length_gates_m"]``: length of the polygon through the gate points. [m]
+        ``diagnostics.line_length_gates``: length of the polygon through the gate points. [m]
 
     Examples
     --------
     >>> from lapsim.io.track_catalog import load_track
     >>> from lapsim.io.vehicle_files import load_vehicle
-    >>> shortest(load_track("Monza"), load_vehicle("formula")).status
-    'converged'
+    >>> print(shortest(load_track("Monza"), load_vehicle("formula")).status)
+    converged
     """
     started = time.perf_counter()
+    ShortestOptions.build(options, keywords)
     solver = OsqpSettings() if solver is None else solver
     if not isinstance(solver, OsqpSettings):
         raise LapsimError(f"{track.name}: shortest option solver must be an OsqpSettings, "
@@ -136,15 +144,16 @@ def shortest(
     start = np.clip(offset_to_lambda(track, np.zeros(n)), lo, hi)
     sol = _solve_osqp(P, q, sparse.identity(n, format="csc"), lo, hi, solver, warm_x=start)
     if sol.interrupted or interrupt.requested():
-        status, lam = "interrupted", start
+        status, lam = LineStatus.INTERRUPTED, start
     elif sol.x is not None:
-        status, lam = "converged", np.clip(sol.x, lo, hi)
+        status, lam = LineStatus.CONVERGED, np.clip(sol.x, lo, hi)
     else:
-        status, lam = "solver_failed", start
+        status, lam = LineStatus.SOLVER_FAILED, start
     message = f"OSQP: {sol.status} in {sol.iterations} ADMM iterations"
     length = geometry.polyline_length(track.gate_point(np.clip(lam, 0.0, 1.0)), track.closed)
     result = make_result(track, vehicle, "shortest", lam, status=status, message=message,
-                         iterations=1, started=started, extra={"line_length_gates_m": length})
+                         iterations=1, started=started,
+                         diagnostics=ShortestDiagnostics(line_length_gates=length))
     if progress is not None:
         progress({"iteration": 1, "lap_time": result.lap_time, "message": message})
     return result

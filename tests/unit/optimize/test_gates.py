@@ -5,7 +5,6 @@ from __future__ import annotations
 import _thread
 import json
 import math
-import re
 import threading
 import time
 
@@ -20,12 +19,14 @@ from lapsim.io.vehicle_files import load_vehicle
 from lapsim.optimize.api import optimize_line
 from lapsim.optimize.centerline import centerline
 from lapsim.optimize.common import DEFAULT_MARGIN, lambda_limits, offset_to_lambda
+from lapsim.optimize.diagnostics import StopReason
 from lapsim.optimize.gates import crossings, design_gates, optimize_gates, start_lines
 from lapsim.optimize.gates import descent as gates_descent
 from lapsim.optimize.gates import options as gates_options
 from lapsim.optimize.gates import problem as gates_problem
 from lapsim.optimize.gates import spline as gg
-from lapsim.optimize.result import SUCCESSFUL
+from lapsim.optimize.options import GatesOptions
+from lapsim.optimize.result import SUCCESSFUL, LineStatus
 from lapsim.simulate.lap import packed
 from lapsim.track import geometry
 from lapsim.track.track import Track
@@ -248,19 +249,21 @@ def test_gates_beats_the_centerline_and_its_starts_on_fsg(fsg, fsae):
     assert res.method == "gates"
     assert res.status in SUCCESSFUL and res.success, res.message
     assert res.lap_time < base.lap_time - FSG_GAIN_OVER_CENTERLINE
-    minima = res.extra["local_minima"]
-    assert sorted(m["start"] for m in minima) == ["centre", "outside"]
-    assert [m["lap_time_s"] for m in minima] == sorted(m["lap_time_s"] for m in minima)
-    assert minima[0]["distinct"] and minima[0]["lap_time_s"] == pytest.approx(res.lap_time)
+    minima = res.diagnostics.local_minima
+    assert sorted(m.start for m in minima) == ["centre", "outside"]
+    assert [m.lap_time for m in minima] == sorted(m.lap_time for m in minima)
+    assert minima[0].distinct and minima[0].lap_time == pytest.approx(res.lap_time)
     for m in minima:
-        assert m["status"] in SUCCESSFUL, m["message"]
-        assert m["lap_time_s"] < (1.0 - FSG_GAIN_OVER_START) * m["start_lap_time_s"], m["start"]
+        assert m.stop.status in SUCCESSFUL, m.stop.message
+        assert m.lap_time < (1.0 - FSG_GAIN_OVER_START) * m.start_lap_time, m.start
     assert np.all(np.diff(res.history) <= 0.0)
     assert res.history[-1] < res.history[0]
     assert _within_limits(fsg, fsae, res.lam)
     assert _clear_of_the_edges(fsg, fsae, res.path)
     assert res.lap.lap_time == pytest.approx(res.lap_time)
-    json.dumps(res.summary())  # the CLI writes it to summary.json
+    summary = json.loads(json.dumps(res.summary()))  # the CLI writes it to summary.json
+    assert summary["status"] == res.status and summary["start"] == res.diagnostics.start
+    assert [m["lap_time_s"] for m in summary["local_minima"]] == [m.lap_time for m in minima]
 
 
 def test_an_interrupt_returns_the_best_line_so_far(fsg, fsae):
@@ -272,7 +275,7 @@ def test_an_interrupt_returns_the_best_line_so_far(fsg, fsae):
             raise KeyboardInterrupt
 
     res = optimize_gates(fsg, fsae, starts="centre", progress=progress)
-    assert res.status == "interrupted" and not res.success
+    assert res.status == LineStatus.INTERRUPTED and not res.success
     assert {"iteration", "lap_time", "start", "message"} <= set(seen[0])
     assert len(res.history) == 4  # the start and three iterations
     assert _within_limits(fsg, fsae, res.lam)
@@ -301,16 +304,17 @@ def test_an_interrupting_callback_stops_every_parallel_start(fsg, fsae):
             raise KeyboardInterrupt
 
     res = optimize_gates(fsg, fsae, starts="centre,outside", workers=2, progress=progress)
-    assert res.status == "interrupted" and not res.success
+    assert res.status == LineStatus.INTERRUPTED and not res.success
     assert max(overlaps) == 1
     assert all(info["starts_total"] == 2 and info["best_lap_time"] <= info["lap_time"]
                for info in seen)
-    minima = {m["start"]: m for m in res.extra["local_minima"]}
-    assert minima["outside"]["iterations"] == raised_at[0]
-    assert minima["centre"]["status"] == minima["outside"]["status"] == "interrupted"
+    minima = {m.start: m for m in res.diagnostics.local_minima}
+    assert minima["outside"].iterations == raised_at[0]
+    assert minima["centre"].stop.status == minima["outside"].stop.status == LineStatus.INTERRUPTED
+    assert minima["centre"].stop.reason == StopReason.INTERRUPTED
     # stopped within about one lap simulation: measured 3 to 4 iterations with every variant
     # tried; uninterrupted, this start runs 82 to 140 iterations (see the fsg test above)
-    assert minima["centre"]["iterations"] < 50
+    assert minima["centre"].iterations < 50
     assert _within_limits(fsg, fsae, res.lam)
     assert res.lap_time < centerline(fsg, fsae).lap_time
 
@@ -330,12 +334,12 @@ def test_ctrl_c_in_the_calling_thread_stops_every_worker(fsg, fsae):
 
     res = optimize_gates(fsg, fsae, starts="centre,outside", workers=2, progress=progress)
     assert fired.is_set()
-    assert res.status == "interrupted" and not res.success
-    minima = res.extra["local_minima"]
-    assert len(minima) == 2 and all(m["status"] == "interrupted" for m in minima)
+    assert res.status == LineStatus.INTERRUPTED and not res.success
+    minima = res.diagnostics.local_minima
+    assert len(minima) == 2 and all(m.stop.status == LineStatus.INTERRUPTED for m in minima)
     # measured: 3 to 7 iterations each with every variant tried, against 78 to 220 to end
     # uninterrupted
-    assert all(m["iterations"] < 50 for m in minima)
+    assert all(m.iterations < 50 for m in minima)
     assert _within_limits(fsg, fsae, res.lam)
     assert np.all(np.diff(res.history) <= 0.0)
 
@@ -362,7 +366,7 @@ def test_an_error_in_one_start_stops_the_others_and_is_raised(fsg, fsae):
 #: whichever way each ends.
 THREE_WAYS = dict(starts="outside,mincurv,centre", gate_step=4.0, max_iter=50)
 #: Statuses a start that was not interrupted can end with.
-FINISHED = (*SUCCESSFUL, "max_iterations")
+FINISHED = (*SUCCESSFUL, LineStatus.MAX_ITERATIONS)
 
 
 @pytest.fixture(scope="module")
@@ -373,23 +377,19 @@ def three_ways(fsg, fsae):
 def test_the_result_does_not_depend_on_the_number_of_workers(fsg, fsae, three_ways):
     # promised on any machine: each start computes everything it uses (same machine, same run)
     def key(res):
-        return [(m["start"], m["lap_time_s"], m["model_lap_time_s"], m["iterations"],
-                 m["status"], m["message"], m["lam_fingerprint"]) for m in
-                res.extra["local_minima"]]
+        return [(m.start, m.lap_time, m.model_lap_time, m.iterations, m.stop, m.lam_fingerprint)
+                for m in res.diagnostics.local_minima]
 
     ref = three_ways
-    assert ref.extra["workers"] == 1
-    assert len(ref.extra["local_minima"]) == 3
-    assert all(m["status"] in FINISHED for m in ref.extra["local_minima"])
+    assert ref.diagnostics.workers == 1
+    assert len(ref.diagnostics.local_minima) == 3
+    assert all(m.stop.status in FINISHED for m in ref.diagnostics.local_minima)
     res = optimize_gates(fsg, fsae, workers=3, **THREE_WAYS)  # more threads than cores here
-    assert res.extra["workers"] == 3
+    assert res.diagnostics.workers == 3
     assert key(res) == key(ref)
     assert np.array_equal(res.lam, ref.lam) and np.array_equal(res.history, ref.history)
     assert res.lap_time == ref.lap_time and res.message == ref.message
-    assert res.extra["lap_evaluations"] == ref.extra["lap_evaluations"]
-
-
-_NUMBER = r"([-+]?[0-9.]+(?:e[-+]?[0-9]+)?)"
+    assert res.diagnostics.lap_evaluations == ref.diagnostics.lap_evaluations
 
 
 def test_every_start_ends_with_the_status_its_figures_call_for(three_ways):
@@ -397,74 +397,77 @@ def test_every_start_ends_with_the_status_its_figures_call_for(three_ways):
     # tol x lap time and that costs time, at a switch of the simulation; "converged" either
     # stopped gaining or has a gradient too small to gain more; max_iter is the limit
     tol = 1e-7  # the default of optimize_gates
-    minima = {m["start"]: m for m in three_ways.extra["local_minima"]}
+    minima = {m.start: m for m in three_ways.diagnostics.local_minima}
     assert set(minima) == {"outside", "mincurv", "centre"}
     for m in minima.values():
-        assert m["lap_time_s"] < m["start_lap_time_s"], m["start"]
-        message = m["message"]
-        if m["status"] == "stalled":
-            assert message.startswith("stalled: no step along the gradient gains")
-            match = re.search(rf"should gain {_NUMBER} s and changes the lap time by {_NUMBER} s",
-                              message)
-            assert match, message
-            assert float(match[1]) > tol * m["model_lap_time_s"] and float(match[2]) > 0.0
-            assert ("the gear choice or a shift switches" in message
-                    or "the lap time is not smooth there" in message)
-        elif m["status"] == "converged":
-            assert re.match("relative gain <= |projected gradient small|the bounds block the "
-                            "gradient", message), message
-            if message.startswith("projected gradient small"):
-                match = re.search(rf"would gain {_NUMBER} s", message)
-                assert match and float(match[1]) <= tol * m["model_lap_time_s"], message
+        assert m.lap_time < m.start_lap_time, m.start
+        stop = m.stop
+        if m.stop.status == LineStatus.STALLED:
+            assert stop.reason == StopReason.SWITCH, m.stop.message
+            assert stop.promised_gain > tol * m.model_lap_time and stop.actual_change > 0.0
+            assert stop.trial_step is not None and stop.switch_places is not None
+            # where a gear or shift switches, the place that changes the lap time most
+            assert (stop.switch_distance is None) == (stop.switch_places == 0)
+        elif m.stop.status == LineStatus.CONVERGED:
+            assert stop.reason in (StopReason.RELATIVE_GAIN, StopReason.SMALL_GRADIENT,
+                                   StopReason.BOUNDS), m.stop.message
+            if stop.reason == StopReason.SMALL_GRADIENT:
+                assert 0.0 < stop.promised_gain <= tol * m.model_lap_time, m.stop.message
+            if stop.reason == StopReason.BOUNDS:
+                assert stop.promised_gain <= 0.0, m.stop.message
         else:
-            assert m["status"] == "max_iterations", message
-            assert m["iterations"] == THREE_WAYS["max_iter"]
-            assert message == f"stopped after max_iter = {THREE_WAYS['max_iter']} iterations"
-    best = min(minima.values(), key=lambda m: m["lap_time_s"])
-    assert three_ways.extra["start"] == best["start"]
-    assert three_ways.status == best["status"]
+            assert m.stop.status == LineStatus.MAX_ITERATIONS, m.stop.message
+            assert stop.reason == StopReason.ITERATION_LIMIT
+            assert m.iterations == THREE_WAYS["max_iter"]
+    best = min(minima.values(), key=lambda m: m.lap_time)
+    assert three_ways.diagnostics.start == best.start
+    assert three_ways.status == best.stop.status
 
 
 def test_no_step_gains_is_a_stall_when_the_gradient_promises_a_gain(fsg, fsae):
     # the rule behind "stalled" against "converged", at the centre start, whose gradient is far
     # from small (promised gain measured: 2e-3 s, 1e-7 of the lap time is 2.4e-6 s)
     lo, hi = lambda_limits(fsg, fsae)
-    opts = gates_options._check_options(fsg, 4.0, "centre", 50, 1e-7, 1e-4, None, "lbfgs",
-                                        0.5, None, 1)
+    options = GatesOptions(gate_step=4.0, starts="centre", max_iter=50, workers=1)
+    opts = gates_options.resolve(fsg, options)
     gates = design_gates(fsg, opts.gate_step)
     lam = start_lines(fsg, fsae, ("centre",), lo, hi, None)["centre"][gates]
     problem = gates_problem._Problem(fsg, fsae, packed(fsae), gates, lam, lo, hi, opts.smoothing)
     problem.refresh(lam)
     lam = problem.project(lam)
     value, grad = problem.value_grad(lam)
-    status, message = gates_descent._no_step_gains(problem, lam, value, grad, opts)
-    assert status == "stalled" and message.startswith("stalled: no step along the gradient")
-    promised = float(re.search(rf"should gain {_NUMBER} s", message)[1])
+    stop = gates_descent._no_step_gains(problem, lam, value, grad, opts)
+    assert stop.status == LineStatus.STALLED and stop.reason == StopReason.SWITCH
+    assert stop.message.startswith("stalled: no step along the gradient")
+    promised = stop.promised_gain
     assert promised > 100 * opts.tol * value
     # the same gradient with a tolerance above its promise: converged, the gradient is small
-    loose = gates_options._check_options(fsg, 4.0, "centre", 50, 10 * promised / value,
-                                         1e-4, None, "lbfgs", 0.5, None, 1)
-    status, message = gates_descent._no_step_gains(problem, lam, value, grad, loose)
-    assert status == "converged" and message.startswith("projected gradient small")
+    loose = gates_options.resolve(fsg, GatesOptions(
+        gate_step=4.0, starts="centre", max_iter=50, tol=10 * promised / value, workers=1))
+    stop = gates_descent._no_step_gains(problem, lam, value, grad, loose)
+    assert stop.status == LineStatus.CONVERGED and stop.reason == StopReason.SMALL_GRADIENT
+    assert stop.promised_gain == promised
     # every design gate at its lower bound, the gradient pushing further out: the bounds block it
-    status, message = gates_descent._no_step_gains(problem, problem.lo.copy(), value,
-                                                   np.ones_like(grad), opts)
-    assert status == "converged" and message.startswith("the bounds block the gradient")
+    stop = gates_descent._no_step_gains(problem, problem.lo.copy(), value, np.ones_like(grad),
+                                        opts)
+    assert stop.status == LineStatus.CONVERGED and stop.reason == StopReason.BOUNDS
 
 
 def test_max_iter_stops_with_the_best_line(fsg, fsae):
     res = optimize_gates(fsg, fsae, starts="centre", max_iter=1)
-    assert res.status == "max_iterations" and not res.success
+    assert res.status == LineStatus.MAX_ITERATIONS and not res.success
     assert res.iterations == 1 and len(res.history) == 2
     assert res.history[1] < res.history[0]
-    none = optimize_gates(fsg, fsae, starts="centre", max_iter=0)
-    assert none.status == "not_improved" and none.iterations == 0
+    assert res.diagnostics.local_minima[0].stop.reason == StopReason.ITERATION_LIMIT
+    none = optimize_gates(fsg, fsae, options=GatesOptions(starts="centre", max_iter=0))
+    assert none.status == LineStatus.NOT_IMPROVED and none.iterations == 0
     timed = optimize_gates(fsg, fsae, starts="centre,outside", max_time=0.3, workers=1)
-    assert timed.status == "max_iterations" and "time limit" in timed.message
-    assert len(timed.extra["local_minima"]) == 1  # the second start never began
+    assert timed.status == LineStatus.MAX_ITERATIONS
+    (only,) = timed.diagnostics.local_minima  # the second start never began
+    assert only.stop.reason == StopReason.TIME_LIMIT
     both = optimize_gates(fsg, fsae, starts="centre,outside", max_time=0.3, workers=2)
-    assert [m["status"] for m in both.extra["local_minima"]] == ["max_iterations"] * 2
-    assert all("time limit" in m["message"] for m in both.extra["local_minima"])
+    assert [m.stop.status for m in both.diagnostics.local_minima] == [LineStatus.MAX_ITERATIONS] * 2
+    assert all(m.stop.reason == StopReason.TIME_LIMIT for m in both.diagnostics.local_minima)
 
 
 def test_options_are_checked(fsg, fsae):
@@ -520,6 +523,6 @@ def test_gates_on_a_circuit_with_every_start():
     assert res.lap_time < base - 3.0  # measured: 93.12 s -> 83.31 s to 83.43 s
     # it has the mincurv line (84.00 s) among its starts
     assert res.lap_time < optimize_line(track, car, "mincurv").lap_time - 0.25
-    assert {m["start"] for m in res.extra["local_minima"]} >= {"centre", "inside", "outside"}
+    assert {m.start for m in res.diagnostics.local_minima} >= {"centre", "inside", "outside"}
     assert _within_limits(track, car, res.lam)
     assert np.all(np.diff(res.history) <= 0.0)

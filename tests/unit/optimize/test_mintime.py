@@ -221,7 +221,7 @@ def test_on_a_ring_the_point_mass_line_hugs_the_inner_edge():
     assert np.all(offset > inner - 0.01)
     radius = 50.0 - inner[0]
     expected = 2 * math.pi * math.sqrt(radius / (1.2 * GRAVITY))  # v = sqrt(mu g R)
-    assert result.extra["lap_time_ocp_s"] == pytest.approx(expected, rel=2e-3)
+    assert result.diagnostics.lap_time_ocp == pytest.approx(expected, rel=2e-3)
     assert result.lap_time == pytest.approx(expected, rel=2e-3)
 
 
@@ -233,12 +233,12 @@ def test_on_a_ring_the_load_transfer_line_hugs_the_inner_edge_a_little_slower():
     assert result.success, result.message
     offset = lambda_to_offset(ring, result.lam)
     assert np.all(offset > lateral_limits(ring, car)[1] - LIMIT_BUFFER - 0.02)
-    assert result.extra["model"] == "load_transfer"
-    assert 0 < result.extra["ipopt_iterations_point_mass"] < result.iterations
+    assert result.diagnostics.model == "load_transfer"
+    assert 0 < result.diagnostics.ipopt_iterations_point_mass < result.iterations
     assert len(result.history) == result.iterations + 2  # each stage records its start too
     # the lateral transfer (roll stiffness shared 50/50, weight 47/53) and the drive force
     # against drag and rolling resistance cost the double track a little grip on the circle
-    ocp, ocp_point_mass = result.extra["lap_time_ocp_s"], point_mass.extra["lap_time_ocp_s"]
+    ocp, ocp_point_mass = result.diagnostics.lap_time_ocp, point_mass.diagnostics.lap_time_ocp
     assert ocp_point_mass < ocp < 1.03 * ocp_point_mass
 
 
@@ -257,19 +257,19 @@ def test_mintime_beats_mincurv_beats_centerline(berlin):
     centerline = optimize_line(track, car, "centerline")
     assert result.lap_time < mincurv.lap_time - 1.0
     assert mincurv.lap_time < centerline.lap_time - 4.0
-    assert result.extra["lap_time_start_s"] == pytest.approx(mincurv.lap_time)
+    assert result.diagnostics.lap_time_start == pytest.approx(mincurv.lap_time)
 
 
 def test_point_mass_lap_time_agrees_with_the_lap_simulation(berlin):
     _, _, result = berlin
-    ocp, sim = result.extra["lap_time_ocp_s"], result.extra["lap_time_sim_s"]
+    ocp, sim = result.diagnostics.lap_time_ocp, result.diagnostics.lap_time_sim
     assert sim == pytest.approx(result.lap_time)
     assert abs(sim / ocp - 1.0) < 0.01
-    assert result.extra["model"] == "point_mass"
+    assert result.diagnostics.model == "point_mass"
     assert result.solve_time_s == result.solve_time == result.summary()["solve_time_s"] > 0
-    assert result.extra["ipopt_iterations"] == result.iterations > 0
+    assert result.diagnostics.ipopt_iterations == result.iterations > 0
     # IPOPT's two successful ends; which one depends on the path its arithmetic takes
-    assert result.extra["ipopt_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    assert result.diagnostics.ipopt_status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     assert len(result.history) == result.iterations + 1  # the start and every iteration
 
 
@@ -294,15 +294,15 @@ def test_load_transfer_model_on_berlin_is_within_two_percent_of_tums():
     point_mass = optimize_line(track, car, "mintime", margin=margin)
     result = optimize_line(track, car, "mintime", margin=margin, model="load_transfer")
     assert result.success, result.message
-    assert result.extra["step_m"] == pytest.approx(3.0, rel=0.01)
+    assert result.diagnostics.step == pytest.approx(3.0, rel=0.01)
     lam_left, lam_right = lambda_limits(track, car, margin)
     assert np.all(result.lam >= lam_left - 1e-9) and np.all(result.lam <= lam_right + 1e-9)
-    ocp = result.extra["lap_time_ocp_s"]
+    ocp = result.diagnostics.lap_time_ocp
     # slower than the point mass (the same grip, shared by four tyres with yaw balance), and
     # within 2 % of TUM's 85.8 s for its double-track model of this car (measured 86.95 s; see
     # benchmarks/bench_mintime.py): the rest is mostly the combined-slip law, a friction
     # ellipse per tyre here, a Kamm circle mu Fz in TUM's model
-    assert point_mass.extra["lap_time_ocp_s"] < ocp
+    assert point_mass.diagnostics.lap_time_ocp < ocp
     assert ocp == pytest.approx(85.8, rel=0.02)
 
 
@@ -317,7 +317,7 @@ def test_iteration_limit_returns_a_usable_line():
     assert "iteration limit" in result.message and "returning" in result.message
     assert np.all((result.lam >= 0) & (result.lam <= 1))
     assert np.isfinite(result.lap_time)
-    assert result.lap_time <= result.extra["lap_time_start_s"] + 1e-9
+    assert result.lap_time <= result.diagnostics.lap_time_start + 1e-9
 
 
 @pytest.mark.usefixtures("sigint_raises_keyboard_interrupt")
@@ -339,7 +339,7 @@ def test_ctrl_c_ends_in_status_interrupted_with_the_best_line(how):
     assert [info["iteration"] for info in seen] == list(range(5))
     assert {"lap_time", "infeasibility", "message"} <= set(seen[0])
     assert np.isfinite(result.lap_time)
-    assert result.lap_time <= result.extra["lap_time_start_s"] + 1e-9
+    assert result.lap_time <= result.diagnostics.lap_time_start + 1e-9
 
 
 # --- options -------------------------------------------------------------------------------
@@ -373,9 +373,9 @@ def test_open_straight_from_one_metre_per_second_matches_the_hand_computed_run()
     assert result.success, result.message
     a, v0, length = 4000.0 / 1000.0, om.SPEED_MIN, 100.0
     expected = (math.sqrt(v0 * v0 + 2 * a * length) - v0) / a
-    assert result.extra["lap_time_ocp_s"] == pytest.approx(expected, rel=1e-3)
+    assert result.diagnostics.lap_time_ocp == pytest.approx(expected, rel=1e-3)
     assert result.lap_time == pytest.approx(math.sqrt(2 * length / a), rel=1e-3)
-    assert result.extra["step_m"] == pytest.approx(0.5)
+    assert result.diagnostics.step == pytest.approx(0.5)
     assert np.allclose(lambda_to_offset(straight, result.lam), 0.0, atol=1e-3)
 
 
@@ -388,7 +388,7 @@ def test_open_skidpad_figure_eight_beats_mincurv_and_agrees_with_the_lap_simulat
     mincurv = optimize_line(track, car, "mincurv")
     assert result.lap_time < mincurv.lap_time
     # no shifts and no throttle lag: the two lap times differ by the launch to 1 m/s
-    ocp, sim = result.extra["lap_time_ocp_s"], result.lap_time
+    ocp, sim = result.diagnostics.lap_time_ocp, result.lap_time
     assert 0.0 < sim - ocp < 0.02 * sim
     lam_left, lam_right = lambda_limits(track, car)
     assert np.all(result.lam >= lam_left - 1e-9) and np.all(result.lam <= lam_right + 1e-9)

@@ -28,11 +28,13 @@ from lapsim.optimize.curvature_qp import (
     solve_bounded_qp,
     spline_state,
 )
-from lapsim.optimize.mincurv import DEFAULT_TOL, mincurv
+from lapsim.optimize.mincurv import mincurv
+from lapsim.optimize.options import MincurvOptions
 from lapsim.optimize.shortest import OsqpSettings, shortest
 from lapsim.track import geometry
 from lapsim.track.track import Track
 
+DEFAULT_TOL = MincurvOptions().tol  # [1/m]
 RING_RADIUS = 50.0  # [m]
 RING_WIDTH = 12.0  # [m]
 
@@ -72,10 +74,10 @@ def test_ring_optimum_hugs_the_expected_edge(formula, clockwise, method, edge):
 def test_mincurv_on_a_ring_takes_one_step(formula):
     result = mincurv(ring(), formula)
     assert result.iterations == 1
-    assert len(result.history) == 1 and result.extra["curvature_error"][0] < DEFAULT_TOL
+    assert len(result.history) == 1 and result.diagnostics.curvature_error[0] < DEFAULT_TOL
     # the outer edge has the smallest curvature there is on the ring
     expected = 1.0 / (RING_RADIUS + 0.5 * RING_WIDTH - 0.5 * formula.chassis.width - DEFAULT_MARGIN)
-    assert result.extra["curvature_rms_1pm"] == pytest.approx(expected, rel=1e-4)
+    assert result.diagnostics.curvature_rms == pytest.approx(expected, rel=1e-4)
 
 
 # --- real circuits ------------------------------------------------------------------------------
@@ -109,9 +111,9 @@ def test_mincurv_beats_the_centerline(circuit):
     res, base = circuit["mincurv"], circuit["centerline"]
     assert res.success, res.message
     assert res.lap_time < base.lap_time
-    assert res.extra["curvature_rms_1pm"] < np.sqrt(np.mean(base.path.curvature**2))
-    assert len(res.history) == res.iterations == len(res.extra["curvature_error"])
-    assert res.extra["curvature_error"][-1] < DEFAULT_TOL
+    assert res.diagnostics.curvature_rms < np.sqrt(np.mean(base.path.curvature**2))
+    assert len(res.history) == res.iterations == len(res.diagnostics.curvature_error)
+    assert res.diagnostics.curvature_error[-1] < DEFAULT_TOL
 
 
 def test_shortest_is_shorter_than_the_centerline(circuit):
@@ -158,7 +160,7 @@ def test_coarser_optimization_step_stays_close(formula):
     monza = solved("Monza")
     track = monza["track"]
     res = mincurv(track, formula, step=10.0)
-    assert res.extra["optimized_gates"] == pytest.approx(len(track) / 5, abs=2)
+    assert res.diagnostics.optimized_gates == pytest.approx(len(track) / 5, abs=2)
     lo, hi = lambda_limits(track, formula)
     assert np.all(res.lam >= lo - 1e-9) and np.all(res.lam <= hi + 1e-9)
     # measured 83.74 s against 84.00 s on every gate

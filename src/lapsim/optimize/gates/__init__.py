@@ -5,5 +5,7 @@ and measured figures: ``docs/methods/gates.md``)."""
 from lapsim.optimize.gates.options import DEFAULT_GATE_STEP, STARTS
 from lapsim.optimize.gates.solve import optimize_gates
 from lapsim.optimize.gates.starts import design_gates, start_lines
+from lapsim.optimize.options import GatesOptions
 
-__all__ = ["DEFAULT_GATE_STEP", "STARTS", "design_gates", "optimize_gates", "start_lines"]
+__all__ = ["DEFAULT_GATE_STEP", "STARTS", "GatesOptions", "design_gates", "optimize_gates",
+           "start_lines"]

@@ -1,6 +1,6 @@
 """One start's descent: projected L-BFGS (or preconditioned steepest descent) with an Armijo
 line search, sector steps past discrete switches of the simulation, and the tests that end a
-start ("converged", "stalled", "max_iterations")."""
+start ("converged", "stalled", "max_iterations": a :class:`StartStop` with its figures)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lapsim.optimize.diagnostics import StartStop, StopReason
 from lapsim.optimize.gates.problem import MAX_MOVE
+from lapsim.optimize.result import LineStatus
 
 if TYPE_CHECKING:
     from lapsim.optimize.gates.options import _Options
@@ -27,6 +29,11 @@ MAX_HALVINGS = 40
 CHECK_EVERY = 5
 
 
+#: How a start stands until it ends.
+_NOT_ENDED = StartStop(status=LineStatus.MAX_ITERATIONS, message="",
+                       reason=StopReason.ITERATION_LIMIT)
+
+
 @dataclass(slots=True)
 class _Run:
     """One start's descent: the best lambdas at the design gates and how it went."""
@@ -37,8 +44,7 @@ class _Run:
     start_lap_time: float  # [s]
     history: list = field(default_factory=list)
     iterations: int = 0
-    status: str = "max_iterations"
-    message: str = ""
+    stop: StartStop = _NOT_ENDED
     line_lap_time: float = math.inf  # [s] best lap time on track.line of the checked iterates
     line_lam: np.ndarray | None = None  # its lambdas at every station
     line_iteration: int = -1
@@ -177,46 +183,56 @@ def _first_order(promised: float) -> str:
     return f"would lose {-promised:.2g} s to first order, pushed back inside the bounds"
 
 
-def _blocking_switch(problem: _Problem, lam, trial, promised) -> str:
-    """Why the step from ``lam`` to ``trial`` gains nothing though the gradient promises
-    ``promised`` [s]: its actual change of the lap time, and where the gear choice or a shift
-    switches along the line (the switch whose stretch, up to the next switch, changes the
-    lap time most)."""
+def _stall(problem: _Problem, lam, trial, promised: float, step_tol: float) -> StartStop:
+    """The stall of a start whose step from ``lam`` to ``trial`` gains nothing though the
+    gradient promises ``promised`` [s]: its actual change of the lap time, and where the gear
+    choice or a shift switches along the line (the switch whose stretch, up to the next
+    switch, changes the lap time most)."""
     dt0, gear0, shift0, distance = problem.decisions(lam)
     dt1, gear1, shift1, _ = problem.decisions(trial)
-    text = (f"the smallest trial step ({np.max(np.abs(trial - lam)):.2g} in lambda) should gain "
-            f"{promised:.2g} s and changes the lap time by {np.sum(dt1) - np.sum(dt0):+.2g} s")
+    step = float(np.max(np.abs(trial - lam)))
+    change = float(np.sum(dt1) - np.sum(dt0))
+    text = (f"stalled: no step along the gradient gains, down to the smallest ({step_tol:g} in "
+            f"lambda); the smallest trial step ({step:.2g} in lambda) should gain "
+            f"{promised:.2g} s and changes the lap time by {change:+.2g} s")
     changed = np.flatnonzero((gear0 != gear1) | (shift0 != shift1))
-    if not len(changed):
-        return text + ", with no gear or shift switching (the lap time is not smooth there)"
-    firsts = changed[np.concatenate([[True], np.diff(changed) > 1])]
-    ends = np.append(firsts[1:], len(dt0))
-    jumps = np.array([np.sum(dt1[a:b] - dt0[a:b]) for a, b in zip(firsts, ends, strict=True)])
-    jumps[-1] += np.sum(dt1[:firsts[0]] - dt0[:firsts[0]])
-    k = int(np.argmax(np.abs(jumps)))
-    where = f"at s = {distance[firsts[k]]:.0f} m of the line ({jumps[k]:+.2g} s up to the next)"
-    if len(firsts) > 1:
-        where = f"in {len(firsts)} places, most {where}"
-    return text + f": the gear choice or a shift switches {where}"
+    places, at, jump = len(changed), None, None
+    if places:
+        firsts = changed[np.concatenate([[True], np.diff(changed) > 1])]
+        ends = np.append(firsts[1:], len(dt0))
+        jumps = np.array([np.sum(dt1[a:b] - dt0[a:b]) for a, b in zip(firsts, ends, strict=True)])
+        jumps[-1] += np.sum(dt1[:firsts[0]] - dt0[:firsts[0]])
+        k = int(np.argmax(np.abs(jumps)))
+        places, at, jump = len(firsts), float(distance[firsts[k]]), float(jumps[k])
+        where = f"at s = {at:.0f} m of the line ({jump:+.2g} s up to the next)"
+        if places > 1:
+            where = f"in {places} places, most {where}"
+        text += f": the gear choice or a shift switches {where}"
+    else:
+        text += ", with no gear or shift switching (the lap time is not smooth there)"
+    return StartStop(status=LineStatus.STALLED, message=text, reason=StopReason.SWITCH,
+                     promised_gain=promised, trial_step=step, actual_change=change,
+                     switch_places=places, switch_distance=at, switch_change=jump)
 
 
-def _no_step_gains(problem: _Problem, lam, value, grad, opts: _Options) -> tuple[str, str]:
-    """Status and message when no step gains. "converged" when the gradient promises no gain
+def _no_step_gains(problem: _Problem, lam, value, grad, opts: _Options) -> StartStop:
+    """How a start ends when no step gains. "converged" when the gradient promises no gain
     worth having for the smallest trial step (pushed inside the bounds, it gains at most
     ``tol`` of the lap time to first order, or loses); else "stalled": the gradient promises
     a gain there but the lap time jumps, at a discrete switch of the simulation."""
     trial, promised = _smallest_trial(problem, lam, grad, opts.step_tol)
     if promised <= 0.0:
-        return "converged", (
-            f"the bounds block the gradient: the smallest trial step along it "
+        return StartStop(
+            status=LineStatus.CONVERGED, reason=StopReason.BOUNDS, promised_gain=promised,
+            message=f"the bounds block the gradient: the smallest trial step along it "
             f"{_first_order(promised)}, and no step gains")
     if promised <= opts.tol * value:
-        return "converged", (
-            f"projected gradient small: the smallest trial step along it {_first_order(promised)} "
-            f"(<= tol x lap time), and no step gains")
-    return "stalled", (
-        f"stalled: no step along the gradient gains, down to the smallest ({opts.step_tol:g} in "
-        f"lambda); " + _blocking_switch(problem, lam, trial, promised))
+        return StartStop(
+            status=LineStatus.CONVERGED, reason=StopReason.SMALL_GRADIENT,
+            promised_gain=promised,
+            message=f"projected gradient small: the smallest trial step along it "
+            f"{_first_order(promised)} (<= tol x lap time), and no step gains")
+    return _stall(problem, lam, trial, promised, opts.step_tol)
 
 
 def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -> _Run:
@@ -235,7 +251,8 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
     run.lam, run.lap_time, run.start_lap_time = lam, value, value
     run.history = [value]
     if not math.isfinite(value):
-        run.status, run.message = "solver_failed", "the car stalls on the start line"
+        run.stop = StartStop(status=LineStatus.SOLVER_FAILED, reason=StopReason.START_STALLS,
+                             message="the car stalls on the start line")
         return run
     run.check(problem, lam, 0)
     pairs: list = []
@@ -243,7 +260,8 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
     held = np.zeros(len(lam), dtype=bool)
     for k in range(1, opts.max_iter + 1):
         if deadline is not None and time.perf_counter() > deadline:
-            run.status, run.message = "max_iterations", "stopped at the time limit (max_time)"
+            run.stop = StartStop(status=LineStatus.MAX_ITERATIONS, reason=StopReason.TIME_LIMIT,
+                                 message="stopped at the time limit (max_time)")
             return run
         bound = _at_bound(problem, lam, grad)
         found = _step(problem, lam, value, grad, ~bound & ~held, pairs, opts)
@@ -264,7 +282,7 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
             else:
                 found = False
         if found is False:
-            run.status, run.message = _no_step_gains(problem, lam, value, grad, opts)
+            run.stop = _no_step_gains(problem, lam, value, grad, opts)
             return run
         trial, _, how = found
         problem.refresh(trial)
@@ -286,11 +304,14 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
         quiet = quiet + 1 if gain <= opts.tol else 0
         if quiet >= PATIENCE:
             _, promised = _smallest_trial(problem, lam, grad, opts.step_tol)
-            run.status = "converged"
-            run.message = (f"relative gain <= {opts.tol:g} in {PATIENCE} iterations in a row "
-                           f"(the smallest trial step along the projected gradient "
-                           f"{_first_order(promised)})")
+            run.stop = StartStop(
+                status=LineStatus.CONVERGED, reason=StopReason.RELATIVE_GAIN,
+                promised_gain=promised,
+                message=f"relative gain <= {opts.tol:g} in {PATIENCE} iterations in a row (the "
+                f"smallest trial step along the projected gradient {_first_order(promised)})")
             return run
-    run.status = "max_iterations" if opts.max_iter > 0 else "not_improved"
-    run.message = f"stopped after max_iter = {opts.max_iter} iterations"
+    run.stop = StartStop(
+        status=LineStatus.MAX_ITERATIONS if opts.max_iter > 0 else LineStatus.NOT_IMPROVED,
+        reason=StopReason.ITERATION_LIMIT,
+        message=f"stopped after max_iter = {opts.max_iter} iterations")
     return run

@@ -15,9 +15,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lapsim import interrupt
+from lapsim.optimize.diagnostics import StartStop, StopReason
 from lapsim.optimize.gates.descent import _descend, _Run
 from lapsim.optimize.gates.problem import _Problem, _Stopped
 from lapsim.optimize.gates.starts import start_lines
+from lapsim.optimize.result import LineStatus
 
 if TYPE_CHECKING:
     from lapsim.optimize.gates.options import _Options
@@ -137,10 +139,10 @@ def _descend_from(name: str, sh: _Shared) -> _Run | None:
     try:
         _descend(problem, run, sh.opts, sh.report, sh.deadline)
     except _Stopped:
-        run.status, run.message = "interrupted", f"interrupted ({sh.stop.reason})"
+        run.stop = _interrupted(sh.stop)
     except KeyboardInterrupt:  # raised by the progress callback: stop every start
         sh.stop.set(f"KeyboardInterrupt in the progress callback, start {name}")
-        run.status, run.message = "interrupted", f"interrupted ({sh.stop.reason})"
+        run.stop = _interrupted(sh.stop)
     finally:
         sh.report.finished()
     run.evaluations = problem.evaluations + problem.gradients
@@ -149,6 +151,11 @@ def _descend_from(name: str, sh: _Shared) -> _Run | None:
         run.check(problem, run.lam, run.iterations)  # the line as returned, at the last iterate
     run.solve_time = time.perf_counter() - began
     return run
+
+
+def _interrupted(stop: _StopFlag) -> StartStop:
+    return StartStop(status=LineStatus.INTERRUPTED, reason=StopReason.INTERRUPTED,
+                     message=f"interrupted ({stop.reason})")
 
 
 class _AllDone:
@@ -221,4 +228,4 @@ def _run_starts(shared: _Shared) -> tuple[list[_Run], bool]:
         if job.exception() is not None:
             raise job.exception()
     runs = [run for run in (job.result() for job in jobs) if run is not None]
-    return runs, interrupted or any(run.status == "interrupted" for run in runs)
+    return runs, interrupted or any(run.stop.status == LineStatus.INTERRUPTED for run in runs)
