@@ -9,4 +9,8 @@ in ``docs/methods/``):
 - ``gates``: lambda per gate as design variables, lap time from the lap simulation, gradient
   descent with an Armijo line search, multi-start;
 - ``mintime``: minimum-lap-time optimal control with CasADi and IPOPT.
+
+Each method's options are a frozen object of :mod:`lapsim.optimize.options`, its figures a
+record of :mod:`lapsim.optimize.diagnostics`, and ``LineResult.status`` a
+:class:`~lapsim.optimize.result.LineStatus`.
 """
