@@ -142,6 +142,8 @@ class LocalMinimum(Diagnostics):
     start: str  # the start line's name
     lap_time: float = field(metadata=SECONDS)  # the lap simulation on the line as returned
     start_lap_time: float = field(metadata=SECONDS)  # the objective on the start line
+    # the lap simulation on the start line as the track's line
+    start_line_lap_time: float = field(metadata=SECONDS)
     iterations: int
     solve_time: float = field(metadata=SECONDS)  # wall clock of that start
     model_lap_time: float = field(metadata=SECONDS)  # the objective on the sampled spline

@@ -121,9 +121,10 @@ def test_diagnostics_summaries_keep_the_summary_json_keys():
     stop = StartStop(status=LineStatus.STALLED, message="stalled: ...", reason=StopReason.SWITCH,
                      promised_gain=2e-3, trial_step=1e-4, actual_change=1e-3, switch_places=1,
                      switch_distance=120.0, switch_change=1e-3)
-    minimum = LocalMinimum(start="centre", lap_time=19.5, start_lap_time=23.6, iterations=40,
-                           solve_time=3.0, model_lap_time=19.4, stop=stop, distinct=True,
-                           same_as=None, max_offset_to_best=0.0, lam_fingerprint="abc")
+    minimum = LocalMinimum(start="centre", lap_time=19.5, start_lap_time=23.6,
+                           start_line_lap_time=23.7, iterations=40, solve_time=3.0,
+                           model_lap_time=19.4, stop=stop, distinct=True, same_as=None,
+                           max_offset_to_best=0.0, lam_fingerprint="abc")
     gates = GatesDiagnostics(local_minima=(minimum,), start="centre", gate_step=2.0,
                              design_gates=154, model_lap_time=19.4, returned_iteration=40,
                              total_iterations=40, lap_evaluations=100,
@@ -133,7 +134,8 @@ def test_diagnostics_summaries_keep_the_summary_json_keys():
                              "model_lap_time_s", "returned_iteration", "total_iterations",
                              "lap_evaluations", "gradient_evaluations", "workers"]
     assert summary["local_minima"] == [{
-        "start": "centre", "lap_time_s": 19.5, "start_lap_time_s": 23.6, "iterations": 40,
+        "start": "centre", "lap_time_s": 19.5, "start_lap_time_s": 23.6,
+        "start_line_lap_time_s": 23.7, "iterations": 40,
         "solve_time_s": 3.0, "model_lap_time_s": 19.4, "status": "stalled",
         "message": "stalled: ...", "distinct": True, "same_as": None,
         "max_offset_to_best_m": 0.0, "lam_fingerprint": "abc"}]

@@ -44,6 +44,7 @@ def _minima(track, runs, full, laps, tol) -> tuple[LocalMinimum, ...]:
             start=run.start,
             lap_time=float(laps[i]),
             start_lap_time=float(run.start_lap_time),
+            start_line_lap_time=float(run.start_line_lap_time),
             iterations=int(run.iterations),
             solve_time=float(run.solve_time),
             model_lap_time=float(run.lap_time),
@@ -101,7 +102,8 @@ def optimize_gates(
         ``history``: lap time per iteration of the returned start [s]. ``diagnostics``
         (:class:`~lapsim.optimize.diagnostics.GatesDiagnostics`): ``local_minima`` (one
         :class:`~lapsim.optimize.diagnostics.LocalMinimum` a start, fastest first: ``start``,
-        ``lap_time``, ``start_lap_time``, ``iterations``, ``solve_time`` (wall clock of that
+        ``lap_time``, ``start_lap_time`` (on the sampled spline), ``start_line_lap_time``
+        (the start on the track's line), ``iterations``, ``solve_time`` (wall clock of that
         start), ``stop`` (status, message, ``reason`` and the figures behind them),
         ``distinct``, ``same_as``, ``max_offset_to_best``, ``lam_fingerprint``), ``start``,
         ``gate_step``, ``design_gates``, ``model_lap_time`` (the objective on the sampled
