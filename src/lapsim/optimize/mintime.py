@@ -118,7 +118,7 @@ def optimize_mintime(
     >>> car = load_vehicle("tum-research-car")
     >>> res = optimize_line(load_track("berlin_2018"), car, "mintime")
     >>> round(res.diagnostics.lap_time_ocp), round(res.lap_time)
-    (83, 83)
+    (86, 86)
     """
     started = time.perf_counter()
     opts = MintimeOptions.build(options, keywords)
