@@ -149,7 +149,7 @@ def optimize_mintime(
     try:
         grid = _grid(track, step)
         n_min, n_max = _grid_limits(track, grid, vehicle, margin)
-        guess = _guess_on_grid(track, grid, start, n_min, n_max)
+        guess = first_guess = _guess_on_grid(track, grid, start, n_min, n_max)
         solve = {"tol": opts.tol, "verbose": opts.verbose, "progress": progress}
         fixed = None if track.closed else {"v": ocp_models.SPEED_MIN}
         if model == "load_transfer":
@@ -164,6 +164,14 @@ def optimize_mintime(
         if not stages or stages[0].status in (LineStatus.CONVERGED, LineStatus.SOLVER_FAILED):
             budget = max_iter - sum(stage.iterations for stage in stages)
             stages.append(Problem(ocp, grid, n_min, n_max, guess, fixed).solve(
+                max_iter=max(budget, 0), **solve))
+        if (len(stages) == 2 and guess is not first_guess
+                and stages[1].status == LineStatus.SOLVER_FAILED and not interrupt.requested()):
+            # the point-mass solution is the better start nearly always, but not always (on
+            # Shanghai IPOPT finds the double track infeasible from it): once more from the
+            # warm start's line, which is a feasible line of the track
+            budget = max_iter - sum(stage.iterations for stage in stages)
+            stages.append(Problem(ocp, grid, n_min, n_max, first_guess, fixed).solve(
                 max_iter=max(budget, 0), **solve))
     except KeyboardInterrupt:  # while building a problem (IPOPT's own stop is handled there)
         if not stages:
@@ -184,7 +192,10 @@ def optimize_mintime(
 
     lam = lam_of(outcome.values)
     status, message = outcome.status, outcome.message
-    if len(stages) == 2:
+    if len(stages) == 3:
+        message = (f"point mass: {stages[0].message}; load transfer from its solution: "
+                   f"{stages[1].message}; from the {warm_start} start: {message}")
+    elif len(stages) == 2:
         message = f"point mass: {stages[0].message}; load transfer: {message}"
     elif model == "load_transfer":
         message = f"point-mass stage: {message}; the load-transfer model was not solved"

@@ -163,13 +163,14 @@ def magic_formula(slip, peak, b, c, e, ops=math):
     return peak * ops.sin(c * ops.atan(x - e * (x - ops.atan(x))))
 
 
-def magic_formula_slip(ratio, b, c, e):
+def magic_formula_slip(ratio, b, c, e, largest=0.95):
     """Slip angle at which the Magic Formula gives ``ratio`` of its peak (rising branch). [rad]
 
-    ``ratio`` (array) is clipped to [0, 1] (1: the slip of the peak); Newton on
+    ``ratio`` (array) is clipped to [0, ``largest``] (1: the slip of the peak, where the force
+    no longer grows with the slip; a start for an optimizer stays below it); Newton on
     ``x - E (x - atan x) = tan(asin(r) / C)``, monotone for E <= 1.
     """
-    ratio = np.clip(np.abs(ratio), 0.0, 1.0)
+    ratio = np.clip(np.abs(ratio), 0.0, largest)
     inner = np.tan(np.arcsin(ratio) / c)
     x = inner.copy()
     for _ in range(30):
@@ -185,4 +186,4 @@ def slip_table(b, c, e, count: int = 65) -> tuple[np.ndarray, np.ndarray]:
     [-], [rad]
     """
     usage = np.linspace(0.0, 1.0, count)
-    return usage, magic_formula_slip(usage, b, c, e)
+    return usage, magic_formula_slip(usage, b, c, e, largest=1.0)

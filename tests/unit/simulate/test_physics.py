@@ -337,7 +337,8 @@ def test_slip_drag_is_the_lateral_force_times_the_slip_angle():
         ay = speed**2 / radius
         margins = limits.axle_lateral_margins(p, speed, 0.0, ay, 1.0)
         needs = lateral_force_split(p, p.mass * ay)
-        slip = [float(magic_formula_slip(np.array([need / (need + margin)]), mf.B, mf.C, mf.E)[0])
+        slip = [float(magic_formula_slip(np.array([need / (need + margin)]), mf.B, mf.C, mf.E,
+                                         largest=1.0)[0])
                 for need, margin in zip(needs, margins, strict=True)]
         expected = resistance(p, speed) + needs[0] * slip[0] + needs[1] * slip[1]
         got = limits.cornering_resistance(p, t, speed, 1.0 / radius, 1.0)
