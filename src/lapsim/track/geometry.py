@@ -5,7 +5,9 @@ first point; the closing segment from the last point back to the first is implie
 
 Splines are parameterised by cumulative chord length ``t`` (so ``t`` is close to, but not
 exactly, arc length). Closed curves use ``bc_type="periodic"``, so position, first and second
-derivative match at the seam; open curves use ``"not-a-knot"``. Resampling then inverts the
+derivative match at the seam; open curves use ``"not-a-knot"``. The splines are
+:class:`lapsim.track.cubic.CubicSpline` (SciPy's ``CubicSpline`` arithmetic in NumPy, so that
+loading a track does not import SciPy). Resampling then inverts the
 spline's own arc length (Gauss-Legendre quadrature plus Newton steps), which makes the
 resampled step uniform to about 1e-9 relative.
 
@@ -22,9 +24,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lapsim.errors import TrackError
+from lapsim.track.cubic import CubicSpline
 
 if TYPE_CHECKING:  # scipy is imported where it is used: a bad file fails before paying for it
-    from scipy.interpolate import CubicSpline
     from scipy.spatial import cKDTree
 
 _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(6)
@@ -100,12 +102,10 @@ def fit_spline(points: np.ndarray, closed: bool) -> CubicSpline:
 
     Returns
     -------
-    scipy.interpolate.CubicSpline
+    CubicSpline
         Vector-valued spline ``t -> (x, y)``; for closed curves its last knot is the first
         point again.
     """
-    from scipy.interpolate import CubicSpline
-
     pts = np.vstack([points, points[:1]]) if closed else np.asarray(points, dtype=float)
     chord = np.hypot(*np.diff(pts, axis=0).T)
     if np.any(chord <= 0.0):
@@ -115,7 +115,7 @@ def fit_spline(points: np.ndarray, closed: bool) -> CubicSpline:
     t = np.concatenate([[0.0], np.cumsum(chord)])
     if not np.all(np.diff(t) > 0):
         raise TrackError("fit_spline: the points are too close together for their coordinates")
-    return CubicSpline(t, pts, axis=0, bc_type="periodic" if closed else "not-a-knot")
+    return CubicSpline(t, pts, bc_type="periodic" if closed else "not-a-knot")
 
 
 def _speed(spline: CubicSpline, t: np.ndarray) -> np.ndarray:
