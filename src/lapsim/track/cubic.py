@@ -43,7 +43,7 @@ class CubicSpline:
     periodic : bool
     """
 
-    __slots__ = ("_pieces", "c", "periodic", "x")
+    __slots__ = ("_columns", "c", "periodic", "x")
 
     def __init__(self, x: np.ndarray, y: np.ndarray, bc_type: str = "not-a-knot") -> None:
         if bc_type not in BOUNDARY_CONDITIONS:
@@ -64,7 +64,7 @@ class CubicSpline:
         t = (s[:-1] + s[1:] - 2 * slope) / dxr
         self.c = np.ascontiguousarray(np.stack((t / dxr, (slope - s[:-1]) / dxr - t, s[:-1],
                                                 y[:-1])))
-        self._pieces = np.ascontiguousarray(self.c.transpose(1, 0, 2))  # (n - 1, 4, k)
+        self._columns = tuple(np.ascontiguousarray(row) for row in self.c)  # each (n - 1, k)
         self.x = x
         self.periodic = periodic
 
@@ -85,21 +85,24 @@ class CubicSpline:
             t = x[0] + (t - x[0]) % (x[-1] - x[0])
         k = np.clip(np.searchsorted(x, t, side="right") - 1, 0, len(x) - 2)
         s = (t - x[k])[:, None]
-        pieces = self._pieces.take(k, axis=0)  # (len(t), 4, dims), c[:, k] with rows gathered
         # the terms in SciPy's order: the sum over powers kp >= nu of
-        # c[3 - kp] * s**(kp - nu) * prefactor, the power built by repeated multiplication
+        # (c[3 - kp] * s**(kp - nu)) * prefactor, the power built by repeated multiplication
         # and the sum started from 0.0
-        res = np.zeros((len(t), pieces.shape[2]))
+        res = np.zeros((len(t), self.c.shape[2]))
         z: np.ndarray | None = None  # s**(kp - nu); None for 1
         for kp in range(nu, 4):
             prefactor = 1.0
             for j in range(kp, kp - nu, -1):
                 prefactor *= j
-            term = pieces[:, 3 - kp] if z is None else pieces[:, 3 - kp] * z
-            res += term * prefactor if prefactor != 1.0 else term
+            term = self._columns[3 - kp].take(k, axis=0)
+            if z is not None:
+                term *= z
+            if prefactor != 1.0:
+                term *= prefactor
+            res += term
             if kp < 3:
                 z = s if z is None else z * s
-        return res.reshape(shape + (pieces.shape[2],))
+        return res.reshape(shape + (self.c.shape[2],))
 
 
 def _knot_derivatives(x: np.ndarray, dx: np.ndarray, y: np.ndarray, slope: np.ndarray,

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lapsim.errors import TrackError
+from lapsim.track.nearby import nearest_point
 
 if TYPE_CHECKING:
     from lapsim.track.track import Track
@@ -65,16 +66,13 @@ class Placement:
 
 def place_points(track: Track, points) -> Placement:
     """Project ``points`` (``(m, 2)``, [m]) onto the track's reference line (see the module)."""
-    from scipy.spatial import cKDTree
-
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     ref = track.centerline.points
     n = len(ref)
     closed = track.closed
     seg_end = np.roll(ref, -1, axis=0)
     n_seg = n if closed else n - 1
-    _, nearest = cKDTree(ref).query(pts)
-    nearest = np.asarray(nearest, dtype=int)
+    nearest = nearest_point(ref, pts)
     best = None
     for j in (nearest - 1, nearest):  # the segments before and after the nearest station
         j = np.mod(j, n) if closed else np.clip(j, 0, n_seg - 1)

@@ -27,6 +27,7 @@ import numpy as np
 
 from lapsim.errors import TrackError
 from lapsim.track import geometry
+from lapsim.track.nearby import pairs_within
 from lapsim.track.path import Path, check_points
 
 _log = logging.getLogger(__name__)
@@ -106,18 +107,15 @@ def _fold_runs(track: Track, width, sign, side, spline_cache) -> list[Fold]:
 
 
 def _crossings(a: np.ndarray, b: np.ndarray, closed: bool) -> tuple[np.ndarray, np.ndarray]:
-    """All pairs ``(i, j)`` of crossing segments of polylines ``a`` and ``b``."""
+    """All pairs ``(i, j)`` of crossing segments of polylines ``a`` and ``b``, ordered by
+    ``i`` then ``j``."""
     a1 = np.roll(a, -1, axis=0) if closed else a[1:]
     b1 = np.roll(b, -1, axis=0) if closed else b[1:]
     a0, b0 = a[: len(a1)], b[: len(b1)]
     la, lb = np.hypot(*(a1 - a0).T), np.hypot(*(b1 - b0).T)
-    from scipy.spatial import cKDTree
-
+    # segments that cross have midpoints closer than half the sum of their lengths
     radius = 0.5 * (la.max() + lb.max()) + 1e-9
-    pairs = cKDTree(0.5 * (a0 + a1)).sparse_distance_matrix(
-        cKDTree(0.5 * (b0 + b1)), radius, output_type="ndarray"
-    )
-    i, j = pairs["i"], pairs["j"]
+    i, j = pairs_within(0.5 * (a0 + a1), 0.5 * (b0 + b1), radius)
 
     def orient(p, q, r):
         return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
