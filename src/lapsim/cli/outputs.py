@@ -128,7 +128,7 @@ def write_line_run(folder: Path, result: LineResult, track: Track,
     import numpy as np
 
     folder.mkdir(parents=True, exist_ok=True)
-    result.line_dataframe(track).to_csv(folder / "line.csv", index=False, float_format="%.10g")
+    result.line_to_csv(folder / "line.csv", track)
     result.lap.to_csv(folder / "lap.csv")
     summary = result.summary()
     summary.update({k: v for k, v in result.lap.summary().items() if k not in summary})

@@ -7,7 +7,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from lapsim.io.atomic import atomic_path
+from lapsim.io.csv_table import write_csv
+
 if TYPE_CHECKING:
+    import os
+
     import pandas as pd
 
     from lapsim.simulate.result import LapResult
@@ -59,16 +64,24 @@ class LineResult:
         """``solve_time`` under the name ``summary()`` and ``summary.json`` give it. [s]"""
         return float(self.solve_time)
 
-    def line_dataframe(self, track) -> pd.DataFrame:
+    def line_columns(self, track) -> dict[str, np.ndarray]:
         """The line at the gates: ``distance_m, x_m, y_m, lambda`` (distance along the line)."""
-        import pandas as pd
-
         pts = track.gate_point(self.lam)
         seg = np.hypot(*np.diff(np.vstack([pts, pts[:1]]) if track.closed else pts, axis=0).T)
         distance = np.concatenate([[0.0], np.cumsum(seg)])[: len(pts)]
-        return pd.DataFrame(
-            {"distance_m": distance, "x_m": pts[:, 0], "y_m": pts[:, 1], "lambda": self.lam}
-        )
+        return {"distance_m": distance, "x_m": pts[:, 0], "y_m": pts[:, 1], "lambda": self.lam}
+
+    def line_dataframe(self, track) -> pd.DataFrame:
+        """:meth:`line_columns` as a DataFrame."""
+        import pandas as pd
+
+        return pd.DataFrame(self.line_columns(track))
+
+    def line_to_csv(self, path: str | os.PathLike[str], track) -> None:
+        """Write :meth:`line_columns` as CSV (10 significant digits), atomically; the bytes of
+        ``line_dataframe(track).to_csv(path, index=False, float_format="%.10g")``."""
+        with atomic_path(path) as tmp:
+            write_csv(tmp, self.line_columns(track))
 
     def summary(self) -> dict[str, Any]:
         """Headline figures, JSON-ready."""

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lapsim.io.atomic import atomic_path
+from lapsim.io.csv_table import write_csv
 
 if TYPE_CHECKING:
     import os
@@ -79,37 +80,42 @@ class LapResult:
         """Engine speed in revolutions per minute (for display). [rpm]"""
         return self.engine_speed * _RAD_S_TO_RPM
 
+    def to_columns(self) -> dict[str, Any]:
+        """Per-point columns with unit-suffixed names (``speed_mps``, ``rpm``, ...), the
+        ``limit`` column as words: the table of :meth:`to_dataframe` and :meth:`to_csv`."""
+        return {
+            "distance_m": self.distance,
+            "time_s": self.time,
+            "x_m": self.x,
+            "y_m": self.y,
+            "curvature_1pm": self.curvature,
+            "speed_mps": self.speed,
+            "speed_bound_mps": self.speed_bound,
+            "accel_long_mps2": self.accel_long,
+            "accel_lat_mps2": self.accel_lat,
+            "gear": self.gear,
+            "rpm": self.rpm,
+            "throttle": self.throttle,
+            "brake": self.brake,
+            "steering_rad": self.steering,
+            "limit": self.limit_names,
+            "shift": self.shift,
+            "shift_elapsed_s": self.shift_elapsed,
+            "engine_torque_Nm": self.engine_torque,
+        }
+
     def to_dataframe(self) -> pd.DataFrame:
         """Per-point table with unit-suffixed columns (``speed_mps``, ``rpm``, ...)."""
         import pandas as pd
 
-        return pd.DataFrame(
-            {
-                "distance_m": self.distance,
-                "time_s": self.time,
-                "x_m": self.x,
-                "y_m": self.y,
-                "curvature_1pm": self.curvature,
-                "speed_mps": self.speed,
-                "speed_bound_mps": self.speed_bound,
-                "accel_long_mps2": self.accel_long,
-                "accel_lat_mps2": self.accel_lat,
-                "gear": self.gear,
-                "rpm": self.rpm,
-                "throttle": self.throttle,
-                "brake": self.brake,
-                "steering_rad": self.steering,
-                "limit": self.limit_names,
-                "shift": self.shift,
-                "shift_elapsed_s": self.shift_elapsed,
-                "engine_torque_Nm": self.engine_torque,
-            }
-        )
+        return pd.DataFrame(self.to_columns())
 
     def to_csv(self, path: str | os.PathLike[str]) -> None:
-        """Write :meth:`to_dataframe` as CSV, atomically (an OSError names ``path``)."""
+        """Write :meth:`to_dataframe` as CSV (10 significant digits), atomically (an OSError
+        names ``path``); the bytes of ``to_dataframe().to_csv(path, index=False,
+        float_format="%.10g")``, written without pandas."""
         with atomic_path(path) as tmp:
-            self.to_dataframe().to_csv(tmp, index=False, float_format="%.10g")
+            write_csv(tmp, self.to_columns())
 
     def summary(self) -> dict[str, Any]:
         """Headline figures, JSON-ready."""
