@@ -60,10 +60,11 @@ bench: install
 	$(BIN)/python benchmarks/bench_simulate.py
 	$(BIN)/python benchmarks/bench_startup.py
 
-# ruff, then mypy even when ruff found something; fails if either did
+# ruff (lint and format check), then mypy even when ruff found something; fails if any did
 lint: dev
 	@status=0; \
 	$(BIN)/ruff check src tests benchmarks || status=1; \
+	$(BIN)/ruff format --check src tests benchmarks || status=1; \
 	$(BIN)/mypy || status=1; \
 	exit $$status
 

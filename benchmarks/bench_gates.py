@@ -45,8 +45,10 @@ def gradient_cost(track_name: str, car_name: str, gate_step: float) -> None:
     reps = 20
     sim = min(timeit.repeat(lambda: lapsim.simulate_lap(path, car), number=reps, repeat=5)) / reps
     obj = min(timeit.repeat(lambda: gg.lap_time(spline, pv, lam), number=reps, repeat=5)) / reps
-    grad_t = min(timeit.repeat(lambda: gg.lap_time_gradient(spline, pv, lam), number=reps,
-                               repeat=5)) / reps
+    grad_t = (
+        min(timeit.repeat(lambda: gg.lap_time_gradient(spline, pv, lam), number=reps, repeat=5))
+        / reps
+    )
     build = min(timeit.repeat(lambda: gg.build_spline(track, gates, lam), number=3, repeat=3)) / 3
     m = spline.size
     started = time.perf_counter()

@@ -37,9 +37,11 @@ def import_cost() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     t_clarabel, t_osqp, t_lapsim = (float(v) for v in out.stdout.split())
-    print(f"imports in a fresh process: clarabel {t_clarabel * 1e3:.0f} ms, osqp "
-          f"{t_osqp * 1e3:.0f} ms; lapsim.optimize.mincurv + shortest + api "
-          f"(numpy, scipy, the track and vehicle modules) {t_lapsim * 1e3:.0f} ms")
+    print(
+        f"imports in a fresh process: clarabel {t_clarabel * 1e3:.0f} ms, osqp "
+        f"{t_osqp * 1e3:.0f} ms; lapsim.optimize.mincurv + shortest + api "
+        f"(numpy, scipy, the track and vehicle modules) {t_lapsim * 1e3:.0f} ms"
+    )
 
 
 def best(fn, repeats: int = REPEATS, number: int = 1) -> float:

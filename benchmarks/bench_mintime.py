@@ -56,18 +56,30 @@ def run(track, car, base, label, **options):
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     e = result.extra
     ocp, sim = e["lap_time_ocp_s"], e["lap_time_sim_s"]
-    parts = ", ".join(f"{key[5:-2]} {e[key]:.2f} s" for key in
-                      ("time_warm_start_s", "time_build_s", "time_ipopt_s") if key in e)
-    stages = (f" ({e['ipopt_iterations_point_mass']} point mass + "
-              f"{e['ipopt_iterations'] - e['ipopt_iterations_point_mass']} load transfer)"
-              if "ipopt_iterations_point_mass" in e else "")
-    print(f"{label:<46} {wall:6.2f} s in all = {wall / base:6.0f} x baseline  (CPU {cpu:.2f} s)  "
-          f"[{parts}]")
-    print(f"{'':<46} {result.status}, {e['ipopt_iterations']} IPOPT iterations{stages}, "
-          f"{e['step_m']:.2f} m grid")
-    print(f"{'':<46} lap time: OCP {ocp:.3f} s, re-simulated {sim:.3f} s "
-          f"({100 * (sim / ocp - 1):+.2f} %), {e['warm_start']} start "
-          f"{e['lap_time_start_s']:.3f} s")
+    parts = ", ".join(
+        f"{key[5:-2]} {e[key]:.2f} s"
+        for key in ("time_warm_start_s", "time_build_s", "time_ipopt_s")
+        if key in e
+    )
+    stages = (
+        f" ({e['ipopt_iterations_point_mass']} point mass + "
+        f"{e['ipopt_iterations'] - e['ipopt_iterations_point_mass']} load transfer)"
+        if "ipopt_iterations_point_mass" in e
+        else ""
+    )
+    print(
+        f"{label:<46} {wall:6.2f} s in all = {wall / base:6.0f} x baseline  (CPU {cpu:.2f} s)  "
+        f"[{parts}]"
+    )
+    print(
+        f"{'':<46} {result.status}, {e['ipopt_iterations']} IPOPT iterations{stages}, "
+        f"{e['step_m']:.2f} m grid"
+    )
+    print(
+        f"{'':<46} lap time: OCP {ocp:.3f} s, re-simulated {sim:.3f} s "
+        f"({100 * (sim / ocp - 1):+.2f} %), {e['warm_start']} start "
+        f"{e['lap_time_start_s']:.3f} s"
+    )
     return result
 
 
@@ -93,8 +105,10 @@ def main() -> None:
     print("\n== point mass, ~5 km circuit at 2 m ==")
     nurburg = load_track("Nuerburgring")
     base = baseline(nurburg, research)
-    print(f"baseline: simulate_lap of the reference line, Nuerburgring ({nurburg.length:.0f} m, "
-          f"{len(nurburg)} stations): {base * 1e3:.2f} ms")
+    print(
+        f"baseline: simulate_lap of the reference line, Nuerburgring ({nurburg.length:.0f} m, "
+        f"{len(nurburg)} stations): {base * 1e3:.2f} ms"
+    )
     result = run(nurburg, research, base, "Nuerburgring, tum-research-car")
     print(f"{'':<46} re-simulated at 0.5 m: {resimulated_fine(nurburg, research, result):.3f} s")
     run(nurburg, formula, base, "Nuerburgring, formula (shifts not in the OCP)")
@@ -107,23 +121,35 @@ def main() -> None:
         for margin, why in ((TUM_MARGIN, "TUM clearance 0.7 m"), (None, "default 0.25 m")):
             pm = run(track, research, base, f"point mass, {why}", margin=margin)
             if margin == TUM_MARGIN:
-                print(f"{'':<46} re-simulated at 0.5 m: "
-                      f"{resimulated_fine(track, research, pm):.3f} s")
-            lt = run(track, research, base, f"load transfer, {why}", margin=margin,
-                     model="load_transfer")
+                print(
+                    f"{'':<46} re-simulated at 0.5 m: {resimulated_fine(track, research, pm):.3f} s"
+                )
+            lt = run(
+                track, research, base, f"load transfer, {why}", margin=margin, model="load_transfer"
+            )
             if name == "berlin_2018" and margin == TUM_MARGIN:
                 ocp = lt.extra["lap_time_ocp_s"]
-                print(f"{'':<46} TUM's double track: {TUM_BERLIN} s; this one "
-                      f"{100 * (ocp / TUM_BERLIN - 1):+.2f} %")
-        cold = run(track, research, base, "load transfer from centerline, TUM clearance",
-                   margin=TUM_MARGIN, model="load_transfer", warm_start="centerline")
+                print(
+                    f"{'':<46} TUM's double track: {TUM_BERLIN} s; this one "
+                    f"{100 * (ocp / TUM_BERLIN - 1):+.2f} %"
+                )
+        cold = run(
+            track,
+            research,
+            base,
+            "load transfer from centerline, TUM clearance",
+            margin=TUM_MARGIN,
+            model="load_transfer",
+            warm_start="centerline",
+        )
         del cold
 
     # an open course that crosses itself, from 1 m/s in the optimal control and from rest in
     # the lap simulation (no shifts or throttle lag, so the two differ by that launch)
     skidpad = load_track("skidpad")
-    fsae = load_vehicle("fsae", ["transmission.shift_time=0 s",
-                                 "engine.throttle_time_constant=0 s"])
+    fsae = load_vehicle(
+        "fsae", ["transmission.shift_time=0 s", "engine.throttle_time_constant=0 s"]
+    )
     base = baseline(skidpad, fsae)
     print(
         f"\n== open course: skidpad ({skidpad.length:.0f} m, figure eight), fsae without shift "

@@ -52,9 +52,7 @@ def first_call_cost() -> None:
         "(numba cache warm; the very first run after install also compiles)"
     )
     t0 = time.perf_counter()
-    subprocess.run(
-        [sys.executable, "-m", "lapsim", "--version"], capture_output=True, check=True
-    )
+    subprocess.run([sys.executable, "-m", "lapsim", "--version"], capture_output=True, check=True)
     print(f"`lapsim --version` process: {(time.perf_counter() - t0) * 1e3:.0f} ms")
 
 

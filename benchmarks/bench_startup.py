@@ -31,8 +31,17 @@ import time
 from pathlib import Path
 
 SIMULATE = ["simulate", "--track", "Monza", "--car", "formula"]
-OPTIMIZE = ["optimize", "--track", "berlin_2018", "--car", "tum-research-car", "--method",
-            "mincurv", "--step-m", "3"]
+OPTIMIZE = [
+    "optimize",
+    "--track",
+    "berlin_2018",
+    "--car",
+    "tum-research-car",
+    "--method",
+    "mincurv",
+    "--step-m",
+    "3",
+]
 FIRST_USE_METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
 
 
@@ -48,13 +57,16 @@ def cases(out: Path) -> list[tuple[str, list[str]]]:
         ("python -c pass", [sys.executable, "-c", "pass"]),
         ("python -c 'import numpy' (baseline)", [sys.executable, "-c", "import numpy"]),
         ("lapsim --version", [*lapsim, "--version"]),
-        ("lapsim simulate Monza formula --no-plots",
-         [*lapsim, *SIMULATE, "--out", str(out / "s1"), "--no-plots"]),
+        (
+            "lapsim simulate Monza formula --no-plots",
+            [*lapsim, *SIMULATE, "--out", str(out / "s1"), "--no-plots"],
+        ),
         ("lapsim simulate Monza formula (plots)", [*lapsim, *SIMULATE, "--out", str(out / "s2")]),
-        ("lapsim optimize berlin mincurv --no-plots",
-         [*lapsim, *OPTIMIZE, "--out", str(out / "o1"), "--no-plots"]),
-        ("lapsim optimize berlin mincurv (plots)",
-         [*lapsim, *OPTIMIZE, "--out", str(out / "o2")]),
+        (
+            "lapsim optimize berlin mincurv --no-plots",
+            [*lapsim, *OPTIMIZE, "--out", str(out / "o1"), "--no-plots"],
+        ),
+        ("lapsim optimize berlin mincurv (plots)", [*lapsim, *OPTIMIZE, "--out", str(out / "o2")]),
     ]
 
 
@@ -87,15 +99,20 @@ def startup(repeat: int, versus: str | None) -> None:
                     times[tag].append(wall(argv, env))
             for tag, t in times.items():
                 rows.append((label + tag, min(t), statistics.median(t), max(t), min(base)))
-    print(f"lapsim start-up: wall time of a whole process, best of {repeat} "
-          f"({os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at the end)")
+    print(
+        f"lapsim start-up: wall time of a whole process, best of {repeat} "
+        f"({os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f} at the end)"
+    )
     if versus:
         print(f"[versus]: with PYTHONPATH={versus}")
-    print(f"{'command':50s} {'best s':>7s} {'median':>7s} {'worst':>7s} {'numpy':>7s} "
-          f"{'x numpy':>7s}")
+    print(
+        f"{'command':50s} {'best s':>7s} {'median':>7s} {'worst':>7s} {'numpy':>7s} {'x numpy':>7s}"
+    )
     for label, best, median, worst, base_best in rows:
-        print(f"{label:50s} {best:7.3f} {median:7.3f} {worst:7.3f} {base_best:7.3f} "
-              f"{best / base_best:7.2f}")
+        print(
+            f"{label:50s} {best:7.3f} {median:7.3f} {worst:7.3f} {base_best:7.3f} "
+            f"{best / base_best:7.2f}"
+        )
 
 
 def first_use() -> None:
@@ -106,8 +123,19 @@ def first_use() -> None:
         print(f"lapsim warmup: {wall([*lapsim, 'warmup'], env):.2f} s")
         print(f"{'fsg / fsae, --no-plots':24s} {'first s':>8s} {'warm s':>8s} {'diff':>8s}")
         for method in FIRST_USE_METHODS:
-            argv = [*lapsim, "optimize", "--track", "fsg", "--car", "fsae", "--method", method,
-                    "--no-plots", "--out", str(Path(tmp) / method)]
+            argv = [
+                *lapsim,
+                "optimize",
+                "--track",
+                "fsg",
+                "--car",
+                "fsae",
+                "--method",
+                method,
+                "--no-plots",
+                "--out",
+                str(Path(tmp) / method),
+            ]
             first, warm = wall(argv, env), wall(argv, env)
             print(f"{method:24s} {first:8.2f} {warm:8.2f} {first - warm:8.2f}")
 
@@ -115,10 +143,14 @@ def first_use() -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=7, help="timed runs per command")
-    parser.add_argument("--versus", metavar="SRC",
-                        help="also run each command with PYTHONPATH=SRC, alternating")
-    parser.add_argument("--first-use", action="store_true",
-                        help="measure the first run of each method after a warm-up instead")
+    parser.add_argument(
+        "--versus", metavar="SRC", help="also run each command with PYTHONPATH=SRC, alternating"
+    )
+    parser.add_argument(
+        "--first-use",
+        action="store_true",
+        help="measure the first run of each method after a warm-up instead",
+    )
     args = parser.parse_args()
     if args.first_use:
         first_use()

@@ -65,8 +65,11 @@ def cache_dir(package: Path = _PACKAGE) -> Path | None:
     home = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     uid = os.getuid() if hasattr(os, "getuid") else 0
     temp = Path(tempfile.gettempdir()) / f"lapsim-numba-{uid}" / install
-    roots = ([Path(user) / "lapsim" / install] if user
-             else [package / "__pycache__", home / "lapsim" / install, temp])
+    roots = (
+        [Path(user) / "lapsim" / install]
+        if user
+        else [package / "__pycache__", home / "lapsim" / install, temp]
+    )
     key = _PREFIX + source_key(package)
     for root in roots:
         if _writable(root):

@@ -31,7 +31,6 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 HARD_STOP_COUNT = 3
 
 
-
 class _State:
     reason = ""  # the first signal's name or request's reason
     count = 0  # signals received since the request was cleared

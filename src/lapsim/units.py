@@ -101,8 +101,15 @@ _EXPECT = {
 _PINT_TARGET = {"m^2": "m**2", "kg/m^3": "kg/m**3", "m/s^2": "m/s**2", "1": "dimensionless"}
 
 _TARGET_ALIASES = {
-    "": "1", "-": "1", "N m": "N*m", "Nm": "N*m", "N.m": "N*m", "m**2": "m^2",
-    "m/s**2": "m/s^2", "kg/m**3": "kg/m^3", "dimensionless": "1",
+    "": "1",
+    "-": "1",
+    "N m": "N*m",
+    "Nm": "N*m",
+    "N.m": "N*m",
+    "m**2": "m^2",
+    "m/s**2": "m/s^2",
+    "kg/m**3": "kg/m^3",
+    "dimensionless": "1",
 }
 
 #: Longest quantity text read (``"7000 rpm"`` has 8 characters). [-]

@@ -110,8 +110,10 @@ def marker_path(package_dir: Path = _PACKAGE_DIR) -> Path | None:
     tag = hashlib.sha1(str(package_dir).encode()).hexdigest()[:12]
     user = os.environ.get("NUMBA_CACHE_DIR")
     candidates = [Path(user) / f"lapsim-warmup-{tag}.json"] if user else []
-    candidates += [package_dir / "__pycache__" / MARKER_NAME,
-                   _user_cache_dir() / "lapsim" / f"warmup-{tag}.json"]
+    candidates += [
+        package_dir / "__pycache__" / MARKER_NAME,
+        _user_cache_dir() / "lapsim" / f"warmup-{tag}.json",
+    ]
     return next((c for c in candidates if _writable(c.parent)), None)
 
 
@@ -132,8 +134,10 @@ def fingerprint(package_dir: Path = _PACKAGE_DIR) -> str:
     code-generation settings and the size and modification time of every module of the
     package."""
     parts = [__version__, sys.version, sys.platform, _numba_stamp()]
-    parts += [f"{k}={os.environ.get(k, '')}" for k in
-              ("NUMBA_CACHE_DIR", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_OPT")]
+    parts += [
+        f"{k}={os.environ.get(k, '')}"
+        for k in ("NUMBA_CACHE_DIR", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_OPT")
+    ]
     for root, dirs, files in os.walk(package_dir):
         dirs[:] = sorted(d for d in dirs if d not in ("__pycache__", "data"))
         for name in sorted(f for f in files if f.endswith(".py")):
@@ -163,14 +167,21 @@ def is_warm(path: Path | None = None, key: str | None = None) -> bool:
     return isinstance(index_files, list) and all(os.path.exists(str(p)) for p in index_files)
 
 
-def write_marker(path: Path, key: str, report: WarmupReport, index_files: list[str],
-                 compile_seconds: float) -> None:
+def write_marker(
+    path: Path, key: str, report: WarmupReport, index_files: list[str], compile_seconds: float
+) -> None:
     """Record a finished warm-up (atomically: a half-written marker never reads as warm).
 
     ``compile_seconds`` is what the next cold warm-up is announced to take. [s]"""
-    data = {"key": key, "lapsim": __version__, "seconds": round(compile_seconds, 1),
-            "last_run_s": round(report.seconds, 1), "failed": [s.name for s in report.failed],
-            "index_files": sorted(index_files), "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    data = {
+        "key": key,
+        "lapsim": __version__,
+        "seconds": round(compile_seconds, 1),
+        "last_run_s": round(report.seconds, 1),
+        "failed": [s.name for s in report.failed],
+        "index_files": sorted(index_files),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".warmup-", suffix=".tmp")
     try:
@@ -210,8 +221,9 @@ def estimate_seconds(path: Path | None) -> float:
 def in_source_checkout(package_dir: Path = _PACKAGE_DIR) -> bool:
     """Whether the package runs from a source tree (an editable install), not an installed
     copy: a ``pyproject.toml`` beside the package or beside its ``src`` folder."""
-    return any((d / "pyproject.toml").is_file() for d in (package_dir.parent,
-                                                          package_dir.parent.parent))
+    return any(
+        (d / "pyproject.toml").is_file() for d in (package_dir.parent, package_dir.parent.parent)
+    )
 
 
 def auto_enabled(package_dir: Path = _PACKAGE_DIR) -> bool:
@@ -230,8 +242,11 @@ def ensure_cache_location() -> None:
         return
     if _writable(_user_cache_dir() / "numba"):
         return
-    fallback = Path(tempfile.gettempdir()) / f"lapsim-numba-cache-{os.getuid()}" \
-        if hasattr(os, "getuid") else Path(tempfile.gettempdir()) / "lapsim-numba-cache"
+    fallback = (
+        Path(tempfile.gettempdir()) / f"lapsim-numba-cache-{os.getuid()}"
+        if hasattr(os, "getuid")
+        else Path(tempfile.gettempdir()) / "lapsim-numba-cache"
+    )
     os.environ["NUMBA_CACHE_DIR"] = str(fallback)
     config = sys.modules.get("numba.core.config")
     if config is not None:
@@ -311,8 +326,9 @@ def _run_and_record(path: Path, key: str) -> WarmupReport:
     return report
 
 
-def run(*, force: bool = False,
-        notify: Callable[[str], None] | None = None) -> tuple[WarmupReport | None, Path | None]:
+def run(
+    *, force: bool = False, notify: Callable[[str], None] | None = None
+) -> tuple[WarmupReport | None, Path | None]:
     """The ``lapsim warmup`` command: warm up unless already warm (or ``force``), record it.
 
     Returns the report (None if it was warm already) and the marker's path."""
@@ -387,8 +403,9 @@ def _calls(lapsim, methods: tuple[str, ...] | None) -> Iterator[tuple[str, Calla
     yield "simulate (open course)", lambda: lapsim.simulate_lap(state["open"], state["car"])
     for method, options in RUNS:
         if methods is None or method in methods:
-            label = f"{method} (gate_step={options['gate_step']})" if "gate_step" in options \
-                else method
+            label = (
+                f"{method} (gate_step={options['gate_step']})" if "gate_step" in options else method
+            )
             yield label, functools.partial(_optimize, lapsim, state, method, options)
 
 

@@ -15,8 +15,20 @@ from lapsim.io.vehicle_files import load_vehicle
 from lapsim.simulate.lap import simulate_lap
 
 COLUMNS = [
-    "distance_m", "time_s", "x_m", "y_m", "curvature_1pm", "speed_mps", "speed_bound_mps",
-    "accel_long_mps2", "accel_lat_mps2", "gear", "rpm", "throttle", "brake", "steering_rad",
+    "distance_m",
+    "time_s",
+    "x_m",
+    "y_m",
+    "curvature_1pm",
+    "speed_mps",
+    "speed_bound_mps",
+    "accel_long_mps2",
+    "accel_lat_mps2",
+    "gear",
+    "rpm",
+    "throttle",
+    "brake",
+    "steering_rad",
     "limit",
 ]
 
@@ -52,8 +64,16 @@ def test_simulate_writes_lap_summary_and_plots(tmp_path):
     df = pd.read_csv(out / "lap.csv")
     assert list(df.columns[: len(COLUMNS)]) == COLUMNS
     summary = json.loads((out / "summary.json").read_text())
-    for key in ("lap_time_s", "track", "car", "length_m", "n_points", "sector_times_s",
-                "speed_max_mps", "speed_min_mps"):
+    for key in (
+        "lap_time_s",
+        "track",
+        "car",
+        "length_m",
+        "n_points",
+        "sector_times_s",
+        "speed_max_mps",
+        "speed_min_mps",
+    ):
         assert key in summary
     assert summary["n_points"] == len(df)
     assert summary["lap_time_s"] == pytest.approx(sum(summary["sector_times_s"]))

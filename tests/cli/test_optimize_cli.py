@@ -13,8 +13,17 @@ from tests.cli.test_cli import run_inprocess
 def test_optimize_writes_line_lap_summary_and_plots(tmp_path, monkeypatch, capsys):
     out = tmp_path / "opt"
     code, _, err = run_inprocess(
-        monkeypatch, capsys, "optimize", "--track", "fsg", "--car", "fsae", "--method",
-        "centerline", "--out", str(out),
+        monkeypatch,
+        capsys,
+        "optimize",
+        "--track",
+        "fsg",
+        "--car",
+        "fsae",
+        "--method",
+        "centerline",
+        "--out",
+        str(out),
     )
     assert code == 0, err
     line = pd.read_csv(out / "line.csv")
@@ -29,8 +38,18 @@ def test_optimize_writes_line_lap_summary_and_plots(tmp_path, monkeypatch, capsy
     # the saved line re-simulates to the same lap
     again = tmp_path / "again"
     code, _, err = run_inprocess(
-        monkeypatch, capsys, "simulate", "--track", "fsg", "--car", "fsae", "--line",
-        str(out / "line.csv"), "--out", str(again), "--no-plots",
+        monkeypatch,
+        capsys,
+        "simulate",
+        "--track",
+        "fsg",
+        "--car",
+        "fsae",
+        "--line",
+        str(out / "line.csv"),
+        "--out",
+        str(again),
+        "--no-plots",
     )
     assert code == 0, err
     t = json.loads((again / "summary.json").read_text())["lap_time_s"]
@@ -49,8 +68,17 @@ def test_optimize_writes_line_lap_summary_and_plots(tmp_path, monkeypatch, capsy
 )
 def test_optimize_bad_input(extra, needle, tmp_path, monkeypatch, capsys):
     code, _, err = run_inprocess(
-        monkeypatch, capsys, "optimize", "--track", "fsg", "--car", "fsae", "--out",
-        str(tmp_path / "o"), "--no-plots", *extra,
+        monkeypatch,
+        capsys,
+        "optimize",
+        "--track",
+        "fsg",
+        "--car",
+        "fsae",
+        "--out",
+        str(tmp_path / "o"),
+        "--no-plots",
+        *extra,
     )
     assert code == 2
     assert needle in err
@@ -60,8 +88,18 @@ def test_optimize_bad_input(extra, needle, tmp_path, monkeypatch, capsys):
 def test_optimize_all_methods_writes_a_comparison(tmp_path, monkeypatch, capsys):
     out = tmp_path / "all"
     code, _, err = run_inprocess(
-        monkeypatch, capsys, "optimize", "--track", "fsg", "--car", "fsae", "--method", "all",
-        "--out", str(out), "--no-plots",
+        monkeypatch,
+        capsys,
+        "optimize",
+        "--track",
+        "fsg",
+        "--car",
+        "fsae",
+        "--method",
+        "all",
+        "--out",
+        str(out),
+        "--no-plots",
     )
     assert code == 0, err
     table = pd.read_csv(out / "comparison.csv")
@@ -83,7 +121,8 @@ def test_optimize_all_methods_writes_a_comparison(tmp_path, monkeypatch, capsys)
 
 
 def test_ctrl_c_saves_the_best_line_stops_the_remaining_methods_and_exits_130(
-        tmp_path, monkeypatch, capsys):
+    tmp_path, monkeypatch, capsys
+):
     from lapsim.optimize import api
 
     real = api.optimize_line
@@ -100,8 +139,18 @@ def test_ctrl_c_saves_the_best_line_stops_the_remaining_methods_and_exits_130(
     monkeypatch.setattr(api, "optimize_line", interrupted_in_mincurv)
     out = tmp_path / "all"
     code, _, err = run_inprocess(
-        monkeypatch, capsys, "optimize", "--track", "fsg", "--car", "fsae", "--method", "all",
-        "--out", str(out), "--no-plots",
+        monkeypatch,
+        capsys,
+        "optimize",
+        "--track",
+        "fsg",
+        "--car",
+        "fsae",
+        "--method",
+        "all",
+        "--out",
+        str(out),
+        "--no-plots",
     )
     assert code == 130
     assert "interrupted" in err and "Traceback" not in err

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def tour_commands() -> list[str]:
     text = (ROOT / "README.md").read_text(encoding="utf-8")
-    tour = text[text.index("## A short tour"):text.index("### Python")]
+    tour = text[text.index("## A short tour") : text.index("### Python")]
     commands = []
     for block in re.findall(r"```bash\n(.*?)```", tour, flags=re.S):
         for line in block.splitlines():

@@ -26,12 +26,18 @@ pytestmark = pytest.mark.filterwarnings("ignore::ResourceWarning")
 
 
 def start(*args: str, cwd: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "lapsim", *args], cwd=cwd,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "lapsim", *args],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
-def wait_for_temp_folder(proc: subprocess.Popen, parent: Path, name: str,
-                         timeout: float = 60.0) -> None:
+def wait_for_temp_folder(
+    proc: subprocess.Popen, parent: Path, name: str, timeout: float = 60.0
+) -> None:
     ends = time.monotonic() + timeout
     while time.monotonic() < ends:
         if list(parent.glob(f".{name}.lapsim-tmp-*")):
@@ -76,33 +82,74 @@ SIGNALS = {
 RUNS = {  # method, its options, track, car, step, seconds from the start of the run to the signal
     # each run takes several times longer than the signal's delay (measured here, uninterrupted:
     # mincurv 9 s, gates over 40 s, mintime 12 s), so that a faster machine is still inside it
-    "mincurv": ("mincurv", ["--option", "iterations=50", "--option", "tol=1e-12"],
-                "Silverstone", "formula", "1", 1.6),
+    "mincurv": (
+        "mincurv",
+        ["--option", "iterations=50", "--option", "tol=1e-12"],
+        "Silverstone",
+        "formula",
+        "1",
+        1.6,
+    ),
     "gates": ("gates", ["--option", "starts=centre"], "Monza", "formula", "2", 3.0),
     # in the mincurv warm start or IPOPT's point-mass stage, and in the double-track stage
-    "mintime-early": ("mintime", ["--option", "model=load_transfer", "--option", "step=2"],
-                      "Nuerburgring", "tum-research-car", "2", 2.5),
-    "mintime-ipopt": ("mintime", ["--option", "model=load_transfer", "--option", "step=2"],
-                      "Nuerburgring", "tum-research-car", "2", 5.0),
+    "mintime-early": (
+        "mintime",
+        ["--option", "model=load_transfer", "--option", "step=2"],
+        "Nuerburgring",
+        "tum-research-car",
+        "2",
+        2.5,
+    ),
+    "mintime-ipopt": (
+        "mintime",
+        ["--option", "model=load_transfer", "--option", "step=2"],
+        "Nuerburgring",
+        "tum-research-car",
+        "2",
+        5.0,
+    ),
 }
 #: Every run with one of the signals in the default tier, the rest of the matrix in the slow one.
-DEFAULT_TIER = {("mincurv", "SIGINT"), ("gates", "SIGINT twice"), ("mintime-early", "SIGTERM"),
-                ("mintime-ipopt", "SIGINT"), ("mintime-ipopt", "SIGINT twice")}
+DEFAULT_TIER = {
+    ("mincurv", "SIGINT"),
+    ("gates", "SIGINT twice"),
+    ("mintime-early", "SIGTERM"),
+    ("mintime-ipopt", "SIGINT"),
+    ("mintime-ipopt", "SIGINT twice"),
+}
 
 
 def tiered(pairs, default):
-    return [pytest.param(*pair, id="-".join(map(str, pair)),
-                         marks=() if pair in default else pytest.mark.slow) for pair in pairs]
+    return [
+        pytest.param(
+            *pair, id="-".join(map(str, pair)), marks=() if pair in default else pytest.mark.slow
+        )
+        for pair in pairs
+    ]
 
 
-@pytest.mark.parametrize(("run", "how"), tiered(
-    [(run, how) for run in RUNS for how in SIGNALS], DEFAULT_TIER))
+@pytest.mark.parametrize(
+    ("run", "how"), tiered([(run, how) for run in RUNS for how in SIGNALS], DEFAULT_TIER)
+)
 def test_an_interrupted_optimization_saves_its_best_line_and_exits_130(tmp_path, run, how):
     method, options, track, car, step, after = RUNS[run]
     out = tmp_path / "run"
-    proc = start("optimize", "--track", track, "--car", car, "--method", method, *options,
-                 "--step-m", step, "--no-plots", "--out", "run",
-                 cwd=tmp_path)
+    proc = start(
+        "optimize",
+        "--track",
+        track,
+        "--car",
+        car,
+        "--method",
+        method,
+        *options,
+        "--step-m",
+        step,
+        "--no-plots",
+        "--out",
+        "run",
+        cwd=tmp_path,
+    )
     wait_for_temp_folder(proc, tmp_path, "run")
     code, _, err = interrupt(proc, SIGNALS[how], after)
     assert code == 130, err
@@ -124,16 +171,35 @@ def test_an_interrupted_optimization_saves_its_best_line_and_exits_130(tmp_path,
     assert_no_strays(tmp_path, {"run"} if out.exists() else set())
 
 
-@pytest.mark.parametrize(("after", "how"), tiered(
-    [(after, how) for after in (0.0, 0.6, 1.2) for how in SIGNALS],
-    {(0.0, "SIGINT twice"), (0.6, "SIGTERM"), (1.2, "SIGINT")}))
+@pytest.mark.parametrize(
+    ("after", "how"),
+    tiered(
+        [(after, how) for after in (0.0, 0.6, 1.2) for how in SIGNALS],
+        {(0.0, "SIGINT twice"), (0.6, "SIGTERM"), (1.2, "SIGINT")},
+    ),
+)
 def test_an_interrupted_simulation_keeps_the_previous_run_or_writes_a_whole_one(
-        tmp_path, after, how):
+    tmp_path, after, how
+):
     out = tmp_path / "run"
-    args = ("simulate", "--track", "Monza", "--car", "subaru-wrx-sti-2010", "--step-m", "1",
-            "--out", "run")
-    first = subprocess.run([sys.executable, "-m", "lapsim", *args, "--no-plots"], cwd=tmp_path,
-                           capture_output=True, text=True, timeout=120)
+    args = (
+        "simulate",
+        "--track",
+        "Monza",
+        "--car",
+        "subaru-wrx-sti-2010",
+        "--step-m",
+        "1",
+        "--out",
+        "run",
+    )
+    first = subprocess.run(
+        [sys.executable, "-m", "lapsim", *args, "--no-plots"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert first.returncode == 0, first.stderr
     before = (out / "lap.csv").read_bytes()
     proc = start(*args, cwd=tmp_path)
@@ -161,9 +227,16 @@ def test_two_runs_on_one_folder_never_mix(tmp_path):
     args = ["-m", "lapsim", "simulate", "--track", "fsg", "--car", "fsae", "--out", "run"]
     for trial in range(4):
         mass = ["--set", f"mass={200 + 15 * trial}kg"]  # 0.3 s or more faster
-        procs = [subprocess.Popen([sys.executable, *args, *extra], cwd=tmp_path,
-                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-                 for extra in (mass, [])]
+        procs = [
+            subprocess.Popen(
+                [sys.executable, *args, *extra],
+                cwd=tmp_path,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            for extra in (mass, [])
+        ]
         results = [(p.wait(timeout=120), p.communicate()) for p in procs]
         codes = sorted(code for code, _ in results)
         assert codes in ([0, 0], [0, 2]), results
@@ -182,8 +255,13 @@ def test_two_runs_on_one_folder_never_mix(tmp_path):
 
 def test_a_killed_run_leaves_the_previous_one_and_the_next_run_cleans_up(tmp_path):
     args = ["-m", "lapsim", "simulate", "--track", "Monza", "--car", "formula", "--out", "run"]
-    first = subprocess.run([sys.executable, *args, "--no-plots"], cwd=tmp_path,
-                           capture_output=True, text=True, timeout=120)
+    first = subprocess.run(
+        [sys.executable, *args, "--no-plots"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert first.returncode == 0, first.stderr
     before = (tmp_path / "run" / "lap.csv").read_bytes()
     proc = start(*args[2:], cwd=tmp_path)
@@ -192,8 +270,13 @@ def test_a_killed_run_leaves_the_previous_one_and_the_next_run_cleans_up(tmp_pat
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate()
     assert (tmp_path / "run" / "lap.csv").read_bytes() == before
-    again = subprocess.run([sys.executable, *args, "--no-plots"], cwd=tmp_path,
-                           capture_output=True, text=True, timeout=120)
+    again = subprocess.run(
+        [sys.executable, *args, "--no-plots"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert again.returncode == 0, again.stderr
     assert_whole_run(tmp_path / "run")
     assert_no_strays(tmp_path, {"run"})

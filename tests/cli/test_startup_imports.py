@@ -26,8 +26,12 @@ sys.exit(code)
 
 
 def imported(*args: str) -> set[str]:
-    res = subprocess.run([sys.executable, "-c", PROBE, json.dumps(list(args))],
-                         capture_output=True, text=True, timeout=600)
+    res = subprocess.run(
+        [sys.executable, "-c", PROBE, json.dumps(list(args))],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert res.returncode == 0, res.stderr
     return set(json.loads(res.stdout.rsplit("MODULES ", 1)[1]))
 
@@ -39,21 +43,35 @@ def test_version_imports_no_numerical_package():
 
 
 def test_simulate_without_plots_imports_no_plotting_and_no_casadi(tmp_path):
-    modules = imported("simulate", "--track", "oval", "--car", "fsae", "--out",
-                       str(tmp_path / "run"), "--no-plots")
+    modules = imported(
+        "simulate", "--track", "oval", "--car", "fsae", "--out", str(tmp_path / "run"), "--no-plots"
+    )
     assert (tmp_path / "run" / "lap.csv").is_file()
     assert modules & {"casadi", "matplotlib", "plotly"} == set()
 
 
 def test_mincurv_without_plots_imports_no_plotting_and_no_casadi(tmp_path):
-    modules = imported("optimize", "--track", "oval", "--car", "fsae", "--method", "mincurv",
-                       "--option", "iterations=1", "--out", str(tmp_path / "run"), "--no-plots")
+    modules = imported(
+        "optimize",
+        "--track",
+        "oval",
+        "--car",
+        "fsae",
+        "--method",
+        "mincurv",
+        "--option",
+        "iterations=1",
+        "--out",
+        str(tmp_path / "run"),
+        "--no-plots",
+    )
     assert (tmp_path / "run" / "line.csv").is_file()
     assert modules & {"casadi", "matplotlib", "plotly"} == set()
 
 
 def test_simulate_with_plots_imports_no_casadi(tmp_path):
-    modules = imported("simulate", "--track", "oval", "--car", "fsae", "--out",
-                       str(tmp_path / "run"))
+    modules = imported(
+        "simulate", "--track", "oval", "--car", "fsae", "--out", str(tmp_path / "run")
+    )
     assert (tmp_path / "run" / "track_speed.png").is_file()
     assert "matplotlib" in modules and "casadi" not in modules

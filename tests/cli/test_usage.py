@@ -16,8 +16,13 @@ from tests.cli.test_cli import run_inprocess
 
 
 def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "lapsim", *args], capture_output=True,
-                          text=True, timeout=120, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "lapsim", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=cwd,
+    )
 
 
 @pytest.mark.parametrize(
@@ -28,22 +33,70 @@ def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
         (("simulate", "--track", "fsg", "--car", "fsae"), "Missing option '--out'"),
         (("bogus",), "No such command 'bogus'"),
         (("simulate", "--trak", "fsg"), "No such option: --trak"),
-        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--step-m", "abc"),
-         "--step-m must be a number > 0 in m, got 'abc'"),
-        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--step-m", "1_000"),
-         "got '1_000'"),
-        (("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--sectors", "100000"),
-         "--sectors must be a whole number from 1 to 100"),
-        (("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--margin-m", "nan"),
-         "--margin-m must be a number >= 0 in m, got 'nan'"),
-        (("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--method", "gates",
-          "--option", "bogus=1"),
-         "'bogus' is not an option of method 'gates'; it takes gate_step, starts, max_iter"),
-        (("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--method", "shortest",
-          "--option", "tol=1"), "it takes no options"),
-        (("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--method", "mincurv",
-          "--option", "solver=x"),  # a Python-only keyword (API_KEYWORDS) is no --option
-         "'solver' is not an option of method 'mincurv'; it takes iterations, tol, step"),
+        (
+            ("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--step-m", "abc"),
+            "--step-m must be a number > 0 in m, got 'abc'",
+        ),
+        (
+            ("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--step-m", "1_000"),
+            "got '1_000'",
+        ),
+        (
+            ("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--sectors", "100000"),
+            "--sectors must be a whole number from 1 to 100",
+        ),
+        (
+            ("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--margin-m", "nan"),
+            "--margin-m must be a number >= 0 in m, got 'nan'",
+        ),
+        (
+            (
+                "optimize",
+                "--track",
+                "fsg",
+                "--car",
+                "fsae",
+                "--out",
+                "o",
+                "--method",
+                "gates",
+                "--option",
+                "bogus=1",
+            ),
+            "'bogus' is not an option of method 'gates'; it takes gate_step, starts, max_iter",
+        ),
+        (
+            (
+                "optimize",
+                "--track",
+                "fsg",
+                "--car",
+                "fsae",
+                "--out",
+                "o",
+                "--method",
+                "shortest",
+                "--option",
+                "tol=1",
+            ),
+            "it takes no options",
+        ),
+        (
+            (
+                "optimize",
+                "--track",
+                "fsg",
+                "--car",
+                "fsae",
+                "--out",
+                "o",
+                "--method",
+                "mincurv",
+                "--option",
+                "solver=x",
+            ),  # a Python-only keyword (API_KEYWORDS) is no --option
+            "'solver' is not an option of method 'mincurv'; it takes iterations, tol, step",
+        ),
         (("optimize", "--track", "fsg", "--car", "fsae", "--out", ""), "--out is empty"),
         (("cars", "--set", "mass=3kg"), "--set applies to the car given with --show"),
     ],
@@ -75,15 +128,17 @@ def test_the_option_table_matches_every_methods_signature():
         cls = OPTION_CLASSES[method]
         assert OPTIONS[method] == tuple(f.name for f in dataclasses.fields(cls)), method
         params = inspect.signature(getattr(import_module(module), name)).parameters
-        keys = [p for p, v in params.items() if v.kind is inspect.Parameter.KEYWORD_ONLY
-                and p not in ("margin", "progress")]
+        keys = [
+            p
+            for p, v in params.items()
+            if v.kind is inspect.Parameter.KEYWORD_ONLY and p not in ("margin", "progress")
+        ]
         assert tuple(keys) == ("options", *API_KEYWORDS[method]), method
         assert params["options"].annotation == f"{cls.__name__} | None", method
         assert list(params.values())[-1].kind is inspect.Parameter.VAR_KEYWORD, method
 
 
-def test_an_unexpected_error_is_one_line_exit_1_with_a_debug_hint(tmp_path, monkeypatch,
-                                                                 capsys):
+def test_an_unexpected_error_is_one_line_exit_1_with_a_debug_hint(tmp_path, monkeypatch, capsys):
     from lapsim.simulate import lap
 
     def broken(*args, **kwargs):
@@ -93,15 +148,24 @@ def test_an_unexpected_error_is_one_line_exit_1_with_a_debug_hint(tmp_path, monk
     args = ("simulate", "--track", "fsg", "--car", "fsae", "--out", str(tmp_path / "o"))
     code, _, err = run_inprocess(monkeypatch, capsys, *args)
     assert code == 1
-    assert err.strip() == ("error: internal error (ZeroDivisionError: deep inside); rerun with "
-                           "--debug to see the traceback, and please report it")
+    assert err.strip() == (
+        "error: internal error (ZeroDivisionError: deep inside); rerun with "
+        "--debug to see the traceback, and please report it"
+    )
     assert not (tmp_path / "o").exists()
     with pytest.raises(ZeroDivisionError):
         run_inprocess(monkeypatch, capsys, "--debug", *args)
 
 
 def test_control_characters_never_reach_the_terminal(tmp_path):
-    res = run("simulate", "--track", "no\x1b[31mtrack\nsecond line", "--car", "fsae", "--out",
-              str(tmp_path / "o"))
+    res = run(
+        "simulate",
+        "--track",
+        "no\x1b[31mtrack\nsecond line",
+        "--car",
+        "fsae",
+        "--out",
+        str(tmp_path / "o"),
+    )
     assert res.returncode == 2
     assert "\x1b" not in res.stderr and len(res.stderr.splitlines()) == 1

@@ -56,8 +56,10 @@ def all_tracks_key(track: str, car: str) -> str:
 
 def lap_times(lap) -> dict:
     """What ``all_tracks.json`` keeps of a lap: its lap and sector times. [s]"""
-    return {"lap_time_s": float(lap.lap_time),
-            "sector_times_s": [float(t) for t in lap.sector_times]}
+    return {
+        "lap_time_s": float(lap.lap_time),
+        "sector_times_s": [float(t) for t in lap.sector_times],
+    }
 
 
 def compute_all_tracks() -> dict[str, dict]:
@@ -67,8 +69,10 @@ def compute_all_tracks() -> dict[str, dict]:
 
     cases = all_tracks_cases()
     cars = {car: load_vehicle(car) for _, car in cases}
-    return {all_tracks_key(track, car): lap_times(simulate_lap(load_track(track), cars[car]))
-            for track, car in cases}
+    return {
+        all_tracks_key(track, car): lap_times(simulate_lap(load_track(track), cars[car]))
+        for track, car in cases
+    }
 
 
 def compute(track: str, car: str, step: float) -> dict:
@@ -98,10 +102,15 @@ def main(argv: list[str] | None = None) -> None:
 
     from tests.regression.provenance import provenance
 
-    parser = argparse.ArgumentParser(prog="python -m tests.regression.golden_runs",
-                                     description="Regenerate the lap simulation's goldens.")
-    parser.add_argument("--only", choices=("runs", "all_tracks"),
-                        help="only the runs of RUNS, or only all_tracks.json (default: both)")
+    parser = argparse.ArgumentParser(
+        prog="python -m tests.regression.golden_runs",
+        description="Regenerate the lap simulation's goldens.",
+    )
+    parser.add_argument(
+        "--only",
+        choices=("runs", "all_tracks"),
+        help="only the runs of RUNS, or only all_tracks.json (default: both)",
+    )
     only = parser.parse_args(argv).only
     GOLDEN.mkdir(exist_ok=True)
     command = "python -m tests.regression.golden_runs" + (f" --only {only}" if only else "")

@@ -49,7 +49,9 @@ def provenance(command: str) -> dict[str, str]:
         "command": command,
         "commit": commit,
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "machine": (f"{cpu_name()}, {platform.system()} {platform.machine()}, Python "
-                    f"{platform.python_version()}, numpy {np.__version__}, scipy "
-                    f"{scipy.__version__}, numba {numba.__version__}"),
+        "machine": (
+            f"{cpu_name()}, {platform.system()} {platform.machine()}, Python "
+            f"{platform.python_version()}, numpy {np.__version__}, scipy "
+            f"{scipy.__version__}, numba {numba.__version__}"
+        ),
     }

@@ -24,14 +24,38 @@ from lapsim.optimize.common import lambda_limits
 pytestmark = pytest.mark.slow
 
 RACETRACK_DATABASE = (
-    "Austin", "Budapest", "Catalunya", "Hockenheim", "IMS", "Melbourne", "MexicoCity", "Montreal",
-    "Monza", "MoscowRaceway", "Norisring", "Nuerburgring", "Oschersleben", "Sakhir", "SaoPaulo",
-    "Sepang", "Shanghai", "Silverstone", "Sochi", "Spielberg",
+    "Austin",
+    "Budapest",
+    "Catalunya",
+    "Hockenheim",
+    "IMS",
+    "Melbourne",
+    "MexicoCity",
+    "Montreal",
+    "Monza",
+    "MoscowRaceway",
+    "Norisring",
+    "Nuerburgring",
+    "Oschersleben",
+    "Sakhir",
+    "SaoPaulo",
+    "Sepang",
+    "Shanghai",
+    "Silverstone",
+    "Sochi",
+    "Spielberg",
 )
 TUM = ("berlin_2018", "modena_2019", "handling_track", "rounded_rectangle")
 CARS = ("subaru-wrx-sti-2010", "formula", "tum-research-car")
-FS_CLOSED = ("fsg", "fsi", "small_track", "fsds_default", "fsds_default_centerline",
-             "fsds_competition_1", "fsds_competition_1_centerline")
+FS_CLOSED = (
+    "fsg",
+    "fsi",
+    "small_track",
+    "fsds_default",
+    "fsds_default_centerline",
+    "fsds_competition_1",
+    "fsds_competition_1_centerline",
+)
 CASES = [(track, car) for track in RACETRACK_DATABASE + TUM for car in CARS]
 CASES += [(track, "fsae") for track in FS_CLOSED]
 

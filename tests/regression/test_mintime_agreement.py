@@ -34,8 +34,10 @@ def research_car():
 def _run(track, car, model):
     result = optimize_line(load_track(track), car, "mintime", margin=MARGIN, model=model)
     ocp, sim = result.diagnostics.lap_time_ocp, result.lap_time
-    print(f"{track} {model}: optimal control {ocp:.3f} s, lap simulation {sim:.3f} s, "
-          f"{100 * (ocp - sim) / sim:+.2f} %, {result.status}")
+    print(
+        f"{track} {model}: optimal control {ocp:.3f} s, lap simulation {sim:.3f} s, "
+        f"{100 * (ocp - sim) / sim:+.2f} %, {result.status}"
+    )
     return result, ocp, sim
 
 

@@ -52,14 +52,34 @@ METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
 #: (track, car): golden lap time per method [s], from the lap simulation on the line (see the
 #: module docstring for how and where they were measured).
 GOLDEN = {
-    ("fsg", "fsae"): {"centerline": 23.542, "shortest": 23.449, "mincurv": 18.657,
-                      "gates": 18.601, "mintime": 18.572},
-    ("berlin_2018", "tum-research-car"): {"centerline": 93.085, "shortest": 95.219,
-                                          "mincurv": 84.903, "gates": 83.85, "mintime": 82.523},
-    ("modena_2019", "tum-research-car"): {"centerline": 85.480, "shortest": 91.622,
-                                          "mincurv": 84.292, "gates": 83.54, "mintime": 82.573},
-    ("Monza", "formula"): {"centerline": 93.116, "shortest": 105.971, "mincurv": 84.003,
-                           "gates": 83.37, "mintime": 82.007},
+    ("fsg", "fsae"): {
+        "centerline": 23.542,
+        "shortest": 23.449,
+        "mincurv": 18.657,
+        "gates": 18.601,
+        "mintime": 18.572,
+    },
+    ("berlin_2018", "tum-research-car"): {
+        "centerline": 93.085,
+        "shortest": 95.219,
+        "mincurv": 84.903,
+        "gates": 83.85,
+        "mintime": 82.523,
+    },
+    ("modena_2019", "tum-research-car"): {
+        "centerline": 85.480,
+        "shortest": 91.622,
+        "mincurv": 84.292,
+        "gates": 83.54,
+        "mintime": 82.573,
+    },
+    ("Monza", "formula"): {
+        "centerline": 93.116,
+        "shortest": 105.971,
+        "mincurv": 84.003,
+        "gates": 83.37,
+        "mintime": 82.007,
+    },
 }
 #: Tolerance of the golden times, relative to the lap time. The simulation's own steps are exact
 #: to 1e-9 and the QP and NLP solvers stop at their tolerances (the same times to 1e-4 s on every
@@ -67,8 +87,7 @@ GOLDEN = {
 #: circuits), about 2.5 times the largest half-spread seen across machines (0.17 s on
 #: berlin_2018), and less than half of what a start that stopped at its mincurv start line would
 #: be off by (1.05 s on berlin_2018). [-]
-TOLERANCE = {"centerline": 1e-4, "shortest": 5e-4, "mincurv": 5e-4, "gates": 5e-3,
-             "mintime": 1e-3}
+TOLERANCE = {"centerline": 1e-4, "shortest": 5e-4, "mincurv": 5e-4, "gates": 5e-3, "mintime": 1e-3}
 #: The optimized lines beat the centerline by at least this share of its lap time (measured:
 #: 1.4 % for mincurv on modena_2019, the least; 10 % to 21 % elsewhere). [-]
 GAIN_OVER_CENTERLINE = 0.01
@@ -81,8 +100,11 @@ MINTIME_SLACK = 1e-3
 @functools.cache
 def _solved(track_name: str, car_name: str) -> dict:
     track, car = load_track(track_name), load_vehicle(car_name)
-    return {"track": track, "car": car,
-            **{method: optimize_line(track, car, method) for method in METHODS}}
+    return {
+        "track": track,
+        "car": car,
+        **{method: optimize_line(track, car, method) for method in METHODS},
+    }
 
 
 @pytest.fixture(scope="module", params=list(GOLDEN), ids=lambda key: f"{key[0]}-{key[1]}")
@@ -122,8 +144,10 @@ def main() -> None:
     print(provenance("python -m tests.regression.test_racing_lines"))
     for key in GOLDEN:
         res = _solved(*key)
-        print(f"{key[0]} / {key[1]}: " + ", ".join(
-            f"{m} {res[m].lap_time:.4f} s ({res[m].status})" for m in METHODS))
+        print(
+            f"{key[0]} / {key[1]}: "
+            + ", ".join(f"{m} {res[m].lap_time:.4f} s ({res[m].status})" for m in METHODS)
+        )
 
 
 if __name__ == "__main__":

@@ -44,47 +44,89 @@ def _moved(points, normal, i=100, by=5.0):
 
 def _line(id: str, name: str, content, expect=(), track: str = "fsg", **kw):
     writer = content if callable(content) else text(content)
-    args = ["simulate", "--track", track, "--car", "fsae", "--no-plots", "--line",
-            f"{{dir}}/lines/{name}"]
+    args = [
+        "simulate",
+        "--track",
+        track,
+        "--car",
+        "fsae",
+        "--no-plots",
+        "--line",
+        f"{{dir}}/lines/{name}",
+    ]
     return case(id, args, (name, *expect), [(f"lines/{name}", writer)], **kw)
 
 
 def line_cases() -> list:
-    monza_raceline = resources.files("lapsim").joinpath(
-        "data", "tracks", "racetrack-database", "racelines", "Monza.csv").read_text("utf-8")
+    monza_raceline = (
+        resources.files("lapsim")
+        .joinpath("data", "tracks", "racetrack-database", "racelines", "Monza.csv")
+        .read_text("utf-8")
+    )
     good = "\n".join(["x_m,y_m", "0,0", "1,0", "2,0", "3,0"])
     return [
-        _line("line-three-points", "three.csv", "x_m,y_m\n6,0\n10,0\n14,0\n",
-              ["at least 4 points", "got 3"]),
+        _line(
+            "line-three-points",
+            "three.csv",
+            "x_m,y_m\n6,0\n10,0\n14,0\n",
+            ["at least 4 points", "got 3"],
+        ),
         _line("line-empty", "empty.csv", "", ["empty"]),
         _line("line-no-known-columns", "cols.csv", "a,b\n1,2\n", ["'lambda'", "'x_m'"]),
-        _line("line-lambda-out-of-range", "lam.csv", "lambda\n0.5\n1.5\n0.5\n0.5\n",
-              ["line 3", "lambda", "[0, 1]"]),
-        _line("line-lambda-count-mismatch", "lam10.csv", "lambda\n" + "0.5\n" * 10,
-              ["10 lambda values"]),
+        _line(
+            "line-lambda-out-of-range",
+            "lam.csv",
+            "lambda\n0.5\n1.5\n0.5\n0.5\n",
+            ["line 3", "lambda", "[0, 1]"],
+        ),
+        _line(
+            "line-lambda-count-mismatch",
+            "lam10.csv",
+            "lambda\n" + "0.5\n" * 10,
+            ["10 lambda values"],
+        ),
         _line("line-nan", "nan.csv", good.replace("2,0", "nan,0"), ["line 4", "x_m"]),
-        _line("line-repeated-point", "repeat.csv", good.replace("2,0", "1,0"),
-              ["lines 3 and 4", "twice in a row"]),
+        _line(
+            "line-repeated-point",
+            "repeat.csv",
+            good.replace("2,0", "1,0"),
+            ["lines 3 and 4", "twice in a row"],
+        ),
         _line("line-binary", "binary.csv", raw(garbage(300, 31) + b"\0"), ["binary"]),
         _line("line-oversized", "huge.csv", sparse(17 * 2**20), ["larger than"]),
         _line("line-folder", "folder.csv", folder("a.txt"), ["is a folder"]),
-        _line("line-far-from-track", "far.csv", xy_file(lambda p, n: p + 1000.0),
-              ["point 1", "outside the track"]),
-        _line("line-of-another-track", "monza.csv", monza_raceline,
-              ["outside the track"]),
-        _line("line-one-point-off", "offpoint.csv", xy_file(_moved),
-              ["point 101", "outside the track"]),
-        _line("line-start-only", "start.csv", xy_file(lambda p, n: p[:30]),
-              ["does not run the whole course"]),
-        _line("line-backwards", "backwards.csv", xy_file(lambda p, n: p[::-1]),
-              ["backwards"]),
-        _line("line-twice-round", "twice.csv", xy_file(lambda p, n: np.vstack([p, p + 1e-3])),
-              ["2 times"]),
+        _line(
+            "line-far-from-track",
+            "far.csv",
+            xy_file(lambda p, n: p + 1000.0),
+            ["point 1", "outside the track"],
+        ),
+        _line("line-of-another-track", "monza.csv", monza_raceline, ["outside the track"]),
+        _line(
+            "line-one-point-off",
+            "offpoint.csv",
+            xy_file(_moved),
+            ["point 101", "outside the track"],
+        ),
+        _line(
+            "line-start-only",
+            "start.csv",
+            xy_file(lambda p, n: p[:30]),
+            ["does not run the whole course"],
+        ),
+        _line("line-backwards", "backwards.csv", xy_file(lambda p, n: p[::-1]), ["backwards"]),
+        _line(
+            "line-twice-round",
+            "twice.csv",
+            xy_file(lambda p, n: np.vstack([p, p + 1e-3])),
+            ["2 times"],
+        ),
     ]
 
 
-def _opt(id: str, options: list[str], expect=(), track: str = "fsg", command: str = "simulate",
-         **kw):
+def _opt(
+    id: str, options: list[str], expect=(), track: str = "fsg", command: str = "simulate", **kw
+):
     args = [command, "--track", track, "--car", "fsae", "--no-plots", *options]
     if command == "optimize":
         args[1:1] = ["--method", "centerline"]
@@ -97,12 +139,23 @@ def option_cases() -> list:
         _opt("option-step-nan", ["--step-m", "nan"], ["--step-m", "nan"]),
         _opt("option-step-negative", ["--step-m", "-1"], ["--step-m"]),
         _opt("option-step-inf", ["--step-m", "inf"], ["step", "inf"]),
-        _opt("option-step-3000-fsg", ["--step-m", "3000"], ["FSG.yaml", "step of 3000 m",
-                                                              "too large for this track"]),
-        _opt("option-step-3000-monza", ["--step-m", "3000"], ["Monza.csv", "too large"],
-             track="Monza"),
-        _opt("option-step-50-monza", ["--step-m", "50"], ["Monza.csv", "too large",
-                                                           "corners"], track="Monza"),
+        _opt(
+            "option-step-3000-fsg",
+            ["--step-m", "3000"],
+            ["FSG.yaml", "step of 3000 m", "too large for this track"],
+        ),
+        _opt(
+            "option-step-3000-monza",
+            ["--step-m", "3000"],
+            ["Monza.csv", "too large"],
+            track="Monza",
+        ),
+        _opt(
+            "option-step-50-monza",
+            ["--step-m", "50"],
+            ["Monza.csv", "too large", "corners"],
+            track="Monza",
+        ),
         _opt("option-step-1e308", ["--step-m", "1e308"], ["too large"]),
         _opt("option-step-tiny", ["--step-m", "1e-9"], ["stations", "at least"]),
         _opt("option-sectors-zero", ["--sectors", "0"], ["sectors", "got '0'"]),
@@ -114,26 +167,76 @@ def option_cases() -> list:
         _opt("option-margin-nan", ["--margin-m", "nan"], ["margin", "nan"], command="optimize"),
         _opt("option-margin-inf", ["--margin-m", "inf"], ["margin", "inf"], command="optimize"),
         _opt("option-margin-negative", ["--margin-m", "-1"], ["--margin-m"], command="optimize"),
-        _opt("option-margin-not-a-number", ["--margin-m", "abc"], ["--margin-m"],
-             command="optimize"),
-        _opt("option-margin-wider-than-track", ["--margin-m", "5"], ["fsg", "does not fit",
-                                                                     "margin"],
-             command="optimize"),
-        _opt("option-method-unknown", ["--method", "fastest"], ["--method", "'fastest'"],
-             command="optimize"),
-        _opt("optimize-step-3000", ["--step-m", "3000"], ["FSG.yaml", "too large"],
-             command="optimize"),
-        case("optimize-bad-track-file", ["optimize", "--method", "centerline", "--track",
-                                         "{dir}/tracks/nan.csv", "--car", "fsae", "--no-plots"],
-             ["nan.csv", "row 6"]),
-        case("optimize-bad-car-file", ["optimize", "--method", "centerline", "--track", "fsg",
-                                       "--car", "{dir}/cars/mass-nan.toml", "--no-plots"],
-             ["mass-nan.toml", "mass"]),
-        case("optimize-car-too-wide", ["optimize", "--method", "centerline", "--track", "fsg",
-                                       "--car", "fsae", "--set", "chassis.width=3.4",
-                                       "--no-plots"], ["fsg", "does not fit"]),
-        case("cars-show-bad-set", ["cars", "--show", "fsae", "--set", "mass=1_000"],
-             ["mass=1_000", "'_'"]),
+        _opt(
+            "option-margin-not-a-number", ["--margin-m", "abc"], ["--margin-m"], command="optimize"
+        ),
+        _opt(
+            "option-margin-wider-than-track",
+            ["--margin-m", "5"],
+            ["fsg", "does not fit", "margin"],
+            command="optimize",
+        ),
+        _opt(
+            "option-method-unknown",
+            ["--method", "fastest"],
+            ["--method", "'fastest'"],
+            command="optimize",
+        ),
+        _opt(
+            "optimize-step-3000",
+            ["--step-m", "3000"],
+            ["FSG.yaml", "too large"],
+            command="optimize",
+        ),
+        case(
+            "optimize-bad-track-file",
+            [
+                "optimize",
+                "--method",
+                "centerline",
+                "--track",
+                "{dir}/tracks/nan.csv",
+                "--car",
+                "fsae",
+                "--no-plots",
+            ],
+            ["nan.csv", "row 6"],
+        ),
+        case(
+            "optimize-bad-car-file",
+            [
+                "optimize",
+                "--method",
+                "centerline",
+                "--track",
+                "fsg",
+                "--car",
+                "{dir}/cars/mass-nan.toml",
+                "--no-plots",
+            ],
+            ["mass-nan.toml", "mass"],
+        ),
+        case(
+            "optimize-car-too-wide",
+            [
+                "optimize",
+                "--method",
+                "centerline",
+                "--track",
+                "fsg",
+                "--car",
+                "fsae",
+                "--set",
+                "chassis.width=3.4",
+                "--no-plots",
+            ],
+            ["fsg", "does not fit"],
+        ),
+        case(
+            "cars-show-bad-set",
+            ["cars", "--show", "fsae", "--set", "mass=1_000"],
+            ["mass=1_000", "'_'"],
+        ),
     ]
 
 
@@ -145,16 +248,41 @@ def _read_only(path: Path) -> None:
 def out_cases() -> list:
     note = text("my notes: not a lapsim run\n")
     return [
-        case("out-existing-file", [*BASE, "--out", "{dir}/outs/results.txt"],
-             ["{dir}/outs/results.txt"], [("outs/results.txt", note)], out="outs/results.txt"),
-        case("out-under-a-file", [*BASE, "--out", "{dir}/outs/plain.txt/run"],
-             ["{dir}/outs/plain.txt"], [("outs/plain.txt", note)], out="outs/plain.txt"),
-        case("out-read-only-folder", [*BASE, "--out", "{dir}/outs/locked/run"],
-             ["{dir}/outs/locked"], [("outs/locked", _read_only)], out="outs/locked"),
-        case("out-empty-string", [*BASE, "--out", ""], ["--out"], [("cwd", folder("keep.txt"))],
-             out="cwd"),
-        case("out-folder-with-other-files", [*BASE, "--out", "{dir}/outs/notes"],
-             ["{dir}/outs/notes"], [("outs/notes", folder("notes.txt"))], out="outs/notes"),
+        case(
+            "out-existing-file",
+            [*BASE, "--out", "{dir}/outs/results.txt"],
+            ["{dir}/outs/results.txt"],
+            [("outs/results.txt", note)],
+            out="outs/results.txt",
+        ),
+        case(
+            "out-under-a-file",
+            [*BASE, "--out", "{dir}/outs/plain.txt/run"],
+            ["{dir}/outs/plain.txt"],
+            [("outs/plain.txt", note)],
+            out="outs/plain.txt",
+        ),
+        case(
+            "out-read-only-folder",
+            [*BASE, "--out", "{dir}/outs/locked/run"],
+            ["{dir}/outs/locked"],
+            [("outs/locked", _read_only)],
+            out="outs/locked",
+        ),
+        case(
+            "out-empty-string",
+            [*BASE, "--out", ""],
+            ["--out"],
+            [("cwd", folder("keep.txt"))],
+            out="cwd",
+        ),
+        case(
+            "out-folder-with-other-files",
+            [*BASE, "--out", "{dir}/outs/notes"],
+            ["{dir}/outs/notes"],
+            [("outs/notes", folder("notes.txt"))],
+            out="outs/notes",
+        ),
     ]
 
 

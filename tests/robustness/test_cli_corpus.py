@@ -68,10 +68,18 @@ def run_case(c: corpus.Case, root: Path) -> Run:
     where = corpus.run_folder(c, root)
     before = snapshot(out) if c.out is not None else {}
     env = child_environment()
-    with open(where.parent / f"{c.id}.stdout", "w+b") as so, \
-            open(where.parent / f"{c.id}.stderr", "w+b") as se:
-        proc = subprocess.Popen([sys.executable, "-m", "lapsim", *argv], stdout=so, stderr=se,
-                                stdin=subprocess.DEVNULL, cwd=where, env=env)
+    with (
+        open(where.parent / f"{c.id}.stdout", "w+b") as so,
+        open(where.parent / f"{c.id}.stderr", "w+b") as se,
+    ):
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "lapsim", *argv],
+            stdout=so,
+            stderr=se,
+            stdin=subprocess.DEVNULL,
+            cwd=where,
+            env=env,
+        )
         guard = threading.Timer(HANG_GUARD, proc.kill)
         guard.start()
         try:
@@ -85,8 +93,9 @@ def run_case(c: corpus.Case, root: Path) -> Run:
         stderr = se.read().decode("utf-8", "replace")
     after = snapshot(out) if c.out is not None else {}
     left = sorted(p.name for p in where.iterdir()) if c.out is None and where.exists() else []
-    return Run(proc.returncode, stdout, stderr, usage.ru_utime + usage.ru_stime, before, after,
-               left)
+    return Run(
+        proc.returncode, stdout, stderr, usage.ru_utime + usage.ru_stime, before, after, left
+    )
 
 
 @pytest.fixture(scope="session")
@@ -99,13 +108,17 @@ def corpus_root(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def runs(request, corpus_root) -> dict[str, Run]:
     """The runs of the cases selected in this session, made two at a time."""
-    wanted = {item.callspec.id for item in request.session.items
-              if getattr(item, "originalname", "") == "test_refused_with_one_clear_line"
-              and hasattr(item, "callspec")}
+    wanted = {
+        item.callspec.id
+        for item in request.session.items
+        if getattr(item, "originalname", "") == "test_refused_with_one_clear_line"
+        and hasattr(item, "callspec")
+    }
     chosen = [c for c in CASES if c.id in wanted]
     warm = "import lapsim.cli, lapsim.io.vehicle_files, lapsim.io.track_catalog, lapsim.io.cones"
-    subprocess.run([sys.executable, "-c", warm], env=child_environment(), check=True,
-                   timeout=120)  # byte code compiled once, not by every run
+    subprocess.run(
+        [sys.executable, "-c", warm], env=child_environment(), check=True, timeout=120
+    )  # byte code compiled once, not by every run
     with ThreadPoolExecutor(max_workers=WORKERS) as pool:
         results = list(pool.map(lambda c: run_case(c, corpus_root), chosen))
     return {c.id: r for c, r in zip(chosen, results, strict=True)}
@@ -118,8 +131,19 @@ def _param(c: corpus.Case):
 def test_the_corpus_is_large_and_varied():
     groups = {c.id.split("-")[0] for c in CASES}
     assert len(CASES) >= 150
-    assert {"centerline", "boundary", "fssim", "eufs", "epfl", "car", "set", "line", "option",
-            "out", "optimize"} <= groups
+    assert {
+        "centerline",
+        "boundary",
+        "fssim",
+        "eufs",
+        "epfl",
+        "car",
+        "set",
+        "line",
+        "option",
+        "out",
+        "optimize",
+    } <= groups
 
 
 @pytest.mark.parametrize("case", [_param(c) for c in CASES])

@@ -28,6 +28,8 @@ RULES = [
     ("simulate", ("lapsim.optimize",), ()),
     ("optimize", ("lapsim.optimize.api",), ("lapsim.optimize.api",)),
 ]
+
+
 def module_name(path: Path) -> str:
     parts = path.relative_to(SRC).with_suffix("").parts
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)

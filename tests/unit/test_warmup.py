@@ -214,8 +214,9 @@ def test_the_command_reports_a_warm_cache_without_compiling(stubbed, monkeypatch
 def test_a_failed_step_makes_the_command_fail(stubbed, monkeypatch, capsys):
     from lapsim.cli import main
 
-    monkeypatch.setattr(warmup, "warm_up",
-                        lambda methods=None: report(error="RuntimeError: broken"))
+    monkeypatch.setattr(
+        warmup, "warm_up", lambda methods=None: report(error="RuntimeError: broken")
+    )
     monkeypatch.setattr("sys.argv", ["lapsim", "warmup", "--force"])
     with pytest.raises(SystemExit) as exc:
         main()

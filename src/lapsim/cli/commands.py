@@ -50,8 +50,10 @@ def _root(
 
 TRACK_HELP = "Bundled track name (see 'lapsim tracks') or a track file (CSV, cone map)."
 CAR_HELP = "Bundled car name (see 'lapsim cars') or a car TOML file."
-SET_HELP = ("Override a car field by its dotted path: KEY=VALUE with units, e.g. "
-            "engine.rev_limit=7100rpm; repeatable.")
+SET_HELP = (
+    "Override a car field by its dotted path: KEY=VALUE with units, e.g. "
+    "engine.rev_limit=7100rpm; repeatable."
+)
 STEP_HELP = "Resampling step [m]; default 2 m on circuits, 0.5 m on Formula Student courses."
 PLOTS_HELP = "Write the PNG plots."
 #: Most sectors of ``simulate --sectors`` (the lap simulation's own limit).
@@ -98,8 +100,9 @@ def _argv() -> list[str]:
 
 
 def _stopped_before(what: str, out: str) -> Interrupted:
-    return Interrupted(f"interrupted ({interrupt.reason()}) before {what}: nothing written, "
-                       f"{out} is as it was")
+    return Interrupted(
+        f"interrupted ({interrupt.reason()}) before {what}: nothing written, {out} is as it was"
+    )
 
 
 def _compiled_first(out: str) -> None:
@@ -116,17 +119,32 @@ def _compiled_first(out: str) -> None:
 def simulate(
     track: TrackOption,
     car: CarOption,
-    out: Annotated[str, typer.Option(
-        "--out", "-o", metavar="FOLDER",
-        help="Folder for lap.csv, summary.json and the plots (one whole run).")],
-    line: Annotated[str | None, typer.Option(
-        "--line", metavar="FILE",
-        help="Line to drive: a line.csv of 'lapsim optimize' (lambda per gate) or any CSV with "
-        "x_m,y_m columns. Default: the track's reference line.")] = None,
+    out: Annotated[
+        str,
+        typer.Option(
+            "--out",
+            "-o",
+            metavar="FOLDER",
+            help="Folder for lap.csv, summary.json and the plots (one whole run).",
+        ),
+    ],
+    line: Annotated[
+        str | None,
+        typer.Option(
+            "--line",
+            metavar="FILE",
+            help="Line to drive: a line.csv of 'lapsim optimize' (lambda per gate) or any CSV with "
+            "x_m,y_m columns. Default: the track's reference line.",
+        ),
+    ] = None,
     step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
     set_: SetOption = None,
-    sectors: Annotated[str, typer.Option(
-        "--sectors", metavar="N", help=f"Number of equal sectors, 1 to {MAX_SECTORS}.")] = "3",
+    sectors: Annotated[
+        str,
+        typer.Option(
+            "--sectors", metavar="N", help=f"Number of equal sectors, 1 to {MAX_SECTORS}."
+        ),
+    ] = "3",
     plots: PlotsOption = True,
 ) -> None:
     """Simulate the fastest lap along a line and write its speed, gear and pedal profile."""
@@ -162,38 +180,65 @@ def simulate(
         f"sectors {', '.join(f'{t:.2f}' for t in s['sector_times_s'])} s -> {out}"
     )
     if status == "interrupted":
-        raise Interrupted(f"interrupted ({interrupt.reason()}): the lap was complete and is "
-                          f"saved in {out}")
+        raise Interrupted(
+            f"interrupted ({interrupt.reason()}): the lap was complete and is saved in {out}"
+        )
 
 
 def _method_help() -> str:
     from lapsim.optimize.methods import OPTIONS
 
     keys = "; ".join(f"{m}: {', '.join(k) if k else '(none)'}" for m, k in OPTIONS.items())
-    return ("Method option KEY=VALUE, repeatable; the keys each method takes: " + keys
-            + ". See the method's docstring for units and defaults.")
+    return (
+        "Method option KEY=VALUE, repeatable; the keys each method takes: "
+        + keys
+        + ". See the method's docstring for units and defaults."
+    )
 
 
 @app.command()
 def optimize(
     track: TrackOption,
     car: CarOption,
-    out: Annotated[str, typer.Option(
-        "--out", "-o", metavar="FOLDER",
-        help="Folder for line.csv, lap.csv, summary.json and the plots (with --method all: one "
-        "subfolder per method and comparison.csv).")],
-    method: Annotated[str, typer.Option(
-        "--method", "-m", metavar="METHOD",
-        help="centerline, shortest, mincurv, gates, mintime, or all to compare them.")] = "mincurv",
-    step_m: Annotated[str | None, typer.Option(
-        "--step-m", metavar="M", help="Gate spacing [m]; default 2 m on circuits, 0.5 m on "
-        "Formula Student courses.")] = None,
-    margin_m: Annotated[str | None, typer.Option(
-        "--margin-m", metavar="M", help="Clearance between the car's side and the track edge "
-        "[m]; default 0.25 m.")] = None,
+    out: Annotated[
+        str,
+        typer.Option(
+            "--out",
+            "-o",
+            metavar="FOLDER",
+            help="Folder for line.csv, lap.csv, summary.json and the plots (with --method all: one "
+            "subfolder per method and comparison.csv).",
+        ),
+    ],
+    method: Annotated[
+        str,
+        typer.Option(
+            "--method",
+            "-m",
+            metavar="METHOD",
+            help="centerline, shortest, mincurv, gates, mintime, or all to compare them.",
+        ),
+    ] = "mincurv",
+    step_m: Annotated[
+        str | None,
+        typer.Option(
+            "--step-m",
+            metavar="M",
+            help="Gate spacing [m]; default 2 m on circuits, 0.5 m on Formula Student courses.",
+        ),
+    ] = None,
+    margin_m: Annotated[
+        str | None,
+        typer.Option(
+            "--margin-m",
+            metavar="M",
+            help="Clearance between the car's side and the track edge [m]; default 0.25 m.",
+        ),
+    ] = None,
     set_: SetOption = None,
-    option: Annotated[list[str] | None, typer.Option(
-        "--option", metavar="KEY=VALUE", help=_method_help())] = None,
+    option: Annotated[
+        list[str] | None, typer.Option("--option", metavar="KEY=VALUE", help=_method_help())
+    ] = None,
     plots: PlotsOption = True,
 ) -> None:
     """Find the fastest line (or compare every method with --method all)."""
@@ -204,8 +249,9 @@ def optimize(
     step = _number("--step-m", step_m, "m")
     margin = _number("--margin-m", margin_m, "m", zero=True)
     if method != "all" and method not in METHOD_NAMES:
-        raise LapsimError(f"--method {method!r} is not a method; expected one of "
-                          f"{', '.join(METHOD_NAMES)} or all")
+        raise LapsimError(
+            f"--method {method!r} is not a method; expected one of {', '.join(METHOD_NAMES)} or all"
+        )
     methods = list(METHOD_NAMES) if method == "all" else [method]
     keywords = outputs.parse_options(option or [])
     if keywords and len(methods) > 1:
@@ -216,16 +262,18 @@ def optimize(
     check_target(out)
     _compiled_first(out)
     with RunFolder(out, command="optimize", argv=_argv()) as folder:
-        status = _optimize_into(folder.path, track, car, methods, step, margin, sets,
-                                options, plots, out)
+        status = _optimize_into(
+            folder.path, track, car, methods, step, margin, sets, options, plots, out
+        )
         folder.commit(status)
     if status == "interrupted":
-        raise Interrupted(f"interrupted ({interrupt.reason()}): the best line found so far is "
-                          f"saved in {out} (status interrupted)")
+        raise Interrupted(
+            f"interrupted ({interrupt.reason()}): the best line found so far is "
+            f"saved in {out} (status interrupted)"
+        )
 
 
-def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options, plots,
-                   out) -> str:
+def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options, plots, out) -> str:
     """The body of :func:`optimize`: load, run the methods, write into ``folder``; returns the
     run's status ("complete" or "interrupted")."""
     from rich.console import Console
@@ -246,8 +294,14 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     rows, status = [], "complete"
     for name in methods:
         with console.status(f"{name}: starting", spinner="dots") as spinner:
-            result = optimize_line(trk, vehicle, name, margin=margin_m,
-                                   progress=outputs.progress_to(spinner, name), options=options)
+            result = optimize_line(
+                trk,
+                vehicle,
+                name,
+                margin=margin_m,
+                progress=outputs.progress_to(spinner, name),
+                options=options,
+            )
         sub = folder / name if len(methods) > 1 else folder
         summary = outputs.write_line_run(sub, result, trk, plots)
         if result.status == LineStatus.INTERRUPTED or interrupt.requested():
@@ -284,29 +338,44 @@ def tracks() -> None:
         table.add_column(escape(col), justify="right" if "[m]" in col else "left")
     for info in list_tracks():
         table.add_row(
-            info.name, info.kind, "closed" if info.closed else "open", f"{info.length_m:.0f}",
-            f"{info.width_min_m:.1f}-{info.width_max_m:.1f}", escape(info.source),
+            info.name,
+            info.kind,
+            "closed" if info.closed else "open",
+            f"{info.length_m:.0f}",
+            f"{info.width_min_m:.1f}-{info.width_max_m:.1f}",
+            escape(info.source),
         )
     Console(width=160).print(table)
 
 
 @app.command()
 def cars(
-    show: Annotated[str | None, typer.Option(
-        "--show", metavar="NAME|FILE",
-        help="Print a car's full resolved file: a bundled name or a TOML file.")] = None,
-    set_: Annotated[list[str] | None, typer.Option(
-        "--set", metavar="KEY=VALUE",
-        help="With --show: override a field (KEY=VALUE with units) before showing it; "
-        "repeatable.")] = None,
+    show: Annotated[
+        str | None,
+        typer.Option(
+            "--show",
+            metavar="NAME|FILE",
+            help="Print a car's full resolved file: a bundled name or a TOML file.",
+        ),
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--set",
+            metavar="KEY=VALUE",
+            help="With --show: override a field (KEY=VALUE with units) before showing it; "
+            "repeatable.",
+        ),
+    ] = None,
 ) -> None:
     """List the bundled cars, or print one car with every key and unit (--show)."""
     from lapsim.cli.outputs import parse_sets
     from lapsim.io.vehicle_files import dump_vehicle_toml, list_vehicles, load_vehicle
 
     if show is not None:
-        typer.echo(dump_vehicle_toml(load_vehicle(show, overrides=parse_sets(set_ or []))),
-                   nl=False)
+        typer.echo(
+            dump_vehicle_toml(load_vehicle(show, overrides=parse_sets(set_ or []))), nl=False
+        )
         return
     if set_:
         raise LapsimError("--set applies to the car given with --show")
@@ -326,8 +395,9 @@ def cars(
 
 @app.command()
 def warmup(
-    force: Annotated[bool, typer.Option(
-        "--force", help="Compile again even if the cache is warm already.")] = False,
+    force: Annotated[
+        bool, typer.Option("--force", help="Compile again even if the cache is warm already.")
+    ] = False,
 ) -> int:
     """Compile the kernels of the lap simulation and of every method once (numba caches them),
     so that the first run of each is as quick as the next."""
@@ -339,8 +409,10 @@ def warmup(
         typer.echo(f"lapsim's kernels are compiled already ({where}); --force compiles again")
         return 0
     if report.interrupted:
-        raise Interrupted(f"interrupted ({interrupt.reason()}) while compiling: nothing "
-                          "recorded; run 'lapsim warmup' again")
+        raise Interrupted(
+            f"interrupted ({interrupt.reason()}) while compiling: nothing "
+            "recorded; run 'lapsim warmup' again"
+        )
     for step in report.failed:
         typer.echo(f"warm-up of {step.name} failed: {step.error}", err=True)
     done = ", ".join(s.name for s in report.steps if not s.error)

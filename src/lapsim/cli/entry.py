@@ -48,8 +48,10 @@ def _usage_error(exc: BaseException) -> tuple[int, str] | None:
     if name == "NoArgsIsHelpError" or not message:
         message = "missing command"
     if name in ("NoArgsIsHelpError",) or message.lower().startswith("missing command"):
-        message = ("missing command; expected one of simulate, optimize, tracks, cars, warmup "
-                   f"(see '{path} --help')")
+        message = (
+            "missing command; expected one of simulate, optimize, tracks, cars, warmup "
+            f"(see '{path} --help')"
+        )
     else:
         message = f"{message.rstrip('.')} (see '{path} --help')"
     return (2 if code == 0 else code), message
@@ -113,8 +115,10 @@ def _run() -> int:
             return 1
         if _debug():
             raise
-        _say(f"error: internal error ({type(exc).__name__}: {exc}); rerun with --debug to see "
-             "the traceback, and please report it")
+        _say(
+            f"error: internal error ({type(exc).__name__}: {exc}); rerun with --debug to see "
+            "the traceback, and please report it"
+        )
         return 1
     if isinstance(result, int) and result:
         return result

@@ -32,7 +32,8 @@ def parse_sets(values: list[str]) -> list[str]:
         key, sep, _ = item.partition("=")
         if not sep or not key.strip():
             raise LapsimError(
-                f"--set takes KEY=VALUE (e.g. engine.rev_limit=7100rpm), got {item!r}")
+                f"--set takes KEY=VALUE (e.g. engine.rev_limit=7100rpm), got {item!r}"
+            )
     return values
 
 
@@ -52,8 +53,9 @@ def parse_options(values: list[str]) -> dict[str, Any]:
         if key in out:
             raise LapsimError(f"--option {key} is given twice")
         if len(raw) > 1000:
-            raise LapsimError(f"--option {key}: the value is {len(raw)} characters long; at most "
-                              "1000")
+            raise LapsimError(
+                f"--option {key}: the value is {len(raw)} characters long; at most 1000"
+            )
         try:
             value = ast.literal_eval(raw)
         except (ValueError, SyntaxError, MemoryError, RecursionError):
@@ -75,8 +77,9 @@ def read_line_file(line: str | None) -> dict[str, np.ndarray] | None:
     return read_line(line)
 
 
-def line_for(data: dict[str, np.ndarray] | None, line: str | None,
-             track: Track) -> np.ndarray | None:
+def line_for(
+    data: dict[str, np.ndarray] | None, line: str | None, track: Track
+) -> np.ndarray | None:
     """The ``--line`` file's line as lambda per gate (same step as the track) or x, y points."""
     if data is None:
         return None
@@ -106,8 +109,9 @@ def _plots():
     return plots
 
 
-def write_simulation(folder: Path, lap: LapResult, track: Track, line: str | None,
-                     plots: bool) -> dict[str, Any]:
+def write_simulation(
+    folder: Path, lap: LapResult, track: Track, line: str | None, plots: bool
+) -> dict[str, Any]:
     """``lap.csv`` and the plots of a simulated lap; returns its summary (not yet written)."""
     folder.mkdir(parents=True, exist_ok=True)
     lap.to_csv(folder / "lap.csv")
@@ -121,8 +125,7 @@ def write_simulation(folder: Path, lap: LapResult, track: Track, line: str | Non
     return summary
 
 
-def write_line_run(folder: Path, result: LineResult, track: Track,
-                   plots: bool) -> dict[str, Any]:
+def write_line_run(folder: Path, result: LineResult, track: Track, plots: bool) -> dict[str, Any]:
     """``line.csv``, ``lap.csv`` and the plots of an optimized line; returns its summary (not
     yet written)."""
     import numpy as np

@@ -65,22 +65,29 @@ def _yaml_data(text: str, name: str):
         for event in yaml.parse(text, Loader=loader):
             if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None):
                 line = event.start_mark.line + 1 if event.start_mark else "?"
-                raise TrackError(f"{name} line {line}: YAML anchors and aliases (& and *) are not "
-                                 "accepted in a cone map; write the values out")
+                raise TrackError(
+                    f"{name} line {line}: YAML anchors and aliases (& and *) are not "
+                    "accepted in a cone map; write the values out"
+                )
             if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
                 depth += 1
                 if depth > MAX_YAML_DEPTH:
                     line = event.start_mark.line + 1 if event.start_mark else "?"
-                    raise TrackError(f"{name} line {line}: YAML nesting deeper than "
-                                     f"{MAX_YAML_DEPTH} levels; a cone map needs 3")
+                    raise TrackError(
+                        f"{name} line {line}: YAML nesting deeper than "
+                        f"{MAX_YAML_DEPTH} levels; a cone map needs 3"
+                    )
             elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
                 depth -= 1
-            if isinstance(event, (yaml.ScalarEvent, yaml.SequenceStartEvent,
-                                  yaml.MappingStartEvent)):
+            if isinstance(
+                event, (yaml.ScalarEvent, yaml.SequenceStartEvent, yaml.MappingStartEvent)
+            ):
                 nodes += 1
                 if nodes > MAX_YAML_NODES:
-                    raise TrackError(f"{name}: more than {MAX_YAML_NODES} YAML values; a cone map "
-                                     f"has at most {MAX_CONES} cones")
+                    raise TrackError(
+                        f"{name}: more than {MAX_YAML_NODES} YAML values; a cone map "
+                        f"has at most {MAX_CONES} cones"
+                    )
         return yaml.load(text, Loader=loader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
@@ -120,11 +127,14 @@ def _xy(values, label: str, key: str) -> np.ndarray:
         raise TrackError(f"{label}: {key}[{i}] contains a value that is not a finite number")
     big = np.flatnonzero(np.any(np.abs(arr) > MAX_COORDINATE, axis=1))
     if big.size:
-        raise TrackError(f"{label}: {key}[{int(big[0])}] is out of range; coordinates must be "
-                         f"within +-{MAX_COORDINATE:g} m")
+        raise TrackError(
+            f"{label}: {key}[{int(big[0])}] is out of range; coordinates must be "
+            f"within +-{MAX_COORDINATE:g} m"
+        )
     if len(arr) > MAX_CONES:
-        raise TrackError(f"{label}: {key} has {len(arr)} cones, more than the {MAX_CONES} a "
-                         "cone map may have")
+        raise TrackError(
+            f"{label}: {key} has {len(arr)} cones, more than the {MAX_CONES} a cone map may have"
+        )
     return arr
 
 
@@ -167,8 +177,9 @@ def _read_tagged_csv(path, tag_col: str, x_col: str, y_col: str, aliases: dict) 
         fields = [f.strip() for f in next(reader, [])]
         if not {tag_col, x_col, y_col} <= set(fields):
             shown = ", ".join(fields[:12]) + (", ..." if len(fields) > 12 else "")
-            raise TrackError(f"{name}: expected the columns {tag_col}, {x_col}, {y_col}, "
-                             f"got [{shown[:200]}]")
+            raise TrackError(
+                f"{name}: expected the columns {tag_col}, {x_col}, {y_col}, got [{shown[:200]}]"
+            )
         return _tagged_rows(reader, fields, name, tag_col, x_col, y_col, aliases)
     except csv.Error as exc:
         raise TrackError(f"{name} line {reader.line_num}: not a valid CSV row ({exc})") from None
@@ -199,18 +210,22 @@ def _tagged_rows(reader, fields, name, tag_col, x_col, y_col, aliases) -> ConeMa
             value = parse_number(token)
             if value is None:
                 shown = repr(token) if len(token) <= 40 else repr(token[:37]) + "..."
-                raise TrackError(f"{name} row {lineno}: {col} must be a number, got {shown}"
-                                 f"{number_hint(token)}")
+                raise TrackError(
+                    f"{name} row {lineno}: {col} must be a number, got {shown}{number_hint(token)}"
+                )
             if abs(value) > MAX_COORDINATE:
-                raise TrackError(f"{name} row {lineno}: {col} = {token} is out of range; "
-                                 f"coordinates must be within +-{MAX_COORDINATE:g} m")
+                raise TrackError(
+                    f"{name} row {lineno}: {col} = {token} is out of range; "
+                    f"coordinates must be within +-{MAX_COORDINATE:g} m"
+                )
             xy.append(value)
         if tag == "car_start":
             text = row[d].strip() if d is not None and d < len(row) else ""
             yaw = parse_number(text or "0")
             if yaw is None or abs(yaw) > 100:
-                raise TrackError(f"{name} row {lineno}: direction must be a heading in radians, "
-                                 f"got {text!r}")
+                raise TrackError(
+                    f"{name} row {lineno}: direction must be a heading in radians, got {text!r}"
+                )
             pose = np.array([xy[0], xy[1], yaw])
         else:
             groups[tag].append(xy)
@@ -240,11 +255,13 @@ def read_cone_map(path: str | os.PathLike) -> ConeMap:
     if first.startswith("tag"):
         return read_eufs_csv(path)
     raise TrackError(
-        f"{name}: not a cone map (expected YAML, or a CSV starting with tag or cone_type)")
+        f"{name}: not a cone map (expected YAML, or a CSV starting with tag or cone_type)"
+    )
 
 
-def _unique(points: np.ndarray, tol: float = DUPLICATE_TOLERANCE, label: str = "",
-            side: str = "") -> np.ndarray:
+def _unique(
+    points: np.ndarray, tol: float = DUPLICATE_TOLERANCE, label: str = "", side: str = ""
+) -> np.ndarray:
     """Drop cones that repeat an earlier one within ``tol`` [m] (maps often list the first
     cone again at the end). Exact repeats go first (sorting, no pairwise search); near repeats
     are found among each cone's nearest neighbours in a KD-tree, so the cost stays
@@ -259,8 +276,10 @@ def _unique(points: np.ndarray, tol: float = DUPLICATE_TOLERANCE, label: str = "
     if k == MAX_STACKED + 1 and np.any(np.isfinite(dist[:, -1])):
         i = int(np.flatnonzero(np.isfinite(dist[:, -1]))[0])
         x, y = points[i]
-        raise TrackError(f"{label}: more than {MAX_STACKED} {side} cones within {tol:g} m of "
-                         f"({x:.2f}, {y:.2f}); a cone map lists each cone once")
+        raise TrackError(
+            f"{label}: more than {MAX_STACKED} {side} cones within {tol:g} m of "
+            f"({x:.2f}, {y:.2f}); a cone map lists each cone once"
+        )
     n = len(points)
     drop = np.zeros(n, dtype=bool)
     for col in range(1, k):  # a cone goes when an earlier cone within tol is kept
@@ -344,11 +363,13 @@ def _segments_cross(a: np.ndarray, b: np.ndarray) -> bool:
     a0, a1, b0, b1 = a[:-1, None], a[1:, None], b[None, :-1], b[None, 1:]
 
     def orient(p, q, r):
-        return ((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
-                - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+            r[..., 0] - p[..., 0]
+        )
 
-    hit = ((orient(a0, a1, b0) * orient(a0, a1, b1) < 0)
-           & (orient(b0, b1, a0) * orient(b0, b1, a1) < 0))
+    hit = (orient(a0, a1, b0) * orient(a0, a1, b1) < 0) & (
+        orient(b0, b1, a0) * orient(b0, b1, a1) < 0
+    )
     return bool(hit.any())
 
 
@@ -386,8 +407,12 @@ def _side_of(points: np.ndarray, left: np.ndarray, right: np.ndarray) -> np.ndar
 
 
 def track_from_cones(
-    cones: ConeMap, *, step: float | None = None, closed: bool | None = None,
-    name: str | None = None, source: str | None = None,
+    cones: ConeMap,
+    *,
+    step: float | None = None,
+    closed: bool | None = None,
+    name: str | None = None,
+    source: str | None = None,
 ) -> Track:
     """Build a Track from a cone map (see the module docstring for the method).
 
@@ -441,25 +466,39 @@ def track_from_cones(
         if len(extra):
             side = _side_of(extra, left, right)
             left, _ = order_chain(np.vstack([left, extra[side > 0]]), start, forward, label, "left")
-            right, _ = order_chain(np.vstack([right, extra[side < 0]]), start, forward, label,
-                                   "right")
+            right, _ = order_chain(
+                np.vstack([right, extra[side < 0]]), start, forward, label, "right"
+            )
         finish = lines[1] if len(lines) > 1 else None
-    if _segments_cross(np.vstack([left, left[:1]]) if closed else left,
-                       np.vstack([right, right[:1]]) if closed else right):
+    if _segments_cross(
+        np.vstack([left, left[:1]]) if closed else left,
+        np.vstack([right, right[:1]]) if closed else right,
+    ):
         raise TrackError(
             f"{label}: cannot pair the sides: the ordered blue and yellow cone chains cross "
             "each other (the chain jumps across the track)"
         )
     return track_from_boundaries(
-        left, right, closed=bool(closed), step=step or default_step("fs"),
-        name=name or display_name(label), source=source or label, kind="fs", label=label,
-        start=start, finish=finish,
+        left,
+        right,
+        closed=bool(closed),
+        step=step or default_step("fs"),
+        name=name or display_name(label),
+        source=source or label,
+        kind="fs",
+        label=label,
+        start=start,
+        finish=finish,
     )
 
 
 def read_cone_track(
-    path: str | os.PathLike, *, step: float | None = None, closed: bool | None = None,
-    name: str | None = None, source: str | None = None,
+    path: str | os.PathLike,
+    *,
+    step: float | None = None,
+    closed: bool | None = None,
+    name: str | None = None,
+    source: str | None = None,
 ) -> Track:
     """Read a cone map file and build its Track (see :func:`track_from_cones`)."""
     return track_from_cones(read_cone_map(path), step=step, closed=closed, name=name, source=source)

@@ -30,12 +30,16 @@ def _formatted(values: Iterable[Any], float_format: str) -> list[Any]:
         return [float_format % v if v == v else "" for v in arr.tolist()]
     if arr.dtype.kind in "iub":
         return arr.tolist()
-    return ["" if v is None or (isinstance(v, float) and math.isnan(v)) else v
-            for v in arr.tolist()]
+    return [
+        "" if v is None or (isinstance(v, float) and math.isnan(v)) else v for v in arr.tolist()
+    ]
 
 
-def write_csv(path: str | os.PathLike[str], columns: Mapping[str, Iterable[Any]],
-              float_format: str = FLOAT_FORMAT) -> None:
+def write_csv(
+    path: str | os.PathLike[str],
+    columns: Mapping[str, Iterable[Any]],
+    float_format: str = FLOAT_FORMAT,
+) -> None:
     """Write ``columns`` (name -> equally long 1-D values) as a CSV table to ``path``.
 
     The bytes are those of ``pandas.DataFrame(columns).to_csv(path, index=False,

@@ -59,8 +59,10 @@ def read_line(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
     lines = text.splitlines()
     start = next((i for i, line in enumerate(lines) if line.strip()), None)
     if start is None:
-        raise TrackError(f"{label}: the line file is empty; expected a header with lambda or "
-                         "x_m,y_m and one row per point")
+        raise TrackError(
+            f"{label}: the line file is empty; expected a header with lambda or "
+            "x_m,y_m and one row per point"
+        )
     names = _header(lines[start])
     wanted = {key: names.index(col) for key, col in _COLUMNS if col in names}
     if "lambda" not in wanted and not ("x" in wanted and "y" in wanted):
@@ -77,26 +79,35 @@ def read_line(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
             continue
         tokens = [t.strip() for t in line.split(",")]
         if len(tokens) != len(names):
-            raise TrackError(f"{label} line {lineno}: {len(tokens)} values, but the header names "
-                             f"{len(names)} columns")
+            raise TrackError(
+                f"{label} line {lineno}: {len(tokens)} values, but the header names "
+                f"{len(names)} columns"
+            )
         for key, idx in wanted.items():
             token, col = tokens[idx], dict(_COLUMNS)[key]
             value = parse_number(token)
             if value is None:
                 shown = repr(token) if len(token) <= 40 else repr(token[:37]) + "..."
-                raise TrackError(f"{label} line {lineno}: {col} must be a finite number, got "
-                                 f"{shown}{number_hint(token)}")
+                raise TrackError(
+                    f"{label} line {lineno}: {col} must be a finite number, got "
+                    f"{shown}{number_hint(token)}"
+                )
             if key == "lambda" and not 0.0 <= value <= 1.0:
-                raise TrackError(f"{label} line {lineno}: lambda must be in [0, 1] (0 = left "
-                                 f"boundary, 1 = right), got {token}")
+                raise TrackError(
+                    f"{label} line {lineno}: lambda must be in [0, 1] (0 = left "
+                    f"boundary, 1 = right), got {token}"
+                )
             if key != "lambda" and abs(value) > MAX_COORDINATE:
-                raise TrackError(f"{label} line {lineno}: {col} = {token} is out of range; "
-                                 f"coordinates must be within +-{MAX_COORDINATE:g} m")
+                raise TrackError(
+                    f"{label} line {lineno}: {col} = {token} is out of range; "
+                    f"coordinates must be within +-{MAX_COORDINATE:g} m"
+                )
             values[key].append(value)
         rows.append(lineno)
     if len(rows) < MIN_LINE_POINTS:
-        raise TrackError(f"{label}: a line needs at least {MIN_LINE_POINTS} points (rows), got "
-                         f"{len(rows)}")
+        raise TrackError(
+            f"{label}: a line needs at least {MIN_LINE_POINTS} points (rows), got {len(rows)}"
+        )
     out = {key: np.array(v, dtype=float) for key, v in values.items()}
     if "x" in out and "y" in out:
         step = np.hypot(np.diff(out["x"]), np.diff(out["y"]))

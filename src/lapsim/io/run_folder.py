@@ -193,8 +193,7 @@ class RunFolder:
     removes the temporary folder, the lock, and the parent folders the block created.
     """
 
-    def __init__(self, out: str | os.PathLike[str], *, command: str,
-                 argv: list[str] | None = None):
+    def __init__(self, out: str | os.PathLike[str], *, command: str, argv: list[str] | None = None):
         self.shown = os.fspath(out)
         self.command = command
         self.argv = list(argv or [])
@@ -217,8 +216,9 @@ class RunFolder:
             self._make_parents()
             self._lock()
             self._remove_stale()
-            self._tmp = Path(tempfile.mkdtemp(prefix=_tmp_prefix(self.target),
-                                              dir=self.target.parent))
+            self._tmp = Path(
+                tempfile.mkdtemp(prefix=_tmp_prefix(self.target), dir=self.target.parent)
+            )
             umask = os.umask(0)
             os.umask(umask)
             os.chmod(self._tmp, 0o777 & ~umask)  # mkdtemp makes 0700; a result folder is not
@@ -228,8 +228,9 @@ class RunFolder:
             raise
         return self
 
-    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
-                 tb: TracebackType | None) -> None:
+    def __exit__(
+        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
         self._cleanup()
         if isinstance(exc, OSError) and not isinstance(exc, LapsimError):
             name = None if exc.filename is None else os.fspath(exc.filename)
@@ -331,8 +332,9 @@ class RunFolder:
             except OSError as exc:
                 if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
                     raise
-                old = Path(tempfile.mkdtemp(prefix=_old_prefix(self.target),
-                                            dir=self.target.parent))
+                old = Path(
+                    tempfile.mkdtemp(prefix=_old_prefix(self.target), dir=self.target.parent)
+                )
                 os.rename(self.target, old / "run")
                 os.rename(tmp, self.target)
         else:

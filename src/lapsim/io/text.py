@@ -106,8 +106,10 @@ def read_text_file(
     if not stat.S_ISREG(info.st_mode):
         raise error(f"{name}: is not a regular file (a device or pipe?), expected a {kind}")
     if info.st_size > max_bytes:
-        raise error(f"{name}: the {kind} is {_size(info.st_size)}, larger than the "
-                    f"{_size(max_bytes)} lapsim reads")
+        raise error(
+            f"{name}: the {kind} is {_size(info.st_size)}, larger than the "
+            f"{_size(max_bytes)} lapsim reads"
+        )
     try:
         with p.open("rb") as fh:
             data = fh.read(max_bytes + 1)
@@ -118,16 +120,19 @@ def read_text_file(
     return name, decode_text(data, name, kind, error)
 
 
-def decode_text(data: bytes, name: str, kind: str = "file",
-                error: type[LapsimError] = TrackError) -> str:
+def decode_text(
+    data: bytes, name: str, kind: str = "file", error: type[LapsimError] = TrackError
+) -> str:
     """``data`` as UTF-8 text (a byte-order mark dropped), else one error naming the byte."""
     if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
         raise error(f"{name}: the {kind} is UTF-16 text; save it as UTF-8")
     nul = data.find(b"\x00")
     if nul >= 0:
         line = data.count(b"\n", 0, nul) + 1
-        raise error(f"{name}: the {kind} is binary, not text (a NUL byte at line {line}, "
-                    f"byte {nul + 1}); expected UTF-8 text")
+        raise error(
+            f"{name}: the {kind} is binary, not text (a NUL byte at line {line}, "
+            f"byte {nul + 1}); expected UTF-8 text"
+        )
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -138,8 +143,9 @@ def decode_text(data: bytes, name: str, kind: str = "file",
         ) from None
 
 
-def check_row_count(text: str, name: str, max_rows: int = MAX_ROWS,
-                    error: type[LapsimError] = TrackError) -> None:
+def check_row_count(
+    text: str, name: str, max_rows: int = MAX_ROWS, error: type[LapsimError] = TrackError
+) -> None:
     """Refuse a text with more than ``max_rows`` lines (cheap, before parsing them)."""
     lines = text.count("\n") + 1
     if lines > max_rows + 1:

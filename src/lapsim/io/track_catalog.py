@@ -22,18 +22,41 @@ from lapsim.io.track_files import read_boundary_points_csv, read_centerline_csv,
 from lapsim.track.track import Track
 
 _RACETRACK = "TUMFTM/racetrack-database @ e59595d (2021-09-18), tracks/{}.csv; LGPL-3.0"
-_GRTO = ("TUMFTM/global_racetrajectory_optimization @ a9995e2 (2021-04-01), "
-         "inputs/tracks/{}.csv; LGPL-3.0")
+_GRTO = (
+    "TUMFTM/global_racetrajectory_optimization @ a9995e2 (2021-04-01), "
+    "inputs/tracks/{}.csv; LGPL-3.0"
+)
 _AMZ = "AMZ-Racing/fssim @ cf652d8 (2019-07-07), tracks_yaml/{}.yaml; MIT, (c) 2019 AMZ"
-_EPFL = ("EPFL-RT-Driverless/track_database @ 1ab71dc (2025-08-09), data/{}; MIT, (c) 2022 "
-         "Tudor Oancea, EPFL Racing Team Driverless")
-_EUFS = ("QUT-Motorsport/eufs_sim @ 7e60315 (2025-01-24), eufs_tracks/csv/{}.csv; MIT, (c) 2020 "
-         "Edinburgh University Formula Student")
+_EPFL = (
+    "EPFL-RT-Driverless/track_database @ 1ab71dc (2025-08-09), data/{}; MIT, (c) 2022 "
+    "Tudor Oancea, EPFL Racing Team Driverless"
+)
+_EUFS = (
+    "QUT-Motorsport/eufs_sim @ 7e60315 (2025-01-24), eufs_tracks/csv/{}.csv; MIT, (c) 2020 "
+    "Edinburgh University Formula Student"
+)
 
 _CIRCUITS = (
-    "Austin", "Budapest", "Catalunya", "Hockenheim", "IMS", "Melbourne", "MexicoCity", "Montreal",
-    "Monza", "MoscowRaceway", "Norisring", "Nuerburgring", "Oschersleben", "Sakhir", "SaoPaulo",
-    "Sepang", "Shanghai", "Silverstone", "Sochi", "Spielberg",
+    "Austin",
+    "Budapest",
+    "Catalunya",
+    "Hockenheim",
+    "IMS",
+    "Melbourne",
+    "MexicoCity",
+    "Montreal",
+    "Monza",
+    "MoscowRaceway",
+    "Norisring",
+    "Nuerburgring",
+    "Oschersleben",
+    "Sakhir",
+    "SaoPaulo",
+    "Sepang",
+    "Shanghai",
+    "Silverstone",
+    "Sochi",
+    "Spielberg",
 )
 
 
@@ -49,36 +72,97 @@ class _Entry:
 
 def _entries() -> list[_Entry]:
     entries = [
-        _Entry(n, f"racetrack-database/tracks/{n}.csv", "centerline", "circuit", True,
-               _RACETRACK.format(n)) for n in _CIRCUITS
+        _Entry(
+            n,
+            f"racetrack-database/tracks/{n}.csv",
+            "centerline",
+            "circuit",
+            True,
+            _RACETRACK.format(n),
+        )
+        for n in _CIRCUITS
     ]
     entries += [
         _Entry(n, f"tum-grto/{n}.csv", "centerline", "circuit", True, _GRTO.format(n))
         for n in ("berlin_2018", "modena_2019", "handling_track", "rounded_rectangle")
     ]
-    entries.append(_Entry("oval", "oval/oval.csv", "boundary", "circuit", True,
-                          "lapsim synthetic test oval (6 boundary-point pairs); MIT"))
+    entries.append(
+        _Entry(
+            "oval",
+            "oval/oval.csv",
+            "boundary",
+            "circuit",
+            True,
+            "lapsim synthetic test oval (6 boundary-point pairs); MIT",
+        )
+    )
     amz, epfl = "fsae-cones/amz-fssim", "fsae-cones/epfl-track-database"
     eufs = "fsae-cones/eufs-sim"
     entries += [
         _Entry("fsg", f"{amz}/FSG.yaml", "cones", "fs", True, _AMZ.format("FSG")),
         _Entry("fsi", f"{amz}/FSI.yaml", "cones", "fs", True, _AMZ.format("FSI")),
-        _Entry("acceleration", f"{amz}/acceleration.yaml", "cones", "fs", False,
-               _AMZ.format("acceleration")),
-        _Entry("skidpad", f"{epfl}/skidpad/skidpad_center_line.csv", "centerline", "fs", False,
-               _EPFL.format("skidpad/skidpad_center_line.csv")),
-        _Entry("small_track", f"{eufs}/small_track.csv", "cones", "fs", True,
-               _EUFS.format("small_track")),
-        _Entry("acceleration_eufs", f"{eufs}/acceleration.csv", "cones", "fs", False,
-               _EUFS.format("acceleration")),
-        _Entry("acceleration_epfl", f"{epfl}/acceleration/acceleration_cones.csv", "cones", "fs",
-               False, _EPFL.format("acceleration/acceleration_cones.csv")),
+        _Entry(
+            "acceleration",
+            f"{amz}/acceleration.yaml",
+            "cones",
+            "fs",
+            False,
+            _AMZ.format("acceleration"),
+        ),
+        _Entry(
+            "skidpad",
+            f"{epfl}/skidpad/skidpad_center_line.csv",
+            "centerline",
+            "fs",
+            False,
+            _EPFL.format("skidpad/skidpad_center_line.csv"),
+        ),
+        _Entry(
+            "small_track",
+            f"{eufs}/small_track.csv",
+            "cones",
+            "fs",
+            True,
+            _EUFS.format("small_track"),
+        ),
+        _Entry(
+            "acceleration_eufs",
+            f"{eufs}/acceleration.csv",
+            "cones",
+            "fs",
+            False,
+            _EUFS.format("acceleration"),
+        ),
+        _Entry(
+            "acceleration_epfl",
+            f"{epfl}/acceleration/acceleration_cones.csv",
+            "cones",
+            "fs",
+            False,
+            _EPFL.format("acceleration/acceleration_cones.csv"),
+        ),
     ]
     for n in ("fsds_default", "fsds_competition_1"):
-        entries.append(_Entry(n, f"{epfl}/{n}/{n}_cones.csv", "cones", "fs", True,
-                              _EPFL.format(f"{n}/{n}_cones.csv")))
-        entries.append(_Entry(f"{n}_centerline", f"{epfl}/{n}/{n}_center_line.csv", "centerline",
-                              "fs", True, _EPFL.format(f"{n}/{n}_center_line.csv")))
+        entries.append(
+            _Entry(
+                n,
+                f"{epfl}/{n}/{n}_cones.csv",
+                "cones",
+                "fs",
+                True,
+                _EPFL.format(f"{n}/{n}_cones.csv"),
+            )
+        )
+        entries.append(
+            _Entry(
+                f"{n}_centerline",
+                f"{epfl}/{n}/{n}_center_line.csv",
+                "centerline",
+                "fs",
+                True,
+                _EPFL.format(f"{n}/{n}_center_line.csv"),
+            )
+        )
     return entries
 
 
@@ -128,8 +212,9 @@ def reader_for(path: str | os.PathLike) -> str:
     return "boundary" if "x_left" in first else "centerline"
 
 
-def load_track(name_or_path: str | os.PathLike, step: float | None = None,
-               closed: bool | None = None) -> Track:
+def load_track(
+    name_or_path: str | os.PathLike, step: float | None = None, closed: bool | None = None
+) -> Track:
     """Load a bundled track by name (case-insensitive) or a track file by path.
 
     Parameters
@@ -145,9 +230,15 @@ def load_track(name_or_path: str | os.PathLike, step: float | None = None,
     """
     if isinstance(name_or_path, str) and name_or_path.lower() in _CATALOG:
         e = _CATALOG[name_or_path.lower()]
-        return _read(data_path(e.path), e.reader, step=step,
-                     closed=e.closed if closed is None else closed, name=e.name,
-                     source=e.source, kind=e.kind)
+        return _read(
+            data_path(e.path),
+            e.reader,
+            step=step,
+            closed=e.closed if closed is None else closed,
+            name=e.name,
+            source=e.source,
+            kind=e.kind,
+        )
     path = FilePath(name_or_path)
     if not path.exists():
         text = str(name_or_path)
@@ -167,6 +258,15 @@ def list_tracks() -> list[TrackInfo]:
     for e in _CATALOG.values():
         track = load_track(e.name)
         width = track.width
-        infos.append(TrackInfo(e.name, track.kind, track.closed, float(track.length),
-                               float(np.min(width)), float(np.max(width)), track.source))
+        infos.append(
+            TrackInfo(
+                e.name,
+                track.kind,
+                track.closed,
+                float(track.length),
+                float(np.min(width)),
+                float(np.max(width)),
+                track.source,
+            )
+        )
     return infos

@@ -100,8 +100,11 @@ def check_extent(label: str, length: float, step: float, kind: str) -> None:
     kind = kind if kind in ("circuit", "fs") else "circuit"
     largest = min(MAX_STEP_FACTOR * default_step(kind), length / MIN_STATIONS)
     if step > largest:
-        why = (f"a track needs at least {MIN_STATIONS} stations" if step > length / MIN_STATIONS
-               else "coarser stations cut its corners")
+        why = (
+            f"a track needs at least {MIN_STATIONS} stations"
+            if step > length / MIN_STATIONS
+            else "coarser stations cut its corners"
+        )
         raise TrackError(
             f"{label}: a step of {step:g} m is too large for this track ({length:.0f} m long; "
             f"{why}): use at most {largest:.3g} m (the default is {default_step(kind):g} m)"
@@ -154,8 +157,9 @@ def _column_order(header: list[str] | None, columns: tuple[str, ...]) -> list[in
     return default
 
 
-def read_table(name: str, text: str, columns: tuple[str, ...],
-               min_rows: int = 1) -> tuple[np.ndarray, np.ndarray]:
+def read_table(
+    name: str, text: str, columns: tuple[str, ...], min_rows: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
     """Parse a numeric CSV table with an optional header line.
 
     Parameters
@@ -219,7 +223,8 @@ def read_table(name: str, text: str, columns: tuple[str, ...],
             value = parse_number(token)
             if value is None and token.lower().lstrip("+-") in ("nan", "inf", "infinity"):
                 raise TrackError(
-                    f"{name} row {lineno}: {col} must be a finite number, got {token!r}")
+                    f"{name} row {lineno}: {col} must be a finite number, got {token!r}"
+                )
             if value is None:
                 raise TrackError(
                     f"{name} row {lineno}: {col} must be a number, got {_short(token)}"
@@ -258,8 +263,9 @@ def decide_closed(points: np.ndarray, closed: bool | None) -> tuple[np.ndarray, 
     return points, bool(closed)
 
 
-def _check_rows(name: str, points: np.ndarray, rows: np.ndarray, closed: bool,
-                what: str = "") -> None:
+def _check_rows(
+    name: str, points: np.ndarray, rows: np.ndarray, closed: bool, what: str = ""
+) -> None:
     if len(points) < MIN_CENTERLINE_ROWS:
         raise TrackError(f"{name}: need at least {MIN_CENTERLINE_ROWS} points, got {len(points)}")
     seg = geometry.segment_lengths(points, closed)
@@ -280,8 +286,13 @@ def _infer_kind(total_width: np.ndarray, kind: str | None) -> str:
 
 
 def read_centerline_csv(
-    path: str | os.PathLike, *, step: float | None = None, closed: bool | None = None,
-    name: str | None = None, source: str | None = None, kind: str | None = None,
+    path: str | os.PathLike,
+    *,
+    step: float | None = None,
+    closed: bool | None = None,
+    name: str | None = None,
+    source: str | None = None,
+    kind: str | None = None,
 ) -> Track:
     """Read a centerline + widths CSV (``x_m,y_m,w_tr_right_m,w_tr_left_m``).
 
@@ -313,9 +324,16 @@ def read_centerline_csv(
     _check_rows(fname, points, rows, closed)
     kind = _infer_kind(values[:, 2] + values[:, 3], kind)
     return track_from_centerline(
-        points[:, 0], points[:, 1], values[:, 3], values[:, 2], closed=closed,
-        step=check_step(step, fname, kind), name=name or display_name(path),
-        source=source or fname, kind=kind, label=fname,
+        points[:, 0],
+        points[:, 1],
+        values[:, 3],
+        values[:, 2],
+        closed=closed,
+        step=check_step(step, fname, kind),
+        name=name or display_name(path),
+        source=source or fname,
+        kind=kind,
+        label=fname,
     )
 
 
@@ -326,8 +344,17 @@ def display_name(path: str | os.PathLike) -> str:
 
 
 def track_from_centerline(
-    x, y, width_left, width_right, *, closed: bool, step: float, name: str,
-    source: str = "", kind: str = "circuit", label: str | None = None,
+    x,
+    y,
+    width_left,
+    width_right,
+    *,
+    closed: bool,
+    step: float,
+    name: str,
+    source: str = "",
+    kind: str = "circuit",
+    label: str | None = None,
 ) -> Track:
     """Build a Track from (possibly sparse) reference-line points with widths.
 
@@ -348,16 +375,27 @@ def track_from_centerline(
         res = geometry.resample_points(points, closed, step)
         period = res.length if closed else None
         return Track(
-            name=name, closed=closed, step=step, x=res.points[:, 0], y=res.points[:, 1],
+            name=name,
+            closed=closed,
+            step=step,
+            x=res.points[:, 0],
+            y=res.points[:, 1],
             width_left=np.interp(res.distance, res.knot_distance, w_left, period=period),
             width_right=np.interp(res.distance, res.knot_distance, w_right, period=period),
-            source=source, kind=kind, label=label,
+            source=source,
+            kind=kind,
+            label=label,
         )
 
 
 def read_boundary_points_csv(
-    path: str | os.PathLike, *, step: float | None = None, closed: bool | None = None,
-    name: str | None = None, source: str | None = None, kind: str | None = None,
+    path: str | os.PathLike,
+    *,
+    step: float | None = None,
+    closed: bool | None = None,
+    name: str | None = None,
+    source: str | None = None,
+    kind: str | None = None,
 ) -> Track:
     """Read paired left/right boundary points (``x_left_m,y_left_m,x_right_m,y_right_m``).
 
@@ -393,8 +431,15 @@ def read_boundary_points_csv(
             "(are x_left_m/y_left_m and x_right_m/y_right_m swapped, or the rows out of order?)"
         )
     return track_from_boundaries(
-        left, right, closed=closed, step=step, name=name or display_name(path),
-        source=source or fname, kind=kind, label=fname, midpoints=mid_kept,
+        left,
+        right,
+        closed=closed,
+        step=step,
+        name=name or display_name(path),
+        source=source or fname,
+        kind=kind,
+        label=fname,
+        midpoints=mid_kept,
     )
 
 
@@ -403,10 +448,19 @@ def _dense(points: np.ndarray, closed: bool, fine: float) -> np.ndarray:
 
 
 def track_from_boundaries(
-    left: np.ndarray, right: np.ndarray, *, closed: bool, step: float, name: str,
-    source: str = "", kind: str = "fs", label: str | None = None,
-    midpoints: np.ndarray | None = None, start: np.ndarray | None = None,
-    finish: np.ndarray | None = None, smoothing: float = 1.0,
+    left: np.ndarray,
+    right: np.ndarray,
+    *,
+    closed: bool,
+    step: float,
+    name: str,
+    source: str = "",
+    kind: str = "fs",
+    label: str | None = None,
+    midpoints: np.ndarray | None = None,
+    start: np.ndarray | None = None,
+    finish: np.ndarray | None = None,
+    smoothing: float = 1.0,
 ) -> Track:
     """Build a Track from two ordered boundary polylines.
 
@@ -437,16 +491,29 @@ def track_from_boundaries(
     label = label or name
     step = check_step(step, label, kind if kind in ("circuit", "fs") else "fs")
     for side in (left, right):
-        check_extent(label, geometry.polyline_length(np.asarray(side, dtype=float), closed), step,
-                     kind)
+        check_extent(
+            label, geometry.polyline_length(np.asarray(side, dtype=float), closed), step, kind
+        )
     with building(label, step, kind):
-        return _boundaries_track(left, right, closed=closed, step=step, name=name, source=source,
-                                 kind=kind, label=label, midpoints=midpoints, start=start,
-                                 finish=finish, smoothing=smoothing)
+        return _boundaries_track(
+            left,
+            right,
+            closed=closed,
+            step=step,
+            name=name,
+            source=source,
+            kind=kind,
+            label=label,
+            midpoints=midpoints,
+            start=start,
+            finish=finish,
+            smoothing=smoothing,
+        )
 
 
-def _boundaries_track(left, right, *, closed, step, name, source, kind, label, midpoints, start,
-                      finish, smoothing) -> Track:
+def _boundaries_track(
+    left, right, *, closed, step, name, source, kind, label, midpoints, start, finish, smoothing
+) -> Track:
     from scipy.spatial import cKDTree
 
     left_line = _dense(left, closed, 0.1)
@@ -496,8 +563,16 @@ def _boundaries_track(left, right, *, closed, step, name, source, kind, label, m
                 f"at s = {s % total if closed else s:.1f} m; the boundaries cannot be paired there"
             )
     return Track(
-        name=name, closed=closed, step=step, x=res.points[:, 0], y=res.points[:, 1],
-        width_left=d_left, width_right=d_right, source=source, kind=kind, label=label,
+        name=name,
+        closed=closed,
+        step=step,
+        x=res.points[:, 0],
+        y=res.points[:, 1],
+        width_left=d_left,
+        width_right=d_right,
+        source=source,
+        kind=kind,
+        label=label,
     )
 
 

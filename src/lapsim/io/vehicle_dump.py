@@ -161,7 +161,7 @@ def _emit_torque_curve(curve: TorqueCurve, lines: list[str]) -> None:
         lines.append("# resolved table (rpm: N*m), rebuilt from [synthesize] on load:")
         cells = [f"{format_quantity(w, 'rpm', digits=5).split()[0]}: {t:.1f}" for w, t in pairs]
         for start in range(0, len(cells), 8):
-            lines.append("#   " + ", ".join(cells[start:start + 8]))
+            lines.append("#   " + ", ".join(cells[start : start + 8]))
         return
     for key, name, unit, si_unit, values in (
         ("speed_unit", "speed", "rpm", "rad/s", speed),

@@ -110,8 +110,9 @@ def _read_source(name_or_path: str | Path) -> tuple[str, str]:
         raise ConfigError(
             f"{label}: vehicle file not found (bundled presets: {', '.join(preset_names())})"
         )
-    _, text = read_text_file(name_or_path, max_bytes=MAX_TOML_BYTES, kind="vehicle file",
-                             error=ConfigError, label=label)
+    _, text = read_text_file(
+        name_or_path, max_bytes=MAX_TOML_BYTES, kind="vehicle file", error=ConfigError, label=label
+    )
     return text, label
 
 
@@ -129,8 +130,10 @@ def _depth_error(data: Any, label: str) -> ConfigError | None:
         node, depth, key = stack.pop()
         if depth > MAX_TOML_DEPTH:
             where = f" at {key}" if key else ""
-            return ConfigError(f"{label}: tables and lists nested more than {MAX_TOML_DEPTH} "
-                               f"levels deep{where}; a vehicle file needs 4")
+            return ConfigError(
+                f"{label}: tables and lists nested more than {MAX_TOML_DEPTH} "
+                f"levels deep{where}; a vehicle file needs 4"
+            )
         if isinstance(node, dict):
             stack.extend((v, depth + 1, f"{key}.{k}" if key else str(k)) for k, v in node.items())
         elif isinstance(node, list):
@@ -142,8 +145,9 @@ def _parse_toml(text: str, label: str) -> dict[str, Any]:
     try:
         data = tomllib.loads(text)
     except RecursionError:
-        raise ConfigError(f"{label}: tables or lists nested too deeply to read; a vehicle file "
-                          "needs 4 levels") from None
+        raise ConfigError(
+            f"{label}: tables or lists nested too deeply to read; a vehicle file needs 4 levels"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         message = str(exc)
         match = _TOML_POSITION.search(message)
@@ -193,8 +197,9 @@ def _pick(models: list[type[BaseModel]], tag: Any) -> list[type[BaseModel]]:
     """Narrow a discriminated union to the member whose ``kind`` is ``tag``."""
     if len(models) < 2:
         return models
-    chosen = [m for m in models
-              if "kind" in m.model_fields and m.model_fields["kind"].default == tag]
+    chosen = [
+        m for m in models if "kind" in m.model_fields and m.model_fields["kind"].default == tag
+    ]
     return chosen or models
 
 
@@ -331,11 +336,14 @@ def _override_items(overrides: Mapping[str, Any] | Sequence[str]) -> list[tuple[
     for key, raw in pairs:
         key = key.strip()
         if len(key) > MAX_OVERRIDE_KEY:
-            raise ConfigError(f"override key {_short_text(key)!r} is {len(key)} characters long; "
-                              "keys are dotted paths such as engine.rev_limit")
+            raise ConfigError(
+                f"override key {_short_text(key)!r} is {len(key)} characters long; "
+                "keys are dotted paths such as engine.rev_limit"
+            )
         if not key or any(not p for p in key.split(".")) or not _KEY.fullmatch(key):
-            raise ConfigError(f"override key {_short_text(key)!r} must be a dotted path such as "
-                              "engine.rev_limit")
+            raise ConfigError(
+                f"override key {_short_text(key)!r} must be a dotted path such as engine.rev_limit"
+            )
         item = f"{key}={_short_text(raw) if isinstance(raw, str) else repr(raw)}"
         value = _override_value(raw, key) if isinstance(raw, str) else raw
         items.append((key, value, item))
@@ -361,12 +369,16 @@ def _override_value(text: str, key: str = "") -> Any:
     if not text.strip():
         raise ConfigError(f"override {shown!r} has no value; write key=value, e.g. mass=1450kg")
     if len(text) > MAX_OVERRIDE_VALUE:
-        raise ConfigError(f"override {key} has a value of {len(text)} characters, more than the "
-                          f"{MAX_OVERRIDE_VALUE} allowed")
+        raise ConfigError(
+            f"override {key} has a value of {len(text)} characters, more than the "
+            f"{MAX_OVERRIDE_VALUE} allowed"
+        )
     stripped = text.strip()
     if _DIGIT_SEPARATOR.search(stripped) and not stripped.startswith(("'", '"')):
-        raise ConfigError(f"override {shown!r}: write numbers without '_' digit separators "
-                          f"(e.g. {stripped.replace('_', '')})")
+        raise ConfigError(
+            f"override {shown!r}: write numbers without '_' digit separators "
+            f"(e.g. {stripped.replace('_', '')})"
+        )
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except RecursionError:
@@ -396,8 +408,10 @@ def _apply_override(raw: dict[str, Any], path: str, value: Any) -> None:
         field = next((_fields(m)[part] for m in candidates if part in _fields(m)), None)
         sub = _models_in(field[1].annotation) if field else []
         if not sub:
-            raise ConfigError(f"override key '{path}': '{prefix + '.' if prefix else ''}{part}' "
-                              "is a value, not a table")
+            raise ConfigError(
+                f"override key '{path}': '{prefix + '.' if prefix else ''}{part}' "
+                "is a value, not a table"
+            )
         child = node.setdefault(part, {})
         if not isinstance(child, dict):
             raise ConfigError(f"override key '{path}': '{part}' in the file is not a table")
@@ -456,8 +470,14 @@ def list_vehicles() -> list[VehicleInfo]:
     infos = []
     for name in preset_names():
         car = load_vehicle(name)
-        infos.append(VehicleInfo(
-            name=name, title=car.name, description=car.description, mass=car.mass,
-            power_peak=car.engine.power_peak, power_peak_speed=car.engine.power_peak_speed,
-        ))
+        infos.append(
+            VehicleInfo(
+                name=name,
+                title=car.name,
+                description=car.description,
+                mass=car.mass,
+                power_peak=car.engine.power_peak,
+                power_peak_speed=car.engine.power_peak_speed,
+            )
+        )
     return infos

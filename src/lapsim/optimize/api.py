@@ -57,11 +57,13 @@ def optimize_line(
     LineResult
     """
     check_method(method)
-    api_keywords = {key: keywords.pop(key) for key in list(keywords)
-                    if key in OPTION_CLASSES[method].api_keywords}
+    api_keywords = {
+        key: keywords.pop(key)
+        for key in list(keywords)
+        if key in OPTION_CLASSES[method].api_keywords
+    }
     checked = build_options(method, keywords, options, api=True)
     module, name = METHODS[method]
     fn = getattr(import_module(module), name)
     with interrupt.catching_signals():
-        return fn(track, vehicle, margin=margin, progress=progress, options=checked,
-                  **api_keywords)
+        return fn(track, vehicle, margin=margin, progress=progress, options=checked, **api_keywords)

@@ -24,9 +24,15 @@ __all__ = ["centerline"]
 Progress = Callable[[dict[str, Any]], None]
 
 
-def centerline(track: Track, vehicle: Vehicle, *, margin: float | None = None,
-               progress: Progress | None = None, options: CenterlineOptions | None = None,
-               **keywords: Any) -> LineResult[Diagnostics]:
+def centerline(
+    track: Track,
+    vehicle: Vehicle,
+    *,
+    margin: float | None = None,
+    progress: Progress | None = None,
+    options: CenterlineOptions | None = None,
+    **keywords: Any,
+) -> LineResult[Diagnostics]:
     """The track's reference line, the baseline every other method must beat.
 
     That is lambda = w_left / (w_left + w_right) at every gate (offset 0), the exact middle
@@ -44,7 +50,13 @@ def centerline(track: Track, vehicle: Vehicle, *, margin: float | None = None,
     CenterlineOptions.build(options, keywords)
     lam = offset_to_lambda(track, np.zeros(len(track.x)))
     return make_result(
-        track, vehicle, "centerline", lam, status=LineStatus.CONVERGED,
-        message="the track's reference line", iterations=0, started=started,
+        track,
+        vehicle,
+        "centerline",
+        lam,
+        status=LineStatus.CONVERGED,
+        message="the track's reference line",
+        iterations=0,
+        started=started,
         diagnostics=Diagnostics(),
     )

@@ -16,8 +16,17 @@ from scipy import sparse
 
 from lapsim.track import geometry
 
-__all__ = ["ClarabelSettings", "CurvatureModel", "QpSolution", "SplineState", "curvature_model",
-           "knot_weights", "solve_bounded_qp", "solve_curvature_qp", "spline_state"]
+__all__ = [
+    "ClarabelSettings",
+    "CurvatureModel",
+    "QpSolution",
+    "SplineState",
+    "curvature_model",
+    "knot_weights",
+    "solve_bounded_qp",
+    "solve_curvature_qp",
+    "spline_state",
+]
 
 KAPPA_SCALE = 0.01  # [1/m] the curvature unknowns of the QP are in units of this
 MIN_GAP = 1e-6  # [m] bounds closer than this are opened to it (the move is clipped after)
@@ -66,8 +75,10 @@ def _spline_system(h: np.ndarray, closed: bool):
             rows, cols = np.append(rows, [row] * 3), np.append(cols, [k, k + 1, k + 2])
             a = np.append(a, [-h1 / mean, (h0 + h1) / mean, -h0 / mean])
             b = np.append(b, [0.0, 0.0, 0.0])
-    return (sparse.csr_matrix((a, (rows, cols)), shape=(n, n)),
-            sparse.csr_matrix((b, (rows, cols)), shape=(n, n)))
+    return (
+        sparse.csr_matrix((a, (rows, cols)), shape=(n, n)),
+        sparse.csr_matrix((b, (rows, cols)), shape=(n, n)),
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,18 +109,24 @@ def spline_state(points: np.ndarray, closed: bool) -> SplineState:
     d1, d2 = spline(t, 1), spline(t, 2)
     speed = np.hypot(d1[:, 0], d1[:, 1])
     h = np.diff(spline.x)
-    return SplineState(h, d1 / speed[:, None], speed**2, d2,
-                        geometry.curvature_from_derivatives(d1, d2),
-                        _chord_halves(len(points), closed) @ h)
+    return SplineState(
+        h,
+        d1 / speed[:, None],
+        speed**2,
+        d2,
+        geometry.curvature_from_derivatives(d1, d2),
+        _chord_halves(len(points), closed) @ h,
+    )
 
 
 def _chord_halves(n: int, closed: bool) -> sparse.csr_matrix:
     """``T``, shape (n, n closed or n - 1 open), giving each of ``n`` knots half of each
     chord next to it: ``w = T h`` (:func:`knot_weights`). [-]"""
     j = np.arange(n if closed else n - 1)  # chord j joins knots j and j + 1
-    return sparse.csr_matrix((np.full(2 * len(j), 0.5),
-                              (np.concatenate([j, (j + 1) % n]), np.concatenate([j, j]))),
-                             shape=(n, len(j)))
+    return sparse.csr_matrix(
+        (np.full(2 * len(j), 0.5), (np.concatenate([j, (j + 1) % n]), np.concatenate([j, j]))),
+        shape=(n, len(j)),
+    )
 
 
 def knot_weights(h: np.ndarray, closed: bool) -> np.ndarray:
@@ -131,10 +148,12 @@ def _chord_change(points: np.ndarray, gate_dir: np.ndarray, closed: bool) -> spa
     j = np.arange(n if closed else n - 1)
     chord = points[(j + 1) % n] - points[j]
     chord /= np.hypot(chord[:, 0], chord[:, 1])[:, None]
-    vals = np.concatenate([-np.sum(chord * gate_dir[j], axis=1),
-                           np.sum(chord * gate_dir[(j + 1) % n], axis=1)])
-    return sparse.csr_matrix((vals, (np.concatenate([j, j]), np.concatenate([j, (j + 1) % n]))),
-                             shape=(len(j), n))
+    vals = np.concatenate(
+        [-np.sum(chord * gate_dir[j], axis=1), np.sum(chord * gate_dir[(j + 1) % n], axis=1)]
+    )
+    return sparse.csr_matrix(
+        (vals, (np.concatenate([j, j]), np.concatenate([j, (j + 1) % n]))), shape=(len(j), n)
+    )
 
 
 def _system_chord_derivative(state: SplineState, points: np.ndarray, closed: bool):
@@ -171,17 +190,20 @@ def _slope_change(state: SplineState, points, gate_dir, dh, closed: bool):
     for c in (0, 1):
         mc = n * (1 + c)  # first column of M_c
         rows, cols = np.tile(i, 4), np.concatenate([j, i, mc + i, mc + j])
-        vals = np.concatenate([gate_dir[j, c] / h[i], -gate_dir[i, c] / h[i], -h[i] / 3.0,
-                               -h[i] / 6.0])
+        vals = np.concatenate(
+            [gate_dir[j, c] / h[i], -gate_dir[i, c] / h[i], -h[i] / 3.0, -h[i] / 6.0]
+        )
         dpdh = -(points[j, c] - points[i, c]) / h[i] ** 2 - (2 * M[i, c] + M[j, c]) / 6.0
         if not closed:
             k, hk = n - 1, h[n - 2]
             rows = np.append(rows, [k] * 4)
             cols = np.append(cols, [k, k - 1, mc + k - 1, mc + k])
-            vals = np.append(vals, [gate_dir[k, c] / hk, -gate_dir[k - 1, c] / hk, hk / 6.0,
-                                    hk / 3.0])
-            dpdh = np.append(dpdh, -(points[k, c] - points[k - 1, c]) / hk**2
-                             + (M[k - 1, c] + 2 * M[k, c]) / 6.0)
+            vals = np.append(
+                vals, [gate_dir[k, c] / hk, -gate_dir[k - 1, c] / hk, hk / 6.0, hk / 3.0]
+            )
+            dpdh = np.append(
+                dpdh, -(points[k, c] - points[k - 1, c]) / hk**2 + (M[k - 1, c] + 2 * M[k, c]) / 6.0
+            )
         S = sparse.csr_matrix((vals, (rows, cols)), shape=(n, 3 * n))
         pick = sparse.csr_matrix((dpdh, (np.arange(n), seg)), shape=(n, dh.shape[0]))
         out.append(S + sparse.hstack([pick @ dh, sparse.csr_matrix((n, 2 * n))]))
@@ -215,8 +237,9 @@ class CurvatureModel:
     w_ref: float
 
 
-def curvature_model(points: np.ndarray, gate_dir: np.ndarray, closed: bool, *,
-                    state: SplineState | None = None) -> CurvatureModel:
+def curvature_model(
+    points: np.ndarray, gate_dir: np.ndarray, closed: bool, *, state: SplineState | None = None
+) -> CurvatureModel:
     """Linearize the curvature of the chord-length spline through ``points`` (n, 2) [m] for
     moves along the unit gate directions ``gate_dir`` (n, 2); see :class:`CurvatureModel`.
     ``state``: :func:`spline_state` of ``points`` if the caller has it already.
@@ -238,19 +261,26 @@ def curvature_model(points: np.ndarray, gate_dir: np.ndarray, closed: bool, *,
     dh = _chord_change(points, gate_dir, closed)
     dres = _system_chord_derivative(state, points, closed)
     zeros = sparse.csr_matrix((n, n))
-    to_m = [sparse.hstack([sparse.diags(KAPPA_SCALE * state.speed2 * nu[:, c]),
-                           sparse.diags(e[:, c])]) for c in (0, 1)]  # [a, tau] -> M_c
-    E = sparse.vstack([
-        sparse.hstack([dres[c] @ dh - B @ sparse.diags(gate_dir[:, c]), A @ to_m[c]])
+    to_m = [
+        sparse.hstack([sparse.diags(KAPPA_SCALE * state.speed2 * nu[:, c]), sparse.diags(e[:, c])])
         for c in (0, 1)
-    ], format="csr")
+    ]  # [a, tau] -> M_c
+    E = sparse.vstack(
+        [
+            sparse.hstack([dres[c] @ dh - B @ sparse.diags(gate_dir[:, c]), A @ to_m[c]])
+            for c in (0, 1)
+        ],
+        format="csr",
+    )
     r = np.concatenate([B @ points[:, 0], B @ points[:, 1]])
     # kappa = cross(p', M) / |p'|^3:  d kappa = da + dp' . g,
     # g = (M_y, -M_x) / |p'|^3 - 3 kappa e / |p'|
     speed = np.sqrt(state.speed2)
     M, kappa = state.second, state.curvature
-    g = (np.column_stack([M[:, 1], -M[:, 0]]) / speed[:, None] ** 3
-         - 3.0 * (kappa / speed)[:, None] * e)
+    g = (
+        np.column_stack([M[:, 1], -M[:, 0]]) / speed[:, None] ** 3
+        - 3.0 * (kappa / speed)[:, None] * e
+    )
     S = _slope_change(state, points, gate_dir, dh, closed)
     z_to_m = sparse.block_diag([sparse.identity(n), sparse.vstack(to_m)])  # -> [u, M_x, M_y]
     J = (sparse.diags(g[:, 0]) @ S[0] + sparse.diags(g[:, 1]) @ S[1]) @ z_to_m
@@ -265,8 +295,13 @@ def curvature_model(points: np.ndarray, gate_dir: np.ndarray, closed: bool, *,
     dw = _chord_halves(n, closed) @ dh
     R = sparse.csr_matrix(
         sparse.diags(root) @ L
-        + sparse.hstack([sparse.diags(kappa / KAPPA_SCALE / (2.0 * np.sqrt(w * w_ref))) @ dw,
-                         sparse.csr_matrix((n, 2 * n))]))
+        + sparse.hstack(
+            [
+                sparse.diags(kappa / KAPPA_SCALE / (2.0 * np.sqrt(w * w_ref))) @ dw,
+                sparse.csr_matrix((n, 2 * n)),
+            ]
+        )
+    )
     return CurvatureModel(E, r, L, ell, z0, R, root * ell, w_ref)
 
 
@@ -287,8 +322,9 @@ class QpSolution:
         return self.z is not None
 
 
-def solve_bounded_qp(P, q, E, r, lo, hi,
-                     settings: ClarabelSettings = ClarabelSettings()) -> QpSolution:
+def solve_bounded_qp(
+    P, q, E, r, lo, hi, settings: ClarabelSettings = ClarabelSettings()
+) -> QpSolution:
     """Minimize ``0.5 z'Pz + q'z`` subject to ``E z = r`` and ``lo <= z[:nb] <= hi`` with
     Clarabel.
 
@@ -306,18 +342,20 @@ def solve_bounded_qp(P, q, E, r, lo, hi,
     for key, value in asdict(settings).items():
         setattr(opts, key, value)
     cones = [clarabel.ZeroConeT(m), clarabel.NonnegativeConeT(2 * nb)]
-    solver = clarabel.DefaultSolver(sparse.triu(P, format="csc"), np.asarray(q, dtype=float),
-                                    A, b, cones, opts)
+    solver = clarabel.DefaultSolver(
+        sparse.triu(P, format="csc"), np.asarray(q, dtype=float), A, b, cones, opts
+    )
     sol = solver.solve()
     status = str(sol.status)
     x, y = np.array(sol.x, dtype=float), np.array(sol.z, dtype=float)
     if status not in ("Solved", "AlmostSolved") or not np.all(np.isfinite(x)):
         return QpSolution(None, None, None, status, int(sol.iterations))
-    return QpSolution(x, y[m + nb:], y[m:m + nb], status, int(sol.iterations))
+    return QpSolution(x, y[m + nb :], y[m : m + nb], status, int(sol.iterations))
 
 
-def solve_curvature_qp(model: CurvatureModel, u_lo, u_hi,
-                       settings: ClarabelSettings = ClarabelSettings()) -> QpSolution:
+def solve_curvature_qp(
+    model: CurvatureModel, u_lo, u_hi, settings: ClarabelSettings = ClarabelSettings()
+) -> QpSolution:
     """``min |R z - rho|^2`` (the linearized ``sum w kappa^2``) subject to ``E z = r`` and
     ``u_lo <= u <= u_hi`` [m], with Clarabel."""
     shut = u_hi - u_lo < MIN_GAP
@@ -325,4 +363,3 @@ def solve_curvature_qp(model: CurvatureModel, u_lo, u_hi,
     P = 2.0 * (model.R.T @ model.R)
     q = -2.0 * (model.R.T @ model.rho)
     return solve_bounded_qp(P, q, model.E, model.r, u_lo, u_hi, settings)
-

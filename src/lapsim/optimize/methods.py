@@ -39,12 +39,14 @@ API_KEYWORDS: dict[str, tuple[str, ...]] = {m: OPTION_CLASSES[m].api_keywords fo
 def check_method(method: str) -> None:
     """Raise :class:`LapsimError` unless ``method`` is one of :data:`METHODS`."""
     if method not in METHODS:
-        raise LapsimError(f"unknown optimization method {method!r}; expected one of "
-                          f"{', '.join(METHODS)}")
+        raise LapsimError(
+            f"unknown optimization method {method!r}; expected one of {', '.join(METHODS)}"
+        )
 
 
-def check_options(method: str, options: Mapping[str, Any], *, where: str = "option",
-                  api: bool = False) -> None:
+def check_options(
+    method: str, options: Mapping[str, Any], *, where: str = "option", api: bool = False
+) -> None:
     """Raise :class:`LapsimError` naming the valid keys if ``options`` has a key that
     ``method`` does not take: one of its :data:`OPTIONS`, or with ``api`` also of its
     :data:`API_KEYWORDS`."""
@@ -52,8 +54,14 @@ def check_options(method: str, options: Mapping[str, Any], *, where: str = "opti
     OPTION_CLASSES[method].check_keys(options, where=where, api=api)
 
 
-def build_options(method: str, keywords: Mapping[str, Any], options: MethodOptions | None = None,
-                  *, where: str = "option", api: bool = False) -> MethodOptions:
+def build_options(
+    method: str,
+    keywords: Mapping[str, Any],
+    options: MethodOptions | None = None,
+    *,
+    where: str = "option",
+    api: bool = False,
+) -> MethodOptions:
     """The options object of ``method`` from ``options`` (None: the defaults) and the option
     ``keywords`` on top, checked: an unknown key (see :func:`check_options`) or a bad value is
     a :class:`LapsimError`."""

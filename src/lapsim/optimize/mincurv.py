@@ -70,8 +70,9 @@ def _gate_subset(track: Track, step: float | None) -> np.ndarray:
     if track.closed:
         m = max(8, int(round(n / k)))
         return np.unique(np.round(np.linspace(0, n, m, endpoint=False)).astype(int))
-    return np.unique(np.round(np.linspace(0, n - 1, max(4, int(round((n - 1) / k)) + 1)))
-                     .astype(int))
+    return np.unique(
+        np.round(np.linspace(0, n - 1, max(4, int(round((n - 1) / k)) + 1))).astype(int)
+    )
 
 
 def _expand(track: Track, idx: np.ndarray, lam_sub: np.ndarray, lo, hi) -> np.ndarray:
@@ -81,14 +82,18 @@ def _expand(track: Track, idx: np.ndarray, lam_sub: np.ndarray, lo, hi) -> np.nd
     if len(idx) == len(track):
         return np.clip(lam_sub, lo, hi)
     s = track.distance
-    f = (CubicSpline(np.append(s[idx], track.length), np.append(lam_sub, lam_sub[0]),
-                     bc_type="periodic") if track.closed else CubicSpline(s[idx], lam_sub))
+    f = (
+        CubicSpline(
+            np.append(s[idx], track.length), np.append(lam_sub, lam_sub[0]), bc_type="periodic"
+        )
+        if track.closed
+        else CubicSpline(s[idx], lam_sub)
+    )
     gate = track.gate_right - track.gate_left
     width = np.hypot(gate[:, 0], gate[:, 1])
     sub = track.gate_left[idx] + lam_sub[:, None] * gate[idx]
     dense = geometry.resample_points(sub, track.closed, 0.25 * track.step).points
-    hit = geometry.distance_along_rays(track.gate_left, gate / width[:, None], dense,
-                                       track.closed)
+    hit = geometry.distance_along_rays(track.gate_left, gate / width[:, None], dense, track.closed)
     lam = np.where(np.isfinite(hit), hit / width, f(s))  # f: where no crossing is found
     half = int(np.ceil(len(track) / len(idx)))  # gates from one optimized gate to the next
     mode = "wrap" if track.closed else "nearest"
@@ -173,8 +178,9 @@ def mincurv(
     iterations, tol = opts.iterations, opts.tol
     solver = ClarabelSettings() if solver is None else solver
     if not isinstance(solver, ClarabelSettings):
-        raise LapsimError(f"{track.name}: mincurv option solver must be a ClarabelSettings, "
-                          f"got {solver!r}")
+        raise LapsimError(
+            f"{track.name}: mincurv option solver must be a ClarabelSettings, got {solver!r}"
+        )
     lo_all, hi_all = lambda_limits(track, vehicle, margin)
     idx = _gate_subset(track, opts.step)
     n = len(idx)
@@ -203,15 +209,22 @@ def mincurv(
             interrupt.check()
             if sol.z is None:  # not solved
                 status = LineStatus.SOLVER_FAILED
-                message = (f"Clarabel QP solver: {sol.status} after {sol.iterations} "
-                           f"iterations at re-linearization {it}")
+                message = (
+                    f"Clarabel QP solver: {sol.status} after {sol.iterations} "
+                    f"iterations at re-linearization {it}"
+                )
                 break
             d_kappa = KAPPA_SCALE * (model.L @ sol.z - model.ell) - state.curvature
             residual = model.R @ model.z0 - model.rho
-            slope = (2.0 * model.w_ref * KAPPA_SCALE**2
-                     * float(residual @ (model.R @ (sol.z - model.z0))))
-            alpha, lam_new, new_state = _line_search(state, slope, lam, sol.z[:n] / width,
-                                                     lo, hi, left, gate, track.closed)
+            slope = (
+                2.0
+                * model.w_ref
+                * KAPPA_SCALE**2
+                * float(residual @ (model.R @ (sol.z - model.z0)))
+            )
+            alpha, lam_new, new_state = _line_search(
+                state, slope, lam, sol.z[:n] / width, lo, hi, left, gate, track.closed
+            )
             kappa = new_state.curvature
             if alpha == 0.0:
                 status = LineStatus.CONVERGED
@@ -230,13 +243,22 @@ def mincurv(
             moves.append(float(alpha * np.max(np.abs(sol.z[:n]))))
             if lap_time < best_time:
                 best_lam, best_path, best_time = last_lam, last_path, lap_time
-            message = (f"re-linearization {it}: curvature error {error:.2e} 1/m (tol "
-                       f"{tol:.1e} 1/m), step {alpha:g}; QP {sol.status} in "
-                       f"{sol.iterations} Clarabel iterations")
+            message = (
+                f"re-linearization {it}: curvature error {error:.2e} 1/m (tol "
+                f"{tol:.1e} 1/m), step {alpha:g}; QP {sol.status} in "
+                f"{sol.iterations} Clarabel iterations"
+            )
             if progress is not None:
-                progress({"iteration": it, "lap_time": lap_time, "curvature_error": error,
-                          "step_length": alpha, "newton_iterations": sol.iterations,
-                          "message": message})
+                progress(
+                    {
+                        "iteration": it,
+                        "lap_time": lap_time,
+                        "curvature_error": error,
+                        "step_length": alpha,
+                        "newton_iterations": sol.iterations,
+                        "message": message,
+                    }
+                )
             if error < tol and alpha == 1.0:
                 status = LineStatus.CONVERGED
                 break
@@ -249,10 +271,23 @@ def mincurv(
         result_lam, path = best_lam, best_path
     path = track.line(result_lam) if path is None else path
     diagnostics = MincurvDiagnostics(
-        curvature_error=tuple(errors), step_length=tuple(steps), max_move=tuple(moves),
-        curvature_rms=float(np.sqrt(np.mean(path.curvature**2))), qp_time=qp_time,
-        newton_iterations=newton, optimized_gates=n,
+        curvature_error=tuple(errors),
+        step_length=tuple(steps),
+        max_move=tuple(moves),
+        curvature_rms=float(np.sqrt(np.mean(path.curvature**2))),
+        qp_time=qp_time,
+        newton_iterations=newton,
+        optimized_gates=n,
     )
-    return make_result(track, vehicle, "mincurv", result_lam, status=status, message=message,
-                       iterations=done, started=started, history=history,
-                       diagnostics=diagnostics)
+    return make_result(
+        track,
+        vehicle,
+        "mincurv",
+        result_lam,
+        status=status,
+        message=message,
+        iterations=done,
+        started=started,
+        history=history,
+        diagnostics=diagnostics,
+    )

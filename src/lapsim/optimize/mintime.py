@@ -140,10 +140,17 @@ def optimize_mintime(
     if start is None or start.status == LineStatus.INTERRUPTED or interrupt.requested():
         lam = offset_to_lambda(track, np.zeros(len(track))) if start is None else start.lam
         which = "reference line" if start is None else f"{warm_start} start's best line"
-        return make_result(track, vehicle, "mintime", lam, status=LineStatus.INTERRUPTED,
-                           message=f"interrupted in the {warm_start} warm start; returning the "
-                           f"{which}", iterations=0, started=started,
-                           diagnostics=MintimeDiagnostics(model=model, warm_start=warm_start))
+        return make_result(
+            track,
+            vehicle,
+            "mintime",
+            lam,
+            status=LineStatus.INTERRUPTED,
+            message=f"interrupted in the {warm_start} warm start; returning the {which}",
+            iterations=0,
+            started=started,
+            diagnostics=MintimeDiagnostics(model=model, warm_start=warm_start),
+        )
     time_warm_start = time.perf_counter() - started
     stages = []
     try:
@@ -155,33 +162,52 @@ def optimize_mintime(
         if model == "load_transfer":
             # the point mass on the same grid first: its line and speeds are a far better
             # start for the double track than the mincurv line (about half the iterations)
-            stages.append(Problem(point_mass, grid, n_min, n_max, guess, fixed).solve(
-                max_iter=max_iter, **solve))
+            stages.append(
+                Problem(point_mass, grid, n_min, n_max, guess, fixed).solve(
+                    max_iter=max_iter, **solve
+                )
+            )
             if stages[0].status == LineStatus.CONVERGED:
                 guess = _guess_from_point_mass(point_mass, grid, stages[0].values)
         if interrupt.requested():
             raise KeyboardInterrupt
         if not stages or stages[0].status in (LineStatus.CONVERGED, LineStatus.SOLVER_FAILED):
             budget = max_iter - sum(stage.iterations for stage in stages)
-            stages.append(Problem(ocp, grid, n_min, n_max, guess, fixed).solve(
-                max_iter=max(budget, 0), **solve))
-        if (len(stages) == 2 and guess is not first_guess
-                and stages[1].status == LineStatus.SOLVER_FAILED and not interrupt.requested()):
+            stages.append(
+                Problem(ocp, grid, n_min, n_max, guess, fixed).solve(
+                    max_iter=max(budget, 0), **solve
+                )
+            )
+        if (
+            len(stages) == 2
+            and guess is not first_guess
+            and stages[1].status == LineStatus.SOLVER_FAILED
+            and not interrupt.requested()
+        ):
             # the point-mass solution is the better start nearly always, but not always (on
             # Shanghai IPOPT finds the double track infeasible from it): once more from the
             # warm start's line, which is a feasible line of the track
             budget = max_iter - sum(stage.iterations for stage in stages)
-            stages.append(Problem(ocp, grid, n_min, n_max, first_guess, fixed).solve(
-                max_iter=max(budget, 0), **solve))
+            stages.append(
+                Problem(ocp, grid, n_min, n_max, first_guess, fixed).solve(
+                    max_iter=max(budget, 0), **solve
+                )
+            )
     except KeyboardInterrupt:  # while building a problem (IPOPT's own stop is handled there)
         if not stages:
-            return make_result(track, vehicle, "mintime", start.lam,
-                               status=LineStatus.INTERRUPTED,
-                               message=f"interrupted before IPOPT started; returning the "
-                               f"{warm_start} start", iterations=0, started=started,
-                               diagnostics=MintimeDiagnostics(
-                                   model=model, warm_start=warm_start,
-                                   time_warm_start=time_warm_start))
+            return make_result(
+                track,
+                vehicle,
+                "mintime",
+                start.lam,
+                status=LineStatus.INTERRUPTED,
+                message=f"interrupted before IPOPT started; returning the {warm_start} start",
+                iterations=0,
+                started=started,
+                diagnostics=MintimeDiagnostics(
+                    model=model, warm_start=warm_start, time_warm_start=time_warm_start
+                ),
+            )
         stages[-1].status, stages[-1].message = LineStatus.INTERRUPTED, "interrupted"
     outcome = stages[-1]
     iterations = sum(stage.iterations for stage in stages)
@@ -193,8 +219,10 @@ def optimize_mintime(
     lam = lam_of(outcome.values)
     status, message = outcome.status, outcome.message
     if len(stages) == 3:
-        message = (f"point mass: {stages[0].message}; load transfer from its solution: "
-                   f"{stages[1].message}; from the {warm_start} start: {message}")
+        message = (
+            f"point mass: {stages[0].message}; load transfer from its solution: "
+            f"{stages[1].message}; from the {warm_start} start: {message}"
+        )
     elif len(stages) == 2:
         message = f"point mass: {stages[0].message}; load transfer: {message}"
     elif model == "load_transfer":
@@ -204,31 +232,57 @@ def optimize_mintime(
         message += f"; returning {which}"
     two_stages = model == "load_transfer"
     diagnostics = MintimeDiagnostics(
-        model=model, step=grid_step(grid), warm_start=warm_start,
-        lap_time_ocp=outcome.lap_time, ipopt_iterations=iterations,
-        ipopt_status=outcome.ipopt_status, lap_time_start=start.lap_time,
+        model=model,
+        step=grid_step(grid),
+        warm_start=warm_start,
+        lap_time_ocp=outcome.lap_time,
+        ipopt_iterations=iterations,
+        ipopt_status=outcome.ipopt_status,
+        lap_time_start=start.lap_time,
         time_warm_start=time_warm_start,
         time_ipopt=sum(stage.solve_time for stage in stages),
         time_build=sum(stage.build_time for stage in stages),
         ipopt_iterations_point_mass=stages[0].iterations if two_stages else None,
-        lap_time_ocp_point_mass=stages[0].lap_time if two_stages else None)
-    result = make_result(track, vehicle, "mintime", lam, status=status, message=message,
-                         iterations=iterations, started=started, history=history,
-                         diagnostics=diagnostics)
+        lap_time_ocp_point_mass=stages[0].lap_time if two_stages else None,
+    )
+    result = make_result(
+        track,
+        vehicle,
+        "mintime",
+        lam,
+        status=status,
+        message=message,
+        iterations=iterations,
+        started=started,
+        history=history,
+        diagnostics=diagnostics,
+    )
     result = replace(result, diagnostics=replace(diagnostics, lap_time_sim=result.lap_time))
     # the lap simulation judges lines with the point mass's physics: only there is a line that
     # re-simulates slower than the start a worse line (the load-transfer model may rightly
     # prefer a line the point mass drives more slowly)
     # (an equal time is a start that was optimal already, a straight say: the solve stands)
-    if (model == "point_mass" and status == LineStatus.CONVERGED
-            and result.lap_time > start.lap_time * (1.0 + 1e-9)):
+    if (
+        model == "point_mass"
+        and status == LineStatus.CONVERGED
+        and result.lap_time > start.lap_time * (1.0 + 1e-9)
+    ):
         return make_result(
-            track, vehicle, "mintime", start.lam, status=LineStatus.NOT_IMPROVED,
-            message=(f"IPOPT converged, but the line re-simulates in {result.lap_time:.3f} s, not "
-                     f"faster than the {warm_start} start ({start.lap_time:.3f} s); returning the "
-                     "start"),
-            iterations=iterations, started=started, history=history,
-            diagnostics=replace(diagnostics, lap_time_sim=start.lap_time))
+            track,
+            vehicle,
+            "mintime",
+            start.lam,
+            status=LineStatus.NOT_IMPROVED,
+            message=(
+                f"IPOPT converged, but the line re-simulates in {result.lap_time:.3f} s, not "
+                f"faster than the {warm_start} start ({start.lap_time:.3f} s); returning the "
+                "start"
+            ),
+            iterations=iterations,
+            started=started,
+            history=history,
+            diagnostics=replace(diagnostics, lap_time_sim=start.lap_time),
+        )
     return result
 
 
@@ -274,12 +328,21 @@ def _grid(track: Track, step: float) -> Track:
         normal = Path.from_samples(x, y, closed).normal
         width_left = np.einsum("ij,ij->i", base.left_boundary - points, normal)
         width_right = np.einsum("ij,ij->i", points - base.right_boundary, normal)
-        return TrackType(name=base.name, closed=closed, step=base.step, x=x, y=y,
-                         width_left=width_left, width_right=width_right, source=base.source,
-                         kind=base.kind)
+        return TrackType(
+            name=base.name,
+            closed=closed,
+            step=base.step,
+            x=x,
+            y=y,
+            width_left=width_left,
+            width_right=width_right,
+            source=base.source,
+            kind=base.kind,
+        )
     except TrackError:  # pragma: no cover - smoothing a valid track keeps it valid
-        _log.info("%s: the smoothed reference line is not a valid track; using it unsmoothed",
-                  track.name)
+        _log.info(
+            "%s: the smoothed reference line is not a valid track; using it unsmoothed", track.name
+        )
         return base
 
 
@@ -305,10 +368,12 @@ def _cut(track: Track, points: np.ndarray, near: np.ndarray) -> np.ndarray:
     # a window of parameters around the expected one: CUT_WINDOW knots each way, sampled densely
     knot_index = np.arange(knots.size, dtype=float)
     spacing = float(np.max(np.diff(knots)))
-    offsets = np.linspace(-CUT_WINDOW * spacing, CUT_WINDOW * spacing,
-                          2 * int(np.ceil(CUT_WINDOW * spacing / CUT_STEP)) + 1)
-    centre = np.interp(np.asarray(near, dtype=float) % count if closed else near,
-                       knot_index, knots)
+    offsets = np.linspace(
+        -CUT_WINDOW * spacing,
+        CUT_WINDOW * spacing,
+        2 * int(np.ceil(CUT_WINDOW * spacing / CUT_STEP)) + 1,
+    )
+    centre = np.interp(np.asarray(near, dtype=float) % count if closed else near, knot_index, knots)
     t = centre[:, None] + offsets[None, :]
     t = t % end if closed else np.clip(t, 0.0, end)
     dense = spline(t)  # (gates, samples, 2)
@@ -319,8 +384,9 @@ def _cut(track: Track, points: np.ndarray, near: np.ndarray) -> np.ndarray:
     change = side[:, :-1] * side[:, 1:] <= 0.0
     denom = side[:, :-1] - side[:, 1:]
     divisible = change & (denom != 0.0)
-    frac = np.clip(np.where(divisible, side[:, :-1] / np.where(divisible, denom, 1.0), 0.0),
-                   0.0, 1.0)
+    frac = np.clip(
+        np.where(divisible, side[:, :-1] / np.where(divisible, denom, 1.0), 0.0), 0.0, 1.0
+    )
     hit = along[:, :-1] + frac * (along[:, 1:] - along[:, :-1])
     inside = change & (hit >= -0.5 * width[:, None]) & (hit <= 1.5 * width[:, None])
     mid = offsets.size // 2
@@ -359,8 +425,9 @@ def _abreast(gates: Track, points_of: Track) -> np.ndarray:
     at the same share of the course length: the point of a line on ``points_of`` that lies
     abreast of the gate, near enough for :func:`_cut`'s window. [-]"""
     share = gates.distance / gates.length
-    return np.interp(share * points_of.length, points_of.distance,
-                     np.arange(len(points_of), dtype=float))
+    return np.interp(
+        share * points_of.length, points_of.distance, np.arange(len(points_of), dtype=float)
+    )
 
 
 def _guess_on_grid(track, grid, start, n_min, n_max):
@@ -393,9 +460,14 @@ def _guess_on_grid(track, grid, start, n_min, n_max):
     def at(values):
         return np.interp(along, lap.distance, values, period=period)
 
-    return Guess(offset=offset, heading=heading, speed=at(lap.speed),
-                 accel_long=at(lap.accel_long), accel_lat=at(lap.accel_lat),
-                 curvature=at(lap.curvature))
+    return Guess(
+        offset=offset,
+        heading=heading,
+        speed=at(lap.speed),
+        accel_long=at(lap.accel_long),
+        accel_lat=at(lap.accel_lat),
+        curvature=at(lap.curvature),
+    )
 
 
 def _guess_from_point_mass(point_mass, grid, values):
@@ -412,10 +484,14 @@ def _guess_from_point_mass(point_mass, grid, values):
     v = values["v"]
     factor = DOUBLE_TRACK_START
     fx = values["fd"] + values["fb"]
-    return Guess(offset=values["n"], heading=values["xi"], speed=factor * v,
-                 accel_long=factor**2 * (fx - resistance(point_mass.params, v))
-                 / point_mass.mass, accel_lat=factor**2 * values["ay"],
-                 curvature=values["ay"] / (v * v))
+    return Guess(
+        offset=values["n"],
+        heading=values["xi"],
+        speed=factor * v,
+        accel_long=factor**2 * (fx - resistance(point_mass.params, v)) / point_mass.mass,
+        accel_lat=factor**2 * values["ay"],
+        curvature=values["ay"] / (v * v),
+    )
 
 
 def _grid_limits(track: Track, grid: Track, vehicle, margin) -> tuple[np.ndarray, np.ndarray]:
@@ -490,8 +566,13 @@ def _best_line(track, vehicle, stages, lam_of, start):
     for stage in stages:
         candidates.append((f"the last iterate of the {stage.model} stage", stage.values))
         if stage.best_values is not None:
-            candidates.append((f"the best feasible iterate of the {stage.model} stage "
-                               f"(iteration {stage.best_iteration})", stage.best_values))
+            candidates.append(
+                (
+                    f"the best feasible iterate of the {stage.model} stage "
+                    f"(iteration {stage.best_iteration})",
+                    stage.best_values,
+                )
+            )
     best_name, best_lam, best_time = f"the {start.method} start", start.lam, start.lap_time
     for name, values in candidates:
         lam = lam_of(values)

@@ -104,15 +104,26 @@ class PointMass:
     def scales(self) -> dict[str, float]:
         """Typical magnitude of each variable, for scaling the problem."""
         g = self.params.gravity
-        return {"n": 1.0, "xi": 0.1, "v": max(0.5 * self.speed_cap, 10.0), "ay": g,
-                "fd": self.weight, "fb": self.weight}
+        return {
+            "n": 1.0,
+            "xi": 0.1,
+            "v": max(0.5 * self.speed_cap, 10.0),
+            "ay": g,
+            "fd": self.weight,
+            "fb": self.weight,
+        }
 
     def bounds(self, n_min, n_max) -> dict[str, tuple]:
         """Lower and upper bound of each variable (floats or one value per station)."""
         g = self.params.gravity
-        return {"n": (n_min, n_max), "xi": (-1.2, 1.2), "v": (SPEED_MIN, self.speed_cap),
-                "ay": (-20.0 * g, 20.0 * g), "fd": (0.0, 5.0 * self.weight),
-                "fb": (-self.brake_force, 0.0)}
+        return {
+            "n": (n_min, n_max),
+            "xi": (-1.2, 1.2),
+            "v": (SPEED_MIN, self.speed_cap),
+            "ay": (-20.0 * g, 20.0 * g),
+            "fd": (0.0, 5.0 * self.weight),
+            "fb": (-self.brake_force, 0.0),
+        }
 
     def equations(self, kappa, z: dict):
         """dt/ds, the rate d/ds of each state and the path constraints at one station.
@@ -124,9 +135,12 @@ class PointMass:
         v, gfac = z["v"], self.grip_factor(z["v"])
         res = self.cornering_resistance(v, z["ay"], gfac)
         time_rate, (dn, dxi, dv) = point_mass_dynamics(
-            self, kappa, z["n"], z["xi"], v, z["ay"], z["fd"] + z["fb"], res)
-        out = [(c, -np.inf, 0.0) for c in grip_constraints(
-            self, v, z["ay"], z["fd"], z["fb"], gfac, res)]
+            self, kappa, z["n"], z["xi"], v, z["ay"], z["fd"] + z["fb"], res
+        )
+        out = [
+            (c, -np.inf, 0.0)
+            for c in grip_constraints(self, v, z["ay"], z["fd"], z["fb"], gfac, res)
+        ]
         out.append(((z["fd"] - self.drive_force(v)) / self.weight, -np.inf, 0.0))
         return time_rate, {"n": dn, "xi": dxi, "v": dv}, out
 
@@ -134,8 +148,14 @@ class PointMass:
         """Starting values of every variable from a :class:`Guess`."""
         v = np.maximum(guess.speed, SPEED_MIN)
         fx = self.mass * guess.accel_long + resistance(self.params, v)
-        return {"n": guess.offset, "xi": guess.heading, "v": v, "ay": guess.accel_lat,
-                "fd": np.clip(fx, 0.0, None), "fb": np.clip(fx, -self.brake_force, 0.0)}
+        return {
+            "n": guess.offset,
+            "xi": guess.heading,
+            "v": v,
+            "ay": guess.accel_lat,
+            "fd": np.clip(fx, 0.0, None),
+            "fb": np.clip(fx, -self.brake_force, 0.0),
+        }
 
     # --- scalars ------------------------------------------------------------------------------
     @property
@@ -167,8 +187,7 @@ class PointMass:
         """Grip factor at speed ``v`` (1 without a surface; else a smooth spline). [-]"""
         if self.constant_grip:
             return 1.0
-        spline = ca.interpolant("grip", "bspline", [self.tables.grip_speed],
-                                self.tables.grip_value)
+        spline = ca.interpolant("grip", "bspline", [self.tables.grip_speed], self.tables.grip_value)
         return spline(v)
 
     def grip_factor_values(self, v) -> np.ndarray:
@@ -195,8 +214,11 @@ class PointMass:
         # |need| / capacity, smooth in ay (the need changes sign with ay, the drag does not)
         usage_f = ca.sqrt(need_f * need_f + 1e-6) / (lat[0] + lat[1])
         usage_r = ca.sqrt(need_r * need_r + 1e-6) / (lat[2] + lat[3])
-        return (res + slip_drag(usage_f * (lat[0] + lat[1]), slip(ca.fmin(usage_f, 1.0)))
-                + slip_drag(usage_r * (lat[2] + lat[3]), slip(ca.fmin(usage_r, 1.0))))
+        return (
+            res
+            + slip_drag(usage_f * (lat[0] + lat[1]), slip(ca.fmin(usage_f, 1.0)))
+            + slip_drag(usage_r * (lat[2] + lat[3]), slip(ca.fmin(usage_r, 1.0)))
+        )
 
     def drive_force(self, v):
         """Largest drive force of the powertrain at ``v``, a cubic spline of the envelope. [N]"""
@@ -229,8 +251,11 @@ def grip_constraints(pm: PointMass, v, ay, fd, fb, gfac, res) -> list:
     out = []
     for i in range(4):
         front = i < 2
-        force = ((drive_f if front else drive_r) * fd + (brake_f if front else brake_r) * fb
-                 - rolling_resistance(p.rolling, loads[i]))
+        force = (
+            (drive_f if front else drive_r) * fd
+            + (brake_f if front else brake_r) * fb
+            - rolling_resistance(p.rolling, loads[i])
+        )
         out.append(ellipse_excess(force / lon[i], usage_f if front else usage_r))
     return out
 
@@ -297,33 +322,61 @@ class DoubleTrack:
         ``tire.magic_formula`` (LapsimError naming the missing key otherwise)."""
         from lapsim.errors import LapsimError
 
-        missing = [key for key, value in (("chassis.yaw_inertia", vehicle.chassis.yaw_inertia),
-                                          ("tire.magic_formula", vehicle.tire.magic_formula))
-                   if value is None]
+        missing = [
+            key
+            for key, value in (
+                ("chassis.yaw_inertia", vehicle.chassis.yaw_inertia),
+                ("tire.magic_formula", vehicle.tire.magic_formula),
+            )
+            if value is None
+        ]
         if missing:
             raise LapsimError(
                 f"mintime model 'load_transfer' needs {' and '.join(missing)} in the vehicle "
-                f"file of {vehicle.name!r} (see the tum-research-car preset)")
+                f"file of {vehicle.name!r} (see the tum-research-car preset)"
+            )
         mf = vehicle.tire.magic_formula
         steer = vehicle.chassis.steer_max
-        return cls(PointMass.from_vehicle(vehicle), float(vehicle.chassis.yaw_inertia),
-                   cls.STEER_DEFAULT if steer is None else float(steer), mf.B, mf.C, mf.E)
+        return cls(
+            PointMass.from_vehicle(vehicle),
+            float(vehicle.chassis.yaw_inertia),
+            cls.STEER_DEFAULT if steer is None else float(steer),
+            mf.B,
+            mf.C,
+            mf.E,
+        )
 
     def scales(self) -> dict[str, float]:
         """Typical magnitude of each variable, for scaling the problem."""
         g = self.pm.params.gravity
-        return {"n": 1.0, "xi": 0.1, "v": max(0.5 * self.pm.speed_cap, 10.0), "beta": 0.05,
-                "omega": 0.5, "delta": 0.05, "fd": self.pm.weight, "fb": self.pm.weight,
-                "ax": g, "ay": g}
+        return {
+            "n": 1.0,
+            "xi": 0.1,
+            "v": max(0.5 * self.pm.speed_cap, 10.0),
+            "beta": 0.05,
+            "omega": 0.5,
+            "delta": 0.05,
+            "fd": self.pm.weight,
+            "fb": self.pm.weight,
+            "ax": g,
+            "ay": g,
+        }
 
     def bounds(self, n_min, n_max) -> dict[str, tuple]:
         """Lower and upper bound of each variable (floats or one value per station)."""
         g = self.pm.params.gravity
-        return {"n": (n_min, n_max), "xi": (-1.2, 1.2), "v": (SPEED_MIN, self.pm.speed_cap),
-                "beta": (-0.5, 0.5), "omega": (-5.0, 5.0),
-                "delta": (-self.steer_max, self.steer_max), "fd": (0.0, 5.0 * self.pm.weight),
-                "fb": (-self.pm.brake_force, 0.0), "ax": (-10.0 * g, 10.0 * g),
-                "ay": (-10.0 * g, 10.0 * g)}
+        return {
+            "n": (n_min, n_max),
+            "xi": (-1.2, 1.2),
+            "v": (SPEED_MIN, self.pm.speed_cap),
+            "beta": (-0.5, 0.5),
+            "omega": (-5.0, 5.0),
+            "delta": (-self.steer_max, self.steer_max),
+            "fd": (0.0, 5.0 * self.pm.weight),
+            "fb": (-self.pm.brake_force, 0.0),
+            "ax": (-10.0 * g, 10.0 * g),
+            "ay": (-10.0 * g, 10.0 * g),
+        }
 
     def equations(self, kappa, z: dict):
         """dt/ds, the rate d/ds of each state and the path constraints at one station."""
@@ -338,19 +391,23 @@ class DoubleTrack:
         peak_lat = wheel_grip(p, loads, gfac)
         peak_long = wheel_grip(p, loads, gfac, longitudinal=True)
         vx, vy = v * ca.cos(beta), v * ca.sin(beta)
-        slips = (delta - ca.atan((vy + lf * omega) / (vx - half_f * omega)),
-                 delta - ca.atan((vy + lf * omega) / (vx + half_f * omega)),
-                 -ca.atan((vy - lr * omega) / (vx - half_r * omega)),
-                 -ca.atan((vy - lr * omega) / (vx + half_r * omega)))
+        slips = (
+            delta - ca.atan((vy + lf * omega) / (vx - half_f * omega)),
+            delta - ca.atan((vy + lf * omega) / (vx + half_f * omega)),
+            -ca.atan((vy - lr * omega) / (vx - half_r * omega)),
+            -ca.atan((vy - lr * omega) / (vx + half_r * omega)),
+        )
         drive_f, drive_r = drive_wheel_shares(p)
         brake_f, brake_r = brake_wheel_shares(p)
         forces, out = [], []
         for i in range(4):
             front = i < 2
             fy = magic_formula(slips[i], peak_lat[i], self.b, self.c, self.e, ops=ca)
-            fx = ((drive_f if front else drive_r) * z["fd"]
-                  + (brake_f if front else brake_r) * z["fb"]
-                  - rolling_resistance(p.rolling, loads[i]))
+            fx = (
+                (drive_f if front else drive_r) * z["fd"]
+                + (brake_f if front else brake_r) * z["fb"]
+                - rolling_resistance(p.rolling, loads[i])
+            )
             # no separate fz > 0: the ellipse divides by the load, so with drive or brake
             # force on a wheel its load cannot pass through zero
             out.append((ellipse_excess(fx / peak_long[i], fy / peak_lat[i]), -np.inf, 0.0))
@@ -361,8 +418,12 @@ class DoubleTrack:
         fxb_fr, fyb_fr = fx_fr * cos_d - fy_fr * sin_d, fx_fr * sin_d + fy_fr * cos_d
         force_x = fxb_fl + fxb_fr + fx_rl + fx_rr - drag_force(v, p.drag_area, p.air_density)
         force_y = fyb_fl + fyb_fr + fy_rl + fy_rr
-        moment = (lf * (fyb_fl + fyb_fr) - lr * (fy_rl + fy_rr)
-                  + half_f * (fxb_fr - fxb_fl) + half_r * (fx_rr - fx_rl))
+        moment = (
+            lf * (fyb_fl + fyb_fr)
+            - lr * (fy_rl + fy_rr)
+            + half_f * (fxb_fr - fxb_fl)
+            + half_r * (fx_rr - fx_rl)
+        )
         out.append(((m * z["ax"] - force_x) / pm.weight, 0.0, 0.0))
         out.append(((m * z["ay"] - force_y) / pm.weight, 0.0, 0.0))
         out.append(((z["fd"] - pm.drive_force(v)) / pm.weight, -np.inf, 0.0))
@@ -372,8 +433,8 @@ class DoubleTrack:
             "n": time_rate * v * ca.sin(course),
             "xi": time_rate * omega - kappa,
             "v": time_rate * (force_x * ca.cos(beta) + force_y * ca.sin(beta)) / m,
-            "beta": time_rate * ((force_y * ca.cos(beta) - force_x * ca.sin(beta)) / (m * v)
-                                 - omega),
+            "beta": time_rate
+            * ((force_y * ca.cos(beta) - force_x * ca.sin(beta)) / (m * v) - omega),
             "omega": time_rate * moment / self.yaw_inertia,
         }
         return time_rate, rates, out
@@ -390,16 +451,26 @@ class DoubleTrack:
         peaks = wheel_grip(p, loads, pm.grip_factor_values(v))
         need_f, need_r = lateral_force_split(p, pm.mass * ay)
         sign = np.sign(ay)
-        slip_f = sign * magic_formula_slip(need_f / np.maximum(peaks[0] + peaks[1], 1.0),
-                                           self.b, self.c, self.e)
-        slip_r = sign * magic_formula_slip(need_r / np.maximum(peaks[2] + peaks[3], 1.0),
-                                           self.b, self.c, self.e)
+        slip_f = sign * magic_formula_slip(
+            need_f / np.maximum(peaks[0] + peaks[1], 1.0), self.b, self.c, self.e
+        )
+        slip_r = sign * magic_formula_slip(
+            need_r / np.maximum(peaks[2] + peaks[3], 1.0), self.b, self.c, self.e
+        )
         kappa = guess.curvature
         beta = lr * kappa - slip_r
         delta = slip_f + beta + lf * kappa
         fx = pm.mass * ax + resistance(p, v)
         drive = np.clip(fx, 0.0, pm.envelope_force.max())
-        return {"n": guess.offset, "xi": guess.heading - beta, "v": v, "beta": beta,
-                "omega": v * kappa, "delta": np.clip(delta, -self.steer_max, self.steer_max),
-                "fd": np.minimum(drive, np.interp(v, pm.envelope_speed, pm.envelope_force)),
-                "fb": np.clip(fx, -pm.brake_force, 0.0), "ax": ax, "ay": ay}
+        return {
+            "n": guess.offset,
+            "xi": guess.heading - beta,
+            "v": v,
+            "beta": beta,
+            "omega": v * kappa,
+            "delta": np.clip(delta, -self.steer_max, self.steer_max),
+            "fd": np.minimum(drive, np.interp(v, pm.envelope_speed, pm.envelope_force)),
+            "fb": np.clip(fx, -pm.brake_force, 0.0),
+            "ax": ax,
+            "ay": ay,
+        }

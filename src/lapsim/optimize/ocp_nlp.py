@@ -28,8 +28,7 @@ from lapsim.optimize.result import LineStatus
 FEASIBILITY_TOL = 1e-6
 
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-_MAX_ITER = ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded",
-             "Maximum_WallTime_Exceeded")
+_MAX_ITER = ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded")
 
 
 @dataclass
@@ -78,8 +77,11 @@ class Problem:
         x, kappa = ca.SX.sym("x", nv), ca.SX.sym("kappa")
         z = {name: scales[name] * x[i] for i, name in enumerate(self.names)}
         time_rate, rates, path = ocp.equations(kappa, z)
-        out = ca.vertcat(*[rates[nm] / scales[nm] for nm in ocp.states], time_rate,
-                         *[expr for expr, _, _ in path])
+        out = ca.vertcat(
+            *[rates[nm] / scales[nm] for nm in ocp.states],
+            time_rate,
+            *[expr for expr, _, _ in path],
+        )
         jac = ca.jacobian(out, x)
         weights = ca.SX.sym("weights", out.shape[0])
         hess = ca.triu(ca.hessian(ca.dot(weights, out), x)[0])
@@ -109,9 +111,12 @@ class Problem:
 
         def constraints(outs):  # defects and path constraints, station by station
             rate = outs[:ns, :]
-            defect = (ca.horzcat(at[:ns, 1:], at[:ns, :1]) - at[:ns, :]
-                      - 0.5 * h * (rate + ca.horzcat(rate[:, 1:], rate[:, :1])))
-            return ca.vec(ca.vertcat(defect, outs[ns + 1:, :]))
+            defect = (
+                ca.horzcat(at[:ns, 1:], at[:ns, :1])
+                - at[:ns, :]
+                - 0.5 * h * (rate + ca.horzcat(rate[:, 1:], rate[:, :1]))
+            )
+            return ca.vec(ca.vertcat(defect, outs[ns + 1 :, :]))
 
         penalty = _penalty(ocp.smoothing, self.names, count, h, closed)
         pen = _casadi_matrix(penalty)
@@ -134,13 +139,19 @@ class Problem:
         lam_defect = lam[:ns, :]
         station_weights = ca.vertcat(
             -0.5 * h * (lam_defect + ca.horzcat(lam_defect[:, -1:], lam_defect[:, :-1])),
-            lam_f * quad_row, lam[ns:, :])
+            lam_f * quad_row,
+            lam[ns:, :],
+        )
         rows, cols = (np.asarray(a) for a in hess.sparsity().get_triplet())
         first = np.arange(count)[:, None] * nv
         upper = sparse.triu(penalty).tocoo()
         hess_sum, hess_const, hess_sp = _assemble(
             [(first + rows, first + cols, np.arange(rows.size * count).reshape(count, -1), 1.0)],
-            (upper.row, upper.col, upper.data), rows.size * count, total, total)
+            (upper.row, upper.col, upper.data),
+            rows.size * count,
+            total,
+            total,
+        )
         hess_nz = station_hess(at, kap, station_weights)
         hess_l = ca.MX(hess_sp, ca.mtimes(hess_sum, ca.vec(hess_nz)) + lam_f * hess_const)
         self.nlp = {"x": w, "f": f, "g": constraints(station(at, kap))}
@@ -159,9 +170,16 @@ class Problem:
             lower[last], upper[last] = -np.inf, np.inf
         self.lbg, self.ubg = lower, upper
         values = ca.MX.sym("g", per * count)
-        self.violation_fn = ca.Function("violation", [values], [ca.mmax(
-            ca.fmax(ca.DM(np.maximum(lower, -1e300)) - values, 0)
-            + ca.fmax(values - ca.DM(np.minimum(upper, 1e300)), 0))])
+        self.violation_fn = ca.Function(
+            "violation",
+            [values],
+            [
+                ca.mmax(
+                    ca.fmax(ca.DM(np.maximum(lower, -1e300)) - values, 0)
+                    + ca.fmax(values - ca.DM(np.minimum(upper, 1e300)), 0)
+                )
+            ],
+        )
         bounds, initial = ocp.bounds(n_min, n_max), ocp.initial(guess)
         lo, hi, start = (np.empty((nv, count)) for _ in range(3))
         for i, name in enumerate(self.names):
@@ -238,22 +256,32 @@ class Problem:
             message = f"IPOPT: {ipopt_status} in {iterations} iterations"
         elif ipopt_status in _MAX_ITER:
             status = LineStatus.MAX_ITERATIONS
-            message = (f"IPOPT stopped at the iteration limit ({ipopt_status}, {iterations} "
-                       "iterations)")
+            message = (
+                f"IPOPT stopped at the iteration limit ({ipopt_status}, {iterations} iterations)"
+            )
         else:
             status = LineStatus.SOLVER_FAILED
             message = f"IPOPT failed: {ipopt_status} after {iterations} iterations"
         best = None if monitor.best is None else self.unpack(monitor.best)
         return Outcome(
-            status=status, message=message, ipopt_status=ipopt_status, iterations=iterations,
-            values=self.unpack(w), lap_time=float(self.lap_time_fn(w)), history=monitor.history,
-            best_values=best, best_iteration=monitor.best_iteration, build_time=build_time,
-            solve_time=solve_time, model=self.model,
+            status=status,
+            message=message,
+            ipopt_status=ipopt_status,
+            iterations=iterations,
+            values=self.unpack(w),
+            lap_time=float(self.lap_time_fn(w)),
+            history=monitor.history,
+            best_values=best,
+            best_iteration=monitor.best_iteration,
+            build_time=build_time,
+            solve_time=solve_time,
+            model=self.model,
         )
 
 
-def _penalty(smoothing: dict, names, count: int, h: float,
-             closed: bool = True) -> sparse.csc_matrix:
+def _penalty(
+    smoothing: dict, names, count: int, h: float, closed: bool = True
+) -> sparse.csc_matrix:
     """``P`` of the smoothing penalty ``0.5 w' P w = sum_k weight / h (w_{k+1} - w_k)^2``
     over the smoothed (scaled) controls, periodic when ``closed``."""
     nv, total = len(names), len(names) * count
@@ -268,8 +296,9 @@ def _penalty(smoothing: dict, names, count: int, h: float,
         vals += [coef, coef, -coef, -coef]
     if not rows:
         return sparse.csc_matrix((total, total))
-    return sparse.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                             shape=(total, total)).tocsc()
+    return sparse.coo_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(total, total)
+    ).tocsc()
 
 
 def _jacobian_layout(station_sparsity, ns: int, nv: int, per: int, count: int, h: float):
@@ -284,15 +313,31 @@ def _jacobian_layout(station_sparsity, ns: int, nv: int, per: int, count: int, h
     stations = np.arange(count)
     src = stations[:, None] * nnz + np.arange(nnz)[None, :]
     rate, constraint = rows < ns, rows > ns
-    entries = [((defect[:, None] * per + rows[rate]), (stations[:, None] * nv + cols[rate]),
-                src[:, rate], -0.5 * h) for defect in (stations, (stations - 1) % count)]
-    entries.append(((stations[:, None] * per + rows[constraint] - 1),
-                    (stations[:, None] * nv + cols[constraint]), src[:, constraint], 1.0))
+    entries = [
+        (
+            (defect[:, None] * per + rows[rate]),
+            (stations[:, None] * nv + cols[rate]),
+            src[:, rate],
+            -0.5 * h,
+        )
+        for defect in (stations, (stations - 1) % count)
+    ]
+    entries.append(
+        (
+            (stations[:, None] * per + rows[constraint] - 1),
+            (stations[:, None] * nv + cols[constraint]),
+            src[:, constraint],
+            1.0,
+        )
+    )
     states = np.arange(ns)
-    constant = (np.concatenate([stations[:, None] * per + states] * 2),
-                np.concatenate([stations[:, None] * nv + states,
-                                (stations + 1)[:, None] % count * nv + states]),
-                np.concatenate([-np.ones((count, ns)), np.ones((count, ns))]))
+    constant = (
+        np.concatenate([stations[:, None] * per + states] * 2),
+        np.concatenate(
+            [stations[:, None] * nv + states, (stations + 1)[:, None] % count * nv + states]
+        ),
+        np.concatenate([-np.ones((count, ns)), np.ones((count, ns))]),
+    )
     return _assemble(entries, constant, nnz * count, per * count, nv * count)
 
 
@@ -381,7 +426,12 @@ class _Monitor(ca.Callback):
         if violation <= FEASIBILITY_TOL and lap_time < self.best_time:
             self.best, self.best_time, self.best_iteration = w, lap_time, self.iteration
         if self.progress is not None:
-            self.progress({"iteration": self.iteration, "lap_time": lap_time,
-                           "infeasibility": violation,
-                           "message": f"IPOPT iteration {self.iteration}"})
+            self.progress(
+                {
+                    "iteration": self.iteration,
+                    "lap_time": lap_time,
+                    "infeasibility": violation,
+                    "message": f"IPOPT iteration {self.iteration}",
+                }
+            )
         return 0

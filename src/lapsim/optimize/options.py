@@ -69,13 +69,19 @@ class MethodOptions:
         unknown = [key for key in keys if key not in valid]
         if unknown:
             takes = f"it takes {', '.join(valid)}" if valid else "it takes no options"
-            raise LapsimError(f"{where} {unknown[0]!r} is not an option of method "
-                              f"{cls.method!r}; {takes}")
+            raise LapsimError(
+                f"{where} {unknown[0]!r} is not an option of method {cls.method!r}; {takes}"
+            )
 
     @classmethod
-    def build(cls, options: MethodOptions | None = None,
-              keywords: Mapping[str, Any] | None = None, *, where: str = "option",
-              api: bool = True) -> Self:
+    def build(
+        cls,
+        options: MethodOptions | None = None,
+        keywords: Mapping[str, Any] | None = None,
+        *,
+        where: str = "option",
+        api: bool = True,
+    ) -> Self:
         """The options from an object of this class (or None: the defaults) with
         ``keywords`` set on top; ``where`` and ``api`` as in :meth:`check_keys`."""
         keywords = dict(keywords or {})
@@ -83,8 +89,9 @@ class MethodOptions:
         if options is None:
             return cls(**keywords)
         if not isinstance(options, cls):
-            raise LapsimError(f"{cls.method}: options must be a {cls.__name__}, got "
-                              f"{type(options).__name__}")
+            raise LapsimError(
+                f"{cls.method}: options must be a {cls.__name__}, got {type(options).__name__}"
+            )
         return replace(options, **keywords) if keywords else options
 
 
@@ -114,8 +121,9 @@ def _number(options: MethodOptions, name: str, unit: str = "", *, zero_ok: bool 
         raise LapsimError(f"{where} a number{f' in {unit}' if unit else ''}, got {value!r}")
     out = float(value)
     if not (math.isfinite(out) and (out >= 0.0 if zero_ok else out > 0.0)):
-        raise LapsimError(f"{where} {'>=' if zero_ok else '>'} 0{f' {unit}' if unit else ''}, "
-                          f"got {_shown(value)}")
+        raise LapsimError(
+            f"{where} {'>=' if zero_ok else '>'} 0{f' {unit}' if unit else ''}, got {_shown(value)}"
+        )
     _set(options, name, out)
 
 
@@ -125,16 +133,19 @@ def _integer(options: MethodOptions, name: str, least: int, note: str = "") -> N
     if value is None:
         return
     if isinstance(value, bool) or not isinstance(value, Integral) or value < least:
-        raise LapsimError(f"{options.method} option {name} must be an integer >= {least}{note}, "
-                          f"got {_shown(value)}")
+        raise LapsimError(
+            f"{options.method} option {name} must be an integer >= {least}{note}, "
+            f"got {_shown(value)}"
+        )
     _set(options, name, int(value))
 
 
 def _choice(options: MethodOptions, name: str, choices: Sequence[str]) -> None:
     value = getattr(options, name)
     if not isinstance(value, str) or value not in choices:
-        raise LapsimError(f"{options.method} option {name} must be one of {', '.join(choices)}, "
-                          f"got {value!r}")
+        raise LapsimError(
+            f"{options.method} option {name} must be one of {', '.join(choices)}, got {value!r}"
+        )
 
 
 def _flag(options: MethodOptions, name: str) -> None:
@@ -247,8 +258,9 @@ class GatesOptions(MethodOptions):
             starts = tuple(s.strip() for s in starts.split(",") if s.strip())
         starts = tuple(starts) if isinstance(starts, Iterable) else (starts,)
         if not starts or any(s not in STARTS for s in starts):
-            raise LapsimError(f"gates option starts must name some of {', '.join(STARTS)}, got "
-                              f"{starts!r}")
+            raise LapsimError(
+                f"gates option starts must name some of {', '.join(STARTS)}, got {starts!r}"
+            )
         _set(self, "starts", tuple(dict.fromkeys(starts)))
         _integer(self, "max_iter", 0)
         _number(self, "tol")

@@ -68,16 +68,18 @@ def _solve_osqp(P, q, A, lower, upper, settings: OsqpSettings, warm_x=None) -> _
     import osqp
 
     solver = osqp.OSQP()
-    solver.setup(sparse.triu(P, format="csc"), q, sparse.csc_matrix(A), lower, upper,
-                 **asdict(settings))
+    solver.setup(
+        sparse.triu(P, format="csc"), q, sparse.csc_matrix(A), lower, upper, **asdict(settings)
+    )
     if warm_x is not None:
         solver.warm_start(x=warm_x)
     res = solver.solve(raise_error=False)
     code = res.info.status_val
     ok = code in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
     x = np.array(res.x, dtype=float) if ok and np.all(np.isfinite(res.x)) else None
-    return _OsqpSolution(x, str(res.info.status), code == osqp.SolverStatus.OSQP_SIGINT,
-                         int(res.info.iter))
+    return _OsqpSolution(
+        x, str(res.info.status), code == osqp.SolverStatus.OSQP_SIGINT, int(res.info.iter)
+    )
 
 
 def shortest(
@@ -126,15 +128,20 @@ def shortest(
     ShortestOptions.build(options, keywords)
     solver = OsqpSettings() if solver is None else solver
     if not isinstance(solver, OsqpSettings):
-        raise LapsimError(f"{track.name}: shortest option solver must be an OsqpSettings, "
-                          f"got {solver!r}")
+        raise LapsimError(
+            f"{track.name}: shortest option solver must be an OsqpSettings, got {solver!r}"
+        )
     lo, hi = lambda_limits(track, vehicle, margin)
     n = len(track)
     m = n if track.closed else n - 1
     rows = np.arange(m)
     diff = sparse.csr_matrix(  # (diff v)_i = v_{i+1} - v_i
-        (np.concatenate([-np.ones(m), np.ones(m)]),
-         (np.concatenate([rows, rows]), np.concatenate([rows, (rows + 1) % n]))), shape=(m, n))
+        (
+            np.concatenate([-np.ones(m), np.ones(m)]),
+            (np.concatenate([rows, rows]), np.concatenate([rows, (rows + 1) % n])),
+        ),
+        shape=(m, n),
+    )
     left, gate = track.gate_left, track.gate_right - track.gate_left
     # segment vectors: diff @ left + diff @ diag(gate) @ lam, in x and in y
     mx, my = diff @ sparse.diags(gate[:, 0]), diff @ sparse.diags(gate[:, 1])
@@ -151,9 +158,17 @@ def shortest(
         status, lam = LineStatus.SOLVER_FAILED, start
     message = f"OSQP: {sol.status} in {sol.iterations} ADMM iterations"
     length = geometry.polyline_length(track.gate_point(np.clip(lam, 0.0, 1.0)), track.closed)
-    result = make_result(track, vehicle, "shortest", lam, status=status, message=message,
-                         iterations=1, started=started,
-                         diagnostics=ShortestDiagnostics(line_length_gates=length))
+    result = make_result(
+        track,
+        vehicle,
+        "shortest",
+        lam,
+        status=status,
+        message=message,
+        iterations=1,
+        started=started,
+        diagnostics=ShortestDiagnostics(line_length_gates=length),
+    )
     if progress is not None:
         progress({"iteration": 1, "lap_time": result.lap_time, "message": message})
     return result

@@ -35,7 +35,11 @@ def gear_changes(lap: LapResult) -> np.ndarray:
 Corner = Literal["lower left", "lower right", "upper left", "upper right"]
 #: Legend locations by corner of the axes, keyed by (right, top).
 _CORNERS: dict[tuple[int, int], Corner] = {
-    (0, 0): "lower left", (1, 0): "lower right", (0, 1): "upper left", (1, 1): "upper right"}
+    (0, 0): "lower left",
+    (1, 0): "lower right",
+    (0, 1): "upper left",
+    (1, 1): "upper right",
+}
 
 
 def emptiest_corner(ax: Axes, x: np.ndarray, y: np.ndarray, share: float = 0.3) -> Corner:
@@ -95,12 +99,19 @@ def plot_track_speed(lap: LapResult, track: Track | None = None, ax: Axes | None
     ax.set_aspect("equal")
     ax.autoscale_view()
     if idx.size:
-        changes = ax.scatter(lap.x[idx], lap.y[idx], s=18, color="crimson", zorder=3,
-                             label="gear change")
+        changes = ax.scatter(
+            lap.x[idx], lap.y[idx], s=18, color="crimson", zorder=3, label="gear change"
+        )
         for i in idx:
             # a gear label next to its marker never moves the axes (the layout skips them)
-            ax.annotate(str(int(lap.gear[i])), (lap.x[i], lap.y[i]), fontsize=7, xytext=(3, 3),
-                        textcoords="offset points", color="crimson").set_in_layout(False)
+            ax.annotate(
+                str(int(lap.gear[i])),
+                (lap.x[i], lap.y[i]),
+                fontsize=7,
+                xytext=(3, 3),
+                textcoords="offset points",
+                color="crimson",
+            ).set_in_layout(False)
         ax.legend(handles=[changes], loc=emptiest_corner(ax, x, y), fontsize=8)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -194,8 +205,9 @@ def plot_convergence(result, ax: Axes | None = None) -> Axes:
         ax.plot(np.arange(hist.size), hist, marker="o", ms=3, lw=1.2)
         ax.set_xlim(0, max(hist.size - 1, 1))
     else:
-        ax.text(0.5, 0.5, f"{result.method}: no iterations to show", ha="center",
-                transform=ax.transAxes)
+        ax.text(
+            0.5, 0.5, f"{result.method}: no iterations to show", ha="center", transform=ax.transAxes
+        )
     ax.set_xlabel("iteration [-]")
     ax.set_ylabel("lap time [s]")
     ax.grid(alpha=0.3)

@@ -53,8 +53,24 @@ def _drive_step(p, t, x, gear, shifting, out):
 
 
 @njit(cache=True, nogil=True)
-def _drive_jacobians(p, t, curvature, seg, bound, slope, back, closed, gear, shift_dir,
-                     speed, dt, start, t0, dp0, jac):
+def _drive_jacobians(
+    p,
+    t,
+    curvature,
+    seg,
+    bound,
+    slope,
+    back,
+    closed,
+    gear,
+    shift_dir,
+    speed,
+    dt,
+    start,
+    t0,
+    dp0,
+    jac,
+):
     """Jacobian of every forward step at the kernel's own states (its recorded speeds and time
     steps; the delivered torque replayed from ``t0``), by forward differences; returns the
     largest difference between the replayed and the recorded next speeds. [m s^-1]
@@ -120,8 +136,12 @@ def _drive_reverse(jac, start, n, steps, seed, weight, g_kappa, g_seg, g_back):
         a = (weight, lv, lt, lp)
         adj = np.zeros(6)
         for c in range(6):
-            adj[c] = (a[0] * jac[s, 0, c] + a[1] * jac[s, 1, c] + a[2] * jac[s, 2, c]
-                      + a[3] * jac[s, 3, c])
+            adj[c] = (
+                a[0] * jac[s, 0, c]
+                + a[1] * jac[s, 1, c]
+                + a[2] * jac[s, 2, c]
+                + a[3] * jac[s, 3, c]
+            )
         lv, lt, lp = adj[0], adj[1], adj[2]
         g_kappa[i] += adj[3]
         g_seg[i] += adj[4]
@@ -247,8 +267,24 @@ def lap_time_sensitivities(pv, geom: SampledLine) -> tuple[float, GradientInfo]:
         w0 = p.launch if g0 == 0 else 0.0
         t0, dp0 = engine_torque(w0, t.curve_speed, t.curve_torque), 0.1
     slope = bound_slope(p, t, kappa, bound)
-    replay_error = _drive_jacobians(p, t, kappa, seg, bound, slope, back, closed, gear,
-                                    shift_dir, speed, dt, start, t0, dp0, jac)
+    replay_error = _drive_jacobians(
+        p,
+        t,
+        kappa,
+        seg,
+        bound,
+        slope,
+        back,
+        closed,
+        gear,
+        shift_dir,
+        speed,
+        dt,
+        start,
+        t0,
+        dp0,
+        jac,
+    )
     seed = np.zeros(3)
     seed = _drive_reverse(jac, start, n, steps, seed, 1.0, g_kappa, g_seg, g_back)
     if closed:  # periodic start state: its adjoint seeds the end state again

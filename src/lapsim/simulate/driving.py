@@ -98,9 +98,18 @@ class Trace(NamedTuple):
 @njit(cache=True, nogil=True)
 def new_trace(n):
     """A :class:`Trace` of ``n`` points, zeros."""
-    return Trace(np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n),
-                 np.zeros(n), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
-                 np.zeros(n), np.zeros(n), np.zeros(n))
+    return Trace(
+        np.zeros(n),
+        np.zeros(n, dtype=np.int64),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n, dtype=np.int64),
+        np.zeros(n, dtype=np.int64),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+    )
 
 
 @njit(cache=True, nogil=True)
@@ -274,15 +283,27 @@ def choose_gear(p, t, s, back, seg, j, closed):
     if gear > 0 and not forced and down_ok:
         w_down = engine_speed_from_road_speed(s.speed, t.ratios[gear - 1], p.wheel_radius)
         below_idle = w_cur < p.idle
-        if below_idle or (w_down < DOWNSHIFT_REV_SHARE * p.rev_limit
-                          and gear_force(p, t, s.speed, gear - 1) > f_best):
+        if below_idle or (
+            w_down < DOWNSHIFT_REV_SHARE * p.rev_limit
+            and gear_force(p, t, s.speed, gear - 1) > f_best
+        ):
             target = gear - 1
     if target == gear:
-        return DriveState(s.speed, gear, s.torque, s.shift_remaining, 0, s.shift_elapsed,
-                          s.since_shift, s.last_dir, s.dt_prev)
+        return DriveState(
+            s.speed,
+            gear,
+            s.torque,
+            s.shift_remaining,
+            0,
+            s.shift_elapsed,
+            s.since_shift,
+            s.last_dir,
+            s.dt_prev,
+        )
     direction = 1 if target > gear else -1
-    return DriveState(s.speed, target, s.torque, p.shift_time, direction, 0.0, 0.0, direction,
-                      s.dt_prev)
+    return DriveState(
+        s.speed, target, s.torque, p.shift_time, direction, 0.0, 0.0, direction, s.dt_prev
+    )
 
 
 # columns of the per-point record of a pass (see forward_lap)
@@ -292,14 +313,16 @@ RECORD_WIDTH = 8
 
 @njit(cache=True, nogil=True)
 def _same_as_record(rec, s, since_clipped):
-    return (abs(rec[_R_SPEED] - s.speed) <= 1e-12 * max(s.speed, 1.0)
-            and int(rec[_R_GEAR]) == s.gear
-            and abs(rec[_R_TORQUE] - s.torque) <= 1e-9 * max(abs(s.torque), 1.0)
-            and abs(max(rec[_R_SHIFT_REM], 0.0) - max(s.shift_remaining, 0.0)) <= 1e-12
-            and int(rec[_R_SHIFT_DIR]) == s.shift_dir
-            and abs(rec[_R_SINCE] - since_clipped) <= 1e-12
-            and int(rec[_R_LAST_DIR]) == s.last_dir
-            and abs(rec[_R_DT] - s.dt_prev) <= 1e-12 * s.dt_prev)
+    return (
+        abs(rec[_R_SPEED] - s.speed) <= 1e-12 * max(s.speed, 1.0)
+        and int(rec[_R_GEAR]) == s.gear
+        and abs(rec[_R_TORQUE] - s.torque) <= 1e-9 * max(abs(s.torque), 1.0)
+        and abs(max(rec[_R_SHIFT_REM], 0.0) - max(s.shift_remaining, 0.0)) <= 1e-12
+        and int(rec[_R_SHIFT_DIR]) == s.shift_dir
+        and abs(rec[_R_SINCE] - since_clipped) <= 1e-12
+        and int(rec[_R_LAST_DIR]) == s.last_dir
+        and abs(rec[_R_DT] - s.dt_prev) <= 1e-12 * s.dt_prev
+    )
 
 
 @njit(cache=True, nogil=True)
@@ -333,8 +356,9 @@ def forward_lap(p, t, curvature, seg, back, closed, start, s, trace, record, com
         if s.shift_remaining <= 0.0:
             s = choose_gear(p, t, s, back, seg, j, closed)
         shifting = s.shift_remaining > 0.0
-        st = drive_step(p, t, s.speed, s.torque, s.dt_prev, curvature[i], seg[i], back[j], s.gear,
-                        shifting)
+        st = drive_step(
+            p, t, s.speed, s.torque, s.dt_prev, curvature[i], seg[i], back[j], s.gear, shifting
+        )
         if s.speed + st.speed <= 1e-9:
             status = STATUS_STALLED
         trace.speed[i] = s.speed
@@ -351,8 +375,17 @@ def forward_lap(p, t, curvature, seg, back, closed, start, s, trace, record, com
             break
         shift_rem = s.shift_remaining - st.dt if shifting else s.shift_remaining
         shift_elapsed = s.shift_elapsed + st.dt if shifting else s.shift_elapsed
-        s = DriveState(st.speed, s.gear, st.torque, shift_rem, s.shift_dir, shift_elapsed,
-                       s.since_shift + st.dt, s.last_dir, st.dt if st.dt > 0.0 else s.dt_prev)
+        s = DriveState(
+            st.speed,
+            s.gear,
+            st.torque,
+            shift_rem,
+            s.shift_dir,
+            shift_elapsed,
+            s.since_shift + st.dt,
+            s.last_dir,
+            st.dt if st.dt > 0.0 else s.dt_prev,
+        )
         i = j
     return s, status, False
 

@@ -92,8 +92,9 @@ def simulate(car, curvature, seg, closed):
     previous = state
     for _ in range(MAX_FLYING_PASSES):
         passes += 1
-        state, status, synced = forward_lap(p, t, curvature, seg, back, closed, start, state, trace,
-                                            record, passes > 1)
+        state, status, synced = forward_lap(
+            p, t, curvature, seg, back, closed, start, state, trace, record, passes > 1
+        )
         if not closed or status != STATUS_OK:
             break
         # flying lap: repeat from the end state until the whole powertrain state repeats
@@ -109,7 +110,8 @@ def simulate(car, curvature, seg, closed):
         trace.speed[last] = state.speed
         trace.gear[last] = trace.gear[last - 1]
         trace.engine_speed[last] = engine_speed_from_road_speed(
-            state.speed, t.ratios[trace.gear[last]], p.wheel_radius)
+            state.speed, t.ratios[trace.gear[last]], p.wheel_radius
+        )
         trace.throttle[last] = trace.throttle[last - 1]
         trace.brake[last] = trace.brake[last - 1]
         trace.limit[last] = trace.limit[last - 1]

@@ -37,8 +37,9 @@ def packed(vehicle: Vehicle) -> PackedVehicle:
     return pv
 
 
-def _resolve_path(where: Track | Path, line: Any,
-                  line_label: str | None = None) -> tuple[Path, str]:
+def _resolve_path(
+    where: Track | Path, line: Any, line_label: str | None = None
+) -> tuple[Path, str]:
     from lapsim.track.track import Track
 
     if isinstance(where, Track):

@@ -59,9 +59,11 @@ def axle_lateral_margins(p, speed, accel_long, accel_lat, gfac):
     fl, fr, rl, rr = wheel_loads(p, speed, accel_long, accel_lat)
     mu = p.mu_lat * gfac
     cap_f = tire_grip_bounded(mu, fl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu, fr, p.load_ref, p.load_sens_lat)
+        mu, fr, p.load_ref, p.load_sens_lat
+    )
     cap_r = tire_grip_bounded(mu, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu, rr, p.load_ref, p.load_sens_lat)
+        mu, rr, p.load_ref, p.load_sens_lat
+    )
     need_f, need_r = lateral_force_split(p, p.mass * accel_lat)
     return cap_f - need_f, cap_r - need_r
 
@@ -118,9 +120,11 @@ def cornering_margin(p, t, speed_sq, curvature_abs):
     fl, fr, rl, rr = wheel_loads(p, speed, -res / p.mass, accel_lat)
     mu_y = p.mu_lat * gfac
     cap_f = tire_grip_bounded(mu_y, fl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu_y, fr, p.load_ref, p.load_sens_lat)
+        mu_y, fr, p.load_ref, p.load_sens_lat
+    )
     cap_r = tire_grip_bounded(mu_y, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu_y, rr, p.load_ref, p.load_sens_lat)
+        mu_y, rr, p.load_ref, p.load_sens_lat
+    )
     need_f, need_r = lateral_force_split(p, p.mass * accel_lat)
     return min(cap_f - need_f, cap_r - need_r)
 
@@ -233,9 +237,11 @@ def _force_slack(p, speed, accel_lat, gfac, share_f, share_r, sign, res, force):
     mu_x = p.mu_long * gfac
     need_f, need_r = lateral_force_split(p, mass * accel_lat)
     cap_f = tire_grip_bounded(mu_y, fl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu_y, fr, p.load_ref, p.load_sens_lat)
+        mu_y, fr, p.load_ref, p.load_sens_lat
+    )
     cap_r = tire_grip_bounded(mu_y, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu_y, rr, p.load_ref, p.load_sens_lat)
+        mu_y, rr, p.load_ref, p.load_sens_lat
+    )
     e_f = ellipse_factor(_axle_usage(need_f, cap_f - need_f))
     e_r = ellipse_factor(_axle_usage(need_r, cap_r - need_r))
     slack = np.inf
@@ -314,8 +320,9 @@ def brake_capacity(p, speed, curvature, gfac, res):
     (:func:`cornering_resistance`). [N]
     """
     share_f, share_r = brake_wheel_shares(p)
-    return _wheel_force_limit(p, speed, speed * speed * abs(curvature), gfac, share_f, share_r,
-                              -1.0, res, p.brake_force)
+    return _wheel_force_limit(
+        p, speed, speed * speed * abs(curvature), gfac, share_f, share_r, -1.0, res, p.brake_force
+    )
 
 
 @njit(cache=True, nogil=True)
@@ -326,8 +333,9 @@ def traction_capacity(p, speed, curvature, gfac, res):
     ``res`` is the resistance the drive force works against (:func:`cornering_resistance`). [N]
     """
     share_f, share_r = drive_wheel_shares(p)
-    return _wheel_force_limit(p, speed, speed * speed * abs(curvature), gfac, share_f, share_r,
-                              1.0, res, np.inf)
+    return _wheel_force_limit(
+        p, speed, speed * speed * abs(curvature), gfac, share_f, share_r, 1.0, res, np.inf
+    )
 
 
 @njit(cache=True, nogil=True)
@@ -335,5 +343,9 @@ def traction_allows(p, speed, curvature, gfac, res, force):
     """Whether the driven wheels can put down the drive ``force`` (at most the
     :func:`traction_capacity`) against the resistance ``res``."""
     share_f, share_r = drive_wheel_shares(p)
-    return _force_slack(p, speed, speed * speed * abs(curvature), gfac, share_f, share_r, 1.0,
-                        res, force) >= 0.0
+    return (
+        _force_slack(
+            p, speed, speed * speed * abs(curvature), gfac, share_f, share_r, 1.0, res, force
+        )
+        >= 0.0
+    )

@@ -62,8 +62,9 @@ class CubicSpline:
         s = _knot_derivatives(x, dx, y, slope, periodic)
         dxr = dx[:, None]
         t = (s[:-1] + s[1:] - 2 * slope) / dxr
-        self.c = np.ascontiguousarray(np.stack((t / dxr, (slope - s[:-1]) / dxr - t, s[:-1],
-                                                y[:-1])))
+        self.c = np.ascontiguousarray(
+            np.stack((t / dxr, (slope - s[:-1]) / dxr - t, s[:-1], y[:-1]))
+        )
         self._columns = tuple(np.ascontiguousarray(row) for row in self.c)  # each (n - 1, k)
         self.x = x
         self.periodic = periodic
@@ -105,8 +106,9 @@ class CubicSpline:
         return res.reshape(shape + (self.c.shape[2],))
 
 
-def _knot_derivatives(x: np.ndarray, dx: np.ndarray, y: np.ndarray, slope: np.ndarray,
-                      periodic: bool) -> np.ndarray:
+def _knot_derivatives(
+    x: np.ndarray, dx: np.ndarray, y: np.ndarray, slope: np.ndarray, periodic: bool
+) -> np.ndarray:
     """First derivatives at the knots: SciPy's system for the boundary condition."""
     n = len(x)
     dxr = dx[:, None]
@@ -146,8 +148,9 @@ def _knot_derivatives(x: np.ndarray, dx: np.ndarray, y: np.ndarray, slope: np.nd
         # b2's columns are equal, so one of them is solved and repeated
         s12 = solve_tridiagonal(ac[2, :-1], ac[1], ac[0, 1:], np.column_stack([b1, b2[:, :1]]))
         s1, s2 = s12[:, :-1], np.repeat(s12[:, -1:], b1.shape[1], axis=1)
-        s_m1 = ((b[-1] - a_m1_0 * s1[0] - a_m1_m2 * s1[-1])
-                / (a_m1_m1 + a_m1_0 * s2[0] + a_m1_m2 * s2[-1]))
+        s_m1 = (b[-1] - a_m1_0 * s1[0] - a_m1_m2 * s1[-1]) / (
+            a_m1_m1 + a_m1_0 * s2[0] + a_m1_m2 * s2[-1]
+        )
         s = np.empty(y.shape)
         s[:-2] = s1 + s_m1 * s2
         s[-2] = s_m1
@@ -165,8 +168,9 @@ def _knot_derivatives(x: np.ndarray, dx: np.ndarray, y: np.ndarray, slope: np.nd
     return solve_tridiagonal(a[2, :-1], a[1], a[0, 1:], b)
 
 
-def solve_tridiagonal(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray,
-                      b: np.ndarray) -> np.ndarray:
+def solve_tridiagonal(
+    lower: np.ndarray, diag: np.ndarray, upper: np.ndarray, b: np.ndarray
+) -> np.ndarray:
     """Solve a tridiagonal system the way LAPACK's ``dgtsv`` does.
 
     Gaussian elimination with partial pivoting (rows ``i`` and ``i + 1`` swap where the
@@ -195,13 +199,17 @@ def solve_tridiagonal(lower: np.ndarray, diag: np.ndarray, upper: np.ndarray,
     dl, d, du = lower.tolist(), diag.tolist(), upper.tolist()
     columns = [b[:, j].tolist() for j in range(b.shape[1])]
     plain = _eliminate_plain(dl, d, du)
-    solved = (_solve_plain(*plain, du, columns) if plain is not None
-              else _solve_pivoting(dl, d, du, columns))
+    solved = (
+        _solve_plain(*plain, du, columns)
+        if plain is not None
+        else _solve_pivoting(dl, d, du, columns)
+    )
     return np.array(solved, dtype=float).T.reshape(b.shape)
 
 
-def _eliminate_plain(dl: list[float], d: list[float],
-                     du: list[float]) -> tuple[list[float], list[float]] | None:
+def _eliminate_plain(
+    dl: list[float], d: list[float], du: list[float]
+) -> tuple[list[float], list[float]] | None:
     """The multipliers and the eliminated diagonal when no step swaps rows (the usual case,
     diagonally dominant systems); None when one would (or the system is singular)."""
     facts: list[float] = []
@@ -219,8 +227,9 @@ def _eliminate_plain(dl: list[float], d: list[float],
     return facts, diag
 
 
-def _solve_plain(facts: list[float], diag: list[float], du: list[float],
-                 columns: list[list[float]]) -> list[list[float]]:
+def _solve_plain(
+    facts: list[float], diag: list[float], du: list[float], columns: list[list[float]]
+) -> list[list[float]]:
     out = []
     n = len(diag)
     for col in columns:
@@ -233,16 +242,21 @@ def _solve_plain(facts: list[float], diag: list[float], du: list[float],
         x2 = fwd[n - 1] / diag[n - 1]
         x1 = (fwd[n - 2] - du[n - 2] * x2) / diag[n - 2]
         back = [x2, x1]
-        for value, up, dg in zip(fwd[n - 3::-1] if n > 2 else [], du[n - 3::-1] if n > 2 else [],
-                                   diag[n - 3::-1] if n > 2 else [], strict=True):
+        for value, up, dg in zip(
+            fwd[n - 3 :: -1] if n > 2 else [],
+            du[n - 3 :: -1] if n > 2 else [],
+            diag[n - 3 :: -1] if n > 2 else [],
+            strict=True,
+        ):
             x1, x2 = (value - up * x1 - 0.0 * x2) / dg, x1
             back.append(x1)
         out.append(back[::-1])
     return out
 
 
-def _solve_pivoting(dl: list[float], d: list[float], du: list[float],
-                    columns: list[list[float]]) -> list[list[float]]:
+def _solve_pivoting(
+    dl: list[float], d: list[float], du: list[float], columns: list[list[float]]
+) -> list[list[float]]:
     """dgtsv's elimination with row interchanges (dl becomes the second super-diagonal)."""
     n = len(d)
     facts = [0.0] * (n - 1)

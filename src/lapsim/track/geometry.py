@@ -111,7 +111,8 @@ def fit_spline(points: np.ndarray, closed: bool) -> CubicSpline:
     if np.any(chord <= 0.0):
         i = int(np.flatnonzero(chord <= 0.0)[0])
         raise TrackError(
-            f"fit_spline: points {i + 1} and {i + 2} coincide; consecutive points must differ")
+            f"fit_spline: points {i + 1} and {i + 2} coincide; consecutive points must differ"
+        )
     t = np.concatenate([[0.0], np.cumsum(chord)])
     if not np.all(np.diff(t) > 0):
         raise TrackError("fit_spline: the points are too close together for their coordinates")

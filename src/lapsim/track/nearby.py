@@ -16,8 +16,9 @@ import numpy as np
 _CELLS_PER_POINT = 16
 
 
-def _grid_candidates(queries: np.ndarray, points: np.ndarray,
-                     size: float) -> tuple[np.ndarray, np.ndarray]:
+def _grid_candidates(
+    queries: np.ndarray, points: np.ndarray, size: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Pairs ``(i, j)`` of query ``i`` and point ``j`` in the same or a neighbouring cell of
     side ``size`` (or wider, see :data:`_CELLS_PER_POINT`): every pair closer than ``size``
     is among them (unordered)."""

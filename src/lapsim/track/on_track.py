@@ -88,8 +88,10 @@ def place_points(track: Track, points) -> Placement:
             best = cand
         else:
             take = dist < best[3]
-            best = tuple(np.where(take[:, None] if c.ndim == 2 else take, c, o)
-                         for c, o in zip(cand, best, strict=True))
+            best = tuple(
+                np.where(take[:, None] if c.ndim == 2 else take, c, o)
+                for c, o in zip(cand, best, strict=True)
+            )
     assert best is not None  # the loop ran
     j, u_raw, u, _, ab = best
     a = ref[j]
@@ -130,12 +132,20 @@ def _off_message(place: Placement, i: int, where: str, x: float, y: float, tol: 
         what = f"beyond the {side} of the course"
     else:
         what = f"at s = {place.s[i]:.1f} m"
-    return (f"{where} at ({x:.2f}, {y:.2f}) is {place.outside[i]:.2f} m outside the track "
-            f"({what}); a line may leave the boundaries by at most {tol:.2g} m there")
+    return (
+        f"{where} at ({x:.2f}, {y:.2f}) is {place.outside[i]:.2f} m outside the track "
+        f"({what}); a line may leave the boundaries by at most {tol:.2g} m there"
+    )
 
 
-def check_line(track: Track, points, path_points=None, *, label: str = "line",
-               tolerance: float = LINE_TOLERANCE) -> None:
+def check_line(
+    track: Track,
+    points,
+    path_points=None,
+    *,
+    label: str = "line",
+    tolerance: float = LINE_TOLERANCE,
+) -> None:
     """Refuse a line that leaves ``track`` or does not run the whole course once.
 
     Parameters
@@ -203,11 +213,15 @@ def _check_progress(track: Track, s: np.ndarray, label: str) -> None:
         progress = float(s[-1] - s[0])
     expected = _expected(track)
     if progress < -(1 - PROGRESS_TOLERANCE) * length:
-        raise TrackError(f"{label}: the line runs the track backwards; it must run {expected} "
-                         "in the driving direction")
+        raise TrackError(
+            f"{label}: the line runs the track backwards; it must run {expected} "
+            "in the driving direction"
+        )
     if track.closed and progress > (1 + PROGRESS_TOLERANCE) * length:
-        raise TrackError(f"{label}: the line goes round the track {progress / length:.0f} times; "
-                         f"it must run {expected}")
+        raise TrackError(
+            f"{label}: the line goes round the track {progress / length:.0f} times; "
+            f"it must run {expected}"
+        )
     if abs(progress - length) > PROGRESS_TOLERANCE * length:
         order = np.sort(s)
         if track.closed:

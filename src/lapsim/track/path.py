@@ -80,7 +80,7 @@ def relabel(exc: Exception, label: str) -> TrackError:
         return TrackError(text)
     for generic in ("path: ", "path ", "fit_spline: "):
         if text.startswith(generic):
-            text = text[len(generic):]
+            text = text[len(generic) :]
             break
     return TrackError(f"{label}: {text}" if label else text)
 
@@ -126,7 +126,8 @@ class Path:
         kappa = _frozen(self.curvature, "curvature", label)
         if kappa.shape != (n,) or not np.all(np.isfinite(kappa)):
             raise TrackError(
-                f"{label}: curvature must be {n} finite numbers, got shape {kappa.shape}")
+                f"{label}: curvature must be {n} finite numbers, got shape {kappa.shape}"
+            )
         seg = _arc_lengths(points, kappa, bool(self.closed))
         if self.heading is None:
             nxt = np.roll(points, -1, axis=0) - points

@@ -101,8 +101,15 @@ def _fold_runs(track: Track, width, sign, side, spline_cache) -> list[Fold]:
         dt = (param(run[-1] + 1) - param(run[0] - 1)) / (len(t) - 1)
         depth = float(np.sum(0.5 * (excess[1:] + excess[:-1])) * dt)
         worst = run[np.argmax(ratio[run])] % n
-        folds.append(Fold(side, float(track.distance[worst]), 1.0 / abs(curvature[worst]),
-                          float(width[worst]), depth))
+        folds.append(
+            Fold(
+                side,
+                float(track.distance[worst]),
+                1.0 / abs(curvature[worst]),
+                float(width[worst]),
+                depth,
+            )
+        )
     return folds
 
 
@@ -317,8 +324,9 @@ class Track:
         if lam.ndim == 0:
             lam = np.full(len(self), float(lam))
         if lam.shape != (len(self),):
-            raise TrackError(f"{self.name}: lam must be a scalar or {len(self)} values, got shape "
-                             f"{lam.shape}")
+            raise TrackError(
+                f"{self.name}: lam must be a scalar or {len(self)} values, got shape {lam.shape}"
+            )
         bad = np.flatnonzero(~((lam >= 0.0) & (lam <= 1.0)))
         if len(bad):
             i = bad[0]
@@ -341,8 +349,14 @@ class Track:
     # --- transformed copies -----------------------------------------------------------------
     def _with(self, **changes) -> Track:
         values: dict[str, Any] = dict(
-            name=self.name, closed=self.closed, step=self.step, x=self.x, y=self.y,
-            width_left=self.width_left, width_right=self.width_right, source=self.source,
+            name=self.name,
+            closed=self.closed,
+            step=self.step,
+            x=self.x,
+            y=self.y,
+            width_left=self.width_left,
+            width_right=self.width_right,
+            source=self.source,
             kind=self.kind,
         )
         values.update(changes)
@@ -361,8 +375,13 @@ class Track:
         period = res.length if self.closed else None
         w_left = np.interp(res.distance, res.knot_distance, self.width_left, period=period)
         w_right = np.interp(res.distance, res.knot_distance, self.width_right, period=period)
-        return self._with(x=res.points[:, 0], y=res.points[:, 1], width_left=w_left,
-                          width_right=w_right, step=nominal_step)
+        return self._with(
+            x=res.points[:, 0],
+            y=res.points[:, 1],
+            width_left=w_left,
+            width_right=w_right,
+            step=nominal_step,
+        )
 
     def shifted_start(self, distance: float) -> Track:
         """The same closed circuit starting ``distance`` [m] further on (either direction).
@@ -378,8 +397,12 @@ class Track:
         k = shift / spacing
         if abs(k - round(k)) < 1e-9:
             r = int(round(k)) % n
-            return self._with(**{a: np.roll(getattr(self, a), -r) for a in
-                                 ("x", "y", "width_left", "width_right")})
+            return self._with(
+                **{
+                    a: np.roll(getattr(self, a), -r)
+                    for a in ("x", "y", "width_left", "width_right")
+                }
+            )
         spline = geometry.fit_spline(self._centerline.points, True)
         total = geometry.knot_arc_length(spline)[-1]
         return self._resampled(total / n, shift * total / self.length, self.step)
@@ -387,8 +410,12 @@ class Track:
     def mirrored(self) -> Track:
         """Mirror image (y -> -y): same driving order, left and right widths swapped,
         curvature of opposite sign."""
-        return self._with(y=-self.y, width_left=self.width_right, width_right=self.width_left,
-                          name=f"{self.name} (mirrored)")
+        return self._with(
+            y=-self.y,
+            width_left=self.width_right,
+            width_right=self.width_left,
+            name=f"{self.name} (mirrored)",
+        )
 
 
 def find_folds(track: Track) -> list[Fold]:

@@ -117,9 +117,9 @@ class Chassis(_Model):
     track_front: Annotated[float, QuantityField("m", ge=0.3, le=3.0, **_LENGTH_HINTS)]
     track_rear: Annotated[float, QuantityField("m", ge=0.3, le=3.0, **_LENGTH_HINTS)]
     width: Annotated[float, QuantityField("m", ge=0.3, le=3.5, **_LENGTH_HINTS)]
-    roll_stiffness_front: Annotated[
-        float | None, QuantityField("1", gt=0, lt=1, hints=("%",))
-    ] = None
+    roll_stiffness_front: Annotated[float | None, QuantityField("1", gt=0, lt=1, hints=("%",))] = (
+        None
+    )
     yaw_inertia: Annotated[float | None, QuantityField("kg*m^2", gt=0, le=1e6)] = None
     steer_max: Annotated[float | None, QuantityField("rad", gt=0, le=1.5)] = None
 
@@ -327,7 +327,8 @@ class Engine(_Model):
         if not self.idle_speed < self.rev_limit:
             raise _fail(
                 f"= {format_quantity(self.rev_limit, 'rpm', digits=5)} must be above idle_speed "
-                f"({format_quantity(self.idle_speed, 'rpm', digits=5)})", key="rev_limit"
+                f"({format_quantity(self.idle_speed, 'rpm', digits=5)})",
+                key="rev_limit",
             )
         curve = self.torque_curve
         if curve.synthesize is not None:
@@ -341,7 +342,8 @@ class Engine(_Model):
             raise _fail(
                 f"ends at {format_quantity(top, 'rpm', digits=5)}, below rev_limit "
                 f"{format_quantity(self.rev_limit, 'rpm', digits=5)}; extend the table to the "
-                "rev limit", key="torque_curve.speed"
+                "rev limit",
+                key="torque_curve.speed",
             )
         return self
 
@@ -355,23 +357,33 @@ class Engine(_Model):
         assert curve.synthesize is not None  # called only for a synthesis request
         try:
             speed, torque, note = synthesize_torque_curve(
-                curve.synthesize, self.idle_speed, self.rev_limit)
+                curve.synthesize, self.idle_speed, self.rev_limit
+            )
         except ValueError as exc:
             raise _fail(str(exc), "torque_curve.synthesize") from None
         if curve.speed is None and curve.torque is None:
-            return curve.model_copy(update={
-                "speed": tuple(float(x) for x in speed),
-                "torque": tuple(float(x) for x in torque), "note": curve.note or note})
+            return curve.model_copy(
+                update={
+                    "speed": tuple(float(x) for x in speed),
+                    "torque": tuple(float(x) for x in torque),
+                    "note": curve.note or note,
+                }
+            )
         if curve.speed is None:
             assert curve.torque is not None  # not both None (above)
             if len(curve.torque) != len(speed):
-                raise _fail(f"has {len(curve.torque)} values, but the synthesized table has "
-                            f"{len(speed)} speeds", "torque_curve.torque")
+                raise _fail(
+                    f"has {len(curve.torque)} values, but the synthesized table has "
+                    f"{len(speed)} speeds",
+                    "torque_curve.torque",
+                )
             curve = curve.model_copy(update={"speed": tuple(float(x) for x in speed)})
         assert curve.speed is not None and curve.torque is not None  # TorqueCurve._check
-        same = len(curve.speed) == len(speed) and np.allclose(
-            curve.speed, speed, rtol=1e-9, atol=0) and np.allclose(
-            curve.torque, torque, rtol=1e-9, atol=1e-12)
+        same = (
+            len(curve.speed) == len(speed)
+            and np.allclose(curve.speed, speed, rtol=1e-9, atol=0)
+            and np.allclose(curve.torque, torque, rtol=1e-9, atol=1e-12)
+        )
         if same:
             return curve if curve.note else curve.model_copy(update={"note": note})
         edited = f"{curve.note or note}; table edited after synthesis"
@@ -427,9 +439,9 @@ class Transmission(_Model):
     efficiency: Annotated[float, QuantityField("1", gt=0, le=1, hints=("%",))] = 0.9
     shift_time: Annotated[float, QuantityField("s", ge=0, le=2, hints=("ms",))] = 0.1
     driven_axle: Literal["front", "rear", "all"]
-    launch_speed: Annotated[
-        float | None, QuantityField("rad/s", ge=30, le=3000, **_ROTATION)
-    ] = None
+    launch_speed: Annotated[float | None, QuantityField("rad/s", ge=30, le=3000, **_ROTATION)] = (
+        None
+    )
 
     @field_validator("gear_ratios")
     @classmethod

@@ -130,8 +130,9 @@ class TorqueCurve(_Model):
         if self.speed is None and self.synthesize is not None:
             return self  # torque values for the synthesized speeds: resolved by Engine
         if self.speed is None or self.torque is None:
-            raise _fail("needs both speed and torque lists", "torque" if self.torque is None
-                        else "speed")
+            raise _fail(
+                "needs both speed and torque lists", "torque" if self.torque is None else "speed"
+            )
         if len(self.speed) != len(self.torque):
             raise _fail(f"has {len(self.speed)} speeds but {len(self.torque)} torques")
         if len(self.speed) < 2 or not _strictly_increasing(self.speed):
@@ -229,8 +230,11 @@ def synthesize_torque_curve(
     speed_a, torque_a = np.concatenate(speed), np.concatenate(torque)
     power = speed_a * torque_a
     i_p = int(np.argmax(power))
-    if (abs(speed_a[i_p] - w_p) > 0.01 * w_p or abs(power[i_p] - p_max) > 0.01 * p_max
-            or abs(torque_a.max() - t_max) > 0.01 * t_max):
+    if (
+        abs(speed_a[i_p] - w_p) > 0.01 * w_p
+        or abs(power[i_p] - p_max) > 0.01 * p_max
+        or abs(torque_a.max() - t_max) > 0.01 * t_max
+    ):
         raise ValueError("cannot build a smooth curve through these peaks; check them")
     note = (
         f"synthesized by lapsim from published peaks {format_quantity(p_max, 'kW', digits=4)} "
@@ -242,8 +246,9 @@ def synthesize_torque_curve(
     return speed_a, torque_a, note
 
 
-def _peak_power(speed: Sequence[float], torque: Sequence[float],
-                limit: float) -> tuple[float, float]:
+def _peak_power(
+    speed: Sequence[float], torque: Sequence[float], limit: float
+) -> tuple[float, float]:
     """Peak of speed * torque(speed) for linear torque interpolation up to ``limit``."""
     w = np.asarray(speed, dtype=float)
     t = np.asarray(torque, dtype=float)

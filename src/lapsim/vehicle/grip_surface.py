@@ -80,8 +80,10 @@ class _GripSurfaceBase(_Model):
             raw = self._raw(p, v)
         if not np.all(np.isfinite(raw)):
             i, j = np.unravel_index(int(np.argmax(~np.isfinite(raw))), raw.shape)
-            raise _fail(f"must stay finite over pressure_range and speed_range, but it is "
-                        f"{raw[i, j]} at {_pressures(float(p[i, 0]))} and {v[0, j]:.3g} m/s")
+            raise _fail(
+                f"must stay finite over pressure_range and speed_range, but it is "
+                f"{raw[i, j]} at {_pressures(float(p[i, 0]))} and {v[0, j]:.3g} m/s"
+            )
         i, j = np.unravel_index(int(np.argmin(raw)), raw.shape)
         if raw[i, j] <= 0:
             raise _fail(
@@ -136,8 +138,10 @@ class PolynomialGripSurface(_GripSurfaceBase):
         if not self.coefficients or not all(self.coefficients):
             raise _fail("must be a non-empty list of non-empty rows, e.g. [[1.0]]", "coefficients")
         if self.coefficients[0][0] != 1.0:
-            _log.warning("grip surface c[0][0] = %s: the factor is not 1 at the reference",
-                         self.coefficients[0][0])
+            _log.warning(
+                "grip surface c[0][0] = %s: the factor is not 1 at the reference",
+                self.coefficients[0][0],
+            )
         self._check_positive()
         return self
 
@@ -183,12 +187,15 @@ class TableGripSurface(_GripSurfaceBase):
                 raise _fail("must have at least 2 strictly increasing values", key)
         shape = (len(self.pressure), len(self.speed))
         if len(self.factors) != shape[0] or any(len(r) != shape[1] for r in self.factors):
-            raise _fail(f"must have {shape[0]} rows (pressures) of {shape[1]} values (speeds)",
-                        "factor")
+            raise _fail(
+                f"must have {shape[0]} rows (pressures) of {shape[1]} values (speeds)", "factor"
+            )
         if min(min(r) for r in self.factors) <= 0:
             raise _fail("must be > 0 everywhere", "factor")
-        for key, (lo, hi), axis in (("pressure_range", self.pressure_range, self.pressure),
-                                    ("speed_range", self.speed_range, self.speed)):
+        for key, (lo, hi), axis in (
+            ("pressure_range", self.pressure_range, self.pressure),
+            ("speed_range", self.speed_range, self.speed),
+        ):
             if lo < axis[0] or hi > axis[-1]:
                 raise _fail("must lie inside the table (no extrapolation)", key)
         return self
@@ -201,8 +208,12 @@ class TableGripSurface(_GripSurfaceBase):
         j = np.clip(np.searchsorted(vs, v) - 1, 0, len(vs) - 2)
         tp = (p - ps[i]) / (ps[i + 1] - ps[i])
         tv = (v - vs[j]) / (vs[j + 1] - vs[j])
-        return ((1 - tp) * (1 - tv) * table[i, j] + tp * (1 - tv) * table[i + 1, j]
-                + (1 - tp) * tv * table[i, j + 1] + tp * tv * table[i + 1, j + 1])
+        return (
+            (1 - tp) * (1 - tv) * table[i, j]
+            + tp * (1 - tv) * table[i + 1, j]
+            + (1 - tp) * tv * table[i, j + 1]
+            + tp * tv * table[i + 1, j + 1]
+        )
 
 
 GripSurface = Annotated[PolynomialGripSurface | TableGripSurface, Field(discriminator="kind")]

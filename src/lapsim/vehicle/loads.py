@@ -100,8 +100,7 @@ def wheel_loads(p, speed, accel_long, accel_lat):
     """
     front, rear = axle_loads(p, speed, accel_long)
     roll_f = lateral_load_transfer(p.mass, accel_lat, p.cg_height, p.track_front, p.roll_front)
-    roll_r = lateral_load_transfer(p.mass, accel_lat, p.cg_height, p.track_rear,
-                                   1.0 - p.roll_front)
+    roll_r = lateral_load_transfer(p.mass, accel_lat, p.cg_height, p.track_rear, 1.0 - p.roll_front)
     return 0.5 * front - roll_f, 0.5 * front + roll_f, 0.5 * rear - roll_r, 0.5 * rear + roll_r
 
 

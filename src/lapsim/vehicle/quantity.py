@@ -227,8 +227,9 @@ def _at_most(max_items: int, what: str = "items") -> BeforeValidator:
     return BeforeValidator(check)
 
 
-def QuantityListField(unit: str, *, description: str | None = None,
-                      max_items: int = MAX_LIST_ITEMS, **bounds: Any) -> FieldInfo:
+def QuantityListField(
+    unit: str, *, description: str | None = None, max_items: int = MAX_LIST_ITEMS, **bounds: Any
+) -> FieldInfo:
     """Field of a list of values in ``unit``, for ``Annotated[tuple[float, ...], ...]``.
 
     Annotate ``tuple[float, ...] | None`` for a field that accepts None. ``bounds`` are the
@@ -240,14 +241,21 @@ def QuantityListField(unit: str, *, description: str | None = None,
     return _field(spec, "list", description, _Checked(spec, "list"), _at_most(max_items))
 
 
-_CONTROL_NAMES = {"\x1b": "ESC", "\n": "a newline", "\r": "a carriage return", "\t": "a tab",
-                  "\x00": "NUL", "\x7f": "DEL"}
+_CONTROL_NAMES = {
+    "\x1b": "ESC",
+    "\n": "a newline",
+    "\r": "a carriage return",
+    "\t": "a tab",
+    "\x00": "NUL",
+    "\x7f": "DEL",
+}
 
 
 def _unsafe(c: str) -> bool:
     category = unicodedata.category(c)
-    return category in ("Cc", "Zl", "Zp") or (category == "Cf" and (
-        "\u202a" <= c <= "\u202e" or "\u2066" <= c <= "\u2069"))
+    return category in ("Cc", "Zl", "Zp") or (
+        category == "Cf" and ("\u202a" <= c <= "\u202e" or "\u2066" <= c <= "\u2069")
+    )
 
 
 def TextField(max_length: int, *, description: str | None = None) -> FieldInfo:
@@ -265,8 +273,10 @@ def TextField(max_length: int, *, description: str | None = None) -> FieldInfo:
         if bad is not None:
             c = value[bad]
             what = _CONTROL_NAMES.get(c, f"U+{ord(c):04X}")
-            raise _fail(f"contains a control character ({what}) at position {bad + 1}; write "
-                        "plain text on one line")
+            raise _fail(
+                f"contains a control character ({what}) at position {bad + 1}; write "
+                "plain text on one line"
+            )
         return value
 
     info: FieldInfo = Field(description=description)
@@ -284,14 +294,18 @@ def QuantityPairField(unit: str, *, description: str | None = None, **bounds: An
     """Field of a ``(low, high)`` pair in ``unit`` with low < high, for
     ``Annotated[tuple[float, float], ...]``; ``bounds`` as in :func:`QuantityField`."""
     spec = _spec(unit, **bounds)
-    return _field(spec, "pair", description, _Checked(spec, "pair"),
-                  AfterValidator(_ordered_pair))
+    return _field(spec, "pair", description, _Checked(spec, "pair"), AfterValidator(_ordered_pair))
 
 
 _Fraction = _QuantitySpec("1", None, None, None, None, None, ())
 _Matrix = Annotated[
-    tuple[Annotated[tuple[Annotated[float, BeforeValidator(_Fraction)], ...],
-                    _at_most(MAX_MATRIX_SIDE, "values")], ...],
+    tuple[
+        Annotated[
+            tuple[Annotated[float, BeforeValidator(_Fraction)], ...],
+            _at_most(MAX_MATRIX_SIDE, "values"),
+        ],
+        ...,
+    ],
     _at_most(MAX_MATRIX_SIDE, "rows"),
     Field(json_schema_extra={"unit": "1", "display_unit": "1", "shape": "matrix"}),
 ]

@@ -27,11 +27,14 @@ def test_fsi_closed():
     assert track.closed and track.length == pytest.approx(0.5 * (230 + 205), rel=0.02)
 
 
-@pytest.mark.parametrize(("path", "length"), [
-    (f"{AMZ}/acceleration.yaml", 75.0),
-    (f"{EPFL}/acceleration/acceleration_cones.csv", 75.0),
-    (f"{EUFS}/acceleration.csv", 75.25),  # big orange start gate at x = -50 and -50.5 m
-])
+@pytest.mark.parametrize(
+    ("path", "length"),
+    [
+        (f"{AMZ}/acceleration.yaml", 75.0),
+        (f"{EPFL}/acceleration/acceleration_cones.csv", 75.0),
+        (f"{EUFS}/acceleration.csv", 75.25),  # big orange start gate at x = -50 and -50.5 m
+    ],
+)
 def test_acceleration_is_open_between_the_timing_lines(path, length):
     track = read_cone_track(data_path(path))
     assert not track.closed

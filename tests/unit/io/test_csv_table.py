@@ -25,10 +25,12 @@ def ours_bytes(tmp_path, columns, float_format="%.10g"):
 
 def test_awkward_values_as_pandas_writes_them(tmp_path):
     rng = np.random.default_rng(0)
-    floats = np.concatenate([
-        rng.normal(size=50) * 10.0 ** rng.integers(-20, 20, 50),
-        [0.0, -0.0, np.nan, np.inf, -np.inf, 1e16, 123456789012.0, 5e-324, 0.1, 1 / 3],
-    ])
+    floats = np.concatenate(
+        [
+            rng.normal(size=50) * 10.0 ** rng.integers(-20, 20, 50),
+            [0.0, -0.0, np.nan, np.inf, -np.inf, 1e16, 123456789012.0, 5e-324, 0.1, 1 / 3],
+        ]
+    )
     n = len(floats)
     columns = {
         "x_m": floats,
@@ -54,8 +56,7 @@ def test_line_csv_is_the_dataframe_written_by_pandas(tmp_path):
     track = load_track("fsg")
     result = optimize_line(track, load_vehicle("fsae"), method="centerline")
     result.line_to_csv(tmp_path / "line.csv", track)
-    result.line_dataframe(track).to_csv(tmp_path / "pandas.csv", index=False,
-                                        float_format="%.10g")
+    result.line_dataframe(track).to_csv(tmp_path / "pandas.csv", index=False, float_format="%.10g")
     assert (tmp_path / "line.csv").read_bytes() == (tmp_path / "pandas.csv").read_bytes()
     assert list(result.line_dataframe(track).columns) == ["distance_m", "x_m", "y_m", "lambda"]
 

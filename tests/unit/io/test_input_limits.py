@@ -19,8 +19,11 @@ HEADER = "x_m,y_m,w_tr_right_m,w_tr_left_m"
 
 
 def ring_rows(n: int = 40, radius: float = 60.0) -> list[str]:
-    return [f"{radius * math.cos(2 * math.pi * i / n):.4f},"
-            f"{radius * math.sin(2 * math.pi * i / n):.4f},4,4" for i in range(n)]
+    return [
+        f"{radius * math.cos(2 * math.pi * i / n):.4f},"
+        f"{radius * math.sin(2 * math.pi * i / n):.4f},4,4"
+        for i in range(n)
+    ]
 
 
 def write(tmp_path, name: str, content: str | bytes):
@@ -29,19 +32,37 @@ def write(tmp_path, name: str, content: str | bytes):
     return path
 
 
-@pytest.mark.parametrize("token, value", [("12", 12.0), ("-0.5", -0.5), ("+.5e1", 5.0),
-                                          ("1.", 1.0), ("1_000", None), ("nan", None),
-                                          ("inf", None), ("0x10", None), ("1 2", None),
-                                          ("", None), ("١٢", None)])
+@pytest.mark.parametrize(
+    "token, value",
+    [
+        ("12", 12.0),
+        ("-0.5", -0.5),
+        ("+.5e1", 5.0),
+        ("1.", 1.0),
+        ("1_000", None),
+        ("nan", None),
+        ("inf", None),
+        ("0x10", None),
+        ("1 2", None),
+        ("", None),
+        ("١٢", None),
+    ],
+)
 def test_numbers_are_plain_decimals(token, value):
     assert text.parse_number(token) == value
 
 
-@pytest.mark.parametrize("content, message", [
-    (b"\x00\x01\x02", r"is binary, not text \(a NUL byte at line 1, byte 1\)"),
-    ("x_m,y_m\ncaf\u00e9\n".encode("latin-1"), r"is not UTF-8 text: byte 0xe9 at line 2, byte 12"),
-    ("x_m,y_m\n".encode("utf-16"), r"is UTF-16 text; save it as UTF-8"),
-])
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (b"\x00\x01\x02", r"is binary, not text \(a NUL byte at line 1, byte 1\)"),
+        (
+            "x_m,y_m\ncaf\u00e9\n".encode("latin-1"),
+            r"is not UTF-8 text: byte 0xe9 at line 2, byte 12",
+        ),
+        ("x_m,y_m\n".encode("utf-16"), r"is UTF-16 text; save it as UTF-8"),
+    ],
+)
 def test_text_files_must_be_utf8(tmp_path, content, message):
     with pytest.raises(TrackError, match=rf"t.csv: the track file {message}"):
         track_files.read_text(write(tmp_path, "t.csv", content))
@@ -51,8 +72,11 @@ def test_size_is_checked_before_reading(tmp_path):
     path = tmp_path / "big.csv"
     with path.open("wb") as fh:
         fh.truncate(text.MAX_TABLE_BYTES + 1)
-    with pytest.raises(TrackError, match=r"big.csv: the track file is 16.0 MB, larger than the "
-                                         r"16.0 MB lapsim reads"):
+    with pytest.raises(
+        TrackError,
+        match=r"big.csv: the track file is 16.0 MB, larger than the "
+        r"16.0 MB lapsim reads",
+    ):
         track_files.read_text(path)
 
 
@@ -62,12 +86,15 @@ def test_a_folder_is_not_a_file(tmp_path):
         track_files.read_text(tmp_path / "t.csv")
 
 
-@pytest.mark.parametrize("row, message", [
-    ("1_000,0,4,4", r"row 6: x_m must be a number, got '1_000' \(write it without '_'"),
-    ("1,2,4,4,5", r"row 6: 5 values, but the first data row has 4"),
-    ("1e300,0,4,4", r"row 6: x_m = 1e300 is out of range"),
-    ("1,2,4,400", r"row 6: w_tr_left_m must be <= 100 m"),
-])
+@pytest.mark.parametrize(
+    "row, message",
+    [
+        ("1_000,0,4,4", r"row 6: x_m must be a number, got '1_000' \(write it without '_'"),
+        ("1,2,4,4,5", r"row 6: 5 values, but the first data row has 4"),
+        ("1e300,0,4,4", r"row 6: x_m = 1e300 is out of range"),
+        ("1,2,4,400", r"row 6: w_tr_left_m must be <= 100 m"),
+    ],
+)
 def test_strict_rows(tmp_path, row, message):
     rows = ring_rows()
     rows[4] = row
@@ -83,22 +110,37 @@ def test_a_nan_first_row_is_data_not_a_header(tmp_path):
 
 
 def test_boundary_files_need_six_rows(tmp_path):
-    rows = [f"{37 * math.cos(a):.3f},{37 * math.sin(a):.3f},{43 * math.cos(a):.3f},"
-            f"{43 * math.sin(a):.3f}" for a in np.linspace(0, 2 * np.pi, 5, endpoint=False)]
+    rows = [
+        f"{37 * math.cos(a):.3f},{37 * math.sin(a):.3f},{43 * math.cos(a):.3f},"
+        f"{43 * math.sin(a):.3f}"
+        for a in np.linspace(0, 2 * np.pi, 5, endpoint=False)
+    ]
     path = write(tmp_path, "b.csv", "\n".join(["x_left_m,y_left_m,x_right_m,y_right_m", *rows]))
     with pytest.raises(TrackError, match=r"b.csv: need at least 6 data rows .*, got 5"):
         track_files.read_boundary_points_csv(path)
 
 
-@pytest.mark.parametrize("step, message", [
-    (3000.0, r"a step of 3000 m is too large for this track \(377 m long; a track needs at "
-             r"least 10 stations\): use at most 20 m"),
-    (30.0, r"a step of 30 m is too large for this track .*coarser stations cut its corners\): "
-           r"use at most 20 m"),
-    (1e-4, r"a step of 0.0001 m gives 3.77e\+06 stations on this 377 m track, more than 500000"),
-    (float("nan"), r"step must be a finite number of metres > 0, got nan"),
-    (0.0, r"step must be a finite number of metres > 0, got 0.0"),
-])
+@pytest.mark.parametrize(
+    "step, message",
+    [
+        (
+            3000.0,
+            r"a step of 3000 m is too large for this track \(377 m long; a track needs at "
+            r"least 10 stations\): use at most 20 m",
+        ),
+        (
+            30.0,
+            r"a step of 30 m is too large for this track .*coarser stations cut its corners\): "
+            r"use at most 20 m",
+        ),
+        (
+            1e-4,
+            r"a step of 0.0001 m gives 3.77e\+06 stations on this 377 m track, more than 500000",
+        ),
+        (float("nan"), r"step must be a finite number of metres > 0, got nan"),
+        (0.0, r"step must be a finite number of metres > 0, got 0.0"),
+    ],
+)
 def test_step_sanity(tmp_path, step, message):
     path = write(tmp_path, "c.csv", "\n".join([HEADER, *ring_rows()]))
     with pytest.raises(TrackError, match=rf"c.csv: {message}"):
@@ -107,15 +149,26 @@ def test_step_sanity(tmp_path, step, message):
 
 def test_a_continent_sized_track_is_refused(tmp_path):
     path = write(tmp_path, "c.csv", f"{HEADER}\n0,0,4,4\n9e6,0,4,4\n9e6,9e6,4,4\n0,9e6,4,4\n")
-    with pytest.raises(TrackError, match=r"c.csv: the track is 3.6e\+07 m long, more than the "
-                                         r"100 km lapsim accepts"):
+    with pytest.raises(
+        TrackError,
+        match=r"c.csv: the track is 3.6e\+07 m long, more than the "
+        r"100 km lapsim accepts",
+    ):
         track_files.read_centerline_csv(path)
 
 
 def test_geometry_errors_name_the_file(tmp_path):
     with pytest.raises(TrackError, match=r"^c.csv"):
-        track_files.track_from_centerline([0, 1e-9, 2e-9, 3e-9], [0, 0, 0, 0], [1] * 4, [1] * 4,
-                                          closed=False, step=0.5, name="c", label="c.csv")
+        track_files.track_from_centerline(
+            [0, 1e-9, 2e-9, 3e-9],
+            [0, 0, 0, 0],
+            [1] * 4,
+            [1] * 4,
+            closed=False,
+            step=0.5,
+            name="c",
+            label="c.csv",
+        )
 
 
 # --- cone maps ---------------------------------------------------------------------------------
@@ -124,7 +177,8 @@ def test_geometry_errors_name_the_file(tmp_path):
 def test_yaml_aliases_are_refused_before_they_expand(tmp_path):
     pairs = zip("abcdefgh", "bcdefghi", strict=True)
     bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
-        f"{c}: &{c} [{', '.join([f'*{p}'] * 9)}]\n" for p, c in pairs)
+        f"{c}: &{c} [{', '.join([f'*{p}'] * 9)}]\n" for p, c in pairs
+    )
     with pytest.raises(TrackError, match=r"bomb.yaml line 1: YAML anchors and aliases"):
         cones.read_fssim_yaml(write(tmp_path, "bomb.yaml", bomb))
 
@@ -138,8 +192,11 @@ def test_yaml_nesting_is_capped(tmp_path):
 def test_identical_cones_are_merged_fast(tmp_path):
     rows = ["blue,1.0,2.0"] * 5000 + ["yellow,3.0,4.0"] * 5000
     path = write(tmp_path, "same.csv", "tag,x,y\n" + "\n".join(rows))
-    with pytest.raises(TrackError, match=r"same.csv: need at least 3 distinct blue \(left\) "
-                                         r"cones, got 1"):
+    with pytest.raises(
+        TrackError,
+        match=r"same.csv: need at least 3 distinct blue \(left\) "
+        r"cones, got 1",
+    ):
         cones.read_cone_track(path)
 
 
@@ -152,8 +209,11 @@ def test_too_many_cones_are_refused_by_the_row_count(tmp_path):
 def test_stacked_cones_are_a_broken_map():
     ring = [[18 * math.cos(a), 18 * math.sin(a)] for a in np.linspace(0, 6.28, 30)]
     stacked = np.array(ring + [[5 + i * 1e-4, 5.0] for i in range(20)])
-    with pytest.raises(TrackError, match=r"m.yaml: more than 8 blue cones within 0.01 m of "
-                                         r"\(5.00, 5.00\)"):
+    with pytest.raises(
+        TrackError,
+        match=r"m.yaml: more than 8 blue cones within 0.01 m of "
+        r"\(5.00, 5.00\)",
+    ):
         cones._unique(stacked, label="m.yaml", side="blue")
 
 
@@ -165,14 +225,17 @@ def test_near_duplicates_keep_the_first():
 # --- line files ----------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("content, message", [
-    ("x_m,y_m\n0,0\n1,0\n", r"a line needs at least 4 points \(rows\), got 2"),
-    ("x_m,y_m\n0,0\n1,0\n1,0\n2,0\n", r"lines 3 and 4: the same point \(1, 0\) twice in a row"),
-    ("x_m,y_m\n0,0\n1,nan\n", r"line 3: y_m must be a finite number, got 'nan'"),
-    ("lambda\n0.5\n-0.1\n", r"line 3: lambda must be in \[0, 1\]"),
-    ("a,b\n1,2\n", r"line 1: a line file needs a 'lambda' column or 'x_m' and 'y_m' columns"),
-    ("x_m,y_m\n0,0,9\n", r"line 2: 3 values, but the header names 2 columns"),
-])
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("x_m,y_m\n0,0\n1,0\n", r"a line needs at least 4 points \(rows\), got 2"),
+        ("x_m,y_m\n0,0\n1,0\n1,0\n2,0\n", r"lines 3 and 4: the same point \(1, 0\) twice in a row"),
+        ("x_m,y_m\n0,0\n1,nan\n", r"line 3: y_m must be a finite number, got 'nan'"),
+        ("lambda\n0.5\n-0.1\n", r"line 3: lambda must be in \[0, 1\]"),
+        ("a,b\n1,2\n", r"line 1: a line file needs a 'lambda' column or 'x_m' and 'y_m' columns"),
+        ("x_m,y_m\n0,0,9\n", r"line 2: 3 values, but the header names 2 columns"),
+    ],
+)
 def test_line_files(tmp_path, content, message):
     path = write(tmp_path, "l.csv", content)
     with pytest.raises(TrackError, match=rf"l.csv.*{message}"):

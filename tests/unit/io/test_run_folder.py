@@ -21,8 +21,11 @@ def write_run(target, files: dict[str, str], command: str = "test") -> None:
 
 
 def contents(folder) -> dict[str, str]:
-    return {p.relative_to(folder).as_posix(): p.read_text() for p in sorted(folder.rglob("*"))
-            if p.is_file()}
+    return {
+        p.relative_to(folder).as_posix(): p.read_text()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
 
 
 def test_a_run_appears_whole_with_its_manifest(tmp_path):

@@ -10,8 +10,18 @@ from lapsim.io.track_catalog import data_path, list_tracks, load_track, reader_f
 def test_list_tracks_covers_every_bundled_track():
     infos = list_tracks()
     names = {i.name for i in infos}
-    assert {"Monza", "berlin_2018", "fsg", "fsi", "acceleration", "skidpad", "oval",
-            "fsds_default", "fsds_competition_1", "small_track"} <= names
+    assert {
+        "Monza",
+        "berlin_2018",
+        "fsg",
+        "fsi",
+        "acceleration",
+        "skidpad",
+        "oval",
+        "fsds_default",
+        "fsds_competition_1",
+        "small_track",
+    } <= names
     assert len(names) == len(track_names()) >= 30
     for info in infos:
         assert info.kind in ("circuit", "fs") and info.length_m > 50
@@ -24,14 +34,17 @@ def test_list_tracks_covers_every_bundled_track():
     # its CPU time (asserted < 2 s here before): benchmarks/bench_inputs.py
 
 
-@pytest.mark.parametrize(("name", "kind", "closed", "length", "step"), [
-    ("MONZA", "circuit", True, 5790, 2.0),
-    ("Berlin_2018", "circuit", True, 2327, 2.0),
-    ("oval", "circuit", True, 482, 2.0),
-    ("FSG", "fs", True, 310, 0.5),
-    ("acceleration", "fs", False, 75, 0.5),
-    ("skidpad", "fs", False, 264, 0.5),
-])
+@pytest.mark.parametrize(
+    ("name", "kind", "closed", "length", "step"),
+    [
+        ("MONZA", "circuit", True, 5790, 2.0),
+        ("Berlin_2018", "circuit", True, 2327, 2.0),
+        ("oval", "circuit", True, 482, 2.0),
+        ("FSG", "fs", True, 310, 0.5),
+        ("acceleration", "fs", False, 75, 0.5),
+        ("skidpad", "fs", False, 264, 0.5),
+    ],
+)
 def test_load_by_name(name, kind, closed, length, step):
     track = load_track(name)
     assert (track.kind, track.closed, track.step) == (kind, closed, step)
@@ -66,4 +79,3 @@ def test_step_and_closed_overrides():
 def test_unknown_name_lists_the_available_ones():
     with pytest.raises(TrackError, match=r"unknown track 'Monaco'.*available: .*Monza.*fsg"):
         load_track("Monaco")
-

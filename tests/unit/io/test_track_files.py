@@ -9,10 +9,25 @@ from lapsim.io.track_files import read_boundary_points_csv, read_centerline_csv
 
 # Polyline lengths from racetrack-database/SOURCE.md [m]
 RACETRACK_LENGTHS = {
-    "Austin": 5508, "Budapest": 4377, "Catalunya": 4650, "Hockenheim": 4569, "IMS": 4022,
-    "Melbourne": 5299, "MexicoCity": 4297, "Montreal": 4358, "Monza": 5790, "MoscowRaceway": 4063,
-    "Norisring": 2296, "Nuerburgring": 5144, "Oschersleben": 3692, "Sakhir": 5406,
-    "SaoPaulo": 4305, "Sepang": 5537, "Shanghai": 5445, "Silverstone": 5887, "Sochi": 5841,
+    "Austin": 5508,
+    "Budapest": 4377,
+    "Catalunya": 4650,
+    "Hockenheim": 4569,
+    "IMS": 4022,
+    "Melbourne": 5299,
+    "MexicoCity": 4297,
+    "Montreal": 4358,
+    "Monza": 5790,
+    "MoscowRaceway": 4063,
+    "Norisring": 2296,
+    "Nuerburgring": 5144,
+    "Oschersleben": 3692,
+    "Sakhir": 5406,
+    "SaoPaulo": 4305,
+    "Sepang": 5537,
+    "Shanghai": 5445,
+    "Silverstone": 5887,
+    "Sochi": 5841,
     "Spielberg": 4315,
 }
 RACELINE_LENGTHS = {"Monza": 5758, "Silverstone": 5800, "Norisring": 2260}
@@ -37,8 +52,15 @@ def test_racetrack_database_lengths(name):
     assert np.min(track.width) >= raw[:, 2:].sum(axis=1).min() - 1e-9
 
 
-@pytest.mark.parametrize(("name", "about"), [("berlin_2018", 2300), ("modena_2019", 2000),
-                                             ("handling_track", 600), ("rounded_rectangle", 300)])
+@pytest.mark.parametrize(
+    ("name", "about"),
+    [
+        ("berlin_2018", 2300),
+        ("modena_2019", 2000),
+        ("handling_track", 600),
+        ("rounded_rectangle", 300),
+    ],
+)
 def test_tum_grto_tracks(name, about):
     path = data_path(f"tum-grto/{name}.csv")
     track = read_centerline_csv(path)
@@ -47,10 +69,15 @@ def test_tum_grto_tracks(name, about):
     assert track.length == pytest.approx(about, rel=0.06)  # SOURCE.md gives "about" values
 
 
-@pytest.mark.parametrize(("name", "closed", "length"), [
-    ("fsds_default", True, 383), ("fsds_competition_1", True, 339),
-    ("skidpad", False, 264), ("acceleration", False, 180),
-])
+@pytest.mark.parametrize(
+    ("name", "closed", "length"),
+    [
+        ("fsds_default", True, 383),
+        ("fsds_competition_1", True, 339),
+        ("skidpad", False, 264),
+        ("acceleration", False, 180),
+    ],
+)
 def test_epfl_centerlines(name, closed, length):
     path = data_path(f"fsae-cones/epfl-track-database/{name}/{name}_center_line.csv")
     track = read_centerline_csv(path)
@@ -62,8 +89,9 @@ def test_epfl_centerlines(name, closed, length):
 def test_race_line_through_line_from_xy():
     for name, length in RACELINE_LENGTHS.items():
         track = read_centerline_csv(data_path(f"racetrack-database/tracks/{name}.csv"))
-        xy = np.loadtxt(data_path(f"racetrack-database/racelines/{name}.csv"), delimiter=",",
-                        comments="#")
+        xy = np.loadtxt(
+            data_path(f"racetrack-database/racelines/{name}.csv"), delimiter=",", comments="#"
+        )
         assert track.line_from_xy(xy[:, 0], xy[:, 1]).length == pytest.approx(length, rel=0.015)
 
 
@@ -78,8 +106,9 @@ def write(tmp_path, name, lines):
     return path
 
 
-@pytest.mark.parametrize("header", [None, "# x_m,y_m,w_tr_right_m,w_tr_left_m",
-                                    "x,y,right_width,left_width"])
+@pytest.mark.parametrize(
+    "header", [None, "# x_m,y_m,w_tr_right_m,w_tr_left_m", "x,y,right_width,left_width"]
+)
 def test_header_variants(tmp_path, header):
     rows = circle_rows()
     track = read_centerline_csv(write(tmp_path, "c.csv", ([header] if header else []) + rows))

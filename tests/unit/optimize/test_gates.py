@@ -146,8 +146,9 @@ def test_geometry_adjoint_is_exact(fsg):
 
     grad = gg.geometry_adjoint(spline, geom, wk, ws)
     h = 1e-6
-    fd = np.array([(functional(lam + h * e) - functional(lam - h * e)) / (2 * h)
-                   for e in np.eye(spline.size)])
+    fd = np.array(
+        [(functional(lam + h * e) - functional(lam - h * e)) / (2 * h) for e in np.eye(spline.size)]
+    )
     assert np.linalg.norm(grad - fd) < 1e-6 * np.linalg.norm(fd)
 
 
@@ -198,8 +199,12 @@ def test_the_compiled_hot_path_releases_the_gil():
     # the lap simulation (the physics of lapsim.vehicle is compiled into these); its adjoint
     # and the spline of the gates
     for modules, least in (((kernel, limits, braking, driving), 20), ((adjoint, gg), 6)):
-        jitted = [f for module in modules for f in vars(module).values()
-                  if isinstance(f, CPUDispatcher) and f.py_func.__module__ == module.__name__]
+        jitted = [
+            f
+            for module in modules
+            for f in vars(module).values()
+            if isinstance(f, CPUDispatcher) and f.py_func.__module__ == module.__name__
+        ]
         assert len(jitted) >= least
         for f in jitted:
             assert f.targetoptions.get("nogil") is True, f.__name__
@@ -307,8 +312,9 @@ def test_an_interrupting_callback_stops_every_parallel_start(fsg, fsae):
     res = optimize_gates(fsg, fsae, starts="centre,outside", workers=2, progress=progress)
     assert res.status == LineStatus.INTERRUPTED and not res.success
     assert max(overlaps) == 1
-    assert all(info["starts_total"] == 2 and info["best_lap_time"] <= info["lap_time"]
-               for info in seen)
+    assert all(
+        info["starts_total"] == 2 and info["best_lap_time"] <= info["lap_time"] for info in seen
+    )
     minima = {m.start: m for m in res.diagnostics.local_minima}
     assert minima["outside"].iterations == raised_at[0]
     assert minima["centre"].stop.status == minima["outside"].stop.status == LineStatus.INTERRUPTED
@@ -378,8 +384,10 @@ def three_ways(fsg, fsae):
 def test_the_result_does_not_depend_on_the_number_of_workers(fsg, fsae, three_ways):
     # promised on any machine: each start computes everything it uses (same machine, same run)
     def key(res):
-        return [(m.start, m.lap_time, m.model_lap_time, m.iterations, m.stop, m.lam_fingerprint)
-                for m in res.diagnostics.local_minima]
+        return [
+            (m.start, m.lap_time, m.model_lap_time, m.iterations, m.stop, m.lam_fingerprint)
+            for m in res.diagnostics.local_minima
+        ]
 
     ref = three_ways
     assert ref.diagnostics.workers == 1
@@ -413,8 +421,11 @@ def test_every_start_ends_with_the_status_its_figures_call_for(three_ways):
             # where a gear or shift switches, the place that changes the lap time most
             assert (stop.switch_distance is None) == (stop.switch_places == 0)
         elif m.stop.status == LineStatus.CONVERGED:
-            assert stop.reason in (StopReason.RELATIVE_GAIN, StopReason.SMALL_GRADIENT,
-                                   StopReason.BOUNDS), m.stop.message
+            assert stop.reason in (
+                StopReason.RELATIVE_GAIN,
+                StopReason.SMALL_GRADIENT,
+                StopReason.BOUNDS,
+            ), m.stop.message
             if stop.reason == StopReason.SMALL_GRADIENT:
                 assert 0.0 < stop.promised_gain <= tol * m.model_lap_time, m.stop.message
             if stop.reason == StopReason.BOUNDS:
@@ -446,14 +457,17 @@ def test_no_step_gains_is_a_stall_when_the_gradient_promises_a_gain(fsg, fsae):
     promised = stop.promised_gain
     assert promised > 100 * opts.tol * value
     # the same gradient with a tolerance above its promise: converged, the gradient is small
-    loose = gates_options.resolve(fsg, GatesOptions(
-        gate_step=4.0, starts="centre", max_iter=50, tol=10 * promised / value, workers=1))
+    loose = gates_options.resolve(
+        fsg,
+        GatesOptions(
+            gate_step=4.0, starts="centre", max_iter=50, tol=10 * promised / value, workers=1
+        ),
+    )
     stop = gates_descent._no_step_gains(problem, lam, value, grad, loose)
     assert stop.status == LineStatus.CONVERGED and stop.reason == StopReason.SMALL_GRADIENT
     assert stop.promised_gain == promised
     # every design gate at its lower bound, the gradient pushing further out: the bounds block it
-    stop = gates_descent._no_step_gains(problem, problem.lo.copy(), value, np.ones_like(grad),
-                                        opts)
+    stop = gates_descent._no_step_gains(problem, problem.lo.copy(), value, np.ones_like(grad), opts)
     assert stop.status == LineStatus.CONVERGED and stop.reason == StopReason.BOUNDS
 
 
@@ -484,17 +498,24 @@ def test_options_are_checked(fsg, fsae):
     for bad in (0, -2, 1.5, True, "2"):
         with pytest.raises(LapsimError, match="workers must be an integer >= 1"):
             optimize_gates(fsg, fsae, workers=bad)
-    with pytest.raises(LapsimError, match="'bogus' is not an option of method 'gates'; it takes "
-                       "gate_step, starts"):
+    with pytest.raises(
+        LapsimError, match="'bogus' is not an option of method 'gates'; it takes gate_step, starts"
+    ):
         optimize_line(fsg, fsae, "gates", bogus=1)
 
 
 def _ring(radius=60.0, half_width=5.0, step=2.0):
     n = int(round(2 * math.pi * radius / step))
     theta = np.linspace(0.0, 2 * math.pi, n, endpoint=False)
-    return Track(name="ring", closed=True, step=step, x=radius * np.cos(theta),
-                 y=radius * np.sin(theta), width_left=np.full(n, half_width),
-                 width_right=np.full(n, half_width))
+    return Track(
+        name="ring",
+        closed=True,
+        step=step,
+        x=radius * np.cos(theta),
+        y=radius * np.sin(theta),
+        width_left=np.full(n, half_width),
+        width_right=np.full(n, half_width),
+    )
 
 
 def test_on_a_ring_the_fastest_line_is_the_inside_edge():

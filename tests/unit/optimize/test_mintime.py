@@ -32,9 +32,13 @@ CARS = ["formula", "fsae", "subaru-wrx-sti-2010", "tum-research-car"]
 def _ring(radius=50.0, half_width=5.0, stations=157) -> Track:
     theta = np.linspace(0.0, 2.0 * np.pi, stations, endpoint=False)
     return Track(
-        name="ring", closed=True, step=2.0 * np.pi * radius / stations,
-        x=radius * np.cos(theta), y=radius * np.sin(theta),
-        width_left=np.full(stations, half_width), width_right=np.full(stations, half_width),
+        name="ring",
+        closed=True,
+        step=2.0 * np.pi * radius / stations,
+        x=radius * np.cos(theta),
+        y=radius * np.sin(theta),
+        width_left=np.full(stations, half_width),
+        width_right=np.full(stations, half_width),
     )
 
 
@@ -64,11 +68,15 @@ def test_point_mass_grip_constraints_bind_at_the_kernels_limits(name):
         gfac = limits.speed_grip(t, v)
         res = limits.cornering_resistance(p, t, v, kappa, gfac)
         assert _numeric(lambda s, a, g=gfac: pm.cornering_resistance(s, a, g), v, ay)[0] == (
-            pytest.approx(res, rel=2e-3))  # the slip angles: a spline of the kernel's table
+            pytest.approx(res, rel=2e-3)
+        )  # the slip angles: a spline of the kernel's table
 
         def worst(fd, fb, v=v, ay=ay, gfac=gfac, res=res):
-            return max(_numeric(lambda s, a, d, b: om.grip_constraints(pm, s, a, d, b, gfac, res),
-                                v, ay, fd, fb))
+            return max(
+                _numeric(
+                    lambda s, a, d, b: om.grip_constraints(pm, s, a, d, b, gfac, res), v, ay, fd, fb
+                )
+            )
 
         brake = limits.brake_capacity(p, v, kappa, gfac, res)
         traction = limits.traction_capacity(p, v, kappa, gfac, res)
@@ -103,8 +111,9 @@ def test_point_mass_cornering_limit_is_the_kernels_speed_bound(name):
             lat = om.wheel_grip(p, wheel_loads(p, speed, -res / p.mass, ay), gfac)
             need_f, need_r = lateral_force_split(p, p.mass * ay)
             usage = max(need_f / (lat[0] + lat[1]), need_r / (lat[2] + lat[3]))
-            worst = max(_numeric(
-                lambda s, a: om.grip_constraints(pm, s, a, 0.0, 0.0, gfac, res), speed, ay))
+            worst = max(
+                _numeric(lambda s, a: om.grip_constraints(pm, s, a, 0.0, 0.0, gfac, res), speed, ay)
+            )
             return usage, worst
 
         assert coasting(v)[0] == pytest.approx(1.0, rel=1e-9)
@@ -173,13 +182,16 @@ def test_magic_formula_peak_is_tums_load_dependent_friction():
         peak = _numeric(lambda f: tire_grip(mu_ref, f, p.load_ref, p.load_sens_lat), load)[0]
         assert peak == pytest.approx(1.0 * load * (1.0 - 0.1 * load / 3000.0), rel=1e-12)
         slips = np.linspace(0.0, 0.3, 3001)
-        forces = [_numeric(lambda a, d=peak: magic_formula(a, d, 10.0, 2.5, 1.0, ops=ca), a)[0]
-                  for a in slips[::10]]
+        forces = [
+            _numeric(lambda a, d=peak: magic_formula(a, d, 10.0, 2.5, 1.0, ops=ca), a)[0]
+            for a in slips[::10]
+        ]
         assert max(forces) == pytest.approx(peak, rel=1e-4)
     for ratio in (0.1, 0.5, 0.9):
         slip = magic_formula_slip(np.array([ratio]), 10.0, 2.5, 1.0)[0]
         assert _numeric(lambda a: magic_formula(a, 1.0, 10.0, 2.5, 1.0, ops=ca), slip)[0] == (
-            pytest.approx(ratio, rel=1e-9))
+            pytest.approx(ratio, rel=1e-9)
+        )
 
 
 def test_the_vehicle_fields_of_the_load_transfer_model_are_validated():
@@ -365,8 +377,9 @@ def test_bad_options_are_errors_that_name_them():
         optimize_line(ring, car, "mintime", warm_start="gates")
     with pytest.raises(LapsimError, match="step must be > 0"):
         optimize_line(ring, car, "mintime", step=-1.0)
-    with pytest.raises(LapsimError, match="'iterations' is not an option of method 'mintime'; "
-                       "it takes model, step"):
+    with pytest.raises(
+        LapsimError, match="'iterations' is not an option of method 'mintime'; it takes model, step"
+    ):
         optimize_line(ring, car, "mintime", iterations=3)
 
 
@@ -377,8 +390,15 @@ def test_open_straight_from_one_metre_per_second_matches_the_hand_computed_run()
     # the line straight down the middle; the lap simulation starts from rest. The trapezoidal
     # rule on dt/ds = 1/v errs most where v is small: 0.06 % at a 0.5 m step, 1 % at 2 m
     s = np.arange(0.0, 100.01, 0.5)
-    straight = Track(name="straight", closed=False, step=0.5, x=s, y=np.zeros_like(s),
-                     width_left=np.full(s.size, 4.0), width_right=np.full(s.size, 4.0))
+    straight = Track(
+        name="straight",
+        closed=False,
+        step=0.5,
+        x=s,
+        y=np.zeros_like(s),
+        width_left=np.full(s.size, 4.0),
+        width_right=np.full(s.size, 4.0),
+    )
     car = point_mass_car("transmission.shift_time=0s")
     result = optimize_line(straight, car, "mintime", step=0.5)
     assert result.success, result.message

@@ -45,8 +45,15 @@ def ring(clockwise: bool = False) -> Track:
     theta = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
     sign = -1.0 if clockwise else 1.0
     half = np.full(n, 0.5 * RING_WIDTH)
-    return Track(name="ring", closed=True, step=1.0, x=RING_RADIUS * np.cos(theta),
-                 y=sign * RING_RADIUS * np.sin(theta), width_left=half, width_right=half)
+    return Track(
+        name="ring",
+        closed=True,
+        step=1.0,
+        x=RING_RADIUS * np.cos(theta),
+        y=sign * RING_RADIUS * np.sin(theta),
+        width_left=half,
+        width_right=half,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -170,8 +177,15 @@ def test_coarser_optimization_step_stays_close(formula):
 # --- an open course -----------------------------------------------------------------------------
 def test_open_s_curve(formula):
     s = np.arange(0.0, 400.0, 2.0)
-    track = track_from_centerline(s, 20.0 * np.sin(s / 40.0), np.full(s.size, 5.0),
-                                  np.full(s.size, 5.0), closed=False, step=2.0, name="s-curve")
+    track = track_from_centerline(
+        s,
+        20.0 * np.sin(s / 40.0),
+        np.full(s.size, 5.0),
+        np.full(s.size, 5.0),
+        closed=False,
+        step=2.0,
+        name="s-curve",
+    )
     base = optimize_line(track, formula, "centerline")
     lo, hi = lambda_limits(track, formula)
     for method in ("shortest", "mincurv"):
@@ -192,12 +206,13 @@ def test_curvature_model_is_exact_to_first_order(closed):
     model = curvature_model(points, gate_dir, closed)
     n = len(points)
     kappa0 = geometry.curvature_from_derivatives(*_knot_derivatives(points, closed))
-    np.testing.assert_allclose(KAPPA_SCALE * (model.L @ model.z0 - model.ell), kappa0,
-                               atol=1e-12)
+    np.testing.assert_allclose(KAPPA_SCALE * (model.L @ model.z0 - model.ell), kappa0, atol=1e-12)
     weight = _knot_weights(points, closed)
-    np.testing.assert_allclose(model.R @ model.z0 - model.rho,
-                               np.sqrt(weight / model.w_ref) * kappa0 / KAPPA_SCALE,
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        model.R @ model.z0 - model.rho,
+        np.sqrt(weight / model.w_ref) * kappa0 / KAPPA_SCALE,
+        atol=1e-9,
+    )
     rng = np.random.default_rng(1)
     move = 0.05 * np.sin(np.arange(n) / 5.0) + 0.01 * rng.standard_normal(n)
     errors, residual_errors = [], []
@@ -229,6 +244,7 @@ def test_objective_is_the_integral_of_the_squared_curvature_over_the_line():
     """``sum w kappa^2`` does not depend on how the points are spaced along the line, unlike
     the plain sum over the gates: an ellipse (semi-axes 30 m and 15 m) with its points
     crowded towards the tight ends or towards the flat sides. [1/m]"""
+
     def state(crowding):
         t = np.linspace(0.0, 2.0 * np.pi, 400, endpoint=False)
         t = t + crowding * np.sin(2.0 * t)
@@ -255,8 +271,14 @@ def _knot_derivatives(points, closed):
 
 
 # min (z0 - 3)^2 + (z1 - 3)^2  s.t.  z0 - z1 = 0,  -1 <= z0 <= 1  ->  z = (1, 1)
-SMALL_QP = (sparse.diags([2.0, 2.0]), np.array([-6.0, -6.0]), sparse.csr_matrix([[1.0, -1.0]]),
-            np.zeros(1), np.array([-1.0]), np.array([1.0]))
+SMALL_QP = (
+    sparse.diags([2.0, 2.0]),
+    np.array([-6.0, -6.0]),
+    sparse.csr_matrix([[1.0, -1.0]]),
+    np.zeros(1),
+    np.array([-1.0]),
+    np.array([1.0]),
+)
 
 
 def test_bounded_qp_solve_meets_the_kkt_conditions():
@@ -276,8 +298,9 @@ def test_bounded_qp_solve_meets_the_kkt_conditions():
 
 def test_bounded_qp_failures_have_no_solution_and_name_the_status():
     P, q, E, r, lo, hi = SMALL_QP
-    infeasible = solve_bounded_qp(P, q, sparse.csr_matrix([[1.0, 0.0]]), np.array([5.0]),
-                                  lo, hi)  # z0 = 5 outside [-1, 1]
+    infeasible = solve_bounded_qp(
+        P, q, sparse.csr_matrix([[1.0, 0.0]]), np.array([5.0]), lo, hi
+    )  # z0 = 5 outside [-1, 1]
     assert not infeasible.solved and infeasible.z is None
     assert infeasible.status == "PrimalInfeasible"
     stopped = solve_bounded_qp(P, q, E, r, lo, hi, settings=ClarabelSettings(max_iter=1))
@@ -295,8 +318,7 @@ def test_line_is_the_same_from_another_start_and_in_the_mirror(small_track, form
     mirrored = mincurv(small_track.mirrored(), formula)
     np.testing.assert_allclose(1.0 - mirrored.lam, base.lam, atol=1e-8)
     k = 37  # stations
-    shifted = mincurv(small_track.shifted_start(k * small_track.length / len(small_track)),
-                         formula)
+    shifted = mincurv(small_track.shifted_start(k * small_track.length / len(small_track)), formula)
     np.testing.assert_allclose(shifted.lam, np.roll(base.lam, -k), atol=1e-8)
     # The same line, resampled at 6 m from another start: the simulated lap time depends on
     # where the samples fall in the corners, by up to 0.054 s (measured over starts 1 m apart;
@@ -329,7 +351,7 @@ def test_solver_failure_returns_the_best_line_so_far(small_track, formula, monke
     calls = []
 
     def fail_second(model, u_lo, u_hi, settings):  # Clarabel stopped after one iteration
-        calls.append(1)                               # in the 2nd QP
+        calls.append(1)  # in the 2nd QP
         if len(calls) == 2:
             settings = dataclasses.replace(settings, max_iter=1)
         return real(model, u_lo, u_hi, settings)
@@ -357,15 +379,19 @@ def test_shortest_reports_osqp_failure(small_track, formula):
     assert "maximum iterations reached" in res.message
 
 
-@pytest.mark.parametrize("method, settings", [("mincurv", ClarabelSettings(max_iter=1)),
-                                              ("shortest", OsqpSettings(max_iter=1))])
-def test_solver_settings_reach_the_solver_through_optimize_line(small_track, formula, method,
-                                                                 settings):
+@pytest.mark.parametrize(
+    "method, settings",
+    [("mincurv", ClarabelSettings(max_iter=1)), ("shortest", OsqpSettings(max_iter=1))],
+)
+def test_solver_settings_reach_the_solver_through_optimize_line(
+    small_track, formula, method, settings
+):
     assert optimize_line(small_track, formula, method, solver=settings).status == "solver_failed"
 
 
-@pytest.mark.parametrize("method, settings", [("mincurv", {"max_iter": 1}),
-                                              ("shortest", ClarabelSettings())])
+@pytest.mark.parametrize(
+    "method, settings", [("mincurv", {"max_iter": 1}), ("shortest", ClarabelSettings())]
+)
 def test_solver_settings_of_the_wrong_type_are_errors(small_track, formula, method, settings):
     with pytest.raises(LapsimError, match="solver"):
         optimize_line(small_track, formula, method, solver=settings)
@@ -376,15 +402,18 @@ def test_solver_settings_are_frozen():
         ClarabelSettings().max_iter = 1
 
 
-@pytest.mark.parametrize("options, word", [
-    ({"iterations": 0}, "iterations"),
-    ({"iterations": 2.5}, "iterations"),
-    ({"tol": -1.0}, "tol"),
-    ({"tol": "small"}, "tol"),
-    ({"step": 0.0}, "step"),
-    ({"step": "coarse"}, "step"),
-    ({"smoothing": 1.0}, "smoothing"),
-])
+@pytest.mark.parametrize(
+    "options, word",
+    [
+        ({"iterations": 0}, "iterations"),
+        ({"iterations": 2.5}, "iterations"),
+        ({"tol": -1.0}, "tol"),
+        ({"tol": "small"}, "tol"),
+        ({"step": 0.0}, "step"),
+        ({"step": "coarse"}, "step"),
+        ({"smoothing": 1.0}, "smoothing"),
+    ],
+)
 def test_bad_options_are_errors_that_name_them(small_track, formula, options, word):
     with pytest.raises(LapsimError, match=word):
         optimize_line(small_track, formula, "mincurv", **options)

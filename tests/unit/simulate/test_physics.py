@@ -240,7 +240,8 @@ def test_with_an_open_differential_the_inner_wheel_spins_first():
     assert got == pytest.approx(expected, rel=1e-9)
     # the same on a straight: both wheels alike, the whole axle
     assert limits.traction_capacity(p, v, 0.0, 1.0, 0.0) == pytest.approx(
-        mu * 0.5 * m * GRAVITY / (1 - mu * h / wb), rel=1e-9)
+        mu * 0.5 * m * GRAVITY / (1 - mu * h / wb), rel=1e-9
+    )
 
 
 def test_the_axle_that_saturates_first_sets_the_cornering_speed():
@@ -258,7 +259,8 @@ def test_the_axle_that_saturates_first_sets_the_cornering_speed():
     # the same downforce shared as the weight: both axles at once, the point-mass figure
     even = simulate_lap(circle_path(radius), point_mass_car(f"aero.lift_area={lift}"))
     assert even.speed_bound == pytest.approx(
-        math.sqrt(mu * m * GRAVITY / (m / radius - mu * q)), rel=1e-9)
+        math.sqrt(mu * m * GRAVITY / (m / radius - mu * q)), rel=1e-9
+    )
 
 
 def test_more_roll_stiffness_on_an_axle_costs_that_axle_grip():
@@ -267,8 +269,9 @@ def test_more_roll_stiffness_on_an_axle_costs_that_axle_grip():
     # mu [(1 - k) A + k / Fz0 (A^2 / 2 + 2 T^2)] = m ay / 2, A = m g / 2, T = m ay h 0.7 / t
     k, h, track, mu, m = -0.2, 0.4, 1.6, 1.2, 1000.0
     fz0 = m * GRAVITY / 4
-    car = point_mass_car(f"tire.load_sensitivity={k}", f"tire.load_ref={fz0!r}",
-                         "chassis.roll_stiffness_front=0.7")
+    car = point_mass_car(
+        f"tire.load_sensitivity={k}", f"tire.load_ref={fz0!r}", "chassis.roll_stiffness_front=0.7"
+    )
     axle = m * GRAVITY / 2
 
     def margin(ay, share):
@@ -320,7 +323,8 @@ def test_friction_ellipse_leaves_no_braking_at_the_cornering_limit():
     # ideal bias for that deceleration: the brakes' own 8 kN limit holds
     ideal = packed(point_mass_car("brakes.bias_front=0.7", "tire.mu_long=3.0")).params
     assert limits.brake_capacity(ideal, speed, 1 / radius, 1.0, 0.0) == pytest.approx(
-        8000.0, rel=1e-12)
+        8000.0, rel=1e-12
+    )
 
 
 def test_slip_drag_is_the_lateral_force_times_the_slip_angle():
@@ -337,9 +341,14 @@ def test_slip_drag_is_the_lateral_force_times_the_slip_angle():
         ay = speed**2 / radius
         margins = limits.axle_lateral_margins(p, speed, 0.0, ay, 1.0)
         needs = lateral_force_split(p, p.mass * ay)
-        slip = [float(magic_formula_slip(np.array([need / (need + margin)]), mf.B, mf.C, mf.E,
-                                         largest=1.0)[0])
-                for need, margin in zip(needs, margins, strict=True)]
+        slip = [
+            float(
+                magic_formula_slip(
+                    np.array([need / (need + margin)]), mf.B, mf.C, mf.E, largest=1.0
+                )[0]
+            )
+            for need, margin in zip(needs, margins, strict=True)
+        ]
         expected = resistance(p, speed) + needs[0] * slip[0] + needs[1] * slip[1]
         got = limits.cornering_resistance(p, t, speed, 1.0 / radius, 1.0)
         assert got == pytest.approx(expected, rel=2e-3)  # the slip angles: a 257-point table
@@ -347,4 +356,5 @@ def test_slip_drag_is_the_lateral_force_times_the_slip_angle():
     # no Magic Formula: no slip model, no slip drag
     formula = packed(load_vehicle("formula"))
     assert limits.cornering_resistance(formula.params, formula.tables, 30.0, 0.02, 1.0) == (
-        resistance(formula.params, 30.0))
+        resistance(formula.params, 30.0)
+    )

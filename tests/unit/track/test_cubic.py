@@ -27,8 +27,13 @@ def assert_same_spline(t, y, bc_type):
     np.testing.assert_allclose(ours.c, ref.c, rtol=0, atol=REL * np.abs(ref.c).max())
     rng = np.random.default_rng(len(t))
     span = t[-1] - t[0]
-    at = np.concatenate([t, rng.uniform(t[0] - 0.3 * span, t[-1] + 0.3 * span, 500),
-                         [t[0], t[-1], np.nextafter(t[-1], 0.0)]])
+    at = np.concatenate(
+        [
+            t,
+            rng.uniform(t[0] - 0.3 * span, t[-1] + 0.3 * span, 500),
+            [t[0], t[-1], np.nextafter(t[-1], 0.0)],
+        ]
+    )
     for nu in range(5):
         got, want = ours(at, nu), ref(at, nu)
         scale = max(np.abs(want).max(), 1e-300)

@@ -55,14 +55,14 @@ def _crossings_brute_force(a, b, closed):
     a1 = np.roll(a, -1, axis=0) if closed else a[1:]
     b1 = np.roll(b, -1, axis=0) if closed else b[1:]
     a0, b0 = a[: len(a1)], b[: len(b1)]
-    i, j = (g.ravel() for g in np.meshgrid(np.arange(len(a0)), np.arange(len(b0)),
-                                            indexing="ij"))
+    i, j = (g.ravel() for g in np.meshgrid(np.arange(len(a0)), np.arange(len(b0)), indexing="ij"))
 
     def orient(p, q, r):
         return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
 
     hit = (orient(a0[i], a1[i], b0[j]) * orient(a0[i], a1[i], b1[j]) < 0) & (
-        orient(b0[j], b1[j], a0[i]) * orient(b0[j], b1[j], a1[i]) < 0)
+        orient(b0[j], b1[j], a0[i]) * orient(b0[j], b1[j], a1[i]) < 0
+    )
     return i[hit], j[hit]
 
 

@@ -15,8 +15,9 @@ R, HALF = 50.0, 4.0  # ring radius and half-width [m]
 @pytest.fixture(scope="module")
 def ring() -> Track:
     t = np.linspace(0, 2 * np.pi, 300, endpoint=False)
-    return Track("ring", True, 1.0, R * np.cos(t), R * np.sin(t), np.full(300, HALF),
-                 np.full(300, HALF))
+    return Track(
+        "ring", True, 1.0, R * np.cos(t), R * np.sin(t), np.full(300, HALF), np.full(300, HALF)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -47,8 +48,11 @@ def test_a_line_inside_the_track_is_accepted(ring):
 def test_the_first_point_off_is_named_with_its_distance(ring):
     line = circle(R)
     line[17] *= (R + HALF + 1.25) / R
-    with pytest.raises(TrackError, match=r"my.csv: point 18 at \(.*\) is 1.25 m outside the "
-                                         r"track \(beyond the right boundary at s = .* m\)"):
+    with pytest.raises(
+        TrackError,
+        match=r"my.csv: point 18 at \(.*\) is 1.25 m outside the "
+        r"track \(beyond the right boundary at s = .* m\)",
+    ):
         check_line(ring, line, label="my.csv")
 
 
@@ -74,8 +78,11 @@ def test_a_spline_swinging_off_between_points_names_them(ring):
 
 
 def test_a_short_piece_does_not_cover_the_course(ring):
-    with pytest.raises(TrackError, match=r"does not run the whole course: it covers 3[89] m of the "
-                                         r"track's 314 m"):
+    with pytest.raises(
+        TrackError,
+        match=r"does not run the whole course: it covers 3[89] m of the "
+        r"track's 314 m",
+    ):
         check_line(ring, circle(R, 50, turns=0.125))
 
 

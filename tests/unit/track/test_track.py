@@ -13,9 +13,15 @@ from lapsim.track.track import Track, find_folds
 def ring(radius=100.0, n=400, w_left=4.0, w_right=6.0, name="ring"):
     t = np.linspace(0, 2 * np.pi, n, endpoint=False)
     return Track(
-        name=name, closed=True, step=2 * np.pi * radius / n, x=radius * np.cos(t),
-        y=radius * np.sin(t), width_left=np.full(n, w_left), width_right=np.full(n, w_right),
-        source="test", kind="circuit",
+        name=name,
+        closed=True,
+        step=2 * np.pi * radius / n,
+        x=radius * np.cos(t),
+        y=radius * np.sin(t),
+        width_left=np.full(n, w_left),
+        width_right=np.full(n, w_right),
+        source="test",
+        kind="circuit",
     )
 
 
@@ -68,8 +74,15 @@ def test_mirrored_flips_curvature_and_keeps_length():
 def wobbly(n=500, w=5.0):
     t = np.linspace(0, 2 * np.pi, n, endpoint=False)
     r = 200 + 20 * np.cos(3 * t) + 8 * np.sin(5 * t)
-    return track_from_centerline(r * np.cos(t), r * np.sin(t), np.full(n, w), np.linspace(3, 6, n),
-                                 closed=True, step=2.0, name="wobbly")
+    return track_from_centerline(
+        r * np.cos(t),
+        r * np.sin(t),
+        np.full(n, w),
+        np.linspace(3, 6, n),
+        closed=True,
+        step=2.0,
+        name="wobbly",
+    )
 
 
 def test_shifted_start_keeps_length_and_curvatures():
@@ -79,7 +92,8 @@ def test_shifted_start_keeps_length_and_curvatures():
         assert len(moved) == len(track)
         assert moved.length == pytest.approx(track.length, rel=1e-5)
         assert np.quantile(moved.curvature, [0, 0.25, 0.5, 0.75, 1]) == pytest.approx(
-            np.quantile(track.curvature, [0, 0.25, 0.5, 0.75, 1]), abs=2e-5)
+            np.quantile(track.curvature, [0, 0.25, 0.5, 0.75, 1]), abs=2e-5
+        )
         s0 = shift % track.length
         assert moved.x[0] == pytest.approx(np.interp(s0, track.distance, track.x), abs=0.05)
     whole = track.shifted_start(track.length / len(track) * 7)
@@ -88,19 +102,37 @@ def test_shifted_start_keeps_length_and_curvatures():
 
 def test_shifted_start_needs_a_closed_track():
     x = np.linspace(0, 100, 51)
-    track = Track(name="line", closed=False, step=2.0, x=x, y=np.zeros_like(x),
-                  width_left=np.ones_like(x), width_right=np.ones_like(x))
+    track = Track(
+        name="line",
+        closed=False,
+        step=2.0,
+        x=x,
+        y=np.zeros_like(x),
+        width_left=np.ones_like(x),
+        width_right=np.ones_like(x),
+    )
     with pytest.raises(TrackError, match="closed"):
         track.shifted_start(10.0)
 
 
 def test_folding_boundary_names_the_distance():
-    with pytest.raises(TrackError, match=r"track.csv: the left boundary folds at s = \d+\.\d m: "
-                                         r"radius 4.1 m < width 5.2 m"):
+    with pytest.raises(
+        TrackError,
+        match=r"track.csv: the left boundary folds at s = \d+\.\d m: "
+        r"radius 4.1 m < width 5.2 m",
+    ):
         n = 200
         t = np.linspace(0, 2 * np.pi, n, endpoint=False)
-        Track(name="tight", closed=True, step=0.1, x=4.1 * np.cos(t), y=4.1 * np.sin(t),
-              width_left=np.full(n, 5.2), width_right=np.full(n, 1.0), label="track.csv")
+        Track(
+            name="tight",
+            closed=True,
+            step=0.1,
+            x=4.1 * np.cos(t),
+            y=4.1 * np.sin(t),
+            width_left=np.full(n, 5.2),
+            width_right=np.full(n, 1.0),
+            label="track.csv",
+        )
 
 
 def test_tiny_folds_are_tolerated_and_listed():
@@ -108,8 +140,15 @@ def test_tiny_folds_are_tolerated_and_listed():
     t = np.linspace(0, 2 * np.pi, n, endpoint=False)
     radius = 50 + 0.05 * np.cos(40 * t)  # small wiggles: curvature spikes around 1/28 m^-1
     w_left = np.full(n, 30.0)
-    track = Track(name="wiggly", closed=True, step=0.8, x=radius * np.cos(t), y=radius * np.sin(t),
-                  width_left=w_left, width_right=np.full(n, 2.0))
+    track = Track(
+        name="wiggly",
+        closed=True,
+        step=0.8,
+        x=radius * np.cos(t),
+        y=radius * np.sin(t),
+        width_left=w_left,
+        width_right=np.full(n, 2.0),
+    )
     folds = find_folds(track)
     assert folds and all(f.side == "left" and f.depth < 0.1 * f.width for f in folds)
 
@@ -118,8 +157,15 @@ def test_overlapping_track_is_an_error():
     t = np.linspace(0, 2 * np.pi, 600, endpoint=False)
     r = 50 * (1 + 0.4 * np.cos(2 * t))  # peanut, the waist is 60 m across
     with pytest.raises(TrackError, match=r"the left boundary crosses itself: the track at s = "):
-        Track(name="peanut", closed=True, step=1.0, x=r * np.cos(t), y=r * np.sin(t),
-              width_left=np.full(600, 31.0), width_right=np.full(600, 2.0))
+        Track(
+            name="peanut",
+            closed=True,
+            step=1.0,
+            x=r * np.cos(t),
+            y=r * np.sin(t),
+            width_left=np.full(600, 31.0),
+            width_right=np.full(600, 2.0),
+        )
 
 
 @pytest.mark.parametrize(

@@ -49,8 +49,9 @@ def _surface(**changes):
 
 
 def test_synthesized_sti_curve_reproduces_published_peaks():
-    engine = Engine(torque_curve={"synthesize": STI_PEAKS}, idle_speed="800 rpm",
-                    rev_limit="7000 rpm")
+    engine = Engine(
+        torque_curve={"synthesize": STI_PEAKS}, idle_speed="800 rpm", rev_limit="7000 rpm"
+    )
     curve = engine.torque_curve
     assert curve.synthetic is True
     assert "not a measurement" in curve.note
@@ -86,16 +87,24 @@ def test_synthesized_curve_is_smooth_and_monotone_on_each_side_of_the_peaks():
 )
 def test_inconsistent_peaks_are_rejected(changes, fragment):
     with pytest.raises(ValidationError) as info:
-        Engine(torque_curve={"synthesize": {**STI_PEAKS, **changes}}, idle_speed="800 rpm",
-               rev_limit="7000 rpm")
+        Engine(
+            torque_curve={"synthesize": {**STI_PEAKS, **changes}},
+            idle_speed="800 rpm",
+            rev_limit="7000 rpm",
+        )
     assert fragment in _message(info.value)
 
 
 def test_table_with_unit_keys_converts_bare_numbers():
     engine = Engine(
-        torque_curve={"speed_unit": "rpm", "torque_unit": "lbf*ft", "speed": [1000, 7000],
-                      "torque": [200, "300 N*m"]},
-        idle_speed="800 rpm", rev_limit="7000 rpm",
+        torque_curve={
+            "speed_unit": "rpm",
+            "torque_unit": "lbf*ft",
+            "speed": [1000, 7000],
+            "torque": [200, "300 N*m"],
+        },
+        idle_speed="800 rpm",
+        rev_limit="7000 rpm",
     )
     assert engine.torque_curve.speed == pytest.approx((1000 * RPM, 7000 * RPM))
     assert engine.torque_curve.torque == pytest.approx((200 * LBF_FT, 300.0))
@@ -104,20 +113,25 @@ def test_table_with_unit_keys_converts_bare_numbers():
 
 def test_table_must_reach_the_rev_limit():
     with pytest.raises(ValidationError) as info:
-        Engine(torque_curve={"speed": [100, 600], "torque": [50, 60]}, idle_speed=90,
-               rev_limit="7000 rpm")
+        Engine(
+            torque_curve={"speed": [100, 600], "torque": [50, 60]},
+            idle_speed=90,
+            rev_limit="7000 rpm",
+        )
     assert "ends at 5729.6 rpm, below rev_limit 7000 rpm" in _message(info.value)
 
 
 def test_rev_limit_must_exceed_idle():
     with pytest.raises(ValidationError, match="must be above idle_speed"):
-        Engine(torque_curve={"speed": [100, 800], "torque": [50, 60]}, idle_speed=600,
-               rev_limit=500)
+        Engine(
+            torque_curve={"speed": [100, 800], "torque": [50, 60]}, idle_speed=600, rev_limit=500
+        )
 
 
 def test_resolved_synthetic_curve_survives_model_dump():
-    engine = Engine(torque_curve={"synthesize": STI_PEAKS}, idle_speed="800 rpm",
-                    rev_limit="7000 rpm")
+    engine = Engine(
+        torque_curve={"synthesize": STI_PEAKS}, idle_speed="800 rpm", rev_limit="7000 rpm"
+    )
     again = Engine.model_validate(engine.model_dump())
     assert again == engine
     peaks = again.torque_curve.synthesize
@@ -128,11 +142,14 @@ def test_resolved_synthetic_curve_survives_model_dump():
 
 
 def test_explicit_torque_values_win_over_the_synthesis():
-    engine = Engine(torque_curve={"synthesize": STI_PEAKS}, idle_speed="800 rpm",
-                    rev_limit="7000 rpm")
+    engine = Engine(
+        torque_curve={"synthesize": STI_PEAKS}, idle_speed="800 rpm", rev_limit="7000 rpm"
+    )
     scaled = [1.1 * t for t in engine.torque_curve.torque]
-    for data in ({"synthesize": STI_PEAKS, "torque": scaled},
-                 {**engine.model_dump()["torque_curve"], "torque": scaled}):
+    for data in (
+        {"synthesize": STI_PEAKS, "torque": scaled},
+        {**engine.model_dump()["torque_curve"], "torque": scaled},
+    ):
         edited = Engine(torque_curve=data, idle_speed="800 rpm", rev_limit="7000 rpm")
         curve = edited.torque_curve
         assert curve.speed == engine.torque_curve.speed
@@ -140,8 +157,11 @@ def test_explicit_torque_values_win_over_the_synthesis():
         assert curve.synthesize is None and curve.synthetic
         assert curve.note.endswith("table edited after synthesis")
     with pytest.raises(ValidationError, match="has 2 values, but the synthesized table has"):
-        Engine(torque_curve={"synthesize": STI_PEAKS, "torque": [1, 2]}, idle_speed="800 rpm",
-               rev_limit="7000 rpm")
+        Engine(
+            torque_curve={"synthesize": STI_PEAKS, "torque": [1, 2]},
+            idle_speed="800 rpm",
+            rev_limit="7000 rpm",
+        )
 
 
 def test_out_of_range_bare_speed_suggests_rpm():
@@ -157,8 +177,9 @@ def test_out_of_range_bare_speed_suggests_rpm():
 
 
 def test_overall_ratios_and_decreasing_gears():
-    box = Transmission(gear_ratios=[2.75, 2.0], primary_ratio=2.111, final_drive=3.63,
-                       driven_axle="rear")
+    box = Transmission(
+        gear_ratios=[2.75, 2.0], primary_ratio=2.111, final_drive=3.63, driven_axle="rear"
+    )
     assert box.overall_ratios == pytest.approx([2.75 * 2.111 * 3.63, 2.0 * 2.111 * 3.63])
     with pytest.raises(ValidationError, match="strictly decreasing"):
         Transmission(gear_ratios=[3.5, 2.4, 2.4], final_drive=4, driven_axle="rear")
@@ -166,8 +187,9 @@ def test_overall_ratios_and_decreasing_gears():
         Transmission(gear_ratios=[], final_drive=4, driven_axle="rear")
 
 
-@pytest.mark.parametrize(("fields", "which"), [({"max_force": 9000, "max_decel": 10}, "both"),
-                                                ({}, "neither")])
+@pytest.mark.parametrize(
+    ("fields", "which"), [({"max_force": 9000, "max_decel": 10}, "both"), ({}, "neither")]
+)
 def test_brakes_need_exactly_one_limit(fields, which):
     with pytest.raises(ValidationError) as info:
         Brakes(bias_front=0.6, **fields)
@@ -178,8 +200,9 @@ def test_brakes_need_exactly_one_limit(fields, which):
 
 def test_brake_decel_limit():
     assert Brakes(max_force="9 kN", bias_front=0.6).decel_limit(900.0) == pytest.approx(10.0)
-    assert Brakes(max_decel="1.5 g0", bias_front=0.6).decel_limit(900.0) == pytest.approx(14.71,
-                                                                                          rel=1e-3)
+    assert Brakes(max_decel="1.5 g0", bias_front=0.6).decel_limit(900.0) == pytest.approx(
+        14.71, rel=1e-3
+    )
 
 
 def test_models_are_frozen_and_forbid_unknown_keys():
@@ -219,23 +242,42 @@ def test_grip_surface_rejects_pressure_outside_its_range():
 
 def test_table_surface_interpolates_bilinearly():
     surface = TableGripSurface(
-        pressure=["150 kPa", "250 kPa"], speed=[0, 40], factor=[[0.8, 0.7], [1.0, 0.9]],
-        pressure_range=["150 kPa", "250 kPa"], speed_range=[0, 40],
+        pressure=["150 kPa", "250 kPa"],
+        speed=[0, 40],
+        factor=[[0.8, 0.7], [1.0, 0.9]],
+        pressure_range=["150 kPa", "250 kPa"],
+        speed_range=[0, 40],
     )
     assert surface.factor(200e3, 20.0) == pytest.approx(0.85)
     assert surface.factor(250e3, np.array([0.0, 40.0, 80.0])) == pytest.approx([1.0, 0.9, 0.9])
     with pytest.raises(ValidationError, match="inside the table"):
-        TableGripSurface(pressure=[150e3, 250e3], speed=[0, 40], factor=[[1, 1], [1, 1]],
-                         pressure_range=[100e3, 250e3], speed_range=[0, 40])
+        TableGripSurface(
+            pressure=[150e3, 250e3],
+            speed=[0, 40],
+            factor=[[1, 1], [1, 1]],
+            pressure_range=[100e3, 250e3],
+            speed_range=[0, 40],
+        )
     with pytest.raises(ValidationError, match="2 rows"):
-        TableGripSurface(pressure=[150e3, 250e3], speed=[0, 40], factor=[[1, 1]],
-                         pressure_range=[150e3, 250e3], speed_range=[0, 40])
+        TableGripSurface(
+            pressure=[150e3, 250e3],
+            speed=[0, 40],
+            factor=[[1, 1]],
+            pressure_range=[150e3, 250e3],
+            speed_range=[0, 40],
+        )
 
 
 def test_tire_pressure_outside_grip_range_names_both():
     with pytest.raises(ValidationError) as info:
-        Tire(radius=0.3, mu_long=1.0, mu_lat=1.0, load_ref=4000, pressure="40 psi",
-             grip_surface={"kind": "polynomial", **_surface().model_dump()})
+        Tire(
+            radius=0.3,
+            mu_long=1.0,
+            mu_lat=1.0,
+            load_ref=4000,
+            pressure="40 psi",
+            grip_surface={"kind": "polynomial", **_surface().model_dump()},
+        )
     assert _message(info.value) == (
         "= 40 psi (275.8 kPa) is outside the grip surface's valid range 17-35 psi"
     )

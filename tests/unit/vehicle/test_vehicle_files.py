@@ -99,8 +99,9 @@ def test_sti_preset_uses_the_sourced_figures():
     car = load_vehicle("subaru-wrx-sti-2010")
     assert car.transmission.gear_ratios == (3.636, 2.375, 1.761, 1.346, 0.971, 0.756)
     # overall ratios as computed in SOURCES.md, section 1
-    assert car.overall_ratios == pytest.approx([14.180, 9.262, 6.868, 5.249, 3.787, 2.948],
-                                               abs=6e-4)
+    assert car.overall_ratios == pytest.approx(
+        [14.180, 9.262, 6.868, 5.249, 3.787, 2.948], abs=6e-4
+    )
     assert car.engine.rev_limit == pytest.approx(7000 * RPM)
     assert car.transmission.driven_axle == "all"
     assert car.tire.grip_surface.pressure_range == pytest.approx((17 * PSI, 35 * PSI))
@@ -124,18 +125,20 @@ def test_fsae_preset_uses_the_bfr_figures():
 def test_unknown_key_names_it_and_lists_the_valid_ones(tmp_path):
     path = _write(tmp_path, MINIMAL.replace('cg_height = "0.5 m"', 'cg_heigth = "0.5 m"'))
     message = _error(path)
-    assert "chassis.cg_heigth is not a known key; valid keys in [chassis]: wheelbase, cg_height" \
+    assert (
+        "chassis.cg_heigth is not a known key; valid keys in [chassis]: wheelbase, cg_height"
         in message
+    )
     assert "chassis.cg_height is missing: expected a length" in message
     assert message.endswith(f"({path})")
 
 
 def test_wrong_unit_names_key_value_and_dimension(tmp_path):
-    path = _write(tmp_path, MINIMAL.replace('rev_limit = "7000 rpm"', 'rev_limit = "7000 kg"'),
-                  "car.toml")
+    path = _write(
+        tmp_path, MINIMAL.replace('rev_limit = "7000 rpm"', 'rev_limit = "7000 kg"'), "car.toml"
+    )
     assert _error(path) == (
-        "engine.rev_limit: expected a speed of rotation such as '7000 rpm', got '7000 kg' "
-        f"({path})"
+        f"engine.rev_limit: expected a speed of rotation such as '7000 rpm', got '7000 kg' ({path})"
     )
 
 
@@ -175,10 +178,13 @@ def test_bad_toml_syntax_names_file_and_line(tmp_path):
 
 def test_several_errors_are_joined(tmp_path):
     text = MINIMAL.replace('driven_axle = "rear"', 'driven_axle = "awd"').replace(
-        "weight_dist_front = 0.55", "weight_dist_front = 55")
+        "weight_dist_front = 0.55", "weight_dist_front = 55"
+    )
     message = _error(_write(tmp_path, text))
-    assert "chassis.weight_dist_front must be > 0 and < 1, got 55; write '55 %' for percent; " \
+    assert (
+        "chassis.weight_dist_front must be > 0 and < 1, got 55; write '55 %' for percent; "
         in message
+    )
     assert "transmission.driven_axle must be 'front', 'rear' or 'all', got 'awd'" in message
 
 
@@ -202,24 +208,31 @@ def test_invalid_override_value_is_attributed_to_the_override():
 
 def test_unknown_preset_and_missing_file(tmp_path):
     assert "bundled preset (formula, fsae, subaru-wrx-sti-2010, tum-research-car)" in _error(
-        "mazda-mx5")
+        "mazda-mx5"
+    )
     assert "vehicle file not found" in _error(tmp_path / "nope.toml")
 
 
 def test_grip_surface_kind_must_be_known():
     message = _error("subaru-wrx-sti-2010", ['tire.grip_surface.kind="quadratic"'])
     assert message.startswith(
-        "tire.grip_surface.kind must be one of 'polynomial', 'table', got 'quadratic'")
+        "tire.grip_surface.kind must be one of 'polynomial', 'table', got 'quadratic'"
+    )
 
 
 # --- overrides ---------------------------------------------------------------------------------
 
 
 def test_overrides_with_units():
-    car = load_vehicle("subaru-wrx-sti-2010", [
-        "engine.rev_limit=7100rpm", "mass=1450kg", "tire.pressure=30psi",
-        "transmission.gear_ratios=[3.5,2.4,1.8]",
-    ])
+    car = load_vehicle(
+        "subaru-wrx-sti-2010",
+        [
+            "engine.rev_limit=7100rpm",
+            "mass=1450kg",
+            "tire.pressure=30psi",
+            "transmission.gear_ratios=[3.5,2.4,1.8]",
+        ],
+    )
     assert car.engine.rev_limit == pytest.approx(7100 * RPM)
     assert car.engine.torque_curve.speed[-1] == pytest.approx(7100 * RPM)  # re-synthesized
     assert car.mass == 1450.0
@@ -237,8 +250,14 @@ def test_torque_override_on_a_synthesized_preset_round_trips(tmp_path):
 
 
 def test_overrides_as_mapping_and_new_tables():
-    car = load_vehicle("fsae", {"mass": "740 lb", "chassis.roll_stiffness_front": "55 %",
-                                "transmission.shift_time": "80 ms"})
+    car = load_vehicle(
+        "fsae",
+        {
+            "mass": "740 lb",
+            "chassis.roll_stiffness_front": "55 %",
+            "transmission.shift_time": "80 ms",
+        },
+    )
     assert car.mass == pytest.approx(335.66, rel=1e-4)
     assert car.chassis.roll_stiffness_front == pytest.approx(0.55)
     assert car.chassis.lateral_transfer_front == pytest.approx(0.55)

@@ -80,8 +80,7 @@ def test_wrong_dimension_names_where_value_and_expectation():
     with pytest.raises(ConfigError) as info:
         to_si("7000 kg", "rad/s", where="car.toml: engine.rev_limit")
     assert str(info.value) == (
-        "car.toml: engine.rev_limit: expected a speed of rotation such as '7000 rpm', "
-        "got '7000 kg'"
+        "car.toml: engine.rev_limit: expected a speed of rotation such as '7000 rpm', got '7000 kg'"
     )
 
 
@@ -115,8 +114,18 @@ def test_format_quantity_for_display():
 @given(
     value=st.floats(min_value=1e-6, max_value=1e7, allow_nan=False, allow_infinity=False),
     choice=st.sampled_from(
-        [("rpm", "rad/s"), ("psi", "Pa"), ("kW", "W"), ("hp", "W"), ("lbf*ft", "N*m"),
-         ("km/h", "m/s"), ("mm", "m"), ("lb", "kg"), ("g0", "m/s^2"), ("%", "1")]
+        [
+            ("rpm", "rad/s"),
+            ("psi", "Pa"),
+            ("kW", "W"),
+            ("hp", "W"),
+            ("lbf*ft", "N*m"),
+            ("km/h", "m/s"),
+            ("mm", "m"),
+            ("lb", "kg"),
+            ("g0", "m/s^2"),
+            ("%", "1"),
+        ]
     ),
 )
 def test_format_exact_round_trips_bit_for_bit(value, choice):

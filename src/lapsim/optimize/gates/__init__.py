@@ -7,5 +7,11 @@ from lapsim.optimize.gates.solve import optimize_gates
 from lapsim.optimize.gates.starts import design_gates, start_lines
 from lapsim.optimize.options import GatesOptions
 
-__all__ = ["DEFAULT_GATE_STEP", "STARTS", "GatesOptions", "design_gates", "optimize_gates",
-           "start_lines"]
+__all__ = [
+    "DEFAULT_GATE_STEP",
+    "STARTS",
+    "GatesOptions",
+    "design_gates",
+    "optimize_gates",
+    "start_lines",
+]

@@ -30,8 +30,9 @@ CHECK_EVERY = 5
 
 
 #: How a start stands until it ends.
-_NOT_ENDED = StartStop(status=LineStatus.MAX_ITERATIONS, message="",
-                       reason=StopReason.ITERATION_LIMIT)
+_NOT_ENDED = StartStop(
+    status=LineStatus.MAX_ITERATIONS, message="", reason=StopReason.ITERATION_LIMIT
+)
 
 
 @dataclass(slots=True)
@@ -144,8 +145,9 @@ def _step(problem: _Problem, lam, value, grad, free, pairs, opts):
     if opts.direction == "lbfgs" and pairs:
         d = _lbfgs(grad, pairs, free, problem.precondition)
         if np.dot(d, grad) < 0.0:
-            found = _line_search(problem, lam, value, grad, d,
-                                 min(1.0, _first_step(problem, d)), opts.step_tol)
+            found = _line_search(
+                problem, lam, value, grad, d, min(1.0, _first_step(problem, d)), opts.step_tol
+            )
             if found is not None:
                 return (*found, "lbfgs")
         pairs.clear()  # the quasi-Newton step failed: fall back on the gradient
@@ -193,16 +195,18 @@ def _stall(problem: _Problem, lam, trial, promised: float, step_tol: float) -> S
     dt1, gear1, shift1, _ = problem.decisions(trial)
     step = float(np.max(np.abs(trial - lam)))
     change = float(np.sum(dt1) - np.sum(dt0))
-    text = (f"stalled: no step along the gradient gains, down to the smallest ({step_tol:g} in "
-            f"lambda); the smallest trial step ({step:.2g} in lambda) should gain "
-            f"{promised:.2g} s and changes the lap time by {change:+.2g} s")
+    text = (
+        f"stalled: no step along the gradient gains, down to the smallest ({step_tol:g} in "
+        f"lambda); the smallest trial step ({step:.2g} in lambda) should gain "
+        f"{promised:.2g} s and changes the lap time by {change:+.2g} s"
+    )
     changed = np.flatnonzero((gear0 != gear1) | (shift0 != shift1))
     places, at, jump = len(changed), None, None
     if places:
         firsts = changed[np.concatenate([[True], np.diff(changed) > 1])]
         ends = np.append(firsts[1:], len(dt0))
         jumps = np.array([np.sum(dt1[a:b] - dt0[a:b]) for a, b in zip(firsts, ends, strict=True)])
-        jumps[-1] += np.sum(dt1[:firsts[0]] - dt0[:firsts[0]])
+        jumps[-1] += np.sum(dt1[: firsts[0]] - dt0[: firsts[0]])
         k = int(np.argmax(np.abs(jumps)))
         places, at, jump = len(firsts), float(distance[firsts[k]]), float(jumps[k])
         where = f"at s = {at:.0f} m of the line ({jump:+.2g} s up to the next)"
@@ -211,9 +215,17 @@ def _stall(problem: _Problem, lam, trial, promised: float, step_tol: float) -> S
         text += f": the gear choice or a shift switches {where}"
     else:
         text += ", with no gear or shift switching (the lap time is not smooth there)"
-    return StartStop(status=LineStatus.STALLED, message=text, reason=StopReason.SWITCH,
-                     promised_gain=promised, trial_step=step, actual_change=change,
-                     switch_places=places, switch_distance=at, switch_change=jump)
+    return StartStop(
+        status=LineStatus.STALLED,
+        message=text,
+        reason=StopReason.SWITCH,
+        promised_gain=promised,
+        trial_step=step,
+        actual_change=change,
+        switch_places=places,
+        switch_distance=at,
+        switch_change=jump,
+    )
 
 
 def _no_step_gains(problem: _Problem, lam, value, grad, opts: _Options) -> StartStop:
@@ -224,15 +236,20 @@ def _no_step_gains(problem: _Problem, lam, value, grad, opts: _Options) -> Start
     trial, promised = _smallest_trial(problem, lam, grad, opts.step_tol)
     if promised <= 0.0:
         return StartStop(
-            status=LineStatus.CONVERGED, reason=StopReason.BOUNDS, promised_gain=promised,
+            status=LineStatus.CONVERGED,
+            reason=StopReason.BOUNDS,
+            promised_gain=promised,
             message=f"the bounds block the gradient: the smallest trial step along it "
-            f"{_first_order(promised)}, and no step gains")
+            f"{_first_order(promised)}, and no step gains",
+        )
     if promised <= opts.tol * value:
         return StartStop(
-            status=LineStatus.CONVERGED, reason=StopReason.SMALL_GRADIENT,
+            status=LineStatus.CONVERGED,
+            reason=StopReason.SMALL_GRADIENT,
             promised_gain=promised,
             message=f"projected gradient small: the smallest trial step along it "
-            f"{_first_order(promised)} (<= tol x lap time), and no step gains")
+            f"{_first_order(promised)} (<= tol x lap time), and no step gains",
+        )
     return _stall(problem, lam, trial, promised, opts.step_tol)
 
 
@@ -252,8 +269,11 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
     run.lam, run.lap_time, run.start_lap_time = lam, value, value
     run.history = [value]
     if not math.isfinite(value):
-        run.stop = StartStop(status=LineStatus.SOLVER_FAILED, reason=StopReason.START_STALLS,
-                             message="the car stalls on the start line")
+        run.stop = StartStop(
+            status=LineStatus.SOLVER_FAILED,
+            reason=StopReason.START_STALLS,
+            message="the car stalls on the start line",
+        )
         return run
     run.check(problem, lam, 0)
     run.start_line_lap_time = run.line_lap_time
@@ -262,14 +282,18 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
     held = np.zeros(len(lam), dtype=bool)
     for k in range(1, opts.max_iter + 1):
         if deadline is not None and time.perf_counter() > deadline:
-            run.stop = StartStop(status=LineStatus.MAX_ITERATIONS, reason=StopReason.TIME_LIMIT,
-                                 message="stopped at the time limit (max_time)")
+            run.stop = StartStop(
+                status=LineStatus.MAX_ITERATIONS,
+                reason=StopReason.TIME_LIMIT,
+                message="stopped at the time limit (max_time)",
+            )
             return run
         bound = _at_bound(problem, lam, grad)
         found = _step(problem, lam, value, grad, ~bound & ~held, pairs, opts)
         while found is None:
             trial, t_value, gained, blocked = _sector_steps(
-                problem, lam, value, grad, ~bound & ~held, opts.sector, opts.step_tol)
+                problem, lam, value, grad, ~bound & ~held, opts.sector, opts.step_tol
+            )
             held |= blocked
             if gained:
                 found = (trial, t_value, "sector steps")
@@ -279,7 +303,8 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
                 found = _step(problem, lam, value, grad, ~bound, pairs, opts)
                 if found is None:
                     trial, t_value, gained, _ = _sector_steps(
-                        problem, lam, value, grad, ~bound, opts.sector, opts.step_tol)
+                        problem, lam, value, grad, ~bound, opts.sector, opts.step_tol
+                    )
                     found = (trial, t_value, "sector steps") if gained else False
             else:
                 found = False
@@ -301,19 +326,28 @@ def _descend(problem: _Problem, run: _Run, opts: _Options, progress, deadline) -
         if k % CHECK_EVERY == 0:
             run.check(problem, lam, k)
         if progress is not None:
-            progress({"iteration": k, "lap_time": value, "start": run.start,
-                      "message": f"start {run.start}, {how}"})
+            progress(
+                {
+                    "iteration": k,
+                    "lap_time": value,
+                    "start": run.start,
+                    "message": f"start {run.start}, {how}",
+                }
+            )
         quiet = quiet + 1 if gain <= opts.tol else 0
         if quiet >= PATIENCE:
             _, promised = _smallest_trial(problem, lam, grad, opts.step_tol)
             run.stop = StartStop(
-                status=LineStatus.CONVERGED, reason=StopReason.RELATIVE_GAIN,
+                status=LineStatus.CONVERGED,
+                reason=StopReason.RELATIVE_GAIN,
                 promised_gain=promised,
                 message=f"relative gain <= {opts.tol:g} in {PATIENCE} iterations in a row (the "
-                f"smallest trial step along the projected gradient {_first_order(promised)})")
+                f"smallest trial step along the projected gradient {_first_order(promised)})",
+            )
             return run
     run.stop = StartStop(
         status=LineStatus.MAX_ITERATIONS if opts.max_iter > 0 else LineStatus.NOT_IMPROVED,
         reason=StopReason.ITERATION_LIMIT,
-        message=f"stopped after max_iter = {opts.max_iter} iterations")
+        message=f"stopped after max_iter = {opts.max_iter} iterations",
+    )
     return run

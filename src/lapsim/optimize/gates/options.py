@@ -44,11 +44,17 @@ def resolve(track: Track, options: GatesOptions) -> _Options:
     from it, the workers from the starts and the cores (at most one per start)."""
     gate_step = DEFAULT_GATE_STEP[track.kind] if options.gate_step is None else options.gate_step
     starts = tuple(options.starts)
-    workers = min(len(starts), os.cpu_count() or 1) if options.workers is None \
-        else options.workers
+    workers = min(len(starts), os.cpu_count() or 1) if options.workers is None else options.workers
     return _Options(
-        gate_step, starts, options.max_iter, options.tol, options.step_tol, options.max_time,
-        options.direction, options.distinct_tol,
+        gate_step,
+        starts,
+        options.max_iter,
+        options.tol,
+        options.step_tol,
+        options.max_time,
+        options.direction,
+        options.distinct_tol,
         SMOOTHING_GATES * gate_step if options.smoothing is None else options.smoothing,
-        SECTOR_GATES, min(workers, len(starts)),
+        SECTOR_GATES,
+        min(workers, len(starts)),
     )

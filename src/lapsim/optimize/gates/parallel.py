@@ -78,11 +78,17 @@ class _Reporter:
             return
         with self._lock:
             self._best = min(self._best, info["lap_time"])
-            info = dict(info, best_lap_time=self._best, starts_running=self._running,
-                        starts_done=self._done, starts_total=self._total)
+            info = dict(
+                info,
+                best_lap_time=self._best,
+                starts_running=self._running,
+                starts_done=self._done,
+                starts_total=self._total,
+            )
             if self._total > 1:
-                info["message"] += (f"; {self._running} of {self._total} starts running, "
-                                    f"best {self._best:.3f} s")
+                info["message"] += (
+                    f"; {self._running} of {self._total} starts running, best {self._best:.3f} s"
+                )
             self._progress(info)
 
 
@@ -132,8 +138,17 @@ def _descend_from(name: str, sh: _Shared) -> _Run | None:
     if name not in lines:
         return None
     lam_start = lines[name][sh.gates]
-    problem = _Problem(sh.track, sh.vehicle, sh.pv, sh.gates, lam_start, sh.lo_full, sh.hi_full,
-                       sh.opts.smoothing, stop=sh.stop)
+    problem = _Problem(
+        sh.track,
+        sh.vehicle,
+        sh.pv,
+        sh.gates,
+        lam_start,
+        sh.lo_full,
+        sh.hi_full,
+        sh.opts.smoothing,
+        stop=sh.stop,
+    )
     run = _Run(name, lam_start.copy(), math.inf, math.inf)
     sh.report.started()
     try:
@@ -154,8 +169,11 @@ def _descend_from(name: str, sh: _Shared) -> _Run | None:
 
 
 def _interrupted(stop: _StopFlag) -> StartStop:
-    return StartStop(status=LineStatus.INTERRUPTED, reason=StopReason.INTERRUPTED,
-                     message=f"interrupted ({stop.reason})")
+    return StartStop(
+        status=LineStatus.INTERRUPTED,
+        reason=StopReason.INTERRUPTED,
+        message=f"interrupted ({stop.reason})",
+    )
 
 
 class _AllDone:
@@ -204,8 +222,9 @@ def _run_starts(shared: _Shared) -> tuple[list[_Run], bool]:
     interrupted = False
     jobs: list = []
     done = _AllDone(len(shared.opts.starts))
-    pool = futures.ThreadPoolExecutor(max_workers=shared.opts.workers,
-                                      thread_name_prefix="lapsim-gates")
+    pool = futures.ThreadPoolExecutor(
+        max_workers=shared.opts.workers, thread_name_prefix="lapsim-gates"
+    )
     try:
         try:
             for name in shared.opts.starts:

@@ -51,8 +51,18 @@ class _Problem:
     once it is set, :meth:`value` and :meth:`value_grad` raise :class:`_Stopped`.
     """
 
-    def __init__(self, track, vehicle, pv, gates, lam_start, lo_full, hi_full, smoothing,
-                 stop: _StopFlag | None = None):
+    def __init__(
+        self,
+        track,
+        vehicle,
+        pv,
+        gates,
+        lam_start,
+        lo_full,
+        hi_full,
+        smoothing,
+        stop: _StopFlag | None = None,
+    ):
         self.track, self.vehicle = track, vehicle
         self.stop = stop
         self.spline = build_spline(track, gates, lam_start)

@@ -40,20 +40,22 @@ def _minima(track, runs, full, laps, tol) -> tuple[LocalMinimum, ...]:
         if same is None:
             groups.append(i)
         run = runs[i]
-        out.append(LocalMinimum(
-            start=run.start,
-            lap_time=float(laps[i]),
-            start_lap_time=float(run.start_lap_time),
-            start_line_lap_time=float(run.start_line_lap_time),
-            iterations=int(run.iterations),
-            solve_time=float(run.solve_time),
-            model_lap_time=float(run.lap_time),
-            stop=run.stop,
-            distinct=same is None,
-            same_as=None if same is None else runs[same].start,
-            max_offset_to_best=float(np.max(np.abs(offsets[i] - best))),
-            lam_fingerprint=_fingerprint(full[i]),
-        ))
+        out.append(
+            LocalMinimum(
+                start=run.start,
+                lap_time=float(laps[i]),
+                start_lap_time=float(run.start_lap_time),
+                start_line_lap_time=float(run.start_line_lap_time),
+                iterations=int(run.iterations),
+                solve_time=float(run.solve_time),
+                model_lap_time=float(run.lap_time),
+                stop=run.stop,
+                distinct=same is None,
+                same_as=None if same is None else runs[same].start,
+                max_offset_to_best=float(np.max(np.abs(offsets[i] - best))),
+                lam_fingerprint=_fingerprint(full[i]),
+            )
+        )
     return tuple(out)
 
 
@@ -123,29 +125,48 @@ def optimize_gates(
     opts = resolve(track, GatesOptions.build(options, keywords))
     lo_full, hi_full = lambda_limits(track, vehicle, margin)
     gates = design_gates(track, opts.gate_step)
-    shared = _Shared(track, vehicle, packed(vehicle), gates, lo_full, hi_full, margin, opts,
-                     None if opts.max_time is None else started + opts.max_time,
-                     _StopFlag(), _Reporter(progress, len(opts.starts)))
+    shared = _Shared(
+        track,
+        vehicle,
+        packed(vehicle),
+        gates,
+        lo_full,
+        hi_full,
+        margin,
+        opts,
+        None if opts.max_time is None else started + opts.max_time,
+        _StopFlag(),
+        _Reporter(progress, len(opts.starts)),
+    )
     runs, interrupted = _run_starts(shared)
     runs = [r for r in runs if math.isfinite(r.lap_time)]
     if not runs:
         lam = np.clip(offset_to_lambda(track, np.zeros(len(track))), lo_full, hi_full)
         status = LineStatus.INTERRUPTED if interrupted else LineStatus.SOLVER_FAILED
-        return make_result(track, vehicle, "gates", lam, status=status,
-                           message="no start line could be evaluated", iterations=0,
-                           started=started, diagnostics=GatesDiagnostics(local_minima=()))
+        return make_result(
+            track,
+            vehicle,
+            "gates",
+            lam,
+            status=status,
+            message="no start line could be evaluated",
+            iterations=0,
+            started=started,
+            diagnostics=GatesDiagnostics(local_minima=()),
+        )
     full = [r.line_lam for r in runs]
     laps = [r.line_lap_time for r in runs]
     minima = _minima(track, runs, full, laps, opts.distinct_tol)
     b = int(np.argmin(laps))
     best = runs[b]
     status = LineStatus.INTERRUPTED if interrupted else best.stop.status
-    if status in SUCCESSFUL and best.line_lap_time >= best.history[0] and \
-            best.line_iteration == 0:
+    if status in SUCCESSFUL and best.line_lap_time >= best.history[0] and best.line_iteration == 0:
         status = LineStatus.NOT_IMPROVED
     distinct = sum(m.distinct for m in minima)
-    message = (f"best of {len(runs)} start(s): {best.start}, {distinct} distinct local "
-               f"minim{'um' if distinct == 1 else 'a'}; {best.stop.message}")
+    message = (
+        f"best of {len(runs)} start(s): {best.start}, {distinct} distinct local "
+        f"minim{'um' if distinct == 1 else 'a'}; {best.stop.message}"
+    )
     diagnostics = GatesDiagnostics(
         local_minima=minima,
         start=best.start,
@@ -158,6 +179,15 @@ def optimize_gates(
         gradient_evaluations=int(sum(r.gradients for r in runs)),
         workers=int(opts.workers),
     )
-    return make_result(track, vehicle, "gates", full[b], status=status, message=message,
-                       iterations=best.iterations, started=started, history=best.history,
-                       diagnostics=diagnostics)
+    return make_result(
+        track,
+        vehicle,
+        "gates",
+        full[b],
+        status=status,
+        message=message,
+        iterations=best.iterations,
+        started=started,
+        history=best.history,
+        diagnostics=diagnostics,
+    )

@@ -238,8 +238,9 @@ def build_spline(track, gates, lam_ref, sample_step: float | None = None) -> Gat
     z = spline_influence(h, closed)
     weights = sample_weights(knots, z, interval, frac)
     stacked = sparse.csr_matrix(sparse.vstack(weights))
-    return GateSpline(gates, closed, left, span, knots, z, weights, stacked,
-                      sparse.csr_matrix(stacked.T))
+    return GateSpline(
+        gates, closed, left, span, knots, z, weights, stacked, sparse.csr_matrix(stacked.T)
+    )
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -272,7 +273,7 @@ def line_geometry(spline: GateSpline, lam) -> LineGeometry:
     pts = spline.points(lam)
     ns = spline.weights[0].shape[0]
     all3 = spline.stacked @ pts
-    r, d1, d2 = all3[:ns], all3[ns:2 * ns], all3[2 * ns:]
+    r, d1, d2 = all3[:ns], all3[ns : 2 * ns], all3[2 * ns :]
     kappa = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.hypot(d1[:, 0], d1[:, 1]) ** 3
     chord, u, _ = _chords(r, kappa, spline.closed)
     seg = chord * _arc_factor(u)[0]
@@ -328,8 +329,9 @@ def geometry_adjoint(spline: GateSpline, geom: LineGeometry, g_kappa, g_seg) -> 
     q = x1 * x1 + y1 * y1
     cross = x1 * y2 - y1 * x2
     q15, q25 = q**1.5, q**2.5
-    g_d1 = gk[:, None] * np.column_stack([y2 / q15 - 3 * cross * x1 / q25,
-                                          -x2 / q15 - 3 * cross * y1 / q25])
+    g_d1 = gk[:, None] * np.column_stack(
+        [y2 / q15 - 3 * cross * x1 / q25, -x2 / q15 - 3 * cross * y1 / q25]
+    )
     g_d2 = gk[:, None] * np.column_stack([-y1 / q15, x1 / q15])
     g_p = spline.stacked_t @ np.vstack([g_r, g_d1, g_d2])
     return np.sum(g_p * spline.span, axis=1)
