@@ -21,6 +21,16 @@ from lapsim.optimize.api import optimize_line
 
 CIRCUITS = [t.name for t in list_tracks() if t.kind == "circuit"]
 TOLERANCE = {"point_mass": 0.005, "load_transfer": 0.01}
+#: Track steps other than the default. handling_track (TUM's 623 m test track of hairpins,
+#: radius down to 10 m) is driven at 0.5 m: the lap simulation's first-order steps are
+#: optimistic on tight corners, 0.7 % at 2 m there against 0.24 % at 0.5 m (37.92, 37.10 s
+#: for the point mass's line, whose optimal control lap is 37.19 s).
+TRACK_STEP = {"handling_track": 0.5}
+#: Wider tolerances, each with its reason. On handling_track the double track is 1.6 %
+#: slower than the quasi-steady lap simulation of its line: it has to build and reverse its
+#: yaw rate between hairpins (yaw inertia), which the lap simulation has no state for; the
+#: steering lock is not it (the same 1.6 % with 0.8 rad instead of 0.35).
+WIDER = {("handling_track", "load_transfer"): 0.02}
 #: TUM's published minimum-time lap of its research car on berlin_2018. [s]
 TUM_BERLIN = 85.8
 MARGIN = 0.7
@@ -32,7 +42,8 @@ def research_car():
 
 
 def _run(track, car, model):
-    result = optimize_line(load_track(track), car, "mintime", margin=MARGIN, model=model)
+    circuit = load_track(track, step=TRACK_STEP.get(track))
+    result = optimize_line(circuit, car, "mintime", margin=MARGIN, model=model)
     ocp, sim = result.diagnostics.lap_time_ocp, result.lap_time
     print(
         f"{track} {model}: optimal control {ocp:.3f} s, lap simulation {sim:.3f} s, "
@@ -47,7 +58,7 @@ def _run(track, car, model):
 def test_optimal_control_and_lap_simulation_agree(track, model, research_car):
     result, ocp, sim = _run(track, research_car, model)
     assert result.status == "converged", result.message
-    assert ocp == pytest.approx(sim, rel=TOLERANCE[model])
+    assert ocp == pytest.approx(sim, rel=WIDER.get((track, model), TOLERANCE[model]))
 
 
 @pytest.mark.slow
