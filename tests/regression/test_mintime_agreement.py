@@ -23,7 +23,7 @@ CIRCUITS = [t.name for t in list_tracks() if t.kind == "circuit"]
 TOLERANCE = {"point_mass": 0.005, "load_transfer": 0.01}
 #: Track steps other than the default. handling_track (TUM's 623 m test track of hairpins,
 #: radius down to 10 m) is driven at 0.5 m: the lap simulation's first-order steps are
-#: optimistic on tight corners, 0.7 % at 2 m there against 0.24 % at 0.5 m (37.92, 37.10 s
+#: optimistic on tight corners, 0.7 % at 2 m there against 0.24 % at 0.5 m (36.92, 37.10 s
 #: for the point mass's line, whose optimal control lap is 37.19 s).
 TRACK_STEP = {"handling_track": 0.5}
 #: Wider tolerances, each with its reason. On handling_track the double track is 1.6 %
