@@ -28,6 +28,8 @@ from numba import njit
 from numba.core import config
 from numba.extending import register_jitable
 
+from lapsim._paths import writable
+
 __all__ = ["COMPILED", "cache_dir", "njit", "register_jitable", "source_key"]
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -44,15 +46,6 @@ def source_key(package: Path = _PACKAGE) -> str:
             digest.update(path.relative_to(package).as_posix().encode())
             digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
-
-
-def _writable(folder: Path) -> bool:
-    probe = folder
-    while not probe.exists():
-        if probe.parent == probe:
-            return False
-        probe = probe.parent
-    return probe.is_dir() and os.access(probe, os.W_OK | os.X_OK)
 
 
 def cache_dir(package: Path = _PACKAGE) -> Path | None:
@@ -72,7 +65,7 @@ def cache_dir(package: Path = _PACKAGE) -> Path | None:
     )
     key = _PREFIX + source_key(package)
     for root in roots:
-        if _writable(root):
+        if writable(root):
             return root / key
     return None
 

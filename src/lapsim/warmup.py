@@ -35,6 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lapsim import __version__
+from lapsim._paths import writable
 
 #: The racing-line runs of a warm-up: method, tiny options (if the method no longer takes
 #: them, it runs with its defaults). ``gates`` runs twice, with few and with many design gates:
@@ -89,16 +90,6 @@ class WarmupReport:
 # -- where the marker lives and what it is keyed on ---------------------------------------------
 
 
-def _writable(directory: Path) -> bool:
-    """Whether ``directory`` can be written, or created in its nearest existing parent."""
-    probe = directory
-    while not probe.exists():
-        if probe.parent == probe:
-            return False
-        probe = probe.parent
-    return probe.is_dir() and os.access(probe, os.W_OK | os.X_OK)
-
-
 def _user_cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
 
@@ -114,7 +105,7 @@ def marker_path(package_dir: Path = _PACKAGE_DIR) -> Path | None:
         package_dir / "__pycache__" / MARKER_NAME,
         _user_cache_dir() / "lapsim" / f"warmup-{tag}.json",
     ]
-    return next((c for c in candidates if _writable(c.parent)), None)
+    return next((c for c in candidates if writable(c.parent)), None)
 
 
 def _numba_stamp() -> str:
@@ -238,9 +229,9 @@ def ensure_cache_location() -> None:
     """Point numba at a temporary cache folder when it could write none of its own (the
     package's ``__pycache__`` read-only and no writable user cache folder), instead of failing
     on the first compiled module."""
-    if os.environ.get("NUMBA_CACHE_DIR") or _writable(_PACKAGE_DIR / "__pycache__"):
+    if os.environ.get("NUMBA_CACHE_DIR") or writable(_PACKAGE_DIR / "__pycache__"):
         return
-    if _writable(_user_cache_dir() / "numba"):
+    if writable(_user_cache_dir() / "numba"):
         return
     fallback = (
         Path(tempfile.gettempdir()) / f"lapsim-numba-cache-{os.getuid()}"

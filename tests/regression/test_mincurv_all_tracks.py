@@ -16,35 +16,14 @@ import functools
 import numpy as np
 import pytest
 
-from lapsim.io.track_catalog import load_track
+from lapsim.io.track_catalog import list_tracks, load_track
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.optimize.api import optimize_line
 from lapsim.optimize.common import lambda_limits
 
 pytestmark = pytest.mark.slow
 
-RACETRACK_DATABASE = (
-    "Austin",
-    "Budapest",
-    "Catalunya",
-    "Hockenheim",
-    "IMS",
-    "Melbourne",
-    "MexicoCity",
-    "Montreal",
-    "Monza",
-    "MoscowRaceway",
-    "Norisring",
-    "Nuerburgring",
-    "Oschersleben",
-    "Sakhir",
-    "SaoPaulo",
-    "Sepang",
-    "Shanghai",
-    "Silverstone",
-    "Sochi",
-    "Spielberg",
-)
+RACETRACK_DATABASE = tuple(t.name for t in list_tracks() if "racetrack-database" in t.source)
 TUM = ("berlin_2018", "modena_2019", "handling_track", "rounded_rectangle")
 CARS = ("subaru-wrx-sti-2010", "formula", "tum-research-car")
 FS_CLOSED = (

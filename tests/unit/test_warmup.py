@@ -97,10 +97,10 @@ def test_the_marker_lives_where_numba_caches(package, clean_env, tmp_path):
 def test_a_read_only_package_puts_the_marker_in_the_user_cache(package, clean_env, tmp_path):
     read_only = package / "__pycache__"
     clean_env.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    clean_env.setattr(warmup, "_writable", lambda d: not str(d).startswith(str(read_only)))
+    clean_env.setattr(warmup, "writable", lambda d: not str(d).startswith(str(read_only)))
     path = warmup.marker_path(package)
     assert path is not None and path.parent == tmp_path / "xdg" / "lapsim"
-    clean_env.setattr(warmup, "_writable", lambda d: False)
+    clean_env.setattr(warmup, "writable", lambda d: False)
     assert warmup.marker_path(package) is None
 
 
@@ -108,7 +108,7 @@ def test_no_writable_cache_at_all_points_numba_at_a_temporary_folder(clean_env):
     config = types.SimpleNamespace(CACHE_DIR="")  # numba's config, if numba is imported
     clean_env.setitem(sys.modules, "numba.core.config", config)
     clean_env.setenv("NUMBA_CACHE_DIR", "")  # restored after the test
-    clean_env.setattr(warmup, "_writable", lambda d: False)
+    clean_env.setattr(warmup, "writable", lambda d: False)
     warmup.ensure_cache_location()
     assert "lapsim-numba-cache" in os.environ["NUMBA_CACHE_DIR"]
     assert os.environ["NUMBA_CACHE_DIR"] == config.CACHE_DIR

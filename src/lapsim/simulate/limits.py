@@ -51,12 +51,8 @@ def speed_grip(t, speed):
 
 
 @njit(cache=True, nogil=True)
-def axle_lateral_margins(p, speed, accel_long, accel_lat, gfac):
-    """Lateral capacity minus the lateral force needed, of the front and of the rear axle. [N]
-
-    ``accel_lat`` is the magnitude of the lateral acceleration (left wheels inner).
-    """
-    fl, fr, rl, rr = wheel_loads(p, speed, accel_long, accel_lat)
+def _axle_capacities(p, fl, fr, rl, rr, gfac):
+    """Lateral capacity of the front and of the rear axle from the four wheel loads. [N]"""
     mu = p.mu_lat * gfac
     cap_f = tire_grip_bounded(mu, fl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
         mu, fr, p.load_ref, p.load_sens_lat
@@ -64,6 +60,17 @@ def axle_lateral_margins(p, speed, accel_long, accel_lat, gfac):
     cap_r = tire_grip_bounded(mu, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
         mu, rr, p.load_ref, p.load_sens_lat
     )
+    return cap_f, cap_r
+
+
+@njit(cache=True, nogil=True)
+def axle_lateral_margins(p, speed, accel_long, accel_lat, gfac):
+    """Lateral capacity minus the lateral force needed, of the front and of the rear axle. [N]
+
+    ``accel_lat`` is the magnitude of the lateral acceleration (left wheels inner).
+    """
+    fl, fr, rl, rr = wheel_loads(p, speed, accel_long, accel_lat)
+    cap_f, cap_r = _axle_capacities(p, fl, fr, rl, rr, gfac)
     need_f, need_r = lateral_force_split(p, p.mass * accel_lat)
     return cap_f - need_f, cap_r - need_r
 
@@ -117,16 +124,8 @@ def cornering_margin(p, t, speed_sq, curvature_abs):
     gfac = speed_grip(t, speed)
     accel_lat = speed_sq * curvature_abs
     res = cornering_resistance(p, t, speed, curvature_abs, gfac)
-    fl, fr, rl, rr = wheel_loads(p, speed, -res / p.mass, accel_lat)
-    mu_y = p.mu_lat * gfac
-    cap_f = tire_grip_bounded(mu_y, fl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu_y, fr, p.load_ref, p.load_sens_lat
-    )
-    cap_r = tire_grip_bounded(mu_y, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu_y, rr, p.load_ref, p.load_sens_lat
-    )
-    need_f, need_r = lateral_force_split(p, p.mass * accel_lat)
-    return min(cap_f - need_f, cap_r - need_r)
+    front, rear = axle_lateral_margins(p, speed, -res / p.mass, accel_lat, gfac)
+    return min(front, rear)
 
 
 @njit(cache=True, nogil=True)
@@ -233,15 +232,9 @@ def _force_slack(p, speed, accel_lat, gfac, share_f, share_r, sign, res, force):
     resistance) less its share of ``force``, with the load transfer of ``force``. [N]"""
     mass = p.mass
     fl, fr, rl, rr = wheel_loads(p, speed, (sign * force - res) / mass, accel_lat)
-    mu_y = p.mu_lat * gfac
     mu_x = p.mu_long * gfac
     need_f, need_r = lateral_force_split(p, mass * accel_lat)
-    cap_f = tire_grip_bounded(mu_y, fl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu_y, fr, p.load_ref, p.load_sens_lat
-    )
-    cap_r = tire_grip_bounded(mu_y, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu_y, rr, p.load_ref, p.load_sens_lat
-    )
+    cap_f, cap_r = _axle_capacities(p, fl, fr, rl, rr, gfac)
     e_f = ellipse_factor(_axle_usage(need_f, cap_f - need_f))
     e_r = ellipse_factor(_axle_usage(need_r, cap_r - need_r))
     slack = np.inf
