@@ -8,29 +8,20 @@ The issue's acceptance test: with the same car, ``mincurv``, ``gates`` and ``min
 to be explained.
 
 How the golden times were made: ``python -m tests.regression.test_racing_lines`` prints them
-(every method's lap time and status, simulated on its line). First recorded at commit f423fac
-(2026-12-14) on the developer's machine (not recorded); re-measured at commit b2d8ac6
-(2026-12-14) on an Intel Xeon (Emerald Rapids, 2 cores, KVM) with numpy 2.4.6, scipy 1.17.1,
-numba 0.68.1, casadi 3.8.2, clarabel 0.11.1, osqp 1.1.3, once with each of OpenBLAS's
-SkylakeX (its default there), Haswell and Prescott kernels (OPENBLAS_CORETYPE), once with
-NUMBA_CPU_NAME=generic, once with NumPy's loops at SSE4.2 and once with Prescott,
-NUMBA_CPU_NAME=generic and OPENBLAS_NUM_THREADS=1 together. ``centerline``, ``shortest``,
-``mincurv`` and ``mintime`` gave the same times to 1e-4 s every time, and the same as at
-f423fac. ``gates`` did not: it descends a piecewise-smooth lap time (gear switches) and where it
-stops moves with the last bits of its arithmetic, so its golden is the middle of what was seen
-and its tolerance is wider than the spread:
+(every method's lap time and status, simulated on its line). Re-made for the four-wheel lap
+simulation of issue 8 at commit a8f6e0c (2026-12-15) on an Intel Xeon (2 cores, KVM), numpy
+2.4.6, scipy 1.17.1, numba 0.68.1, with OpenBLAS's default kernel only. On the earlier model
+``centerline``, ``shortest``, ``mincurv`` and ``mintime`` gave the same times to 1e-4 s with
+every OpenBLAS kernel, numba CPU name and NumPy loop variant tried; ``gates`` did not (it
+descends a piecewise-smooth lap time and where it stops moves with the last bits of its
+arithmetic; its half-spread was up to 0.17 s on berlin_2018), so its golden is rounded to
+0.01 s and its tolerance, 0.5 %, is about 2.5 times that spread. The spread across kernels was
+not re-measured on the new model.
 
-=================  ========  ========  ========  ========  ========  ===========
-gates [s]          f423fac   SkylakeX  Haswell   Prescott  NumPy V2  golden
-=================  ========  ========  ========  ========  ========  ===========
-fsg                18.601    18.6011   18.6011   18.6011   18.5991   18.601
-berlin_2018        83.676    84.0007   84.0213   83.9620   84.0221   83.85 +-0.42
-modena_2019        83.674    83.6001   83.4071   83.4583   83.5126   83.54 +-0.42
-Monza              83.428    83.3201   83.3052   83.3596   83.3889   83.37 +-0.42
-=================  ========  ========  ========  ========  ========  ===========
-
-(NumPy V2: NPY_DISABLE_CPU_FEATURES="X86_V3 X86_V4 AVX512_ICL AVX512_SPR", NumPy's own loops
-at SSE4.2, with the default SkylakeX kernel; NUMBA_CPU_NAME=generic gave the SkylakeX column.)
+The previous goldens (point-mass lap simulation) for comparison: fsg / fsae 23.542, 23.449,
+18.657, 18.601, 18.572 s; berlin_2018 93.085, 95.219, 84.903, 83.85, 82.523 s; modena_2019
+85.480, 91.622, 84.292, 83.54, 82.573 s; Monza / formula 93.116, 105.971, 84.003, 83.37,
+82.007 s (centerline, shortest, mincurv, gates, mintime).
 """
 
 from __future__ import annotations
@@ -53,32 +44,32 @@ METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
 #: module docstring for how and where they were measured).
 GOLDEN = {
     ("fsg", "fsae"): {
-        "centerline": 23.542,
-        "shortest": 23.449,
-        "mincurv": 18.657,
-        "gates": 18.601,
-        "mintime": 18.572,
+        "centerline": 24.106,
+        "shortest": 23.979,
+        "mincurv": 19.475,
+        "gates": 19.425,
+        "mintime": 19.255,
     },
     ("berlin_2018", "tum-research-car"): {
-        "centerline": 93.085,
-        "shortest": 95.219,
-        "mincurv": 84.903,
-        "gates": 83.85,
-        "mintime": 82.523,
+        "centerline": 95.978,
+        "shortest": 97.347,
+        "mincurv": 87.678,
+        "gates": 87.0,
+        "mintime": 85.694,
     },
     ("modena_2019", "tum-research-car"): {
-        "centerline": 85.480,
-        "shortest": 91.622,
-        "mincurv": 84.292,
-        "gates": 83.54,
-        "mintime": 82.573,
+        "centerline": 88.408,
+        "shortest": 93.799,
+        "mincurv": 87.142,
+        "gates": 86.63,
+        "mintime": 85.636,
     },
     ("Monza", "formula"): {
-        "centerline": 93.116,
-        "shortest": 105.971,
-        "mincurv": 84.003,
-        "gates": 83.37,
-        "mintime": 82.007,
+        "centerline": 95.789,
+        "shortest": 107.961,
+        "mincurv": 86.497,
+        "gates": 86.19,
+        "mintime": 84.49,
     },
 }
 #: Tolerance of the golden times, relative to the lap time. The simulation's own steps are exact
@@ -89,11 +80,12 @@ GOLDEN = {
 #: be off by (1.05 s on berlin_2018). [-]
 TOLERANCE = {"centerline": 1e-4, "shortest": 5e-4, "mincurv": 5e-4, "gates": 5e-3, "mintime": 1e-3}
 #: The optimized lines beat the centerline by at least this share of its lap time (measured:
-#: 1.4 % for mincurv on modena_2019, the least; 10 % to 21 % elsewhere). [-]
+#: 1.4 % for mincurv on modena_2019, the least; 9 % to 20 % elsewhere). [-]
 GAIN_OVER_CENTERLINE = 0.01
 #: ``mintime`` is the fastest, or within this share of the fastest: ``gates`` minimizes the
-#: simulated lap time itself, and on fsg it ends 0.027 s to 0.029 s behind mintime, so a machine
-#: on which gates stops a little further on is no failure of either. [-]
+#: simulated lap time itself (on fsg it ends 0.17 s behind mintime on the current model, 0.03 s
+#: on the earlier one), so a machine on which gates stops a little further on is no failure of
+#: either. [-]
 MINTIME_SLACK = 1e-3
 
 
