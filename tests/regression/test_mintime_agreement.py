@@ -7,8 +7,9 @@ simulation's steps): within 0.5 %. The load-transfer model is a double track wit
 and Magic-Formula tyres, which the lap simulation's quasi-steady four-wheel model approximates
 (the same loads, tyres, yaw-moment split of the lateral force, wheel shares of brake and drive
 forces and slip drag, without the transients): within 1 %. TUM's margin (0.7 m a side) and the
-default grids. About 15-60 s a circuit and model on 2 cores, so the slow tier; ``-rA`` prints
-the figures of every run (the issue note's table).
+default grids. 1.5 s (rounded_rectangle) to 78 s (Monza, load transfer) a run on 2 cores (all
+50 circuit runs 22 minutes, measured while other jobs ran), so the slow tier; ``-rA`` prints
+the figures of every run.
 """
 
 from __future__ import annotations

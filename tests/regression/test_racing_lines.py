@@ -3,7 +3,7 @@ track, and golden lap times with explicit tolerances.
 
 The issue's acceptance test: with the same car, ``mincurv``, ``gates`` and ``mintime`` beat the
 ``centerline`` and ``mintime`` is the fastest of all (or within 0.1 % of the fastest, see
-:data:`MINTIME_SLACK`). Slow (2 to 4 minutes on 2 cores, ``gates`` on Monza most of it): run with
+:data:`MINTIME_SLACK`). Slow (4 m 52 s on 2 cores, ``gates`` on Monza most of it): run with
 ``make test-slow``. A change beyond the tolerance is a change of the physics or of an optimizer,
 to be explained.
 

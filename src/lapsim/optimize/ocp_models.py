@@ -211,14 +211,12 @@ class PointMass:
         need_f, need_r = lateral_force_split(p, p.mass * ay)
         table = self.tables.slip_angle
         slip = ca.interpolant("slip", "bspline", [np.linspace(0.0, 1.0, len(table))], table)
-        # |need| / capacity, smooth in ay (the need changes sign with ay, the drag does not)
-        usage_f = ca.sqrt(need_f * need_f + 1e-6) / (lat[0] + lat[1])
-        usage_r = ca.sqrt(need_r * need_r + 1e-6) / (lat[2] + lat[3])
-        return (
-            res
-            + slip_drag(usage_f * (lat[0] + lat[1]), slip(ca.fmin(usage_f, 1.0)))
-            + slip_drag(usage_r * (lat[2] + lat[3]), slip(ca.fmin(usage_r, 1.0)))
-        )
+        # |need|, smooth in ay (the need changes sign with ay, the drag does not)
+        force_f = ca.sqrt(need_f * need_f + 1e-6)
+        force_r = ca.sqrt(need_r * need_r + 1e-6)
+        slip_f = slip(ca.fmin(force_f / (lat[0] + lat[1]), 1.0))
+        slip_r = slip(ca.fmin(force_r / (lat[2] + lat[3]), 1.0))
+        return res + slip_drag(force_f, slip_f) + slip_drag(force_r, slip_r)
 
     def drive_force(self, v):
         """Largest drive force of the powertrain at ``v``, a cubic spline of the envelope. [N]"""

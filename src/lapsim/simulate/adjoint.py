@@ -53,27 +53,11 @@ def _drive_step(p, t, x, gear, shifting, out):
 
 
 @njit(cache=True, nogil=True)
-def _drive_jacobians(
-    p,
-    t,
-    curvature,
-    seg,
-    bound,
-    slope,
-    back,
-    closed,
-    gear,
-    shift_dir,
-    speed,
-    dt,
-    start,
-    t0,
-    dp0,
-    jac,
-):
-    """Jacobian of every forward step at the kernel's own states (its recorded speeds and time
-    steps; the delivered torque replayed from ``t0``), by forward differences; returns the
-    largest difference between the replayed and the recorded next speeds. [m s^-1]
+def _drive_jacobians(p, t, curvature, seg, lap, slope, closed, start, t0, dp0, jac):
+    """Jacobian of every forward step at the kernel's own states (the recorded speeds, gears,
+    shifts and time steps of ``lap``, a KernelLap; the delivered torque replayed from ``t0``),
+    by forward differences; returns the largest difference between the replayed and the
+    recorded next speeds. [m s^-1]
 
     Where the speed at a point is its cornering bound (``speed == bound``: capped there by a
     backward profile that is the bound), the friction ellipse is at its singular edge and the
@@ -81,6 +65,8 @@ def _drive_jacobians(
     a function of that point's own curvature, ``v = bound(kappa)``, so the curvature column is
     the directional difference along ``(d bound / d kappa, 1)`` and the speed column is zero.
     """
+    bound, back = lap.bound, lap.back
+    speed, gear, shift_dir, dt = lap.trace.speed, lap.trace.gear, lap.trace.shift_dir, lap.trace.dt
     n = curvature.shape[0]
     steps = n if closed else n - 1
     floor = np.array([1.0, 1.0, 1e-3, 1e-4, 1e-3, 1.0])
@@ -245,8 +231,8 @@ def lap_time_sensitivities(pv, geom: SampledLine) -> tuple[float, GradientInfo]:
     kappa, seg, closed = geom.curvature, geom.segment_length, geom.closed
     out = simulate_geometry(pv, geom)
     bound, back, status = out.bound, out.back, out.status
-    tr = out.trace
-    speed, gear, shift_dir, torque, dt = tr.speed, tr.gear, tr.shift_dir, tr.torque, tr.dt
+    trace = out.trace
+    gear, shift_dir, torque, dt = trace.gear, trace.shift_dir, trace.torque, trace.dt
     p, t = pv
     n = len(kappa)
     g_kappa, g_seg, g_back = np.zeros(n), np.zeros(n), np.zeros(n)
@@ -267,24 +253,7 @@ def lap_time_sensitivities(pv, geom: SampledLine) -> tuple[float, GradientInfo]:
         w0 = p.launch if g0 == 0 else 0.0
         t0, dp0 = engine_torque(w0, t.curve_speed, t.curve_torque), 0.1
     slope = bound_slope(p, t, kappa, bound)
-    replay_error = _drive_jacobians(
-        p,
-        t,
-        kappa,
-        seg,
-        bound,
-        slope,
-        back,
-        closed,
-        gear,
-        shift_dir,
-        speed,
-        dt,
-        start,
-        t0,
-        dp0,
-        jac,
-    )
+    replay_error = _drive_jacobians(p, t, kappa, seg, out, slope, closed, start, t0, dp0, jac)
     seed = np.zeros(3)
     seed = _drive_reverse(jac, start, n, steps, seed, 1.0, g_kappa, g_seg, g_back)
     if closed:  # periodic start state: its adjoint seeds the end state again
