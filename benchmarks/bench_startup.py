@@ -10,6 +10,11 @@ interpreter alone costs. ``--versus SRC`` also runs every command with ``PYTHONP
 ``src`` folder of another checkout, e.g. the commit before a change), alternating with this
 one, and prints both.
 
+Two floors show what the dependencies alone cost on the machine: a process that calls one
+cached numba function (every ``simulate`` and ``optimize`` runs the compiled kernel), and one
+that imports matplotlib's pyplot (the figures are drawn by a worker process started with the
+command, :mod:`lapsim.cli.figures`, so that import overlaps the computation).
+
 Targets (issue 8): ``lapsim --version`` under 0.3 s; ``simulate --track Monza --car formula
 --no-plots`` under 0.8 s; ``optimize --track berlin_2018 --car tum-research-car --method
 mincurv --step-m 3 --no-plots`` under 0.7 s, plots adding well under 0.5 s.
@@ -42,6 +47,7 @@ OPTIMIZE = [
     "--step-m",
     "3",
 ]
+BASELINE = [sys.executable, "-c", "import numpy"]
 FIRST_USE_METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
 
 
@@ -51,11 +57,36 @@ def lapsim_command() -> list[str]:
     return [str(script)] if script.is_file() else [sys.executable, "-m", "lapsim"]
 
 
+#: The least a process that runs numba-compiled code from numba's cache takes: import numba and
+#: call one cached function (numba's import and its target's set-up, with SciPy's BLAS check).
+NUMBA_FLOOR = """from numba import njit
+
+
+@njit(cache=True)
+def one(x):
+    return x + 1.0
+
+
+one(1.0)
+"""
+
+
 def cases(out: Path) -> list[tuple[str, list[str]]]:
     lapsim = lapsim_command()
+    floor = out / "numba_floor.py"
+    floor.write_text(NUMBA_FLOOR, encoding="utf-8")
     return [
         ("python -c pass", [sys.executable, "-c", "pass"]),
-        ("python -c 'import numpy' (baseline)", [sys.executable, "-c", "import numpy"]),
+        ("python -c 'import numpy' (baseline)", BASELINE),
+        ("numba floor: one cached @njit call", [sys.executable, str(floor)]),
+        (
+            "matplotlib floor: import pyplot (Agg)",
+            [
+                sys.executable,
+                "-c",
+                "import matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot",
+            ],
+        ),
         ("lapsim --version", [*lapsim, "--version"]),
         (
             "lapsim simulate Monza formula --no-plots",
@@ -84,7 +115,7 @@ def startup(repeat: int, versus: str | None) -> None:
     envs = {"": None}
     if versus:
         envs[" [versus]"] = dict(os.environ, PYTHONPATH=versus)
-    baseline = cases(Path("."))[1][1]
+    baseline = BASELINE
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for label, argv in cases(Path(tmp)):

@@ -69,9 +69,12 @@ def test_mincurv_without_plots_imports_no_plotting_and_no_casadi(tmp_path):
     assert modules & {"casadi", "matplotlib", "plotly"} == set()
 
 
-def test_simulate_with_plots_imports_no_casadi(tmp_path):
+def test_simulate_with_plots_draws_in_a_worker_and_imports_no_casadi(tmp_path):
+    """The figures are drawn by a worker process (lapsim.cli.figures): the command itself
+    imports neither matplotlib nor casadi, and the figures are in the run when it ends."""
     modules = imported(
         "simulate", "--track", "oval", "--car", "fsae", "--out", str(tmp_path / "run")
     )
     assert (tmp_path / "run" / "track_speed.png").is_file()
-    assert "matplotlib" in modules and "casadi" not in modules
+    assert (tmp_path / "run" / "speed.png").is_file()
+    assert modules & {"casadi", "matplotlib"} == set()

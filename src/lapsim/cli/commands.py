@@ -148,13 +148,22 @@ def simulate(
     plots: PlotsOption = True,
 ) -> None:
     """Simulate the fastest lap along a line and write its speed, gear and pedal profile."""
-    from lapsim.cli import outputs
-    from lapsim.io.run_folder import RunFolder, check_target
+    from lapsim.cli import figures, outputs
+    from lapsim.io.run_folder import check_target
 
     step = _number("--step-m", step_m, "m")
     n_sectors = _count("--sectors", sectors, MAX_SECTORS)
     sets = outputs.parse_sets(set_ or [])
     check_target(out)
+    with figures.started(plots) as drawer:
+        _simulate_into(out, track, car, line, step, sets, n_sectors, drawer)
+
+
+def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer) -> None:
+    """The body of :func:`simulate`, with its figures drawn by ``drawer``."""
+    from lapsim.cli import outputs
+    from lapsim.io.run_folder import RunFolder
+
     _compiled_first(out)
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
@@ -168,7 +177,7 @@ def simulate(
         lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line)
         if interrupt.requested():
             raise _stopped_before("the lap was simulated", out)
-        summary = outputs.write_simulation(folder.path, lap, trk, line, plots)
+        summary = outputs.write_simulation(folder.path, lap, trk, line, drawer)
         status = "interrupted" if interrupt.requested() else "complete"
         summary["status"] = status
         outputs.write_json(folder.path / "summary.json", summary)  # last: the run is whole
@@ -242,7 +251,7 @@ def optimize(
     plots: PlotsOption = True,
 ) -> None:
     """Find the fastest line (or compare every method with --method all)."""
-    from lapsim.cli import outputs
+    from lapsim.cli import figures, outputs
     from lapsim.io.run_folder import RunFolder, check_target
     from lapsim.optimize.methods import METHOD_NAMES, build_options
 
@@ -260,12 +269,13 @@ def optimize(
     options = build_options(method, keywords, where="--option") if keywords else None
     sets = outputs.parse_sets(set_ or [])
     check_target(out)
-    _compiled_first(out)
-    with RunFolder(out, command="optimize", argv=_argv()) as folder:
-        status = _optimize_into(
-            folder.path, track, car, methods, step, margin, sets, options, plots, out
-        )
-        folder.commit(status)
+    with figures.started(plots) as drawer:
+        _compiled_first(out)
+        with RunFolder(out, command="optimize", argv=_argv()) as folder:
+            status = _optimize_into(
+                folder.path, track, car, methods, step, margin, sets, options, drawer, out
+            )
+            folder.commit(status)
     if status == "interrupted":
         raise Interrupted(
             f"interrupted ({interrupt.reason()}): the best line found so far is "
@@ -273,9 +283,10 @@ def optimize(
         )
 
 
-def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options, plots, out) -> str:
-    """The body of :func:`optimize`: load, run the methods, write into ``folder``; returns the
-    run's status ("complete" or "interrupted")."""
+def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options, draw, out) -> str:
+    """The body of :func:`optimize`: load, run the methods, write into ``folder`` (figures
+    drawn by ``draw``, none if ``None``); returns the run's status ("complete" or
+    "interrupted")."""
     from rich.console import Console
 
     from lapsim.cli import outputs
@@ -303,7 +314,7 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
                 options=options,
             )
         sub = folder / name if len(methods) > 1 else folder
-        summary = outputs.write_line_run(sub, result, trk, plots)
+        summary = outputs.write_line_run(sub, result, trk, draw)
         if result.status == LineStatus.INTERRUPTED or interrupt.requested():
             status = "interrupted"
             if summary["status"] != "interrupted":  # the stop came after the method had ended

@@ -69,7 +69,9 @@ def main(*, process: bool = False) -> None:
     get their own handlers back.
     """
     from lapsim import interrupt
+    from lapsim.cli import figures
 
+    figures.workers_allowed = process
     try:
         with interrupt.catching_signals(ignore_after=process):
             code = _run()

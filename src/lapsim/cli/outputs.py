@@ -16,6 +16,7 @@ from lapsim.errors import LapsimError
 if TYPE_CHECKING:
     import numpy as np
 
+    from lapsim.cli.figures import Figures
     from lapsim.optimize.result import LineResult
     from lapsim.simulate.result import LapResult
     from lapsim.track.track import Track
@@ -100,34 +101,28 @@ def write_json(path: Path, data: dict[str, Any] | list[Any]) -> None:
     path.write_text(json.dumps(data, indent=2, default=float) + "\n", encoding="utf-8")
 
 
-def _plots():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from lapsim.report import plots
-
-    return plots
-
-
 def write_simulation(
-    folder: Path, lap: LapResult, track: Track, line: str | None, plots: bool
+    folder: Path, lap: LapResult, track: Track, line: str | None, figures: Figures | None
 ) -> dict[str, Any]:
-    """``lap.csv`` and the plots of a simulated lap; returns its summary (not yet written)."""
+    """``lap.csv`` and the plots of a simulated lap (drawn by ``figures``, none if ``None``);
+    returns its summary (not yet written)."""
     folder.mkdir(parents=True, exist_ok=True)
     lap.to_csv(folder / "lap.csv")
     summary = lap.summary()
     summary["step_m"] = float(track.step)
     summary["line"] = str(line) if line is not None else "centerline"
-    if plots:
-        p = _plots()
-        p.save_figure(p.plot_track_speed(lap, track), folder / "track_speed.png")
-        p.save_figure(p.plot_speed(lap), folder / "speed.png")
+    if figures is not None:
+        figures.draw("plot_track_speed", folder / "track_speed.png", lap, track)
+        figures.draw("plot_speed", folder / "speed.png", lap)
+        figures.wait()
     return summary
 
 
-def write_line_run(folder: Path, result: LineResult, track: Track, plots: bool) -> dict[str, Any]:
-    """``line.csv``, ``lap.csv`` and the plots of an optimized line; returns its summary (not
-    yet written)."""
+def write_line_run(
+    folder: Path, result: LineResult, track: Track, figures: Figures | None
+) -> dict[str, Any]:
+    """``line.csv``, ``lap.csv`` and the plots of an optimized line (drawn by ``figures``, none
+    if ``None``); returns its summary (not yet written)."""
     import numpy as np
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -138,11 +133,11 @@ def write_line_run(folder: Path, result: LineResult, track: Track, plots: bool) 
     summary["step_m"] = float(track.step)
     summary["lambda_min"] = float(np.min(result.lam))
     summary["lambda_max"] = float(np.max(result.lam))
-    if plots:
-        p = _plots()
-        p.save_figure(p.plot_line(result, track), folder / "track_line.png")
-        p.save_figure(p.plot_convergence(result), folder / "convergence.png")
-        p.save_figure(p.plot_speed(result.lap), folder / "speed.png")
+    if figures is not None:
+        figures.draw("plot_line", folder / "track_line.png", result, track)
+        figures.draw("plot_speed", folder / "speed.png", result.lap)
+        figures.draw("plot_convergence", folder / "convergence.png", result)
+        figures.wait()
     return summary
 
 

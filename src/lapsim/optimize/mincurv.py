@@ -14,8 +14,6 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.ndimage import maximum_filter1d, uniform_filter1d
 
 from lapsim import interrupt
 from lapsim.errors import LapsimError
@@ -31,6 +29,7 @@ from lapsim.optimize.diagnostics import MincurvDiagnostics
 from lapsim.optimize.options import MincurvOptions
 from lapsim.optimize.result import LineStatus
 from lapsim.track import geometry
+from lapsim.track.cubic import CubicSpline
 
 if TYPE_CHECKING:
     from lapsim.optimize.result import LineResult
@@ -84,19 +83,21 @@ def _expand(track: Track, idx: np.ndarray, lam_sub: np.ndarray, lo, hi) -> np.nd
     s = track.distance
     f = (
         CubicSpline(
-            np.append(s[idx], track.length), np.append(lam_sub, lam_sub[0]), bc_type="periodic"
+            np.append(s[idx], track.length),
+            np.append(lam_sub, lam_sub[0])[:, None],
+            bc_type="periodic",
         )
         if track.closed
-        else CubicSpline(s[idx], lam_sub)
+        else CubicSpline(s[idx], lam_sub[:, None])
     )
     gate = track.gate_right - track.gate_left
     width = np.hypot(gate[:, 0], gate[:, 1])
     sub = track.gate_left[idx] + lam_sub[:, None] * gate[idx]
     dense = geometry.resample_points(sub, track.closed, 0.25 * track.step).points
     hit = geometry.distance_along_rays(track.gate_left, gate / width[:, None], dense, track.closed)
-    lam = np.where(np.isfinite(hit), hit / width, f(s))  # f: where no crossing is found
+    lam = np.where(np.isfinite(hit), hit / width, f(s)[:, 0])  # f: where no crossing is found
     half = int(np.ceil(len(track) / len(idx)))  # gates from one optimized gate to the next
-    mode = "wrap" if track.closed else "nearest"
+    mode = "wrap" if track.closed else "edge"
     for _ in range(4):
         over, under = np.maximum(lam - hi, 0.0), np.maximum(lo - lam, 0.0)
         if not (np.any(over > 0) or np.any(under > 0)):
@@ -107,11 +108,19 @@ def _expand(track: Track, idx: np.ndarray, lam_sub: np.ndarray, lo, hi) -> np.nd
 
 def _smooth_cover(v: np.ndarray, half: int, mode: str) -> np.ndarray:
     """A smooth function >= ``v``: ``v`` dilated by ``2 half`` samples each way, then twice
-    averaged over ``2 half + 1`` samples."""
-    out = maximum_filter1d(v, 4 * half + 1, mode=mode)
+    averaged over ``2 half + 1`` samples. ``mode`` continues ``v`` past its ends as
+    :func:`numpy.pad` does: ``"wrap"`` (a closed track) or ``"edge"``."""
+    out = _sliding(v, 2 * half, mode).max(axis=1)
     for _ in range(2):
-        out = uniform_filter1d(out, 2 * half + 1, mode=mode)
+        out = _sliding(out, half, mode).mean(axis=1)
     return out
+
+
+def _sliding(v: np.ndarray, reach: int, mode: str) -> np.ndarray:
+    """The windows ``v[i - reach : i + reach + 1]`` for every ``i``, shape ``(len(v), 2 reach +
+    1)``, with ``v`` continued past its ends by ``mode``."""
+    padded = np.pad(v, reach, mode=mode)  # type: ignore[call-overload]
+    return np.lib.stride_tricks.sliding_window_view(padded, 2 * reach + 1)
 
 
 def mincurv(

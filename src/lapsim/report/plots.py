@@ -18,13 +18,40 @@ if TYPE_CHECKING:
 _MPS_TO_KMH = 3.6
 
 
-def _new_axes(ax: Axes | None, figsize: tuple[float, float]) -> Axes:
+#: Figure margins (fractions of the figure) of each kind of figure. Fixed margins instead of
+#: matplotlib's constrained layout, which measures every label on every draw: a third of the
+#: time of a figure.
+_MARGINS = {
+    "map": {"left": 0.1, "right": 0.97, "bottom": 0.07, "top": 0.95},
+    "trace": {"left": 0.065, "right": 0.945, "bottom": 0.12, "top": 0.91},
+    "small": {"left": 0.12, "right": 0.97, "bottom": 0.13, "top": 0.9},
+}
+
+
+def _new_axes(ax: Axes | None, figsize: tuple[float, float], kind: str = "small") -> Axes:
     if ax is not None:
         return ax
     import matplotlib.pyplot as plt
 
-    _, ax = plt.subplots(figsize=figsize, layout="constrained")
+    fig, ax = plt.subplots(figsize=figsize)
+    fig.subplots_adjust(**_MARGINS[kind])
     return ax
+
+
+def warm_up() -> None:
+    """Draw a small figure with text to nowhere: loads the fonts and everything else a first
+    figure loads, so that the next one is drawn at full speed."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(2.0, 2.0))
+    ax.plot([0.0, 1.0], [0.0, 1.0], label="x")
+    ax.legend()
+    ax.set_title("warm-up")
+    ax.set_xlabel("x [m]")
+    fig.savefig(io.BytesIO(), format="png", dpi=40)
+    plt.close(fig)
 
 
 def gear_changes(lap: LapResult) -> np.ndarray:
@@ -78,7 +105,7 @@ def plot_track_speed(lap: LapResult, track: Track | None = None, ax: Axes | None
     """
     from matplotlib.collections import LineCollection
 
-    ax = _new_axes(ax, (8.0, 7.0))
+    ax = _new_axes(ax, (8.0, 7.0), "map")
     if track is not None:
         for b in (track.left_boundary, track.right_boundary):
             xb = np.append(b[:, 0], b[0, 0]) if track.closed else b[:, 0]
@@ -103,7 +130,6 @@ def plot_track_speed(lap: LapResult, track: Track | None = None, ax: Axes | None
             lap.x[idx], lap.y[idx], s=18, color="crimson", zorder=3, label="gear change"
         )
         for i in idx:
-            # a gear label next to its marker never moves the axes (the layout skips them)
             ax.annotate(
                 str(int(lap.gear[i])),
                 (lap.x[i], lap.y[i]),
@@ -111,7 +137,7 @@ def plot_track_speed(lap: LapResult, track: Track | None = None, ax: Axes | None
                 xytext=(3, 3),
                 textcoords="offset points",
                 color="crimson",
-            ).set_in_layout(False)
+            )
         ax.legend(handles=[changes], loc=emptiest_corner(ax, x, y), fontsize=8)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -124,7 +150,7 @@ def plot_speed(lap: LapResult, ax: Axes | None = None) -> Axes:
 
     Returns the speed axis; the gear axis is ``ax.gear_axis``.
     """
-    ax = _new_axes(ax, (11.0, 4.5))
+    ax = _new_axes(ax, (11.0, 4.5), "trace")
     d = lap.distance
     bound = np.minimum(lap.speed_bound, 1.25 * lap.speed.max()) * _MPS_TO_KMH
     ax.plot(d, bound, color="0.6", lw=1.0, label="vehicle-dynamics bound")
@@ -202,8 +228,11 @@ def plot_convergence(result, ax: Axes | None = None) -> Axes:
     ax = _new_axes(ax, (7.0, 4.0))
     hist = np.asarray(result.history, dtype=float)
     if hist.size:
+        from matplotlib.ticker import MaxNLocator
+
         ax.plot(np.arange(hist.size), hist, marker="o", ms=3, lw=1.2)
         ax.set_xlim(0, max(hist.size - 1, 1))
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     else:
         ax.text(
             0.5, 0.5, f"{result.method}: no iterations to show", ha="center", transform=ax.transAxes

@@ -417,3 +417,19 @@ def test_solver_settings_are_frozen():
 def test_bad_options_are_errors_that_name_them(small_track, formula, options, word):
     with pytest.raises(LapsimError, match=word):
         optimize_line(small_track, formula, "mincurv", **options)
+
+
+@pytest.mark.parametrize(("n", "half"), [(50, 3), (997, 7), (20, 15)])
+@pytest.mark.parametrize(("mode", "ndimage_mode"), [("wrap", "wrap"), ("edge", "nearest")])
+def test_smooth_cover_is_scipys_dilation_then_two_running_means(n, half, mode, ndimage_mode):
+    """The NumPy ``_smooth_cover`` (no SciPy import on the mincurv path) against SciPy's filters,
+    including a reach longer than the array (the wrap then goes round more than once)."""
+    from scipy.ndimage import maximum_filter1d, uniform_filter1d
+
+    v = np.maximum(np.random.default_rng(n).normal(size=n), 0.0)
+    expected = maximum_filter1d(v, 4 * half + 1, mode=ndimage_mode)
+    for _ in range(2):
+        expected = uniform_filter1d(expected, 2 * half + 1, mode=ndimage_mode)
+    got = mincurv_module._smooth_cover(v, half, mode)
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-13)
+    assert np.all(got >= v - 1e-13)
