@@ -206,11 +206,11 @@ def test_an_interrupted_simulation_keeps_the_previous_run_or_writes_a_whole_one(
     wait_for_temp_folder(proc, tmp_path, "run")
     code, _, err = interrupt(proc, SIGNALS[how], after)
     lines = err.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in err, err
     manifest = assert_whole_run(out)
-    if code == 0:  # the run ended before the signal: a whole new run
-        assert manifest["status"] == "complete"
+    if code == 0:  # the run ended before the signal: a whole new run, nothing said
+        assert not lines and manifest["status"] == "complete", err
         return
+    assert len(lines) == 1 and "Traceback" not in err, err
     assert code == 130, err
     if "had done its work" in lines[0]:  # the signal came after the new run was in place
         assert manifest["status"] == "complete"

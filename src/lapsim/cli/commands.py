@@ -429,3 +429,7 @@ def warmup(
     done = ", ".join(s.name for s in report.steps if not s.error)
     typer.echo(f"compiled in {report.seconds:.1f} s: {done} ({where})")
     return 1 if report.failed else 0
+
+
+# the setup-study commands register themselves on ``app``
+from lapsim.cli import study_commands  # noqa: E402, F401

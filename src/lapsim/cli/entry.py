@@ -49,7 +49,8 @@ def _usage_error(exc: BaseException) -> tuple[int, str] | None:
         message = "missing command"
     if name in ("NoArgsIsHelpError",) or message.lower().startswith("missing command"):
         message = (
-            "missing command; expected one of simulate, optimize, tracks, cars, warmup "
+            "missing command; expected one of simulate, optimize, sensitivity, tracks, cars, "
+            "warmup "
             f"(see '{path} --help')"
         )
     else:

@@ -25,6 +25,7 @@ _MARGINS = {
     "map": {"left": 0.1, "right": 0.97, "bottom": 0.07, "top": 0.95},
     "trace": {"left": 0.065, "right": 0.945, "bottom": 0.12, "top": 0.91},
     "small": {"left": 0.12, "right": 0.97, "bottom": 0.13, "top": 0.9},
+    "tornado": {"left": 0.3, "right": 0.97, "bottom": 0.12, "top": 0.86},
 }
 
 
@@ -241,4 +242,53 @@ def plot_convergence(result, ax: Axes | None = None) -> Axes:
     ax.set_ylabel("lap time [s]")
     ax.grid(alpha=0.3)
     ax.set_title(f"{result.method}: {result.status}, {result.lap_time:.3f} s")
+    return ax
+
+
+def plot_tornado(result, ax: Axes | None = None) -> Axes:
+    """A sensitivity table (:class:`lapsim.studies.sensitivity.SensitivityResult`) as a
+    tornado: the lap time at each parameter's minus and plus step against the car as it is,
+    the largest effect on top; a parameter whose response is not smooth is hatched."""
+    rows = sorted(
+        (r for r in result.rows if np.isfinite(r.sensitivity)), key=lambda r: abs(r.sensitivity)
+    )
+    ax = _new_axes(ax, (9.0, 1.2 + 0.45 * max(len(rows), 1)), "tornado")
+    base = result.lap_time
+    y = np.arange(len(rows))
+    for k, r in enumerate(rows):
+        hatch = None if r.smooth else "//"
+        for value, shown, color in (
+            (r.lap_time_minus - base, r.shown_minus, "C0"),
+            (r.lap_time_plus - base, r.shown_plus, "C3"),
+        ):
+            ax.barh(y[k], value, color=color, alpha=0.8, hatch=hatch, edgecolor="0.3", lw=0.4)
+            ax.annotate(
+                shown,
+                (value, y[k]),
+                xytext=(3 if value >= 0 else -3, 0),
+                textcoords="offset points",
+                ha="left" if value >= 0 else "right",
+                va="center",
+                fontsize=7,
+            )
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.set_yticks(y, [f"{r.param} {r.step}" for r in rows], fontsize=8)
+    ax.set_xlabel(f"lap time change [s] (car as it is: {base:.3f} s)")
+    ax.grid(axis="x", alpha=0.3)
+    from matplotlib.patches import Patch
+
+    ax.legend(
+        handles=[
+            Patch(color="C0", alpha=0.8, label="minus one step"),
+            Patch(color="C3", alpha=0.8, label="plus one step"),
+            Patch(facecolor="w", edgecolor="0.3", hatch="//", label="not smooth"),
+        ],
+        loc="lower right",
+        fontsize=7,
+    )
+    ax.margins(x=0.18)  # room for the value labels at the bar ends
+    ax.set_title(
+        f"{result.track} - {result.vehicle}\nlap-time sensitivities, {result.line} line",
+        fontsize=10,
+    )
     return ax

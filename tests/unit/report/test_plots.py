@@ -278,3 +278,24 @@ def test_an_unwritable_target_names_it_and_closes_the_figure(fsg, tmp_path):
         plots.save_figure(plots.plot_speed(lap), target)
     assert plt.get_fignums() == []
     assert [p.name for p in tmp_path.iterdir()] == ["speed.png"] and target.is_dir()
+
+
+def test_tornado_of_a_sensitivity_table(tmp_path):
+    """One pair of bars per evaluated parameter (the largest effect on top), hatched where the
+    response is not smooth; a parameter without a figure is left out."""
+    from lapsim.studies.sensitivity import sensitivity
+
+    track, car = lapsim.load_track("small_track"), lapsim.load_vehicle("fsae")
+    result = sensitivity(track, car)  # the default set: the rev limit is not evaluated (fsae)
+    ax = plots.plot_tornado(result)
+    finite = [r for r in result.rows if np.isfinite(r.sensitivity)]
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    assert len(labels) == len(finite) == len(result.rows) - 1
+    biggest = max(finite, key=lambda r: abs(r.sensitivity))
+    assert labels[-1] == f"{biggest.param} {biggest.step}"  # on top
+    bars = ax.patches
+    assert len(bars) == 2 * len(finite)
+    hatched = sum(1 for b in bars if b.get_hatch())
+    assert hatched == 2 * sum(1 for r in finite if not r.smooth)
+    plots.save_figure(ax, tmp_path / "tornado.png")
+    assert png_size(tmp_path / "tornado.png")[0] == 9 * DPI

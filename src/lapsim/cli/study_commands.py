@@ -1,0 +1,195 @@
+"""The setup-study commands: ``lapsim sensitivity``.
+
+Registered on :data:`lapsim.cli.commands.app` when that module is imported.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from lapsim import interrupt
+from lapsim.cli.commands import (
+    STEP_HELP,
+    CarOption,
+    Interrupted,
+    PlotsOption,
+    SetOption,
+    TrackOption,
+    _argv,
+    _compiled_first,
+    _number,
+    _stopped_before,
+    app,
+)
+from lapsim.errors import LapsimError
+
+PARAM_HELP = (
+    "A car field and its step, PATH=STEP: an absolute step with units (engine.rev_limit="
+    "+100rpm, mass=-5kg) or a relative one (engine.throttle_time_constant=-10%); also the "
+    "scales engine.power and tire.friction (in %). Repeatable; default: rev limit, throttle "
+    "response, shift time, mass, power, drag area, lift area, friction, CG height, final drive."
+)
+#: Most --param items.
+MAX_PARAMS = 100
+
+
+@app.command()
+def sensitivity(
+    track: TrackOption,
+    car: CarOption,
+    out: Annotated[
+        str,
+        typer.Option(
+            "--out",
+            "-o",
+            metavar="FOLDER",
+            help="Folder for sensitivity.csv, evaluations.csv, summary.json and the tornado plot.",
+        ),
+    ],
+    param: Annotated[
+        list[str] | None, typer.Option("--param", "-p", metavar="PATH=STEP", help=PARAM_HELP)
+    ] = None,
+    line: Annotated[
+        str | None,
+        typer.Option(
+            "--line",
+            metavar="FILE",
+            help="Line to drive (a line.csv of 'lapsim optimize' or x_m,y_m points); default "
+            "the track's reference line.",
+        ),
+    ] = None,
+    reoptimize_line: Annotated[
+        str | None,
+        typer.Option(
+            "--reoptimize-line",
+            metavar="METHOD",
+            help="Optimize the line again for every car evaluated (centerline, shortest, "
+            "mincurv, gates, mintime) instead of driving a fixed one.",
+        ),
+    ] = None,
+    step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
+    set_: SetOption = None,
+    plots: PlotsOption = True,
+) -> None:
+    """What one step of each car parameter is worth in lap time (central differences)."""
+    from lapsim.cli import figures, outputs
+    from lapsim.io.run_folder import check_target
+    from lapsim.optimize.methods import METHOD_NAMES
+    from lapsim.studies.sensitivity import parse_steps
+
+    step = _number("--step-m", step_m, "m")
+    sets = outputs.parse_sets(set_ or [])
+    if param and len(param) > MAX_PARAMS:
+        raise LapsimError(f"--param is given {len(param)} times; at most {MAX_PARAMS}")
+    steps = parse_steps(param) if param else None  # None: the default set
+    if reoptimize_line is not None and reoptimize_line not in METHOD_NAMES:
+        raise LapsimError(
+            f"--reoptimize-line {reoptimize_line!r} is not a method; expected one of "
+            f"{', '.join(METHOD_NAMES)}"
+        )
+    if reoptimize_line is not None and line is not None:
+        raise LapsimError("--line and --reoptimize-line exclude each other: give one")
+    check_target(out)
+    with figures.started(plots) as drawer:
+        _sensitivity_into(out, track, car, steps, line, reoptimize_line, step, sets, drawer)
+
+
+def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, drawer) -> None:
+    from rich.console import Console
+
+    from lapsim.cli import outputs
+    from lapsim.io.csv_table import write_csv
+    from lapsim.io.run_folder import RunFolder
+    from lapsim.io.track_catalog import load_track
+    from lapsim.io.vehicle_files import load_vehicle
+    from lapsim.studies.sensitivity import sensitivity as study
+
+    _compiled_first(out)
+    with RunFolder(out, command="sensitivity", argv=_argv()) as folder:
+        line_data = outputs.read_line_file(line)
+        vehicle = load_vehicle(car, overrides=sets)
+        trk = load_track(track, step=step)
+        line_arg = outputs.line_for(line_data, line, trk)
+        console = Console(stderr=True)
+        with console.status("sensitivity: base lap", spinner="dots") as spinner:
+            result = study(
+                trk,
+                vehicle,
+                steps,
+                line=line_arg,
+                line_label=line,
+                reoptimize=reoptimize,
+                progress=lambda text: spinner.update(f"sensitivity: {text}"),
+            )
+        if interrupt.requested():
+            raise _stopped_before("the table was complete", out)
+        write_csv(folder.path / "sensitivity.csv", result.table())
+        ev = result.evaluations
+        write_csv(
+            folder.path / "evaluations.csv",
+            {
+                "param": [e["param"] or "(car as it is)" for e in ev],
+                "value": [e["value"] for e in ev],
+                "lap_time_s": [e["lap_time_s"] for e in ev],
+                "gear_changes": [e["shifts"] for e in ev],
+            },
+        )
+        if drawer is not None:
+            drawer.draw("plot_tornado", folder.path / "tornado.png", result)
+            drawer.wait()
+        import math
+
+        missing = [r.param for r in result.rows if math.isnan(r.sensitivity)]
+        rough = [r.param for r in result.rows if not r.smooth and r.param not in missing]
+        summary = {
+            "command": "sensitivity",
+            "track": result.track,
+            "car": result.vehicle,
+            "line": result.line,
+            "step_m": float(trk.step),
+            "lap_time_s": result.lap_time,
+            "baseline_lap_time_s": result.lap_time,
+            "evaluations": len(ev),
+            "sensitivities": [
+                {
+                    "param": r.param,
+                    "step": r.step,
+                    "value_minus": r.shown_minus,
+                    "value_plus": r.shown_plus,
+                    "lap_time_minus_s": r.lap_time_minus,
+                    "lap_time_plus_s": r.lap_time_plus,
+                    "sensitivity_s_per_step": r.sensitivity,
+                    "smooth": r.smooth,
+                    "note": r.note,
+                }
+                for r in result.rows
+            ],
+            "not_smooth": rough,
+            "not_evaluated": missing,
+            "success": True,
+            "status": "complete",
+            "message": "; ".join(
+                [f"not smooth (a jump, not a slope): {', '.join(rough)}"] * bool(rough)
+                + [f"not evaluated (see the notes): {', '.join(missing)}"] * bool(missing)
+            )
+            or "all smooth",
+        }
+        outputs.write_json(folder.path / "summary.json", summary)
+        folder.commit("complete")
+    for r in sorted(
+        result.rows, key=lambda r: -abs(r.sensitivity) if r.sensitivity == r.sensitivity else 0
+    ):
+        if r.param in missing:
+            typer.echo(f"{r.param:32s} {r.step:>10s}  {r.note}")
+            continue
+        flag = "" if r.smooth else "  (not smooth)"
+        typer.echo(f"{r.param:32s} {r.step:>10s}  {r.sensitivity:+8.3f} s/lap{flag}")
+    typer.echo(
+        f"{result.track} / {result.vehicle}: base lap {result.lap_time:.3f} s, "
+        f"{len(ev)} laps -> {out}"
+    )
+
+
+__all__ = ["Interrupted", "sensitivity"]

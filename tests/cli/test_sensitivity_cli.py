@@ -1,0 +1,94 @@
+"""``lapsim sensitivity``: the files of one whole run, the table's columns and the summary,
+and one-line errors for bad parameters."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import pytest
+
+from tests.cli.test_cli import run_inprocess
+
+COLUMNS = ["param", "step", "lap_time_minus_s", "lap_time_plus_s", "sensitivity_s_per_step"]
+
+
+def test_sensitivity_writes_the_table_the_evaluations_the_summary_and_the_tornado(
+    monkeypatch, capsys, tmp_path
+):
+    out = tmp_path / "sens"
+    code, stdout, err = run_inprocess(
+        monkeypatch,
+        capsys,
+        "sensitivity",
+        "--track",
+        "small_track",
+        "--car",
+        "subaru-wrx-sti-2010",
+        "--param",
+        "engine.rev_limit=+100rpm",
+        "--param",
+        "mass=-1%",
+        "--out",
+        str(out),
+    )
+    assert code == 0, err
+    assert {p.name for p in out.iterdir()} == {
+        "sensitivity.csv",
+        "evaluations.csv",
+        "summary.json",
+        "tornado.png",
+        "lapsim-run.json",
+    }
+    with open(out / "sensitivity.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert list(rows[0])[: len(COLUMNS)] == COLUMNS
+    assert [r["param"] for r in rows] == ["engine.rev_limit", "mass"]
+    for r in rows:
+        minus, plus = float(r["lap_time_minus_s"]), float(r["lap_time_plus_s"])
+        assert float(r["sensitivity_s_per_step"]) == pytest.approx(0.5 * (plus - minus))
+    assert rows[1]["value_minus"] == "1631.15 kg" and rows[1]["value_plus"] == "1598.85 kg"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "complete" and summary["success"] is True
+    assert summary["baseline_lap_time_s"] == summary["lap_time_s"] > 0
+    assert summary["evaluations"] == 5
+    assert [s["param"] for s in summary["sensitivities"]] == ["engine.rev_limit", "mass"]
+    with open(out / "evaluations.csv", newline="") as handle:
+        evaluations = list(csv.DictReader(handle))
+    assert len(evaluations) == 5 and evaluations[0]["param"] == "(car as it is)"
+    assert math.isclose(float(evaluations[0]["lap_time_s"]), summary["lap_time_s"], rel_tol=1e-9)
+    assert "mass" in stdout and "s/lap" in stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--param", "engine.rev_limt=+1"], ["no field 'rev_limt'"]),
+        (["--param", "mass=5kg"], ["signed step"]),
+        (["--param", "mass"], ["PATH=STEP"]),
+        (["--reoptimize-line", "fastest"], ["not a method", "mincurv"]),
+        (["--param", "engine.rev_limit=+100rpm"], ["13000 rpm", "invalid car"]),  # fsae table
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(monkeypatch, capsys, tmp_path, args, words):
+    out = tmp_path / "sens"
+    code, _, err = run_inprocess(
+        monkeypatch,
+        capsys,
+        "sensitivity",
+        "--track",
+        "small_track",
+        "--car",
+        "fsae",
+        *args,
+        "--out",
+        str(out),
+        "--no-plots",
+    )
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    for word in words:
+        assert word in lines[0]
+    assert not out.exists()
