@@ -183,3 +183,32 @@ def test_bad_input_in_a_subprocess_has_no_traceback(tmp_path):
     assert res.returncode == 2
     assert "Traceback" not in res.stderr
     assert "bad.csv" in res.stderr
+
+
+def test_simulate_and_optimize_write_the_corners_table(monkeypatch, capsys, tmp_path):
+    """corners.csv beside lap.csv: one row per corner of the lap, in driving order, with the
+    columns of lapsim.simulate.corners."""
+    from lapsim.simulate.corners import corner_columns, find_corners
+
+    track, car = load_track("fsg"), load_vehicle("fsae")
+    expected = find_corners(simulate_lap(track, car))
+    for args in (
+        ("simulate", "--track", "fsg", "--car", "fsae", "--out", str(tmp_path / "s")),
+        (
+            "optimize",
+            "--track",
+            "fsg",
+            "--car",
+            "fsae",
+            "--method",
+            "centerline",
+            "--out",
+            str(tmp_path / "o"),
+        ),
+    ):
+        code, _, err = run_inprocess(monkeypatch, capsys, *args, "--no-plots")
+        assert code == 0, err
+        table = pd.read_csv(tmp_path / args[-1] / "corners.csv")
+        assert list(table.columns) == list(corner_columns([]))
+        assert table["corner"].tolist() == [c.number for c in expected]
+        assert table["min_speed_mps"].tolist() == pytest.approx([c.min_speed for c in expected])

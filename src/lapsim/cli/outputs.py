@@ -96,6 +96,15 @@ def line_for(
     )
 
 
+def write_corners(path: Path, lap: LapResult) -> None:
+    """``corners.csv``: each corner of the lap with the driver's marks
+    (:mod:`lapsim.simulate.corners`)."""
+    from lapsim.io.csv_table import write_csv
+    from lapsim.simulate.corners import corner_columns, find_corners
+
+    write_csv(path, corner_columns(find_corners(lap)))
+
+
 def write_json(path: Path, data: dict[str, Any] | list[Any]) -> None:
     """``data`` as indented JSON (NumPy scalars as floats)."""
     path.write_text(json.dumps(data, indent=2, default=float) + "\n", encoding="utf-8")
@@ -108,12 +117,13 @@ def write_simulation(
     returns its summary (not yet written)."""
     folder.mkdir(parents=True, exist_ok=True)
     lap.to_csv(folder / "lap.csv")
+    write_corners(folder / "corners.csv", lap)
     summary = lap.summary()
     summary["step_m"] = float(track.step)
     summary["line"] = str(line) if line is not None else "centerline"
     if figures is not None:
         figures.draw("plot_track_speed", folder / "track_speed.png", lap, track)
-        figures.draw("plot_speed", folder / "speed.png", lap)
+        figures.draw("plot_drive", folder / "speed.png", lap)
         figures.wait()
     return summary
 
@@ -128,6 +138,7 @@ def write_line_run(
     folder.mkdir(parents=True, exist_ok=True)
     result.line_to_csv(folder / "line.csv", track)
     result.lap.to_csv(folder / "lap.csv")
+    write_corners(folder / "corners.csv", result.lap)
     summary = result.summary()
     summary.update({k: v for k, v in result.lap.summary().items() if k not in summary})
     summary["step_m"] = float(track.step)
@@ -135,7 +146,7 @@ def write_line_run(
     summary["lambda_max"] = float(np.max(result.lam))
     if figures is not None:
         figures.draw("plot_line", folder / "track_line.png", result, track)
-        figures.draw("plot_speed", folder / "speed.png", result.lap)
+        figures.draw("plot_drive", folder / "speed.png", result.lap)
         figures.draw("plot_convergence", folder / "convergence.png", result)
         figures.wait()
     return summary

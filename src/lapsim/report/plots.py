@@ -174,6 +174,41 @@ def plot_speed(lap: LapResult, ax: Axes | None = None) -> Axes:
     return ax
 
 
+def plot_pedals(lap: LapResult, ax: Axes | None = None) -> Axes:
+    """Throttle and brake (shares of full throttle and of the maximum brake force) against
+    distance, brake drawn downwards."""
+    ax = _new_axes(ax, (11.0, 2.5), "trace")
+    d = lap.distance
+    ax.fill_between(d, 0.0, 100.0 * lap.throttle, color="C2", alpha=0.6, lw=0, label="throttle")
+    ax.fill_between(d, 0.0, -100.0 * lap.brake, color="C3", alpha=0.6, lw=0, label="brake")
+    ax.axhline(0.0, color="0.3", lw=0.6)
+    ax.set_xlim(d[0], d[-1])
+    ax.set_ylim(-105.0, 105.0)
+    ax.set_yticks([-100, -50, 0, 50, 100], ["100", "50", "0", "50", "100"])
+    ax.set_ylabel("brake | throttle [%]")
+    ax.set_xlabel("distance [m]")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8, ncol=2)
+    return ax
+
+
+def plot_drive(lap: LapResult) -> Axes:
+    """Speed, the bound and the gear (:func:`plot_speed`) over the throttle and brake
+    (:func:`plot_pedals`), on one distance axis; returns the speed axes (the pedal axes is
+    ``ax.pedal_axis``)."""
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(
+        2, 1, figsize=(11.0, 6.5), sharex=True, gridspec_kw={"height_ratios": [3.0, 1.2]}
+    )
+    fig.subplots_adjust(left=0.065, right=0.945, bottom=0.09, top=0.93, hspace=0.08)
+    plot_speed(lap, ax=top)
+    top.set_xlabel("")
+    plot_pedals(lap, ax=bottom)
+    top.pedal_axis = bottom
+    return top
+
+
 def save_figure(ax: Axes, path) -> None:
     """Save the figure of ``ax`` atomically and close it (also when the save fails).
 

@@ -299,3 +299,20 @@ def test_tornado_of_a_sensitivity_table(tmp_path):
     assert hatched == 2 * sum(1 for r in finite if not r.smooth)
     plots.save_figure(ax, tmp_path / "tornado.png")
     assert png_size(tmp_path / "tornado.png")[0] == 9 * DPI
+
+
+def test_speed_over_the_pedals(fsg, tmp_path):
+    """speed.png of the command line: the speed axes over the throttle and brake, one
+    distance axis; the brake is drawn downwards, both in % of full."""
+    _, _, lap = fsg
+    ax = plots.plot_drive(lap)
+    pedals = ax.pedal_axis
+    assert pedals.get_shared_x_axes().joined(ax, pedals)
+    throttle, brake = pedals.collections[:2]
+    for poly, trace, sign in ((throttle, lap.throttle, 1.0), (brake, lap.brake, -1.0)):
+        ys = sign * poly.get_paths()[0].vertices[:, 1]
+        assert ys.max() == pytest.approx(100.0 * trace.max())
+        assert ys.min() == pytest.approx(0.0, abs=1e-12)
+    assert pedals.get_ylabel() == "brake | throttle [%]"
+    plots.save_figure(ax, tmp_path / "speed.png")
+    assert png_size(tmp_path / "speed.png") == (11 * DPI, int(6.5 * DPI))
