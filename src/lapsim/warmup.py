@@ -392,12 +392,22 @@ def _calls(lapsim, methods: tuple[str, ...] | None) -> Iterator[tuple[str, Calla
         return
     yield "simulate", lambda: lapsim.simulate_lap(state["track"], state["car"])
     yield "simulate (open course)", lambda: lapsim.simulate_lap(state["open"], state["car"])
+    if methods is None:
+        yield "setup shifts", functools.partial(_shifts, state)
     for method, options in RUNS:
         if methods is None or method in methods:
             label = (
                 f"{method} (gate_step={options['gate_step']})" if "gate_step" in options else method
             )
             yield label, functools.partial(_optimize, lapsim, state, method, options)
+
+
+def _shifts(state: dict[str, object]) -> None:
+    """The shift-point study's compiled parts: a lap on a schedule, the dynamic programme."""
+    from lapsim.studies.shifts import optimize_shifts
+
+    for track in ("track", "open"):
+        optimize_shifts(state[track], state["car"], max_sweeps=1)
 
 
 def _optimize(lapsim, state: dict[str, object], method: str, options: dict[str, object]) -> None:

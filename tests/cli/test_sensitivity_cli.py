@@ -92,3 +92,76 @@ def test_bad_input_is_one_line_and_exit_2(monkeypatch, capsys, tmp_path, args, w
     for word in words:
         assert word in lines[0]
     assert not out.exists()
+
+
+def test_setup_shifts_writes_one_whole_study(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "shifts"
+    code, stdout, err = run_inprocess(
+        monkeypatch,
+        capsys,
+        "setup",
+        "shifts",
+        "--track",
+        "fsg",
+        "--car",
+        "fsae",
+        "--out",
+        str(out),
+    )
+    assert code == 0, err
+    assert {p.name for p in out.iterdir()} == {
+        "shifts.csv",
+        "evaluations.csv",
+        "lap.csv",
+        "corners.csv",
+        "summary.json",
+        "shift_gains.png",
+        "speed.png",
+        "lapsim-run.json",
+    }
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("optimum", "lap_time_s", "baseline_lap_time_s", "success", "status", "message"):
+        assert key in summary
+    assert summary["status"] == "complete" and summary["success"] is True
+    assert summary["lap_time_s"] <= summary["baseline_lap_time_s"]
+    assert summary["lap_time_s"] == min(summary["candidates_lap_time_s"].values())
+    with open(out / "shifts.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == summary["shifts"] == len(summary["optimum"]["shift_points_m"])
+    assert [float(r["location_m"]) for r in rows] == pytest.approx(
+        summary["optimum"]["shift_points_m"]
+    )
+    assert list(rows[0])[:5] == ["shift", "location_m", "from_gear", "to_gear", "steps_moved"]
+    with open(out / "lap.csv", newline="") as handle:
+        lap = list(csv.DictReader(handle))
+    assert float(lap[-1]["time_s"]) < summary["lap_time_s"]
+    assert "gained" in stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--method", "fastest"], ["--method 'fastest'", "local, global, both"]),
+        (["--optimize-line", "fastest"], ["not a method"]),
+        (["--optimize-line", "mincurv", "--line", "x.csv"], ["exclude each other"]),
+    ],
+)
+def test_setup_shifts_bad_input_is_one_line(monkeypatch, capsys, tmp_path, args, words):
+    code, _, err = run_inprocess(
+        monkeypatch,
+        capsys,
+        "setup",
+        "shifts",
+        "--track",
+        "fsg",
+        "--car",
+        "fsae",
+        *args,
+        "--out",
+        str(tmp_path / "o"),
+    )
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    for word in words:
+        assert word in lines[0]

@@ -193,3 +193,170 @@ def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, draw
 
 
 __all__ = ["Interrupted", "sensitivity"]
+
+
+setup_app = typer.Typer(
+    no_args_is_help=True,
+    help="Setup studies: the car's setup found for lap time on a track.",
+)
+app.add_typer(setup_app, name="setup")
+
+OPTIMIZE_LINE_HELP = (
+    "Optimize the line first with this method (centerline, shortest, mincurv, gates, mintime) "
+    "and study the car on it."
+)
+
+
+def _study_line(trk, vehicle, line, optimize_line, line_data):
+    """The line a setup study drives, and what to call it."""
+    from lapsim.cli import outputs
+
+    if optimize_line is None:
+        return outputs.line_for(line_data, line, trk), line or "reference"
+    from lapsim.optimize.api import optimize_line as optimize
+
+    result = optimize(trk, vehicle, optimize_line)
+    return result.lam, f"optimized by {optimize_line} ({result.status})"
+
+
+def _check_line_options(line, optimize_line) -> None:
+    from lapsim.optimize.methods import METHOD_NAMES
+
+    if optimize_line is not None and optimize_line not in METHOD_NAMES:
+        raise LapsimError(
+            f"--optimize-line {optimize_line!r} is not a method; expected one of "
+            f"{', '.join(METHOD_NAMES)}"
+        )
+    if optimize_line is not None and line is not None:
+        raise LapsimError("--line and --optimize-line exclude each other: give one")
+
+
+@setup_app.command("shifts")
+def setup_shifts(
+    track: TrackOption,
+    car: CarOption,
+    out: Annotated[
+        str,
+        typer.Option(
+            "--out",
+            "-o",
+            metavar="FOLDER",
+            help="Folder for shifts.csv, lap.csv, evaluations.csv, summary.json and the plots.",
+        ),
+    ],
+    method: Annotated[
+        str,
+        typer.Option(
+            "--method",
+            metavar="local|global|both",
+            help="local: move each shift of the driver model's gears while the lap gets "
+            "faster (the report's search); global: the same from a dynamic programme's "
+            "schedule; both (default): the faster of the two.",
+        ),
+    ] = "both",
+    line: Annotated[
+        str | None, typer.Option("--line", metavar="FILE", help="Line to drive (a line.csv).")
+    ] = None,
+    optimize_line: Annotated[
+        str | None, typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP)
+    ] = None,
+    step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
+    set_: SetOption = None,
+    plots: PlotsOption = True,
+) -> None:
+    """Shift points for the least lap time: where to shift, and what each shift is worth."""
+    from lapsim.cli import figures, outputs
+    from lapsim.io.run_folder import check_target
+    from lapsim.studies.shifts import METHODS
+
+    step = _number("--step-m", step_m, "m")
+    sets = outputs.parse_sets(set_ or [])
+    if method not in METHODS:
+        raise LapsimError(f"--method {method!r}: expected one of {', '.join(METHODS)}")
+    _check_line_options(line, optimize_line)
+    check_target(out)
+    with figures.started(plots) as drawer:
+        _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawer)
+
+
+def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawer) -> None:
+    from rich.console import Console
+
+    from lapsim.cli import outputs
+    from lapsim.io.csv_table import write_csv
+    from lapsim.io.run_folder import RunFolder
+    from lapsim.io.track_catalog import load_track
+    from lapsim.io.vehicle_files import load_vehicle
+    from lapsim.studies.shifts import optimize_shifts
+
+    _compiled_first(out)
+    with RunFolder(out, command="setup shifts", argv=_argv()) as folder:
+        line_data = outputs.read_line_file(line)
+        vehicle = load_vehicle(car, overrides=sets)
+        trk = load_track(track, step=step)
+        console = Console(stderr=True)
+        with console.status("setup shifts: starting", spinner="dots") as spinner:
+            line_arg, line_name = _study_line(trk, vehicle, line, optimize_line, line_data)
+            result = optimize_shifts(
+                trk,
+                vehicle,
+                method=method,
+                line=line_arg,
+                line_label=line,
+                progress=lambda info: spinner.update(
+                    f"setup shifts: {info['method']} search, sweep {info['sweep']}, shift "
+                    f"{info['shift']}, lap {info['lap_time']:.3f} s"
+                ),
+                stop=interrupt.requested,
+            )
+        write_csv(folder.path / "shifts.csv", result.table())
+        ev = result.evaluations
+        write_csv(folder.path / "evaluations.csv", {k: [e[k] for e in ev] for k in ev[0]})
+        result.lap.to_csv(folder.path / "lap.csv")
+        outputs.write_corners(folder.path / "corners.csv", result.lap)
+        if drawer is not None:
+            drawer.draw("plot_shift_gains", folder.path / "shift_gains.png", result)
+            drawer.draw("plot_drive", folder.path / "speed.png", result.lap)
+            drawer.wait()
+        interrupted = result.status == "interrupted" or interrupt.requested()
+        status = "interrupted" if interrupted else "complete"
+        locations = [s.location for s in result.shifts]
+        summary = {
+            "command": "setup shifts",
+            "track": trk.name,
+            "car": vehicle.name,
+            "line": line_name,
+            "step_m": float(trk.step),
+            "optimum": {
+                "shift_points_m": locations,
+                "shift_gears": [[s.from_gear, s.to_gear] for s in result.shifts],
+            },
+            "lap_time_s": result.lap.lap_time,
+            "baseline_lap_time_s": result.baseline.lap_time,
+            "time_gained_s": result.time_gained,
+            "method": result.method,
+            "candidates_lap_time_s": result.candidates,
+            "shifts": len(result.shifts),
+            "baseline_shifts": int((result.baseline.gear[1:] != result.baseline.gear[:-1]).sum()),
+            "sweeps": result.sweeps,
+            "evaluations": len(ev),
+            "success": not interrupted,
+            "status": status,
+            "message": (
+                "interrupted: the best schedule so far is saved"
+                if interrupted
+                else f"{result.method} search {result.status}: {result.time_gained:.3f} s "
+                f"faster than the driver model's gears"
+            ),
+        }
+        outputs.write_json(folder.path / "summary.json", summary)
+        folder.commit(status)
+    typer.echo(
+        f"{trk.name} / {vehicle.name}: {result.baseline.lap_time:.3f} s -> "
+        f"{result.lap.lap_time:.3f} s ({result.time_gained:+.3f} s gained, {result.method} "
+        f"search, {len(result.shifts)} shifts, {len(ev)} laps) -> {out}"
+    )
+    if interrupted:
+        raise Interrupted(
+            f"interrupted ({interrupt.reason()}): the best schedule so far is saved in {out}"
+        )

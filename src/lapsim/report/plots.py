@@ -24,7 +24,8 @@ _MPS_TO_KMH = 3.6
 _MARGINS = {
     "map": {"left": 0.1, "right": 0.97, "bottom": 0.07, "top": 0.95},
     "trace": {"left": 0.065, "right": 0.945, "bottom": 0.12, "top": 0.91},
-    "small": {"left": 0.12, "right": 0.97, "bottom": 0.13, "top": 0.9},
+    "small": {"left": 0.12, "right": 0.97, "bottom": 0.13, "top": 0.88},
+    "wide": {"left": 0.08, "right": 0.98, "bottom": 0.12, "top": 0.86},
     "tornado": {"left": 0.3, "right": 0.97, "bottom": 0.12, "top": 0.86},
 }
 
@@ -324,6 +325,50 @@ def plot_tornado(result, ax: Axes | None = None) -> Axes:
     ax.margins(x=0.18)  # room for the value labels at the bar ends
     ax.set_title(
         f"{result.track} - {result.vehicle}\nlap-time sensitivities, {result.line} line",
+        fontsize=10,
+    )
+    return ax
+
+
+def plot_shift_gains(result, ax: Axes | None = None) -> Axes:
+    """Time gained per shift of a shift-point search
+    (:class:`lapsim.studies.shifts.ShiftResult`), each bar labelled with its gears and where
+    the shift now begins."""
+    ax = _new_axes(ax, (11.0, 4.5), "wide")
+    shifts = result.shifts
+    x = np.arange(1, len(shifts) + 1)
+    gains = np.array([s.time_gained for s in shifts])
+    colors = ["C2" if s.to_gear > s.from_gear else "C0" for s in shifts]
+    ax.bar(x, gains, color=colors, alpha=0.85)
+    for k, s in enumerate(shifts):
+        ax.annotate(
+            f"{s.from_gear}-{s.to_gear} @ {s.location:.0f} m",
+            (x[k], gains[k]),
+            xytext=(0, 3),
+            textcoords="offset points",
+            rotation=90,
+            ha="center",
+            va="bottom",
+            fontsize=6,
+        )
+    ax.set_xlabel("shift [-] (green up, blue down)")
+    ax.set_ylabel("time gained [s]")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.set_xlim(0.4, len(shifts) + 0.6)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    top = max(float(gains.max()) if gains.size else 0.0, 1e-3)
+    ax.set_ylim(0.0, 1.35 * top)
+    ax.grid(axis="y", alpha=0.3)
+    seed_gain = result.baseline.lap_time - result.seed_lap_time
+    start = (
+        f"the dynamic programme's schedule {-seed_gain:+.3f} s, then "
+        if result.method == "global"
+        else ""
+    )
+    ax.set_title(
+        f"{result.lap.track or 'line'} - {result.lap.vehicle}: {result.baseline.lap_time:.3f} s "
+        f"-> {result.lap.lap_time:.3f} s\n{start}moving single shifts (bars)",
         fontsize=10,
     )
     return ax

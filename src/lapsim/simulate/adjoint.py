@@ -202,7 +202,7 @@ class GradientInfo:
 
 def simulate_geometry(pv, geom: SampledLine):
     """Run :func:`lapsim.simulate.kernel.simulate` on a sampled line (its KernelLap)."""
-    return kernel.simulate(pv, geom.curvature, geom.segment_length, geom.closed)
+    return kernel.simulate(pv, geom.curvature, geom.segment_length, geom.closed, kernel.NO_SCHEDULE)
 
 
 def sampled_lap_time(pv, geom: SampledLine) -> float:

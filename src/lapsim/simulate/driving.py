@@ -147,6 +147,16 @@ def start_state(p, t, speed):
 
 
 @njit(cache=True, nogil=True)
+def start_state_in(p, t, speed, gear):
+    """The state of a car at ``speed`` in ``gear`` with the full-load torque delivered."""
+    w = engine_speed_from_road_speed(speed, t.ratios[gear], p.wheel_radius)
+    if gear == 0:
+        w = max(w, p.launch)
+    torque = engine_torque(min(w, p.rev_limit), t.curve_speed, t.curve_torque)
+    return DriveState(speed, gear, torque, 0.0, 0, 0.0, 1e9, 0, 0.1)
+
+
+@njit(cache=True, nogil=True)
 def _braking_ahead(back, seg, start, speed, distance, closed):
     """Whether the car must slow below ``speed`` (or an open course ends) within ``distance``."""
     n = back.shape[0]
@@ -306,6 +316,36 @@ def choose_gear(p, t, s, back, seg, j, closed):
     )
 
 
+@njit(cache=True, nogil=True)
+def follow_schedule(p, s, target):
+    """The state for the next step when the gear schedule asks for gear ``target`` (0 =
+    first): unchanged, or a shift towards it begun (one gear at a time)."""
+    if target == s.gear or target < 0:
+        return DriveState(
+            s.speed,
+            s.gear,
+            s.torque,
+            s.shift_remaining,
+            0,
+            s.shift_elapsed,
+            s.since_shift,
+            s.last_dir,
+            s.dt_prev,
+        )
+    direction = 1 if target > s.gear else -1
+    return DriveState(
+        s.speed,
+        s.gear + direction,
+        s.torque,
+        p.shift_time,
+        direction,
+        0.0,
+        0.0,
+        direction,
+        s.dt_prev,
+    )
+
+
 # columns of the per-point record of a pass (see forward_lap)
 _R_SPEED, _R_GEAR, _R_TORQUE, _R_SHIFT_REM, _R_SHIFT_DIR, _R_SINCE, _R_LAST_DIR, _R_DT = range(8)
 RECORD_WIDTH = 8
@@ -326,8 +366,12 @@ def _same_as_record(rec, s, since_clipped):
 
 
 @njit(cache=True, nogil=True)
-def forward_lap(p, t, curvature, seg, back, closed, start, s, trace, record, compare):
+def forward_lap(p, t, curvature, seg, back, closed, start, s, trace, record, compare, schedule):
     """One driving pass from point ``start`` in state ``s``; fills ``trace``.
+
+    ``schedule`` is the gear to be in at each point (0 = first; a shift towards it begins
+    where it differs from the gear engaged); an empty array lets :func:`choose_gear` pick the
+    gears as it goes.
 
     ``record`` (n x :data:`RECORD_WIDTH`) keeps the state at the start of each step. With
     ``compare`` (a repeat pass of a flying lap) the pass stops as soon as its state equals the
@@ -354,7 +398,10 @@ def forward_lap(p, t, curvature, seg, back, closed, start, s, trace, record, com
         rec[_R_LAST_DIR] = s.last_dir
         rec[_R_DT] = s.dt_prev
         if s.shift_remaining <= 0.0:
-            s = choose_gear(p, t, s, back, seg, j, closed)
+            if schedule.shape[0] > 0:
+                s = follow_schedule(p, s, schedule[i])
+            else:
+                s = choose_gear(p, t, s, back, seg, j, closed)
         shifting = s.shift_remaining > 0.0
         st = drive_step(
             p, t, s.speed, s.torque, s.dt_prev, curvature[i], seg[i], back[j], s.gear, shifting

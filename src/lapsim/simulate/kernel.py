@@ -25,12 +25,15 @@ from lapsim.simulate.driving import (
     new_trace,
     same_state,
     start_state,
+    start_state_in,
 )
 from lapsim.simulate.limits import speed_bound
 from lapsim.vehicle.powertrain import engine_speed_from_road_speed
 
 #: Driving passes at most for the flying lap's start state to repeat.
 MAX_FLYING_PASSES = 12
+#: The ``schedule`` of :func:`simulate` that lets the driver choose the gears.
+NO_SCHEDULE = np.zeros(0, dtype=np.int64)
 
 
 class KernelLap(NamedTuple):
@@ -67,11 +70,13 @@ def time_and_accel(speed, dt, seg, closed):
 
 
 @njit(cache=True, nogil=True)
-def simulate(car, curvature, seg, closed):
+def simulate(car, curvature, seg, closed, schedule):
     """Run the whole lap simulation of ``car`` (a PackedVehicle) on a sampled path.
 
     ``curvature`` per point [1/m], ``seg`` the length of the segment from each point to the
-    next [m] (an open path's last entry is 0). A closed path is driven as a flying lap (the
+    next [m] (an open path's last entry is 0). ``schedule``: the gear to be in at each point
+    (0 = first), or an empty int64 array for the driver's own choice
+    (:func:`lapsim.simulate.driving.choose_gear`). A closed path is driven as a flying lap (the
     state at the start repeats), an open one from a standing start. Returns a
     :class:`KernelLap`; ``trace.dt[i]`` is the time to drive segment i.
     """
@@ -83,6 +88,8 @@ def simulate(car, curvature, seg, closed):
     if closed:
         start = int(np.argmin(back))
         state = start_state(p, t, back[start])
+        if schedule.shape[0] > 0 and schedule[start] != state.gear:
+            state = start_state_in(p, t, back[start], schedule[start])
     else:
         start = 0
         state = start_state(p, t, 0.0)
@@ -93,7 +100,7 @@ def simulate(car, curvature, seg, closed):
     for _ in range(MAX_FLYING_PASSES):
         passes += 1
         state, status, synced = forward_lap(
-            p, t, curvature, seg, back, closed, start, state, trace, record, passes > 1
+            p, t, curvature, seg, back, closed, start, state, trace, record, passes > 1, schedule
         )
         if not closed or status != STATUS_OK:
             break

@@ -98,6 +98,7 @@ def simulate_lap(
     sectors: int = 3,
     name: str | None = None,
     line_label: str | None = None,
+    gears: Any = None,
 ) -> LapResult:
     """Fastest speed profile a car can drive along a line, with its powertrain state.
 
@@ -122,6 +123,11 @@ def simulate_lap(
     line_label : str, optional
         What to call ``line`` in error messages, e.g. the file it was read from (the command
         line passes ``--line``); default "<track>: line".
+    gears : array of int, optional
+        The gear to be in at each point of the line (1 = first): a shift towards it begins
+        where it differs from the gear engaged, one gear at a time, and takes the car's shift
+        time (:mod:`lapsim.studies.shifts` moves the shift points). Default: the driver's own
+        choice at each point (:func:`lapsim.simulate.driving.choose_gear`).
 
     Returns
     -------
@@ -154,7 +160,8 @@ def simulate_lap(
     seg = np.ascontiguousarray(path.segment_length, dtype=float)
     if not path.closed:
         seg = np.append(seg, 0.0)
-    out = kernel.simulate(packed(vehicle), curvature, seg, bool(path.closed))
+    schedule = _schedule(gears, vehicle, int(path.x.shape[0]), name)
+    out = kernel.simulate(packed(vehicle), curvature, seg, bool(path.closed), schedule)
     if out.status == driving.STATUS_STALLED:
         i = int(np.argmax(out.trace.dt == 0.0))
         raise SimulationError(
@@ -169,6 +176,35 @@ def simulate_lap(
             stacklevel=2,
         )
     return _build_result(path, vehicle, name, sectors, out, seg)
+
+
+def _schedule(gears: Any, vehicle: Vehicle, n: int, name: str | None) -> np.ndarray:
+    """The kernel's gear schedule (0 = first) from ``gears`` (1 = first, one per point)."""
+    from lapsim.simulate import kernel
+
+    if gears is None:
+        return kernel.NO_SCHEDULE
+    where = name or "the path"
+    try:
+        arr = np.asarray(gears)
+    except (TypeError, ValueError):
+        raise SimulationError(f"{where}: gears must be whole numbers, one per point") from None
+    n_gears = len(vehicle.transmission.gear_ratios)
+    if arr.shape != (n,):
+        raise SimulationError(
+            f"{where}: gears must have one value per point ({n}), got shape {arr.shape}"
+        )
+    if arr.dtype.kind not in "iu" and not (
+        arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr))
+    ):
+        raise SimulationError(f"{where}: gears must be whole numbers (1 = first gear)")
+    arr = arr.astype(np.int64)
+    bad = np.flatnonzero((arr < 1) | (arr > n_gears))
+    if bad.size:
+        raise SimulationError(
+            f"{where}: gear {arr[bad[0]]} at point {bad[0]}; the car has gears 1 to {n_gears}"
+        )
+    return np.ascontiguousarray(arr - 1)
 
 
 def _build_result(path, vehicle, name, sectors, out, seg) -> LapResult:
