@@ -407,7 +407,7 @@ def _shifts(state: dict[str, object]) -> None:
     from lapsim.studies.shifts import optimize_shifts
 
     for track in ("track", "open"):
-        optimize_shifts(state[track], state["car"], max_sweeps=1)
+        optimize_shifts(state[track], state["car"], max_sweeps=1)  # type: ignore[arg-type]
 
 
 def _optimize(lapsim, state: dict[str, object], method: str, options: dict[str, object]) -> None:
