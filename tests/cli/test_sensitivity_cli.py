@@ -165,3 +165,72 @@ def test_setup_shifts_bad_input_is_one_line(monkeypatch, capsys, tmp_path, args,
     assert len(lines) == 1 and lines[0].startswith("error: ")
     for word in words:
         assert word in lines[0]
+
+
+def test_setup_gearing_writes_one_whole_study(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "gearing"
+    code, stdout, err = run_inprocess(
+        monkeypatch,
+        capsys,
+        "setup",
+        "gearing",
+        "--track",
+        "fsg",
+        "--car",
+        "fsae",
+        "--schedule",
+        "driver",
+        "--out",
+        str(out),
+    )
+    assert code == 0, err
+    assert {p.name for p in out.iterdir()} == {
+        "evaluations.csv",
+        "lap.csv",
+        "corners.csv",
+        "summary.json",
+        "car.toml",
+        "gearing.png",
+        "speed.png",
+        "lapsim-run.json",
+    }
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "complete" and summary["success"] is True
+    assert summary["lap_time_s"] <= summary["baseline_lap_time_s"]
+    assert set(summary["optimum"]) == {"final_drive", "gear_ratios"}
+    from lapsim.io.vehicle_files import load_vehicle
+
+    found = load_vehicle(out / "car.toml")  # the car found loads as a car file
+    assert found.transmission.final_drive == pytest.approx(summary["optimum"]["final_drive"])
+    assert "final drive" in stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--bounds", "0"], ["--bounds", "30%"]),
+        (["--min-top-speed", "300kg"], ["--min-top-speed", "speed"]),
+        (["--min-top-speed", "300km/h"], ["below the minimum top speed"]),
+        (["--schedule", "best"], ["--schedule 'best'"]),
+    ],
+)
+def test_setup_gearing_bad_input_is_one_line(monkeypatch, capsys, tmp_path, args, words):
+    code, _, err = run_inprocess(
+        monkeypatch,
+        capsys,
+        "setup",
+        "gearing",
+        "--track",
+        "fsg",
+        "--car",
+        "fsae",
+        *args,
+        "--out",
+        str(tmp_path / "o"),
+        "--no-plots",
+    )
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ")
+    for word in words:
+        assert word in lines[0]

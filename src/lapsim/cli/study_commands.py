@@ -360,3 +360,171 @@ def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawe
         raise Interrupted(
             f"interrupted ({interrupt.reason()}): the best schedule so far is saved in {out}"
         )
+
+
+@setup_app.command("gearing")
+def setup_gearing(
+    track: TrackOption,
+    car: CarOption,
+    out: Annotated[
+        str,
+        typer.Option(
+            "--out",
+            "-o",
+            metavar="FOLDER",
+            help="Folder for evaluations.csv, lap.csv, summary.json, car.toml and the plots.",
+        ),
+    ],
+    ratios: Annotated[
+        bool,
+        typer.Option("--ratios/--final-drive", help="Every gear ratio too, or the final drive."),
+    ] = False,
+    bounds: Annotated[
+        str,
+        typer.Option(
+            "--bounds", metavar="PERCENT", help="Each ratio within this share of the car's own."
+        ),
+    ] = "30%",
+    min_top_speed: Annotated[
+        str | None,
+        typer.Option(
+            "--min-top-speed",
+            metavar="SPEED",
+            help="Road speed at the rev limit in top gear at least this (e.g. 250km/h).",
+        ),
+    ] = None,
+    schedule: Annotated[
+        str,
+        typer.Option(
+            "--schedule",
+            metavar="optimal|driver",
+            help="The gears each candidate is driven in: the shift study's schedule "
+            "(default) or the driver model's.",
+        ),
+    ] = "optimal",
+    line: Annotated[
+        str | None, typer.Option("--line", metavar="FILE", help="Line to drive (a line.csv).")
+    ] = None,
+    optimize_line: Annotated[
+        str | None, typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP)
+    ] = None,
+    step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
+    set_: SetOption = None,
+    plots: PlotsOption = True,
+) -> None:
+    """Final drive (and, with --ratios, every gear ratio) for the least lap time."""
+    from lapsim.cli import figures, outputs
+    from lapsim.io.run_folder import check_target
+    from lapsim.studies.gearing import SCHEDULES
+    from lapsim.units import to_si
+
+    step = _number("--step-m", step_m, "m")
+    sets = outputs.parse_sets(set_ or [])
+    text = bounds.strip()
+    number = text[:-1] if text.endswith("%") else text
+    try:
+        share = float(number) / (100.0 if text.endswith("%") else 1.0)
+    except ValueError:
+        share = float("nan")
+    if not 0.0 < share < 0.9:
+        raise LapsimError(
+            f"--bounds must be a share such as 30%, above 0 and below 90%, got {bounds!r}"
+        )
+    top = None
+    if min_top_speed is not None:
+        top = to_si(min_top_speed, "m/s", where="--min-top-speed")
+        if not top > 0.0:
+            raise LapsimError(f"--min-top-speed must be a speed > 0, got {min_top_speed!r}")
+    if schedule not in SCHEDULES:
+        raise LapsimError(f"--schedule {schedule!r}: expected one of {', '.join(SCHEDULES)}")
+    _check_line_options(line, optimize_line)
+    check_target(out)
+    with figures.started(plots) as drawer:
+        _gearing_into(
+            out, track, car, ratios, share, top, schedule, line, optimize_line, step, sets, drawer
+        )
+
+
+def _gearing_into(
+    out, track, car, ratios, share, top, schedule, line, optimize_line, step, sets, drawer
+) -> None:
+    from rich.console import Console
+
+    from lapsim.cli import outputs
+    from lapsim.io.csv_table import write_csv
+    from lapsim.io.run_folder import RunFolder
+    from lapsim.io.track_catalog import load_track
+    from lapsim.io.vehicle_files import dump_vehicle_toml, load_vehicle
+    from lapsim.studies.gearing import optimize_gearing
+
+    _compiled_first(out)
+    with RunFolder(out, command="setup gearing", argv=_argv()) as folder:
+        line_data = outputs.read_line_file(line)
+        vehicle = load_vehicle(car, overrides=sets)
+        trk = load_track(track, step=step)
+        console = Console(stderr=True)
+        with console.status("setup gearing: starting", spinner="dots") as spinner:
+            line_arg, line_name = _study_line(trk, vehicle, line, optimize_line, line_data)
+            result = optimize_gearing(
+                trk,
+                vehicle,
+                ratios=ratios,
+                bounds=share,
+                min_top_speed=top,
+                schedule=schedule,
+                line=line_arg,
+                line_label=line,
+                progress=lambda info: spinner.update(
+                    f"setup gearing: {info['evaluations']} laps, best {info['lap_time']:.3f} s"
+                ),
+                stop=interrupt.requested,
+            )
+        ev = result.evaluations
+        write_csv(folder.path / "evaluations.csv", {k: [e[k] for e in ev] for k in ev[0]})
+        result.lap.to_csv(folder.path / "lap.csv")
+        outputs.write_corners(folder.path / "corners.csv", result.lap)
+        (folder.path / "car.toml").write_text(dump_vehicle_toml(result.vehicle), encoding="utf-8")
+        if drawer is not None:
+            drawer.draw("plot_gearing", folder.path / "gearing.png", result)
+            drawer.draw("plot_drive", folder.path / "speed.png", result.lap)
+            drawer.wait()
+        interrupted = result.status == "interrupted" or interrupt.requested()
+        status = "interrupted" if interrupted else "complete"
+        summary = {
+            "command": "setup gearing",
+            "track": trk.name,
+            "car": vehicle.name,
+            "line": line_name,
+            "step_m": float(trk.step),
+            "schedule": schedule,
+            "optimum": {"final_drive": result.final_drive, "gear_ratios": list(result.gear_ratios)},
+            "baseline": {
+                "final_drive": result.baseline_final_drive,
+                "gear_ratios": list(result.baseline_gear_ratios),
+            },
+            "top_speed_mps": result.vehicle.top_speed,
+            "lap_time_s": result.lap.lap_time,
+            "baseline_lap_time_s": result.baseline.lap_time,
+            "time_gained_s": result.time_gained,
+            "evaluations": len(ev),
+            "success": not interrupted,
+            "status": status,
+            "message": (
+                "interrupted: the best gearing so far is saved"
+                if interrupted
+                else f"{'every ratio' if ratios else 'final drive'} search converged: "
+                f"{result.time_gained:.3f} s faster than the car's own gearing"
+            ),
+        }
+        outputs.write_json(folder.path / "summary.json", summary)
+        folder.commit(status)
+    ratios_text = ", ".join(f"{g:.3f}" for g in result.gear_ratios)
+    typer.echo(
+        f"{trk.name} / {vehicle.name}: final drive {result.baseline_final_drive:.3f} -> "
+        f"{result.final_drive:.3f}, gears {ratios_text}; {result.baseline.lap_time:.3f} s -> "
+        f"{result.lap.lap_time:.3f} s ({len(ev)} laps) -> {out}"
+    )
+    if interrupted:
+        raise Interrupted(
+            f"interrupted ({interrupt.reason()}): the best gearing so far is saved in {out}"
+        )

@@ -372,3 +372,27 @@ def plot_shift_gains(result, ax: Axes | None = None) -> Axes:
         fontsize=10,
     )
     return ax
+
+
+def plot_gearing(result, ax: Axes | None = None) -> Axes:
+    """The candidates of a gearing search (:class:`lapsim.studies.gearing.GearingResult`):
+    lap time against final drive, the car's own and the one found marked."""
+    ax = _new_axes(ax, (8.0, 4.5), "small")
+    ok = [e for e in result.evaluations if e["feasible"] and np.isfinite(e["lap_time_s"])]
+    fd = np.array([e["final_drive"] for e in ok])
+    t = np.array([e["lap_time_s"] for e in ok])
+    order = np.argsort(fd)
+    ax.plot(fd[order], t[order], "o", ms=3, color="C0", alpha=0.7, label="candidates")
+    base_fd = result.baseline_final_drive
+    ax.plot([base_fd], [result.baseline.lap_time], "s", color="k", ms=7, label="the car's own")
+    ax.plot([result.final_drive], [result.lap.lap_time], "*", color="C3", ms=12, label="found")
+    ax.set_xlabel("final drive [-]")
+    ax.set_ylabel("lap time [s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(
+        f"{result.lap.track or 'line'} - {result.lap.vehicle}: {result.baseline.lap_time:.3f} s "
+        f"-> {result.lap.lap_time:.3f} s",
+        fontsize=10,
+    )
+    return ax
