@@ -7,8 +7,9 @@ vanishes makes it jump, so the search uses no derivatives.
   golden-section refinement between the neighbours of the best one. The scan is what finds
   the right basin among the jumps; the refinement is what makes the answer precise.
 - **Every ratio** (``ratios=True``): the final drive as above, then a pattern search in the
-  logarithms of the gear ratios and the final drive from there, each move a factor (``exp(+-step)``) on one ratio; the
-  step halves when no move pays, down to :data:`MIN_STEP`.
+  logarithms of the gear ratios and the final drive from there, each move a factor
+  (``exp(+-step)``) on one ratio; the step halves when no move pays, down to
+  :data:`MIN_STEP`.
 
 Every candidate respects: the bounds (a factor of the car's own value each way), gear ratios
 strictly falling from first to top by at least :data:`MIN_RATIO_GAP`, and, with
