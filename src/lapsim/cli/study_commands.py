@@ -5,6 +5,7 @@ Registered on :data:`lapsim.cli.commands.app` when that module is imported.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from typing import Annotated
 
 import typer
@@ -33,6 +34,30 @@ PARAM_HELP = (
 )
 #: Most --param items.
 MAX_PARAMS = 100
+
+
+@contextmanager
+def _study_run(out, command, track, car, sets, step, line):
+    """A study's run folder, with its car, track and ``--line`` file loaded:
+    ``(folder, vehicle, track, line_data)``; the folder is committed by the caller."""
+    from lapsim.cli import outputs
+    from lapsim.io.run_folder import RunFolder
+    from lapsim.io.track_catalog import load_track
+    from lapsim.io.vehicle_files import load_vehicle
+
+    _compiled_first(out)
+    with RunFolder(out, command=command, argv=_argv()) as folder:
+        line_data = outputs.read_line_file(line)
+        vehicle = load_vehicle(car, overrides=sets)
+        trk = load_track(track, step=step)
+        yield folder, vehicle, trk, line_data
+
+
+def _write_rows(path, rows: list[dict]) -> None:
+    """A list of same-keyed dicts as a CSV table."""
+    from lapsim.io.csv_table import write_csv
+
+    write_csv(path, {k: [r[k] for r in rows] for k in rows[0]})
 
 
 @app.command()
@@ -101,16 +126,14 @@ def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, draw
 
     from lapsim.cli import outputs
     from lapsim.io.csv_table import write_csv
-    from lapsim.io.run_folder import RunFolder
-    from lapsim.io.track_catalog import load_track
-    from lapsim.io.vehicle_files import load_vehicle
     from lapsim.studies.sensitivity import sensitivity as study
 
-    _compiled_first(out)
-    with RunFolder(out, command="sensitivity", argv=_argv()) as folder:
-        line_data = outputs.read_line_file(line)
-        vehicle = load_vehicle(car, overrides=sets)
-        trk = load_track(track, step=step)
+    with _study_run(out, "sensitivity", track, car, sets, step, line) as (
+        folder,
+        vehicle,
+        trk,
+        line_data,
+    ):
         line_arg = outputs.line_for(line_data, line, trk)
         console = Console(stderr=True)
         with console.status("sensitivity: base lap", spinner="dots") as spinner:
@@ -284,16 +307,14 @@ def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawe
 
     from lapsim.cli import outputs
     from lapsim.io.csv_table import write_csv
-    from lapsim.io.run_folder import RunFolder
-    from lapsim.io.track_catalog import load_track
-    from lapsim.io.vehicle_files import load_vehicle
     from lapsim.studies.shifts import optimize_shifts
 
-    _compiled_first(out)
-    with RunFolder(out, command="setup shifts", argv=_argv()) as folder:
-        line_data = outputs.read_line_file(line)
-        vehicle = load_vehicle(car, overrides=sets)
-        trk = load_track(track, step=step)
+    with _study_run(out, "setup shifts", track, car, sets, step, line) as (
+        folder,
+        vehicle,
+        trk,
+        line_data,
+    ):
         console = Console(stderr=True)
         with console.status("setup shifts: starting", spinner="dots") as spinner:
             line_arg, line_name = _study_line(trk, vehicle, line, optimize_line, line_data)
@@ -311,7 +332,7 @@ def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawe
             )
         write_csv(folder.path / "shifts.csv", result.table())
         ev = result.evaluations
-        write_csv(folder.path / "evaluations.csv", {k: [e[k] for e in ev] for k in ev[0]})
+        _write_rows(folder.path / "evaluations.csv", ev)
         result.lap.to_csv(folder.path / "lap.csv")
         outputs.write_corners(folder.path / "corners.csv", result.lap)
         if drawer is not None:
@@ -451,17 +472,15 @@ def _gearing_into(
     from rich.console import Console
 
     from lapsim.cli import outputs
-    from lapsim.io.csv_table import write_csv
-    from lapsim.io.run_folder import RunFolder
-    from lapsim.io.track_catalog import load_track
-    from lapsim.io.vehicle_files import dump_vehicle_toml, load_vehicle
+    from lapsim.io.vehicle_files import dump_vehicle_toml
     from lapsim.studies.gearing import optimize_gearing
 
-    _compiled_first(out)
-    with RunFolder(out, command="setup gearing", argv=_argv()) as folder:
-        line_data = outputs.read_line_file(line)
-        vehicle = load_vehicle(car, overrides=sets)
-        trk = load_track(track, step=step)
+    with _study_run(out, "setup gearing", track, car, sets, step, line) as (
+        folder,
+        vehicle,
+        trk,
+        line_data,
+    ):
         console = Console(stderr=True)
         with console.status("setup gearing: starting", spinner="dots") as spinner:
             line_arg, line_name = _study_line(trk, vehicle, line, optimize_line, line_data)
@@ -480,7 +499,7 @@ def _gearing_into(
                 stop=interrupt.requested,
             )
         ev = result.evaluations
-        write_csv(folder.path / "evaluations.csv", {k: [e[k] for e in ev] for k in ev[0]})
+        _write_rows(folder.path / "evaluations.csv", ev)
         result.lap.to_csv(folder.path / "lap.csv")
         outputs.write_corners(folder.path / "corners.csv", result.lap)
         (folder.path / "car.toml").write_text(dump_vehicle_toml(result.vehicle), encoding="utf-8")

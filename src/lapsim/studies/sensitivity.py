@@ -203,23 +203,7 @@ def sensitivity(
         t0, t_lo, t_hi = base.lap_time, lap_lo.lap_time, lap_hi.lap_time
         shifts = (_shift_count(lap_lo), _shift_count(base), _shift_count(lap_hi))
         smooth, note = _smoothness(t_lo, t0, t_hi, shifts)
-        rows.append(
-            Sensitivity(
-                param=param.path,
-                step=step.text,
-                base_value=x,
-                value_minus=lo,
-                value_plus=hi,
-                shown_minus=param.show(lo),
-                shown_plus=param.show(hi),
-                lap_time_minus=t_lo,
-                lap_time_plus=t_hi,
-                sensitivity=0.5 * (t_hi - t_lo),
-                smooth=smooth,
-                note=note,
-                shifts=shifts,
-            )
-        )
+        rows.append(_row(param, step, x, lo, hi, t_lo, t_hi, smooth, note, shifts))
     label = f"re-optimized by {reoptimize}" if reoptimize else (line_label or "reference")
     return SensitivityResult(
         track=getattr(track, "name", ""),
@@ -231,8 +215,7 @@ def sensitivity(
     )
 
 
-def _not_evaluated(param: Parameter, step: Step, x: float, lo: float, hi: float, why: str):
-    nan = float("nan")
+def _row(param, step, x, lo, hi, t_lo, t_hi, smooth, note, shifts) -> Sensitivity:
     return Sensitivity(
         param=param.path,
         step=step.text,
@@ -241,13 +224,18 @@ def _not_evaluated(param: Parameter, step: Step, x: float, lo: float, hi: float,
         value_plus=hi,
         shown_minus=param.show(lo),
         shown_plus=param.show(hi),
-        lap_time_minus=nan,
-        lap_time_plus=nan,
-        sensitivity=nan,
-        smooth=False,
-        note=f"not evaluated: {why}",
-        shifts=(0, 0, 0),
+        lap_time_minus=t_lo,
+        lap_time_plus=t_hi,
+        sensitivity=0.5 * (t_hi - t_lo),
+        smooth=smooth,
+        note=note,
+        shifts=shifts,
     )
+
+
+def _not_evaluated(param: Parameter, step: Step, x: float, lo: float, hi: float, why: str):
+    nan = float("nan")
+    return _row(param, step, x, lo, hi, nan, nan, False, f"not evaluated: {why}", (0, 0, 0))
 
 
 def _smoothness(
