@@ -230,6 +230,16 @@ OPTIMIZE_LINE_HELP = (
 )
 
 
+# the options every setup study shares
+StudyLineOption = Annotated[
+    str | None, typer.Option("--line", metavar="FILE", help="Line to drive (a line.csv).")
+]
+OptimizeLineOption = Annotated[
+    str | None, typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP)
+]
+StepOption = Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)]
+
+
 def _study_line(trk, vehicle, line, optimize_line, line_data):
     """The line a setup study drives, and what to call it."""
     from lapsim.cli import outputs
@@ -277,13 +287,9 @@ def setup_shifts(
             "schedule; both (default): the faster of the two.",
         ),
     ] = "both",
-    line: Annotated[
-        str | None, typer.Option("--line", metavar="FILE", help="Line to drive (a line.csv).")
-    ] = None,
-    optimize_line: Annotated[
-        str | None, typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP)
-    ] = None,
-    step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
+    line: StudyLineOption = None,
+    optimize_line: OptimizeLineOption = None,
+    step_m: StepOption = None,
     set_: SetOption = None,
     plots: PlotsOption = True,
 ) -> None:
@@ -423,13 +429,9 @@ def setup_gearing(
             "(default) or the driver model's.",
         ),
     ] = "optimal",
-    line: Annotated[
-        str | None, typer.Option("--line", metavar="FILE", help="Line to drive (a line.csv).")
-    ] = None,
-    optimize_line: Annotated[
-        str | None, typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP)
-    ] = None,
-    step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
+    line: StudyLineOption = None,
+    optimize_line: OptimizeLineOption = None,
+    step_m: StepOption = None,
     set_: SetOption = None,
     plots: PlotsOption = True,
 ) -> None:
