@@ -146,6 +146,17 @@ def simulate(
         ),
     ] = "3",
     plots: PlotsOption = True,
+    driver: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--driver",
+            metavar="KEY=VALUE",
+            help="A limit of the human driver for drivability.csv, SI units: steering_rate "
+            "(road wheel, rad/s), throttle_apply_rate, throttle_release_rate, "
+            "brake_apply_rate, brake_release_rate (full travel per s), pedal_change_time, "
+            "shift_interval (s); repeatable.",
+        ),
+    ] = None,
 ) -> None:
     """Simulate the fastest lap along a line and write its speed, gear and pedal profile."""
     from lapsim.cli import figures, outputs
@@ -154,12 +165,15 @@ def simulate(
     step = _number("--step-m", step_m, "m")
     n_sectors = _count("--sectors", sectors, MAX_SECTORS)
     sets = outputs.parse_sets(set_ or [])
+    from lapsim.simulate.drivability import parse_limits
+
+    limits = parse_limits(driver or [])
     check_target(out)
     with figures.started(plots) as drawer:
-        _simulate_into(out, track, car, line, step, sets, n_sectors, drawer)
+        _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits)
 
 
-def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer) -> None:
+def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits) -> None:
     """The body of :func:`simulate`, with its figures drawn by ``drawer``."""
     from lapsim.cli import outputs
     from lapsim.io.run_folder import RunFolder
@@ -177,7 +191,7 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer) -> None
         lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line)
         if interrupt.requested():
             raise _stopped_before("the lap was simulated", out)
-        summary = outputs.write_simulation(folder.path, lap, trk, line, drawer)
+        summary = outputs.write_simulation(folder.path, lap, trk, line, drawer, limits)
         status = "interrupted" if interrupt.requested() else "complete"
         summary["status"] = status
         outputs.write_json(folder.path / "summary.json", summary)  # last: the run is whole

@@ -18,6 +18,7 @@ if TYPE_CHECKING:
 
     from lapsim.cli.figures import Figures
     from lapsim.optimize.result import LineResult
+    from lapsim.simulate.drivability import DriverLimits
     from lapsim.simulate.result import LapResult
     from lapsim.track.track import Track
 
@@ -105,20 +106,41 @@ def write_corners(path: Path, lap: LapResult) -> None:
     write_csv(path, corner_columns(find_corners(lap)))
 
 
+def write_drivability(path: Path, lap: LapResult, driver: DriverLimits | None) -> dict[str, Any]:
+    """``drivability.csv``: where the lap asks more than a human driver can
+    (:mod:`lapsim.simulate.drivability`); returns the counts per kind and the limits."""
+    from dataclasses import asdict
+
+    from lapsim.io.csv_table import write_csv
+    from lapsim.simulate import drivability
+
+    limits = driver or drivability.DriverLimits()
+    found = drivability.demands(lap, limits)
+    write_csv(path, drivability.demand_columns(found))
+    return {"demands": drivability.summary(found), "limits": asdict(limits)}
+
+
 def write_json(path: Path, data: dict[str, Any] | list[Any]) -> None:
     """``data`` as indented JSON (NumPy scalars as floats)."""
     path.write_text(json.dumps(data, indent=2, default=float) + "\n", encoding="utf-8")
 
 
 def write_simulation(
-    folder: Path, lap: LapResult, track: Track, line: str | None, figures: Figures | None
+    folder: Path,
+    lap: LapResult,
+    track: Track,
+    line: str | None,
+    figures: Figures | None,
+    driver: DriverLimits | None = None,
 ) -> dict[str, Any]:
-    """``lap.csv`` and the plots of a simulated lap (drawn by ``figures``, none if ``None``);
-    returns its summary (not yet written)."""
+    """``lap.csv``, ``corners.csv``, ``drivability.csv`` (against ``driver``, default limits)
+    and the plots of a simulated lap (drawn by ``figures``, none if ``None``); returns its
+    summary (not yet written)."""
     folder.mkdir(parents=True, exist_ok=True)
     lap.to_csv(folder / "lap.csv")
     write_corners(folder / "corners.csv", lap)
     summary = lap.summary()
+    summary["drivability"] = write_drivability(folder / "drivability.csv", lap, driver)
     summary["step_m"] = float(track.step)
     summary["line"] = str(line) if line is not None else "centerline"
     if figures is not None:
