@@ -185,7 +185,9 @@ def test_bad_input_in_a_subprocess_has_no_traceback(tmp_path):
     assert "bad.csv" in res.stderr
 
 
-def test_simulate_and_optimize_write_the_corners_table(monkeypatch, capsys, tmp_path):
+def test_simulate_and_optimize_write_the_corners_and_drivability_tables(
+    monkeypatch, capsys, tmp_path
+):
     """corners.csv beside lap.csv: one row per corner of the lap, in driving order, with the
     columns of lapsim.simulate.corners."""
     from lapsim.simulate.corners import corner_columns, find_corners
@@ -212,3 +214,7 @@ def test_simulate_and_optimize_write_the_corners_table(monkeypatch, capsys, tmp_
         assert list(table.columns) == list(corner_columns([]))
         assert table["corner"].tolist() == [c.number for c in expected]
         assert table["min_speed_mps"].tolist() == pytest.approx([c.min_speed for c in expected])
+        flags = pd.read_csv(tmp_path / args[-1] / "drivability.csv")
+        assert list(flags.columns) == ["kind", "start_m", "end_m", "asked", "limit"]
+        summary = json.loads((tmp_path / args[-1] / "summary.json").read_text())
+        assert sum(summary["drivability"]["demands"].values()) == len(flags)

@@ -153,8 +153,9 @@ def write_simulation(
 def write_line_run(
     folder: Path, result: LineResult, track: Track, figures: Figures | None
 ) -> dict[str, Any]:
-    """``line.csv``, ``lap.csv`` and the plots of an optimized line (drawn by ``figures``, none
-    if ``None``); returns its summary (not yet written)."""
+    """``line.csv``, ``lap.csv``, ``corners.csv``, ``drivability.csv`` (default driver limits)
+    and the plots of an optimized line (drawn by ``figures``, none if ``None``); returns its
+    summary (not yet written)."""
     import numpy as np
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -162,10 +163,12 @@ def write_line_run(
     result.lap.to_csv(folder / "lap.csv")
     write_corners(folder / "corners.csv", result.lap)
     summary = result.summary()
+    drivable = write_drivability(folder / "drivability.csv", result.lap, None)
     summary.update({k: v for k, v in result.lap.summary().items() if k not in summary})
     summary["step_m"] = float(track.step)
     summary["lambda_min"] = float(np.min(result.lam))
     summary["lambda_max"] = float(np.max(result.lam))
+    summary["drivability"] = drivable
     if figures is not None:
         figures.draw("plot_line", folder / "track_line.png", result, track)
         figures.draw("plot_drive", folder / "speed.png", result.lap)
