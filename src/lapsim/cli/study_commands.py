@@ -34,6 +34,19 @@ PARAM_HELP = (
 )
 #: Most --param items.
 MAX_PARAMS = 100
+OPTIMIZE_LINE_HELP = (
+    "Optimize the line first with this method (centerline, shortest, mincurv, gates, mintime) "
+    "and study the car on it."
+)
+
+# the options every setup study shares
+StudyLineOption = Annotated[
+    str | None, typer.Option("--line", metavar="FILE", help="Line to drive (a line.csv).")
+]
+OptimizeLineOption = Annotated[
+    str | None, typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP)
+]
+StepOption = Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)]
 
 
 @contextmanager
@@ -94,14 +107,13 @@ def sensitivity(
             "mincurv, gates, mintime) instead of driving a fixed one.",
         ),
     ] = None,
-    step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
+    step_m: StepOption = None,
     set_: SetOption = None,
     plots: PlotsOption = True,
 ) -> None:
     """What one step of each car parameter is worth in lap time (central differences)."""
     from lapsim.cli import figures, outputs
     from lapsim.io.run_folder import check_target
-    from lapsim.optimize.methods import METHOD_NAMES
     from lapsim.studies.sensitivity import parse_steps
 
     step = _number("--step-m", step_m, "m")
@@ -109,13 +121,7 @@ def sensitivity(
     if param and len(param) > MAX_PARAMS:
         raise LapsimError(f"--param is given {len(param)} times; at most {MAX_PARAMS}")
     steps = parse_steps(param) if param else None  # None: the default set
-    if reoptimize_line is not None and reoptimize_line not in METHOD_NAMES:
-        raise LapsimError(
-            f"--reoptimize-line {reoptimize_line!r} is not a method; expected one of "
-            f"{', '.join(METHOD_NAMES)}"
-        )
-    if reoptimize_line is not None and line is not None:
-        raise LapsimError("--line and --reoptimize-line exclude each other: give one")
+    _check_line_options(line, reoptimize_line, "--reoptimize-line")
     check_target(out)
     with figures.started(plots) as drawer:
         _sensitivity_into(out, track, car, steps, line, reoptimize_line, step, sets, drawer)
@@ -224,21 +230,6 @@ setup_app = typer.Typer(
 )
 app.add_typer(setup_app, name="setup")
 
-OPTIMIZE_LINE_HELP = (
-    "Optimize the line first with this method (centerline, shortest, mincurv, gates, mintime) "
-    "and study the car on it."
-)
-
-
-# the options every setup study shares
-StudyLineOption = Annotated[
-    str | None, typer.Option("--line", metavar="FILE", help="Line to drive (a line.csv).")
-]
-OptimizeLineOption = Annotated[
-    str | None, typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP)
-]
-StepOption = Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)]
-
 
 def _study_line(trk, vehicle, line, optimize_line, line_data):
     """The line a setup study drives, and what to call it."""
@@ -252,16 +243,16 @@ def _study_line(trk, vehicle, line, optimize_line, line_data):
     return result.lam, f"optimized by {optimize_line} ({result.status})"
 
 
-def _check_line_options(line, optimize_line) -> None:
+def _check_line_options(line, method, flag: str = "--optimize-line") -> None:
+    """``method`` (given with ``flag``) names a racing-line method, and not with ``--line``."""
     from lapsim.optimize.methods import METHOD_NAMES
 
-    if optimize_line is not None and optimize_line not in METHOD_NAMES:
+    if method is not None and method not in METHOD_NAMES:
         raise LapsimError(
-            f"--optimize-line {optimize_line!r} is not a method; expected one of "
-            f"{', '.join(METHOD_NAMES)}"
+            f"{flag} {method!r} is not a method; expected one of {', '.join(METHOD_NAMES)}"
         )
-    if optimize_line is not None and line is not None:
-        raise LapsimError("--line and --optimize-line exclude each other: give one")
+    if method is not None and line is not None:
+        raise LapsimError(f"--line and {flag} exclude each other: give one")
 
 
 @setup_app.command("shifts")

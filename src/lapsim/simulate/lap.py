@@ -156,10 +156,7 @@ def simulate_lap(
     sectors = _check_sectors(sectors, int(path.x.shape[0]))
     from lapsim.simulate import driving, kernel
 
-    curvature = np.ascontiguousarray(path.curvature, dtype=float)
-    seg = np.ascontiguousarray(path.segment_length, dtype=float)
-    if not path.closed:
-        seg = np.append(seg, 0.0)
+    curvature, seg = kernel_arrays(path)
     schedule = _schedule(gears, vehicle, int(path.x.shape[0]), name)
     out = kernel.simulate(packed(vehicle), curvature, seg, bool(path.closed), schedule)
     if out.status == driving.STATUS_STALLED:
@@ -176,6 +173,16 @@ def simulate_lap(
             stacklevel=2,
         )
     return _build_result(path, vehicle, name, sectors, out, seg)
+
+
+def kernel_arrays(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's inputs of a path: curvature per point [1/m] and the length of the segment
+    from each point to the next [m] (an open path's last entry 0)."""
+    curvature = np.ascontiguousarray(path.curvature, dtype=float)
+    seg = np.ascontiguousarray(path.segment_length, dtype=float)
+    if not path.closed:
+        seg = np.append(seg, 0.0)
+    return curvature, seg
 
 
 def _schedule(gears: Any, vehicle: Vehicle, n: int, name: str | None) -> np.ndarray:

@@ -187,15 +187,12 @@ def optimize_gearing(
 
 
 def _with_gearing(vehicle: Vehicle, fd: float, gears: np.ndarray) -> Vehicle:
+    from lapsim.studies.parameters import editable
     from lapsim.vehicle.config import Vehicle
 
-    data = vehicle.model_dump()
+    data = editable(vehicle)
     data["transmission"]["final_drive"] = float(fd)
     data["transmission"]["gear_ratios"] = [float(g) for g in gears]
-    curve = data["engine"]["torque_curve"]
-    if curve.get("synthesize"):
-        for key in ("speed", "torque", "note"):
-            curve.pop(key, None)
     return Vehicle.model_validate(data)
 
 

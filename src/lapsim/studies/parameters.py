@@ -148,15 +148,21 @@ def parameter(path: str, where: str = "--param") -> Parameter:
     raise ConfigError(f"{where}: empty parameter path")
 
 
-def with_value(vehicle: Vehicle, param: Parameter, value: float, where: str = "") -> Vehicle:
-    """The car with ``param`` set to ``value`` [SI; a composite's scale], validated."""
+def editable(vehicle: Vehicle) -> dict[str, Any]:
+    """The car's fields as a dict to change and validate again (``Vehicle.model_validate``):
+    a synthesized torque curve keeps only its peaks, so that it is made again up to a new rev
+    limit as loading the car does."""
     data = vehicle.model_dump()
     curve = data["engine"]["torque_curve"]
     if curve.get("synthesize"):
-        # a synthesized curve is made again from its peaks, up to the (new) rev limit, as
-        # loading the car does; the table it was resolved to goes
         for key in ("speed", "torque", "note"):
             curve.pop(key, None)
+    return data
+
+
+def with_value(vehicle: Vehicle, param: Parameter, value: float, where: str = "") -> Vehicle:
+    """The car with ``param`` set to ``value`` [SI; a composite's scale], validated."""
+    data = editable(vehicle)
     if param.composite:
         for field in COMPOSITES[param.path][1]:
             old = _get(data, field) if _has(data, field) else None

@@ -275,8 +275,6 @@ def _search(
         )
         for k in range(len(start))
     ]
-    if status == "interrupted" or sweeps == 0:
-        status = "interrupted"
     if not np.isclose(lap.lap_time, best, rtol=0.0, atol=1e-9):
         raise SimulationError(
             f"internal: the schedule found laps in {lap.lap_time:.9f} s, its search said "
@@ -338,12 +336,9 @@ def _lap_time(path: Path, vehicle: Vehicle, schedule: np.ndarray) -> float:
     """The lap time of ``path`` with the gear ``schedule`` (1 = first), straight from the
     kernel (no result table built)."""
     from lapsim.simulate import kernel
-    from lapsim.simulate.lap import packed
+    from lapsim.simulate.lap import kernel_arrays, packed
 
-    curvature = np.ascontiguousarray(path.curvature, dtype=float)
-    seg = np.ascontiguousarray(path.segment_length, dtype=float)
-    if not path.closed:
-        seg = np.append(seg, 0.0)
+    curvature, seg = kernel_arrays(path)
     out = kernel.simulate(
         packed(vehicle), curvature, seg, bool(path.closed), np.ascontiguousarray(schedule - 1)
     )
@@ -354,16 +349,13 @@ def global_schedule(where: Any, vehicle: Vehicle, *, line: Any = None, line_labe
     """The gear schedule (1 = first, one per point) of the dynamic programme of
     :mod:`lapsim.simulate.gears`, from the same start as the lap simulation."""
     from lapsim.simulate import braking, driving, gears, limits
-    from lapsim.simulate.lap import packed
+    from lapsim.simulate.lap import kernel_arrays, packed
 
     path = _path_of(where, line, line_label)
     car = packed(vehicle)
     p, t = car.params, car.tables
-    curvature = np.ascontiguousarray(path.curvature, dtype=float)
-    seg = np.ascontiguousarray(path.segment_length, dtype=float)
+    curvature, seg = kernel_arrays(path)
     closed = bool(path.closed)
-    if not closed:
-        seg = np.append(seg, 0.0)
     bound = limits.speed_bound(p, t, curvature)
     back = braking.backward_pass(p, t, curvature, seg, bound, closed)
     start = int(np.argmin(back)) if closed else 0

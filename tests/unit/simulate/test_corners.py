@@ -101,7 +101,7 @@ def test_a_straight_has_no_corners_and_an_empty_table():
     assert all(v == [] for v in columns.values())
 
 
-def test_a_larger_radius_limit_finds_more_corners(stadium_lap):
+def test_a_radius_limit_below_the_corners_finds_none_and_a_bad_one_is_an_error(stadium_lap):
     assert find_corners(stadium_lap, max_radius=RADIUS * 0.9) == []
     with pytest.raises(ValueError, match="max_radius"):
         find_corners(stadium_lap, max_radius=0.0)
