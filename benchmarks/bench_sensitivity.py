@@ -19,7 +19,7 @@ from lapsim.simulate.lap import simulate_lap
 from lapsim.studies.sensitivity import parse_steps, sensitivity
 
 CAR = "subaru-wrx-sti-2010"
-REPORT_STEPS = ["engine.rev_limit=+100rpm", "engine.throttle_time_constant=-1%"]
+REPORT_STEPS = ["engine.rev_limit=+100rpm", "engine.response=-1%"]
 
 
 def best(fn, repeat: int) -> float:

@@ -29,8 +29,9 @@ from lapsim.errors import LapsimError
 PARAM_HELP = (
     "A car field and its step, PATH=STEP: an absolute step with units (engine.rev_limit="
     "+100rpm, mass=-5kg) or a relative one (engine.throttle_time_constant=-10%); also the "
-    "scales engine.power and tire.friction (in %). Repeatable; default: rev limit, throttle "
-    "response, shift time, mass, power, drag area, lift area, friction, CG height, final drive."
+    "scales engine.power, engine.response (every torque build-up time constant) and "
+    "tire.friction (in %). Repeatable; default: rev limit, throttle response, shift time, "
+    "mass, power, drag area, lift area, friction, CG height, final drive."
 )
 #: Most --param items.
 MAX_PARAMS = 100

@@ -28,6 +28,7 @@ from lapsim.vehicle.powertrain import (
     gear_force,
     wheel_force,
 )
+from lapsim.vehicle.response import lags, torque_build_up
 
 #: Shortest time between two shifts in opposite directions (stops gear hunting). [s]
 GEAR_HOLD_TIME = 1.0
@@ -187,7 +188,6 @@ def drive_step(p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting):
     radius = p.wheel_radius
     ratio = t.ratios[gear]
     rev = p.rev_limit
-    tau = p.throttle_tau
     force_tol = 1e-9 * mass * p.gravity  # below this a force is rounding noise [N]
     gfac = speed_grip(t, v)
     w = engine_speed_from_road_speed(v, ratio, radius)
@@ -200,7 +200,7 @@ def drive_step(p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting):
     # the traction limit is solved for only when the engine's force might exceed it (most
     # steps are power-limited, and a check is one evaluation where the solve is several)
     f_traction = -1.0
-    lagging = (not shifting) and tau > 0.0 and t_del < t_full
+    lagging = (not shifting) and t_del < t_full and lags(p)
     dt_est = dt_prev
     v_next = 0.0
     f_engine = 0.0
@@ -208,7 +208,7 @@ def drive_step(p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting):
         if shifting:
             t_avail = 0.0
         elif lagging:
-            t_avail = t_del + (t_full - t_del) * (1.0 - math.exp(-dt_est / tau))
+            t_avail = t_del + (t_full - t_del) * torque_build_up(p, dt_est, w)
         else:
             t_avail = t_full
         f_engine = wheel_force(t_avail, ratio, p.efficiency, radius)

@@ -29,6 +29,15 @@ COMPOSITES: dict[str, tuple[str, tuple[str, ...]]] = {
         "engine power: the whole torque curve scaled",
         ("engine.torque_curve.torque",),
     ),
+    "engine.response": (
+        "throttle response: every time constant of the torque build-up scaled (the throttle "
+        "lag, and a turbo's boost build-up spooled and at idle)",
+        (
+            "engine.throttle_time_constant",
+            "engine.turbo.time_constant",
+            "engine.turbo.time_constant_idle",
+        ),
+    ),
     "tire.friction": (
         "tire friction: longitudinal and lateral coefficients scaled",
         ("tire.mu_long", "tire.mu_lat"),

@@ -32,7 +32,7 @@ if TYPE_CHECKING:
 #: limit, throttle response) and the rest of what a team changes first.
 DEFAULT_STEPS: tuple[tuple[str, str], ...] = (
     ("engine.rev_limit", "+100rpm"),
-    ("engine.throttle_time_constant", "-10%"),
+    ("engine.response", "-10%"),
     ("transmission.shift_time", "-10%"),
     ("mass", "-1%"),
     ("engine.power", "+1%"),

@@ -50,6 +50,7 @@ from lapsim.vehicle.quantity import (
     _num,
     _Ratio,
 )
+from lapsim.vehicle.response import Turbo
 
 __all__ = [
     "MAX_DESCRIPTION_LENGTH",
@@ -70,6 +71,7 @@ __all__ = [
     "TorqueCurve",
     "TorqueSynthesis",
     "Transmission",
+    "Turbo",
     "Vehicle",
     "synthesize_torque_curve",
 ]
@@ -315,12 +317,15 @@ class Engine(_Model):
         Rev limit, > ``idle_speed``. [rad/s]
     throttle_time_constant : float, default 0.05
         First-order lag of the delivered torque. [s]
+    turbo : Turbo or None
+        A turbocharger's boost build-up (:mod:`lapsim.vehicle.response`); None: no boost lag.
     """
 
     torque_curve: TorqueCurve
     idle_speed: Annotated[float, QuantityField("rad/s", ge=30, le=2000, **_ROTATION)]
     rev_limit: Annotated[float, QuantityField("rad/s", ge=100, le=3000, **_ROTATION)]
     throttle_time_constant: Annotated[float, QuantityField("s", ge=0, le=2, hints=("ms",))] = 0.05
+    turbo: Turbo | None = None
 
     @model_validator(mode="after")
     def _check(self) -> "Engine":
@@ -329,6 +334,15 @@ class Engine(_Model):
                 f"= {format_quantity(self.rev_limit, 'rpm', digits=5)} must be above idle_speed "
                 f"({format_quantity(self.idle_speed, 'rpm', digits=5)})",
                 key="rev_limit",
+            )
+        if self.turbo is not None and not (
+            self.idle_speed < self.turbo.spool_speed <= self.rev_limit
+        ):
+            raise _fail(
+                f"= {format_quantity(self.turbo.spool_speed, 'rpm', digits=5)} must be above "
+                f"idle_speed ({format_quantity(self.idle_speed, 'rpm', digits=5)}) and at most "
+                f"rev_limit ({format_quantity(self.rev_limit, 'rpm', digits=5)})",
+                key="turbo.spool_speed",
             )
         curve = self.torque_curve
         if curve.synthesize is not None:

@@ -59,6 +59,10 @@ class VehicleParams(NamedTuple):
     rev_limit: float  # [rad s^-1]
     launch: float  # clutch-slip engine speed in first gear [rad s^-1]
     throttle_tau: float  # time constant of the torque build-up [s]
+    boost_share: float  # share of the full-load torque from boost; 0 without a turbo [-]
+    boost_tau: float  # boost build-up time constant at and above the spool speed [s]
+    boost_tau_idle: float  # ... at idle [s]
+    spool_speed: float  # [rad s^-1]
     efficiency: float  # driveline [-]
     shift_time: float  # [s]
     driven: int  # DRIVEN_FRONT, DRIVEN_REAR or DRIVEN_ALL
@@ -99,6 +103,7 @@ def pack_vehicle(vehicle: Vehicle) -> PackedVehicle:
     """The :class:`PackedVehicle` of a validated vehicle (resolved defaults, SI)."""
     ch, aero, tire = vehicle.chassis, vehicle.aero, vehicle.tire
     eng, tr, br = vehicle.engine, vehicle.transmission, vehicle.brakes
+    turbo = eng.turbo
     speed_cap = vehicle.top_speed
     grip_speed = np.arange(0.0, speed_cap + 2 * GRIP_SPEED_STEP, GRIP_SPEED_STEP)
     params = VehicleParams(
@@ -127,6 +132,10 @@ def pack_vehicle(vehicle: Vehicle) -> PackedVehicle:
         rev_limit=float(eng.rev_limit),
         launch=float(vehicle.launch_speed),
         throttle_tau=float(eng.throttle_time_constant),
+        boost_share=float(turbo.boost_share) if turbo else 0.0,
+        boost_tau=float(turbo.time_constant) if turbo else 0.0,
+        boost_tau_idle=float(turbo.time_constant_idle) if turbo else 0.0,
+        spool_speed=float(turbo.spool_speed) if turbo else 0.0,
         efficiency=float(tr.efficiency),
         shift_time=float(tr.shift_time),
         driven=_DRIVEN[tr.driven_axle],

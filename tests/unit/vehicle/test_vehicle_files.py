@@ -191,7 +191,7 @@ def test_several_errors_are_joined(tmp_path):
 def test_unknown_override_key_lists_valid_keys():
     assert _error("fsae", ["engine.rev_limt=7100rpm"]) == (
         "unknown override key 'engine.rev_limt': [engine] has no key 'rev_limt'; valid keys: "
-        "torque_curve, idle_speed, rev_limit, throttle_time_constant"
+        "torque_curve, idle_speed, rev_limit, throttle_time_constant, turbo"
     )
     assert "the top level has no key 'mas'" in _error("fsae", {"mas": "300 kg"})
     assert "'mass' is a value, not a table" in _error("fsae", ["mass.x=1"])
