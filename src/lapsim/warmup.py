@@ -393,6 +393,7 @@ def _calls(lapsim, methods: tuple[str, ...] | None) -> Iterator[tuple[str, Calla
     yield "simulate", lambda: lapsim.simulate_lap(state["track"], state["car"])
     yield "simulate (open course)", lambda: lapsim.simulate_lap(state["open"], state["car"])
     if methods is None:
+        yield "simulate --drivable", functools.partial(_drivable, state)
         yield "setup shifts", functools.partial(_shifts, state)
     for method, options in RUNS:
         if methods is None or method in methods:
@@ -400,6 +401,15 @@ def _calls(lapsim, methods: tuple[str, ...] | None) -> Iterator[tuple[str, Calla
                 f"{method} (gate_step={options['gate_step']})" if "gate_step" in options else method
             )
             yield label, functools.partial(_optimize, lapsim, state, method, options)
+
+
+def _drivable(state: dict[str, object]) -> None:
+    """The drivable lap's pass, on a closed and an open course."""
+    from lapsim.simulate.drivability import DriverLimits
+    from lapsim.simulate.lap import simulate_lap
+
+    for track in ("track", "open"):
+        simulate_lap(state[track], state["car"], driver=DriverLimits())  # type: ignore[arg-type]
 
 
 def _shifts(state: dict[str, object]) -> None:

@@ -218,3 +218,24 @@ def test_simulate_and_optimize_write_the_corners_and_drivability_tables(
         assert list(flags.columns) == ["kind", "start_m", "end_m", "asked", "limit"]
         summary = json.loads((tmp_path / args[-1] / "summary.json").read_text())
         assert sum(summary["drivability"]["demands"].values()) == len(flags)
+
+
+def test_simulate_drivable_writes_the_lap_a_human_can_drive(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "d"
+    args = ("simulate", "--track", "fsg", "--car", "fsae", "--drivable", "--no-plots")
+    code, stdout, err = run_inprocess(
+        monkeypatch, capsys, *args, "--driver", "brake_apply_rate=6", "--out", str(out)
+    )
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    perfect = simulate_lap(load_track("fsg"), load_vehicle("fsae"))
+    drivable = summary["drivable"]
+    assert drivable["perfect_lap_time_s"] == pytest.approx(perfect.lap_time)
+    assert drivable["lap_time_s"] == pytest.approx(summary["lap_time_s"])
+    assert drivable["cost_s"] == pytest.approx(summary["lap_time_s"] - perfect.lap_time)
+    assert drivable["cost_s"] > 0
+    assert summary["drivability"]["limits"]["brake_apply_rate"] == 6.0
+    assert sum(summary["drivability"]["demands"].values()) == 0
+    lap = pd.read_csv(out / "lap.csv")
+    assert lap["time_s"].iloc[-1] < summary["lap_time_s"]
+    assert "drivable lap: +" in stdout and "0 place(s) still beyond the limits" in stdout

@@ -151,12 +151,22 @@ def simulate(
         typer.Option(
             "--driver",
             metavar="KEY=VALUE",
-            help="A limit of the human driver for drivability.csv, SI units: steering_rate "
+            help="A limit of the human driver for drivability.csv and --drivable, SI units: "
+            "steering_rate "
             "(road wheel, rad/s), throttle_apply_rate, throttle_release_rate, "
             "brake_apply_rate, brake_release_rate (full travel per s), pedal_change_time, "
             "shift_interval (s); repeatable.",
         ),
     ] = None,
+    drivable: Annotated[
+        bool,
+        typer.Option(
+            "--drivable",
+            help="Write the lap a human with the --driver limits can drive (steering and pedal "
+            "rates, pedal change, time between shifts), with its cost against the perfect "
+            "driver's lap in summary.json.",
+        ),
+    ] = False,
 ) -> None:
     """Simulate the fastest lap along a line and write its speed, gear and pedal profile."""
     from lapsim.cli import figures, outputs
@@ -170,10 +180,10 @@ def simulate(
     limits = parse_limits(driver or [])
     check_target(out)
     with figures.started(plots) as drawer:
-        _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits)
+        _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits, drivable)
 
 
-def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits) -> None:
+def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits, drivable) -> None:
     """The body of :func:`simulate`, with its figures drawn by ``drawer``."""
     from lapsim.cli import outputs
     from lapsim.io.run_folder import RunFolder
@@ -189,9 +199,16 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits)
         trk = load_track(track, step=step)
         line_arg = outputs.line_for(line_data, line, trk)
         lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line)
+        perfect = lap
+        if drivable and not interrupt.requested():
+            lap = simulate_lap(
+                trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line, driver=limits
+            )
         if interrupt.requested():
             raise _stopped_before("the lap was simulated", out)
         summary = outputs.write_simulation(folder.path, lap, trk, line, drawer, limits)
+        if drivable:
+            summary["drivable"] = outputs.drivable_summary(lap, perfect)
         status = "interrupted" if interrupt.requested() else "complete"
         summary["status"] = status
         outputs.write_json(folder.path / "summary.json", summary)  # last: the run is whole
@@ -202,6 +219,14 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits)
         f"top {s['speed_max_mps'] * 3.6:.1f} km/h, min {s['speed_min_mps'] * 3.6:.1f} km/h, "
         f"sectors {', '.join(f'{t:.2f}' for t in s['sector_times_s'])} s -> {out}"
     )
+    if drivable:
+        d = s["drivable"]
+        left = sum(s["drivability"]["demands"].values())
+        typer.echo(
+            f"drivable lap: {d['cost_s']:+.3f} s against the perfect driver's "
+            f"{d['perfect_lap_time_s']:.3f} s; {left} place(s) still beyond the limits "
+            "(drivability.csv)"
+        )
     if status == "interrupted":
         raise Interrupted(
             f"interrupted ({interrupt.reason()}): the lap was complete and is saved in {out}"

@@ -150,6 +150,16 @@ def write_simulation(
     return summary
 
 
+def drivable_summary(lap: LapResult, perfect: LapResult) -> dict[str, Any]:
+    """The ``drivable`` entry of ``summary.json``: the drivable lap against the perfect
+    driver's on the same line (its limits are the ``drivability`` entry's)."""
+    return {
+        "lap_time_s": float(lap.lap_time),
+        "perfect_lap_time_s": float(perfect.lap_time),
+        "cost_s": float(lap.lap_time - perfect.lap_time),
+    }
+
+
 def write_line_run(
     folder: Path, result: LineResult, track: Track, figures: Figures | None
 ) -> dict[str, Any]:

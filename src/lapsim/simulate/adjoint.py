@@ -45,7 +45,7 @@ def _drive_step(p, t, x, gear, shifting, out):
     dt]``. A thin wrapper of :func:`lapsim.simulate.driving.drive_step`, the very step the lap
     simulation runs, so that the replay is the simulation.
     """
-    step = drive_step(p, t, x[0], x[1], x[2], x[3], x[4], x[5], gear, shifting)
+    step = drive_step(p, t, x[0], x[1], x[2], x[3], x[4], x[5], gear, shifting, 1.0, 0.0)
     out[0] = step.dt
     out[1] = step.speed
     out[2] = step.torque

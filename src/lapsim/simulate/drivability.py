@@ -8,12 +8,14 @@ lists every stretch of a lap that asks for more:
 - ``steering``: the road-wheel steering angle (kinematic, ``atan(L kappa)``) changing faster
   than ``steering_rate``;
 - ``throttle apply`` / ``throttle release``, ``brake apply`` / ``brake release``: a pedal
-  moving faster than its rate (a share of full travel per second);
+  moving faster than its rate (a share of full travel per second; the throttle not across a
+  gear change, whose shift time is the driver's own lift and re-apply);
 - ``pedal change``: from brake to throttle or back in less than ``pedal_change_time``;
 - ``shift``: a gear change that begins less than ``shift_interval`` after the previous one.
 
 Each demand gives where it starts and ends, what the lap asks for at most, and the limit.
-Nothing here changes the lap: it is the flag, not the drivable variant.
+Nothing here changes the lap: the lap a human can drive is :mod:`lapsim.simulate.driver`'s
+(``simulate_lap(..., driver=limits)``, ``lapsim simulate --drivable``).
 """
 
 from __future__ import annotations
@@ -62,12 +64,20 @@ class Demand:
 
 
 def _rate_demands(
-    kind: str, s: np.ndarray, t: np.ndarray, x: np.ndarray, limit: float, sign: float
+    kind: str,
+    s: np.ndarray,
+    t: np.ndarray,
+    x: np.ndarray,
+    limit: float,
+    sign: float,
+    skip: np.ndarray | None = None,
 ) -> list[Demand]:
-    """Stretches where ``sign * dx/dt`` exceeds ``limit``."""
+    """Stretches where ``sign * dx/dt`` exceeds ``limit`` (not on the segments ``skip``)."""
     dt = np.diff(t)
     with np.errstate(divide="ignore", invalid="ignore"):
         rate = np.where(dt > 0.0, sign * np.diff(x) / dt, 0.0)
+    if skip is not None:
+        rate = np.where(skip, 0.0, rate)
     over = rate > limit * (1.0 + 1e-9)
     out = []
     edges = np.diff(np.concatenate([[0], over.astype(np.int8), [0]]))
@@ -83,8 +93,12 @@ def demands(lap: LapResult, limits: DriverLimits | None = None) -> list[Demand]:
     s, t = np.asarray(lap.distance, float), np.asarray(lap.time, float)
     out = _rate_demands("steering", s, t, lap.steering, lim.steering_rate, 1.0)
     out += _rate_demands("steering", s, t, lap.steering, lim.steering_rate, -1.0)
-    out += _rate_demands("throttle apply", s, t, lap.throttle, lim.throttle_apply_rate, 1.0)
-    out += _rate_demands("throttle release", s, t, lap.throttle, lim.throttle_release_rate, -1.0)
+    # a gear change is the driver's own lift and re-apply, in the car's shift time
+    shifting = np.asarray(lap.shift) != 0
+    in_shift = shifting[:-1] | shifting[1:]
+    thr = lap.throttle
+    out += _rate_demands("throttle apply", s, t, thr, lim.throttle_apply_rate, 1.0, in_shift)
+    out += _rate_demands("throttle release", s, t, thr, lim.throttle_release_rate, -1.0, in_shift)
     out += _rate_demands("brake apply", s, t, lap.brake, lim.brake_apply_rate, 1.0)
     out += _rate_demands("brake release", s, t, lap.brake, lim.brake_release_rate, -1.0)
     # from one pedal to the other: the time between the last point on one and the first on

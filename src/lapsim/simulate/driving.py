@@ -16,6 +16,7 @@ import numpy as np
 
 from lapsim._jit import njit
 from lapsim.simulate.limits import (
+    brake_capacity,
     cornering_resistance,
     speed_grip,
     traction_allows,
@@ -48,6 +49,7 @@ LIMIT_POWER = 2
 LIMIT_REV = 3
 LIMIT_BRAKING = 4
 LIMIT_SHIFT = 5
+LIMIT_DRIVER = 6  # the driver's pedal rates or pedal change (lapsim.simulate.driver)
 
 STATUS_OK = 0
 STATUS_STALLED = 1
@@ -174,14 +176,18 @@ def _braking_ahead(back, seg, start, speed, distance, closed):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def drive_step(p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting):
+def drive_step(
+    p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting, throttle_cap, brake_min
+):
     """One step of the driving pass, once the gear for it is chosen.
 
     Parameters are the state at the start of the segment: speed ``v`` [m/s], delivered engine
     torque ``t_del`` [N m], the previous step's time ``dt_prev`` [s] (first estimate for the
     throttle lag), the segment's curvature [1/m] and length [m], the braking profile at its
     end [m/s], the gear (0 = first: clutch slip at launch) and whether a shift is in progress
-    (no drive torque). Returns a :class:`Step`. The racing-line gradient
+    (no drive torque). A human driver's pedals (:mod:`lapsim.simulate.driver`): the throttle
+    at most ``throttle_cap`` (1: floored if need be) and the brake at least ``brake_min`` (0:
+    none), shares of full travel. Returns a :class:`Step`. The racing-line gradient
     (:mod:`lapsim.simulate.adjoint`) differentiates this function.
     """
     mass = p.mass
@@ -195,12 +201,13 @@ def drive_step(p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting):
         w = max(w, p.launch)
     # at the rev limiter the engine can hold the limit (the speed is capped below)
     t_full = engine_torque(min(w, rev), t.curve_speed, t.curve_torque)
+    t_target = t_full if throttle_cap >= 1.0 else t_full * max(throttle_cap, 0.0)
     # --- what the car can reach -------------------------------------------------------------
     res = cornering_resistance(p, t, v, kappa, gfac)
     # the traction limit is solved for only when the engine's force might exceed it (most
     # steps are power-limited, and a check is one evaluation where the solve is several)
     f_traction = -1.0
-    lagging = (not shifting) and t_del < t_full and lags(p)
+    lagging = (not shifting) and t_del < t_target and lags(p)
     dt_est = dt_prev
     v_next = 0.0
     f_engine = 0.0
@@ -208,9 +215,9 @@ def drive_step(p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting):
         if shifting:
             t_avail = 0.0
         elif lagging:
-            t_avail = t_del + (t_full - t_del) * torque_build_up(p, dt_est, w)
+            t_avail = t_del + (t_target - t_del) * torque_build_up(p, dt_est, w)
         else:
-            t_avail = t_full
+            t_avail = t_target
         f_engine = wheel_force(t_avail, ratio, p.efficiency, radius)
         if f_traction < 0.0 and not traction_allows(p, v, kappa, gfac, res, f_engine):
             f_traction = traction_capacity(p, v, kappa, gfac, res)
@@ -241,20 +248,40 @@ def drive_step(p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting):
             limit = LIMIT_BRAKING if f_req < -force_tol else LIMIT_CORNERING
     else:
         f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
+    held = False
+    if brake_min > 0.0 and f_req > -brake_min * p.brake_force:
+        # the driver's foot is still on the brake (or already on it): at least brake_min,
+        # as much as the tyres allow
+        f_brake = min(brake_min * p.brake_force, brake_capacity(p, v, kappa, gfac, res))
+        v2 = v * v - 2.0 * ds * (f_brake + res) / mass
+        v_held = math.sqrt(v2) if v2 > 0.0 else 0.0
+        # (at the tyres' limit the pedal may ask more than the step already brakes)
+        held = True
+        if v_held < v_next:
+            v_next = v_held
+            f_req = -f_brake
+            limit = LIMIT_DRIVER
+    elif throttle_cap < 1.0 and limit == LIMIT_POWER:
+        limit = LIMIT_DRIVER
     # --- pedals and delivered torque --------------------------------------------------------
     throttle = 0.0
     brake = 0.0
     t_used = 0.0
-    if f_req < -force_tol:
-        brake = min(-f_req / p.brake_force, 1.0)
+    if f_req < -force_tol or held:
+        # the pedal; where the driver holds it on, the force is what the tyres allow
+        brake = min(max(brake_min, -f_req / p.brake_force) if held else -f_req / p.brake_force, 1.0)
         if not shifting:
             t_del = 0.0
     elif not shifting:
         # driving (or coasting, f_req ~ 0); during a shift the torque before it is kept,
         # so that it comes back as it was once the new gear is in
         t_used = max(f_req, 0.0) * radius / (ratio * p.efficiency)
-        if limit == LIMIT_POWER:
-            throttle = 1.0  # pedal floored; the delivered torque may still be building up
+        if limit in (LIMIT_POWER, LIMIT_REV):
+            # pedal floored; the delivered torque may still be building up, or the rev
+            # limiter cuts it (as far as a driver has pressed it yet)
+            throttle = min(max(throttle_cap, 0.0), 1.0)
+        elif limit == LIMIT_DRIVER:
+            throttle = max(throttle_cap, 0.0)  # as far as the driver has pressed it yet
         elif t_full > 0.0:
             throttle = min(max(t_used / t_full, 0.0), 1.0)
         t_del = t_used
@@ -404,7 +431,18 @@ def forward_lap(p, t, curvature, seg, back, closed, start, s, trace, record, com
                 s = choose_gear(p, t, s, back, seg, j, closed)
         shifting = s.shift_remaining > 0.0
         st = drive_step(
-            p, t, s.speed, s.torque, s.dt_prev, curvature[i], seg[i], back[j], s.gear, shifting
+            p,
+            t,
+            s.speed,
+            s.torque,
+            s.dt_prev,
+            curvature[i],
+            seg[i],
+            back[j],
+            s.gear,
+            shifting,
+            1.0,
+            0.0,
         )
         if s.speed + st.speed <= 1e-9:
             status = STATUS_STALLED

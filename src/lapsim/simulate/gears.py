@@ -90,7 +90,9 @@ def _shift(p, t, curvature, seg, back, n, start, steps, q, gear, state, target, 
             return -1
         i = (start + k) % n
         j = (i + 1) % n
-        st = drive_step(p, t, v, torque, dt_prev, curvature[i], seg[i], back[j], target, True)
+        st = drive_step(
+            p, t, v, torque, dt_prev, curvature[i], seg[i], back[j], target, True, 1.0, 0.0
+        )
         if v + st.speed <= 1e-9:
             return -1  # stalled
         time += st.dt
@@ -144,7 +146,18 @@ def optimal_schedule(p, t, curvature, seg, back, closed, start, speed, gear, tor
                 s = cells[q, g, label]
                 v = s[_SPEED]
                 st = drive_step(
-                    p, t, v, s[_TORQUE], s[_DT_PREV], curvature[i], seg[i], back[j], g, False
+                    p,
+                    t,
+                    v,
+                    s[_TORQUE],
+                    s[_DT_PREV],
+                    curvature[i],
+                    seg[i],
+                    back[j],
+                    g,
+                    False,
+                    1.0,
+                    0.0,
                 )
                 w = engine_speed_from_road_speed(v, t.ratios[g], radius)
                 below_idle = g > 0 and w < p.idle

@@ -10,6 +10,7 @@ import numpy as np
 from lapsim.errors import ConvergenceWarning, SimulationError, TrackError
 
 if TYPE_CHECKING:
+    from lapsim.simulate.drivability import DriverLimits
     from lapsim.simulate.result import LapResult
     from lapsim.track.path import Path
     from lapsim.track.track import Track
@@ -99,6 +100,7 @@ def simulate_lap(
     name: str | None = None,
     line_label: str | None = None,
     gears: Any = None,
+    driver: DriverLimits | None = None,
 ) -> LapResult:
     """Fastest speed profile a car can drive along a line, with its powertrain state.
 
@@ -128,6 +130,10 @@ def simulate_lap(
         where it differs from the gear engaged, one gear at a time, and takes the car's shift
         time (:mod:`lapsim.studies.shifts` moves the shift points). Default: the driver's own
         choice at each point (:func:`lapsim.simulate.driving.choose_gear`).
+    driver : DriverLimits, optional
+        Drive the lap as a human with these limits can (:mod:`lapsim.simulate.driver`: the
+        steering rate, pedal rates, pedal change and time between shifts); default: the
+        perfect driver, whose pedals and steering follow the car's limits at once.
 
     Returns
     -------
@@ -158,7 +164,18 @@ def simulate_lap(
 
     curvature, seg = kernel_arrays(path)
     schedule = _schedule(gears, vehicle, int(path.x.shape[0]), name)
-    out = kernel.simulate(packed(vehicle), curvature, seg, bool(path.closed), schedule)
+    if driver is None:
+        out = kernel.simulate(packed(vehicle), curvature, seg, bool(path.closed), schedule)
+    else:
+        from lapsim.simulate import driver as human
+
+        closed = bool(path.closed)
+        wheelbase = float(vehicle.chassis.wheelbase)
+        cap = human.steering_cap(curvature, seg, wheelbase, driver.steering_rate, closed)
+        limits = human.pack_limits(driver)
+        out = human.simulate_drivable(
+            packed(vehicle), curvature, seg, closed, schedule, limits, cap
+        )
     if out.status == driving.STATUS_STALLED:
         i = int(np.argmax(out.trace.dt == 0.0))
         raise SimulationError(

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     import pandas as pd
 
 #: Names of the limit codes of :attr:`LapResult.limit`, by code.
-LIMIT_NAMES = ("cornering", "traction", "power", "rev limit", "braking", "shift")
+LIMIT_NAMES = ("cornering", "traction", "power", "rev limit", "braking", "shift", "driver")
 
 _RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 
