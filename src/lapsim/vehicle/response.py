@@ -107,7 +107,7 @@ def torque_build_up(p, dt, engine_speed):
     >>> turbo = SimpleNamespace(throttle_tau=0.1, boost_share=0.5, boost_tau=0.1,
     ...                         boost_tau_idle=0.1, spool_speed=300.0, idle=100.0)
     >>> round(torque_build_up(turbo, 0.1, 500.0), 6)  # 1 - exp(-1) / 2 - exp(-0.5) / 2
-    0.512629
+    0.512795
     """
     lag = _decay(dt, p.throttle_tau)
     b = p.boost_share
