@@ -40,10 +40,11 @@ from lapsim.simulate.driving import (
     _braking_ahead,
     choose_gear,
     drive_step,
+    finish_open,
+    first_state,
     follow_schedule,
     new_trace,
-    start_state,
-    start_state_in,
+    record_step,
 )
 from lapsim.simulate.kernel import MAX_FLYING_PASSES, KernelLap
 from lapsim.simulate.limits import brake_capacity, cornering_resistance, speed_bound, speed_grip
@@ -196,6 +197,17 @@ def _ramp_step(p, t, curvature, seg, back, lead, i, j, s, ramp, floor):
 
 
 @njit(cache=True, nogil=True)
+def _next_phase(phase, throttle, since_on, last_on, lim):
+    """The phase of the way to the brake at a step whose throttle is ``throttle``: released
+    already, then the brake once the pedal change time after the throttle has passed."""
+    if phase == _RELEASE and throttle <= 0.0:
+        phase = _WAIT  # off already at this point
+    if phase == _WAIT and (last_on <= 0.0 or since_on >= lim[_CHANGE]):
+        phase = _RAMP
+    return phase
+
+
+@njit(cache=True, nogil=True)
 def _too_late(
     p, t, curvature, seg, back, lead, closed, i, s, phase, theta, brake, since_on, last_on, lim
 ):
@@ -214,10 +226,7 @@ def _too_late(
         j = i + 1 if i + 1 < n else 0
         if phase == _RELEASE:
             theta = max(theta - lim[_T_RELEASE] * s.dt_prev, 0.0)
-            if theta <= 0.0:
-                phase = _WAIT  # off already at this point
-        if phase == _WAIT and (last_on <= 0.0 or since_on >= lim[_CHANGE]):
-            phase = _RAMP
+        phase = _next_phase(phase, theta, since_on, last_on, lim)
         if phase == _RELEASE:
             st = _step(p, t, s, curvature[i], seg[i], back[j], theta, 0.0)
             if st.brake > 0.0:
@@ -343,10 +352,7 @@ def _pass(p, t, curvature, seg, back, lead, closed, start, s, pedals, trace, lim
         cap = 0.0
         if phase == _RELEASE:
             cap = 0.0 if shifting else max(theta - lim[_T_RELEASE] * dtp, 0.0)
-            if cap <= 0.0:
-                phase = _WAIT  # off already at this point
-        if phase == _WAIT and (last_on <= 0.0 or since_on >= lim[_CHANGE]):
-            phase = _RAMP
+        phase = _next_phase(phase, cap, since_on, last_on, lim)
         if phase == _RELEASE:
             st = _step(p, t, s, curvature[i], seg[i], back[j], cap, 0.0)
         elif phase in (_WAIT, _RAMP):
@@ -363,16 +369,7 @@ def _pass(p, t, curvature, seg, back, lead, closed, start, s, pedals, trace, lim
                     phase = _FREE  # the brake is off again, or can give all it takes
         if s.speed + st.speed <= 1e-9:
             status = STATUS_STALLED
-        trace.speed[i] = s.speed
-        trace.gear[i] = s.gear
-        trace.engine_speed[i] = st.engine_speed
-        trace.throttle[i] = st.throttle
-        trace.brake[i] = st.brake
-        trace.limit[i] = st.limit
-        trace.shift_dir[i] = s.shift_dir if shifting else 0
-        trace.shift_elapsed[i] = s.shift_elapsed if shifting else 0.0
-        trace.torque[i] = st.torque_used
-        trace.dt[i] = st.dt
+        record_step(trace, i, s, st, shifting)
         if status != STATUS_OK:
             break
         # the pedals after the step (the throttle keeps its level through a shift)
@@ -401,14 +398,7 @@ def simulate_drivable(car, curvature, seg, closed, schedule, lim, cap):
     back = backward_pass(p, t, curvature, seg, bound, closed)
     lead = brake_lead(p, t, curvature, seg, back, closed, lim[_B_APPLY])
     trace = new_trace(n)
-    if closed:
-        start = int(np.argmin(back))
-        state = start_state(p, t, back[start])
-        if schedule.shape[0] > 0 and schedule[start] != state.gear:
-            state = start_state_in(p, t, back[start], schedule[start])
-    else:
-        start = 0
-        state = start_state(p, t, 0.0)
+    start, state = first_state(p, t, back, closed, schedule)
     pedals = np.array([0.0, 0.0, 1e9, 0.0, float(_FREE)])
     passes = 0
     status = STATUS_OK
@@ -435,12 +425,5 @@ def simulate_drivable(car, curvature, seg, closed, schedule, lim, cap):
         if passes == MAX_FLYING_PASSES:
             status = STATUS_NOT_PERIODIC
     if not closed:
-        last = n - 1
-        trace.speed[last] = state.speed
-        trace.gear[last] = trace.gear[last - 1]
-        trace.engine_speed[last] = trace.engine_speed[last - 1]
-        trace.throttle[last] = trace.throttle[last - 1]
-        trace.brake[last] = trace.brake[last - 1]
-        trace.limit[last] = trace.limit[last - 1]
-        trace.torque[last] = trace.torque[last - 1]
+        finish_open(p, t, trace, state)
     return KernelLap(bound, back, trace, status, passes)

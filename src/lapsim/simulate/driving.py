@@ -373,6 +373,50 @@ def follow_schedule(p, s, target):
     )
 
 
+@njit(cache=True, nogil=True)
+def record_step(trace, i, s, st, shifting):
+    """Write the step ``st`` from state ``s`` at point ``i`` into ``trace``."""
+    trace.speed[i] = s.speed
+    trace.gear[i] = s.gear
+    trace.engine_speed[i] = st.engine_speed
+    trace.throttle[i] = st.throttle
+    trace.brake[i] = st.brake
+    trace.limit[i] = st.limit
+    trace.shift_dir[i] = s.shift_dir if shifting else 0
+    trace.shift_elapsed[i] = s.shift_elapsed if shifting else 0.0
+    trace.torque[i] = st.torque_used
+    trace.dt[i] = st.dt
+
+
+@njit(cache=True, nogil=True)
+def first_state(p, t, back, closed, schedule):
+    """Where a pass starts and the state there: a closed lap at its slowest point of the
+    braking profile in the gear the schedule (if any) asks, an open one from standstill.
+    Returns ``(start, state)``."""
+    if not closed:
+        return 0, start_state(p, t, 0.0)
+    start = int(np.argmin(back))
+    state = start_state(p, t, back[start])
+    if schedule.shape[0] > 0 and schedule[start] != state.gear:
+        state = start_state_in(p, t, back[start], schedule[start])
+    return start, state
+
+
+@njit(cache=True, nogil=True)
+def finish_open(p, t, trace, state):
+    """The last point of an open course's trace: its speed, the rest as the last step's."""
+    last = trace.speed.shape[0] - 1
+    trace.speed[last] = state.speed
+    trace.gear[last] = trace.gear[last - 1]
+    trace.engine_speed[last] = engine_speed_from_road_speed(
+        state.speed, t.ratios[trace.gear[last]], p.wheel_radius
+    )
+    trace.throttle[last] = trace.throttle[last - 1]
+    trace.brake[last] = trace.brake[last - 1]
+    trace.limit[last] = trace.limit[last - 1]
+    trace.torque[last] = trace.torque[last - 1]
+
+
 # columns of the per-point record of a pass (see forward_lap)
 _R_SPEED, _R_GEAR, _R_TORQUE, _R_SHIFT_REM, _R_SHIFT_DIR, _R_SINCE, _R_LAST_DIR, _R_DT = range(8)
 RECORD_WIDTH = 8
@@ -446,16 +490,7 @@ def forward_lap(p, t, curvature, seg, back, closed, start, s, trace, record, com
         )
         if s.speed + st.speed <= 1e-9:
             status = STATUS_STALLED
-        trace.speed[i] = s.speed
-        trace.gear[i] = s.gear
-        trace.engine_speed[i] = st.engine_speed
-        trace.throttle[i] = st.throttle
-        trace.brake[i] = st.brake
-        trace.limit[i] = st.limit
-        trace.shift_dir[i] = s.shift_dir if shifting else 0
-        trace.shift_elapsed[i] = s.shift_elapsed if shifting else 0.0
-        trace.torque[i] = st.torque_used
-        trace.dt[i] = st.dt
+        record_step(trace, i, s, st, shifting)
         if status != STATUS_OK:
             break
         shift_rem = s.shift_remaining - st.dt if shifting else s.shift_remaining

@@ -21,14 +21,13 @@ from lapsim.simulate.driving import (
     STATUS_NOT_PERIODIC,
     STATUS_OK,
     Trace,
+    finish_open,
+    first_state,
     forward_lap,
     new_trace,
     same_state,
-    start_state,
-    start_state_in,
 )
 from lapsim.simulate.limits import speed_bound
-from lapsim.vehicle.powertrain import engine_speed_from_road_speed
 
 #: Driving passes at most for the flying lap's start state to repeat.
 MAX_FLYING_PASSES = 12
@@ -85,14 +84,7 @@ def simulate(car, curvature, seg, closed, schedule):
     bound = speed_bound(p, t, curvature)
     back = backward_pass(p, t, curvature, seg, bound, closed)
     trace = new_trace(n)
-    if closed:
-        start = int(np.argmin(back))
-        state = start_state(p, t, back[start])
-        if schedule.shape[0] > 0 and schedule[start] != state.gear:
-            state = start_state_in(p, t, back[start], schedule[start])
-    else:
-        start = 0
-        state = start_state(p, t, 0.0)
+    start, state = first_state(p, t, back, closed, schedule)
     passes = 0
     status = STATUS_OK
     record = np.zeros((n, RECORD_WIDTH))
@@ -113,14 +105,5 @@ def simulate(car, curvature, seg, closed, schedule):
             break
         previous = state
     if not closed:
-        last = n - 1
-        trace.speed[last] = state.speed
-        trace.gear[last] = trace.gear[last - 1]
-        trace.engine_speed[last] = engine_speed_from_road_speed(
-            state.speed, t.ratios[trace.gear[last]], p.wheel_radius
-        )
-        trace.throttle[last] = trace.throttle[last - 1]
-        trace.brake[last] = trace.brake[last - 1]
-        trace.limit[last] = trace.limit[last - 1]
-        trace.torque[last] = trace.torque[last - 1]
+        finish_open(p, t, trace, state)
     return KernelLap(bound, back, trace, status, passes)
