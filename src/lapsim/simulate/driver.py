@@ -36,8 +36,8 @@ from lapsim.simulate.driving import (
     STATUS_NOT_PERIODIC,
     STATUS_OK,
     STATUS_STALLED,
-    DriveState,
-    _braking_ahead,
+    advance,
+    braking_ahead,
     choose_gear,
     drive_step,
     finish_open,
@@ -45,6 +45,7 @@ from lapsim.simulate.driving import (
     follow_schedule,
     new_trace,
     record_step,
+    same_state,
 )
 from lapsim.simulate.kernel import MAX_FLYING_PASSES, KernelLap
 from lapsim.simulate.limits import brake_capacity, cornering_resistance, speed_bound, speed_grip
@@ -100,22 +101,6 @@ def steering_cap(
     # the segment's average speed sets its rate: cap both of its points
     before = np.roll(per_segment, 1) if closed else np.concatenate([[np.inf], per_segment[:-1]])
     return np.ascontiguousarray(np.minimum(per_segment, before))
-
-
-@njit(cache=True, nogil=True)
-def _after(s, st, shifting):
-    """The powertrain state after a step ``st`` from ``s``."""
-    return DriveState(
-        st.speed,
-        s.gear,
-        st.torque,
-        s.shift_remaining - st.dt if shifting else s.shift_remaining,
-        s.shift_dir,
-        s.shift_elapsed + st.dt if shifting else s.shift_elapsed,
-        s.since_shift + st.dt,
-        s.last_dir,
-        st.dt if st.dt > 0.0 else s.dt_prev,
-    )
 
 
 @njit(cache=True, nogil=True)
@@ -252,7 +237,7 @@ def _too_late(
         if s.speed + st.speed <= 1e-9:
             return False
         elapsed += st.dt
-        s = _after(s, st, s.shift_remaining > 0.0)
+        s = advance(s, st, s.shift_remaining > 0.0)
         i = j
     return True
 
@@ -272,7 +257,7 @@ def _release_too_soon(p, t, curvature, seg, back, lead, closed, j, s, st, shifti
         lead,
         closed,
         j,
-        _after(s, st, shifting),
+        advance(s, st, shifting),
         _RAMP,
         0.0,
         st.brake,
@@ -327,8 +312,8 @@ def _pass(p, t, curvature, seg, back, lead, closed, start, s, pedals, trace, lim
                 horizon = st.speed * (
                     theta / lim[_T_RELEASE] + lim[_CHANGE] + 1.0 / lim[_B_APPLY] + 4.0 * dtp
                 )
-                if _braking_ahead(back, seg, j, st.speed, horizon + 2.0 * seg[i], closed):
-                    s_next = _after(s, st, shifting)
+                if braking_ahead(back, seg, j, st.speed, horizon + 2.0 * seg[i], closed):
+                    s_next = advance(s, st, shifting)
                     on_next = st.dt if st.throttle > 0.0 else since_on + st.dt
                     th_next = theta if shifting else st.throttle
                     if _too_late(
@@ -381,7 +366,7 @@ def _pass(p, t, curvature, seg, back, lead, closed, start, s, pedals, trace, lim
             since_on = st.dt
         else:
             since_on += st.dt
-        s = _after(s, st, shifting)
+        s = advance(s, st, shifting)
         i = j
     out = np.array([theta, brake, min(since_on, 1e9), last_on, float(phase)])
     return s, out, status
@@ -411,10 +396,7 @@ def simulate_drivable(car, curvature, seg, closed, schedule, lim, cap):
             state = end
             break
         same = (
-            abs(end.speed - state.speed) <= 1e-9 * max(state.speed, 1.0)
-            and end.gear == state.gear
-            and abs(end.torque - state.torque) <= 1e-6 * max(abs(state.torque), 1.0)
-            and abs(max(end.shift_remaining, 0.0) - max(state.shift_remaining, 0.0)) <= 1e-9
+            same_state(state, end)
             and abs(end_pedals[0] - pedals[0]) <= 1e-9
             and abs(end_pedals[1] - pedals[1]) <= 1e-9
             and end_pedals[4] == pedals[4]

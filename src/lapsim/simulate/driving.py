@@ -160,7 +160,7 @@ def start_state_in(p, t, speed, gear):
 
 
 @njit(cache=True, nogil=True)
-def _braking_ahead(back, seg, start, speed, distance, closed):
+def braking_ahead(back, seg, start, speed, distance, closed):
     """Whether the car must slow below ``speed`` (or an open course ends) within ``distance``."""
     n = back.shape[0]
     k = start
@@ -269,19 +269,17 @@ def drive_step(
     t_used = 0.0
     if f_req < -force_tol or held:
         # the pedal; where the driver holds it on, the force is what the tyres allow
-        brake = min(max(brake_min, -f_req / p.brake_force) if held else -f_req / p.brake_force, 1.0)
+        brake = min(max(brake_min, -f_req / p.brake_force), 1.0)
         if not shifting:
             t_del = 0.0
     elif not shifting:
         # driving (or coasting, f_req ~ 0); during a shift the torque before it is kept,
         # so that it comes back as it was once the new gear is in
         t_used = max(f_req, 0.0) * radius / (ratio * p.efficiency)
-        if limit in (LIMIT_POWER, LIMIT_REV):
-            # pedal floored; the delivered torque may still be building up, or the rev
-            # limiter cuts it (as far as a driver has pressed it yet)
+        if limit in (LIMIT_POWER, LIMIT_REV, LIMIT_DRIVER):
+            # pedal floored, or as far as the driver has pressed it yet; the delivered
+            # torque may still be building up, or the rev limiter cuts it
             throttle = min(max(throttle_cap, 0.0), 1.0)
-        elif limit == LIMIT_DRIVER:
-            throttle = max(throttle_cap, 0.0)  # as far as the driver has pressed it yet
         elif t_full > 0.0:
             throttle = min(max(t_used / t_full, 0.0), 1.0)
         t_del = t_used
@@ -311,7 +309,7 @@ def choose_gear(p, t, s, back, seg, j, closed):
                 target = gear + 1
                 f_best = f_up
         # an up-shift pays only if the car keeps accelerating for a while after it
-        if target > gear and _braking_ahead(
+        if target > gear and braking_ahead(
             back, seg, j, s.speed, UPSHIFT_LOOKAHEAD * s.speed * p.shift_time, closed
         ):
             target = gear
@@ -370,6 +368,23 @@ def follow_schedule(p, s, target):
         0.0,
         direction,
         s.dt_prev,
+    )
+
+
+@njit(cache=True, nogil=True)
+def advance(s, st, shifting):
+    """The powertrain state after the step ``st`` from ``s`` (a shift in progress counts
+    down)."""
+    return DriveState(
+        st.speed,
+        s.gear,
+        st.torque,
+        s.shift_remaining - st.dt if shifting else s.shift_remaining,
+        s.shift_dir,
+        s.shift_elapsed + st.dt if shifting else s.shift_elapsed,
+        s.since_shift + st.dt,
+        s.last_dir,
+        st.dt if st.dt > 0.0 else s.dt_prev,
     )
 
 
@@ -493,19 +508,7 @@ def forward_lap(p, t, curvature, seg, back, closed, start, s, trace, record, com
         record_step(trace, i, s, st, shifting)
         if status != STATUS_OK:
             break
-        shift_rem = s.shift_remaining - st.dt if shifting else s.shift_remaining
-        shift_elapsed = s.shift_elapsed + st.dt if shifting else s.shift_elapsed
-        s = DriveState(
-            st.speed,
-            s.gear,
-            st.torque,
-            shift_rem,
-            s.shift_dir,
-            shift_elapsed,
-            s.since_shift + st.dt,
-            s.last_dir,
-            st.dt if st.dt > 0.0 else s.dt_prev,
-        )
+        s = advance(s, st, shifting)
         i = j
     return s, status, False
 
