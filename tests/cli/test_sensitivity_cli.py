@@ -47,7 +47,8 @@ def test_sensitivity_writes_the_table_the_evaluations_the_summary_and_the_tornad
     assert [r["param"] for r in rows] == ["engine.rev_limit", "mass"]
     for r in rows:
         minus, plus = float(r["lap_time_minus_s"]), float(r["lap_time_plus_s"])
-        assert float(r["sensitivity_s_per_step"]) == pytest.approx(0.5 * (plus - minus))
+        # (the lap times are written to the microsecond, the sensitivity from the full ones)
+        assert float(r["sensitivity_s_per_step"]) == pytest.approx(0.5 * (plus - minus), abs=1e-6)
     assert rows[1]["value_minus"] == "1631.15 kg" and rows[1]["value_plus"] == "1598.85 kg"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "complete" and summary["success"] is True

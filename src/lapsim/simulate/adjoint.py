@@ -37,7 +37,7 @@ class SampledLine(Protocol):
 
 
 @njit(cache=True, nogil=True)
-def _drive_step(p, t, x, gear, shifting, out):
+def _drive_step(p, t, x, gear, shift_left, out):
     """One forward step of the kernel after its gear decision, as a vector function.
 
     ``x = [speed, delivered torque, previous dt, curvature, segment length, backward-profile
@@ -45,7 +45,7 @@ def _drive_step(p, t, x, gear, shifting, out):
     dt]``. A thin wrapper of :func:`lapsim.simulate.driving.drive_step`, the very step the lap
     simulation runs, so that the replay is the simulation.
     """
-    step = drive_step(p, t, x[0], x[1], x[2], x[3], x[4], x[5], gear, shifting, 1.0, 0.0)
+    step = drive_step(p, t, x[0], x[1], x[2], x[3], x[4], x[5], gear, shift_left, 1.0, 0.0)
     out[0] = step.dt
     out[1] = step.speed
     out[2] = step.torque
@@ -66,7 +66,8 @@ def _drive_jacobians(p, t, curvature, seg, lap, slope, closed, start, t0, dp0, j
     the directional difference along ``(d bound / d kappa, 1)`` and the speed column is zero.
     """
     bound, back = lap.bound, lap.back
-    speed, gear, shift_dir, dt = lap.trace.speed, lap.trace.gear, lap.trace.shift_dir, lap.trace.dt
+    speed, gear, dt = lap.trace.speed, lap.trace.gear, lap.trace.dt
+    shift_dir, shift_elapsed = lap.trace.shift_dir, lap.trace.shift_elapsed
     n = curvature.shape[0]
     steps = n if closed else n - 1
     floor = np.array([1.0, 1.0, 1e-3, 1e-4, 1e-3, 1.0])
@@ -81,14 +82,14 @@ def _drive_jacobians(p, t, curvature, seg, lap, slope, closed, start, t0, dp0, j
     for s in range(steps):
         j = i + 1 if i + 1 < n else 0
         g = gear[i]
-        shifting = shift_dir[i] != 0
+        shift_left = p.shift_time - shift_elapsed[i] if shift_dir[i] != 0 else 0.0
         x[0] = speed[i]
         x[1] = t_del
         x[2] = dp
         x[3] = curvature[i]
         x[4] = seg[i]
         x[5] = back[j]
-        _drive_step(p, t, x, g, shifting, base)
+        _drive_step(p, t, x, g, shift_left, base)
         on_bound = speed[i] == bound[i]
         for c in range(6):
             for q in range(6):
@@ -102,7 +103,7 @@ def _drive_jacobians(p, t, curvature, seg, lap, slope, closed, start, t0, dp0, j
                 continue
             if on_bound and c == 3:
                 xp[0] = x[0] + slope[i] * h
-            _drive_step(p, t, xp, g, shifting, pert)
+            _drive_step(p, t, xp, g, shift_left, pert)
             for r in range(4):
                 jac[s, r, c] = (pert[r] - base[r]) / h
         err = max(err, abs(base[1] - speed[j]))

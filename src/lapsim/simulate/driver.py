@@ -116,7 +116,7 @@ def _step(p, t, s, kappa, ds, v_back_next, throttle_cap, brake_min):
         ds,
         v_back_next,
         s.gear,
-        shifting,
+        s.shift_remaining if shifting else 0.0,
         throttle_cap,
         brake_min,
     )

@@ -1,10 +1,11 @@
 """The driving pass of the lap simulation: stepped in time with the powertrain state.
 
 Gear (most drive force, one gear at a time, no quick reversal), shifts in progress (no drive
-torque), engine speed, throttle and the delivered torque with a first-order lag on its
-build-up, the rev limit, and traction from :func:`lapsim.simulate.limits.traction_capacity`.
-The speed is the smaller of what the car can reach and the braking pass's profile, so it
-never exceeds the speed bound. Compiled ``nogil`` with numba.
+torque, lasting exactly the shift time), engine speed, throttle and the delivered torque
+with a first-order lag on its build-up, the rev limit, and traction from
+:func:`lapsim.simulate.limits.traction_capacity`. The speed is the smaller of what the car
+can reach and the braking pass's profile, so it never exceeds the speed bound. Compiled
+``nogil`` with numba.
 """
 
 from __future__ import annotations
@@ -177,17 +178,20 @@ def braking_ahead(back, seg, start, speed, distance, closed):
 
 @njit(cache=True, nogil=True, inline="always")
 def drive_step(
-    p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shifting, throttle_cap, brake_min
+    p, t, v, t_del, dt_prev, kappa, ds, v_back_next, gear, shift_left, throttle_cap, brake_min
 ):
     """One step of the driving pass, once the gear for it is chosen.
 
     Parameters are the state at the start of the segment: speed ``v`` [m/s], delivered engine
     torque ``t_del`` [N m], the previous step's time ``dt_prev`` [s] (first estimate for the
     throttle lag), the segment's curvature [1/m] and length [m], the braking profile at its
-    end [m/s], the gear (0 = first: clutch slip at launch) and whether a shift is in progress
-    (no drive torque). A human driver's pedals (:mod:`lapsim.simulate.driver`): the throttle
-    at most ``throttle_cap`` (1: floored if need be) and the brake at least ``brake_min`` (0:
-    none), shares of full travel. Returns a :class:`Step`. The racing-line gradient
+    end [m/s], the gear (0 = first: clutch slip at launch) and the time a shift in progress
+    still takes, ``shift_left`` [s] (0: none). While it runs there is no drive torque; the
+    step in which it ends coasts for that time and drives in the new gear for the rest, so
+    that a shift lasts its time whatever the spacing of the points. A human driver's pedals
+    (:mod:`lapsim.simulate.driver`): the throttle at most ``throttle_cap`` (1: floored if need
+    be) and the brake at least ``brake_min`` (0: none), shares of full travel. Returns a
+    :class:`Step`. The racing-line gradient
     (:mod:`lapsim.simulate.adjoint`) differentiates this function.
     """
     mass = p.mass
@@ -204,6 +208,16 @@ def drive_step(
     t_target = t_full if throttle_cap >= 1.0 else t_full * max(throttle_cap, 0.0)
     # --- what the car can reach -------------------------------------------------------------
     res = cornering_resistance(p, t, v, kappa, gfac)
+    # the share of the segment without drive torque (a shift in progress), from the time a
+    # coast over the whole segment takes
+    coast = 0.0
+    if shift_left > 0.0:
+        v2 = v * v - 2.0 * ds * res / mass
+        v_coast = math.sqrt(v2) if v2 > 0.0 else 0.0
+        dt_coast = 2.0 * ds / (v + v_coast) if v + v_coast > 1e-9 else math.inf
+        coast = 1.0 if dt_coast <= shift_left else shift_left / dt_coast
+    shifting = coast >= 1.0
+    drive = 1.0 - coast
     # the traction limit is solved for only when the engine's force might exceed it (most
     # steps are power-limited, and a check is one evaluation where the solve is several)
     f_traction = -1.0
@@ -211,22 +225,23 @@ def drive_step(
     dt_est = dt_prev
     v_next = 0.0
     f_engine = 0.0
+    t_avail = 0.0
     for _it in range(2 if lagging else 1):
         if shifting:
             t_avail = 0.0
         elif lagging:
-            t_avail = t_del + (t_target - t_del) * torque_build_up(p, dt_est, w)
+            t_avail = t_del + (t_target - t_del) * torque_build_up(p, dt_est * drive, w)
         else:
             t_avail = t_target
         f_engine = wheel_force(t_avail, ratio, p.efficiency, radius)
         if f_traction < 0.0 and not traction_allows(p, v, kappa, gfac, res, f_engine):
             f_traction = traction_capacity(p, v, kappa, gfac, res)
         f_drive = f_engine if f_traction < 0.0 else min(f_engine, f_traction)
-        v2 = v * v + 2.0 * ds * (f_drive - res) / mass
+        v2 = v * v + 2.0 * ds * (drive * f_drive - res) / mass
         v_next = math.sqrt(v2) if v2 > 0.0 else 0.0
         if v + v_next > 1e-9:
             dt_est = 2.0 * ds / (v + v_next)
-    if shifting:
+    if coast > 0.0:
         limit = LIMIT_SHIFT
     elif 0.0 <= f_traction < f_engine:
         limit = LIMIT_TRACTION
@@ -275,16 +290,30 @@ def drive_step(
     elif not shifting:
         # driving (or coasting, f_req ~ 0); during a shift the torque before it is kept,
         # so that it comes back as it was once the new gear is in
-        t_used = max(f_req, 0.0) * radius / (ratio * p.efficiency)
-        if limit in (LIMIT_POWER, LIMIT_REV, LIMIT_DRIVER):
+        # (the torque of the part of the segment driven in gear)
+        t_used = max(f_req, 0.0) * radius / (ratio * p.efficiency * drive)
+        if limit in (LIMIT_POWER, LIMIT_REV, LIMIT_DRIVER, LIMIT_SHIFT):
             # pedal floored, or as far as the driver has pressed it yet; the delivered
-            # torque may still be building up, or the rev limiter cuts it
+            # torque may still be building up, the rev limiter cuts it, or the shift that
+            # ends in this step leaves only part of it to drive
             throttle = min(max(throttle_cap, 0.0), 1.0)
         elif t_full > 0.0:
             throttle = min(max(t_used / t_full, 0.0), 1.0)
-        t_del = t_used
+        # the limiter cuts the torque the engine gives, not the throttle or the boost built
+        # up behind it: that torque is back as soon as the next gear is in
+        t_del = max(t_used, t_avail) if limit == LIMIT_REV else t_used
     dt = 2.0 * ds / (v + v_next) if v + v_next > 1e-9 else 0.0
     return Step(v_next, t_del, dt, limit, throttle, brake, t_used, w)
+
+
+@njit(cache=True, nogil=True)
+def _holds_gear(p, t, speed, gear, force):
+    """Whether a car at ``speed`` down-shifted into ``gear`` could stay in it until the shift
+    back up is allowed (:data:`GEAR_HOLD_TIME`): at full drive ``force`` [N] with no
+    resistance, the quickest it can, it must not reach the rev limit sooner. (Otherwise it
+    would wait on the limiter, the torque of the next gear out of reach.)"""
+    v_rev = p.rev_limit * p.wheel_radius / t.ratios[gear]
+    return (v_rev - speed) * p.mass >= force * (GEAR_HOLD_TIME + p.shift_time)
 
 
 @njit(cache=True, nogil=True)
@@ -318,11 +347,12 @@ def choose_gear(p, t, s, back, seg, j, closed):
     if gear > 0 and not forced and down_ok:
         w_down = engine_speed_from_road_speed(s.speed, t.ratios[gear - 1], p.wheel_radius)
         below_idle = w_cur < p.idle
-        if below_idle or (
-            w_down < DOWNSHIFT_REV_SHARE * p.rev_limit
-            and gear_force(p, t, s.speed, gear - 1) > f_best
-        ):
+        if below_idle:
             target = gear - 1
+        elif w_down < DOWNSHIFT_REV_SHARE * p.rev_limit:
+            f_down = gear_force(p, t, s.speed, gear - 1)
+            if f_down > f_best and _holds_gear(p, t, s.speed, gear - 1, f_down):
+                target = gear - 1
     if target == gear:
         return DriveState(
             s.speed,
@@ -499,7 +529,7 @@ def forward_lap(p, t, curvature, seg, back, closed, start, s, trace, record, com
             seg[i],
             back[j],
             s.gear,
-            shifting,
+            s.shift_remaining if shifting else 0.0,
             1.0,
             0.0,
         )

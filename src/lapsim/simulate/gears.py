@@ -4,9 +4,10 @@ A dynamic programme over (point, gear), forward from the start of the driving pa
 cell keeps two states of the car arriving at that point in that gear, not shifting: the
 fastest (the earliest on a tie) and the earliest (the fastest on a tie). From each state the
 car either stays in its gear for one segment (one
-:func:`lapsim.simulate.driving.drive_step`) or starts a shift up or down, which runs,
-without drive torque, over as many segments as the shift time takes and arrives in the next
-gear a few points later. Shift time, the throttle lag after it, the rev limit and idle are
+:func:`lapsim.simulate.driving.drive_step`) or starts a shift up or down, which runs
+without drive torque for the shift time (the step it ends in drives for the rest) and
+arrives in the next gear a few points later. Shift time, the throttle lag after it, the rev
+limit and idle are
 all in the steps themselves, so the lap time decides where to shift, not a rule of thumb. A
 driver constraint stays: no shift reverses the previous one sooner than
 :data:`lapsim.simulate.driving.GEAR_HOLD_TIME` after it began (no 3-2-3 within a second).
@@ -91,7 +92,7 @@ def _shift(p, t, curvature, seg, back, n, start, steps, q, gear, state, target, 
         i = (start + k) % n
         j = (i + 1) % n
         st = drive_step(
-            p, t, v, torque, dt_prev, curvature[i], seg[i], back[j], target, True, 1.0, 0.0
+            p, t, v, torque, dt_prev, curvature[i], seg[i], back[j], target, remaining, 1.0, 0.0
         )
         if v + st.speed <= 1e-9:
             return -1  # stalled
@@ -155,7 +156,7 @@ def optimal_schedule(p, t, curvature, seg, back, closed, start, speed, gear, tor
                     seg[i],
                     back[j],
                     g,
-                    False,
+                    0.0,
                     1.0,
                     0.0,
                 )

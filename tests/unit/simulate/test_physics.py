@@ -177,16 +177,39 @@ def test_a_shift_costs_the_shift_time_without_drive_torque():
     ts = 0.3
     slow = simulate_lap(straight_path(600.0, step=0.25), _two_gear_car(ts))
     fast = simulate_lap(straight_path(600.0, step=0.25), _two_gear_car(0.0))
-    shifting = slow.shift != 0
-    assert shifting.any()
-    assert np.all(slow.engine_torque[shifting] == 0.0)
-    assert np.all(slow.throttle[shifting] == 0.0)
-    assert np.ptp(slow.speed[shifting]) < 1e-9
-    i = np.flatnonzero(shifting)
-    duration = slow.time[i[-1] + 1] - slow.time[i[0]]
-    assert duration == pytest.approx(ts, abs=0.25 / slow.speed[i[0]] + 1e-9)
+    i = np.flatnonzero(slow.shift != 0)
+    assert i.size > 1
+    # every step of the shift coasts but the last, which drives in the new gear for the time
+    # the shift leaves of it
+    coasting, last = i[:-1], i[-1]
+    assert np.all(slow.engine_torque[coasting] == 0.0)
+    assert np.all(slow.throttle[coasting] == 0.0)
+    assert np.ptp(slow.speed[i]) < 1e-9
+    assert slow.throttle[last] == 1.0
+    step_time = slow.time[last + 1] - slow.time[last]
+    assert slow.shift_elapsed[last] < ts < slow.shift_elapsed[last] + step_time
     v0, v_end = slow.speed[i[0]], fast.speed[-1]
-    assert slow.lap_time - fast.lap_time == pytest.approx(ts * (1 - v0 / v_end), rel=0.03)
+    assert slow.lap_time - fast.lap_time == pytest.approx(ts * (1 - v0 / v_end), rel=1e-2)
+
+
+@pytest.mark.parametrize("step", [0.1, 0.5, 2.0])
+def test_a_shift_lasts_its_time_whatever_the_spacing_of_the_points(step):
+    # a shift of 30 ms is shorter than one step at 2 m; it still costs t_s (1 - v0 / v_end)
+    ts = 0.03
+    slow = simulate_lap(straight_path(600.0, step=step), _two_gear_car(ts))
+    fast = simulate_lap(straight_path(600.0, step=step), _two_gear_car(0.0))
+    v0 = slow.speed[np.flatnonzero(slow.shift != 0)[0]]
+    expected = ts * (1 - v0 / fast.speed[-1])
+    assert slow.lap_time - fast.lap_time == pytest.approx(expected, rel=0.02)
+
+
+def test_the_lap_time_grows_smoothly_with_the_shift_time():
+    # steps of 1 ms in shift time, far below a step's 20 ms: each costs time, none a jump
+    path = straight_path(600.0, step=1.0)
+    times = [simulate_lap(path, _two_gear_car(ts)).lap_time for ts in np.arange(0.1, 0.15, 1e-3)]
+    gains = np.diff(times)
+    assert np.all(gains > 0.0)
+    assert gains.max() < 2.0 * gains.min()
 
 
 def test_the_rev_limit_caps_the_speed_in_each_gear():

@@ -103,14 +103,14 @@ def test_moving_a_shift_keeps_the_order_and_stops_at_its_neighbours():
 
 
 def test_the_dynamic_programme_beats_the_driver_model_on_fsg(fsg):
-    """Measured (docs/methods/shift-points.md): 24.106 s with the driver model's gears,
-    23.330 s on the programme's schedule; the programme is a heuristic, so this is a
+    """Measured (docs/methods/shift-points.md): 23.482 s with the driver model's gears,
+    23.324 s on the programme's schedule; the programme is a heuristic, so this is a
     regression figure with a tolerance, not a law."""
     trk, car = fsg
     gears = study.global_schedule(trk, car)
     assert gears.shape == (len(trk.x),) and gears.min() >= 1
-    assert simulate_lap(trk, car, gears=gears).lap_time == pytest.approx(23.330, abs=0.02)
-    assert simulate_lap(trk, car).lap_time == pytest.approx(24.106, abs=0.005)
+    assert simulate_lap(trk, car, gears=gears).lap_time == pytest.approx(23.324, abs=0.02)
+    assert simulate_lap(trk, car).lap_time == pytest.approx(23.482, abs=0.005)
 
 
 def test_bad_search_settings_are_errors(fsg):
