@@ -6,7 +6,8 @@ the car as it is against six improvements of it: rev limit +100 rpm, power +1 %,
 shift time -10 %, friction +1 %, drag area -1 %. Prints each case that is slower by more than
 1 ms, and the count. ``--schedule driver`` drives the laps in the driver model's gears (the
 lap simulation's), ``optimal`` on the shift study's dynamic-programme schedule. Asserts
-nothing: this is the measurement behind the property, not the test of it.
+nothing: this is the measurement behind the property, not the test of it. (On a fixed schedule
+the property holds: ``tests/regression/test_monotone_fixed_schedule.py``.)
 """
 
 from __future__ import annotations
