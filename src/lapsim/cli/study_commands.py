@@ -74,6 +74,30 @@ def _write_rows(path, rows: list[dict]) -> None:
     write_csv(path, {k: [r[k] for r in rows] for k in rows[0]})
 
 
+def _write_study(folder, drawer, result, figure: tuple[str, str], car: bool = False) -> bool:
+    """The files a setup study writes into ``folder``: ``evaluations.csv`` (every lap run, if
+    any), ``lap.csv`` and ``corners.csv`` of ``result.lap``, ``car.toml`` of
+    ``result.vehicle`` (with ``car``), the study's figure ``(plot function, file name)`` and
+    ``speed.png``. Returns whether the study was interrupted."""
+    from lapsim.cli import outputs
+
+    ev = result.evaluations
+    if ev:
+        _write_rows(folder.path / "evaluations.csv", ev)
+    result.lap.to_csv(folder.path / "lap.csv")
+    outputs.write_corners(folder.path / "corners.csv", result.lap)
+    if car:
+        from lapsim.io.vehicle_files import dump_vehicle_toml
+
+        (folder.path / "car.toml").write_text(dump_vehicle_toml(result.vehicle), encoding="utf-8")
+    if drawer is not None:
+        if ev:
+            drawer.draw(figure[0], folder.path / figure[1], result)
+        drawer.draw("plot_drive", folder.path / "speed.png", result.lap)
+        drawer.wait()
+    return result.status == "interrupted" or interrupt.requested()
+
+
 @app.command()
 def sensitivity(
     track: TrackOption,
@@ -330,14 +354,7 @@ def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawe
             )
         write_csv(folder.path / "shifts.csv", result.table())
         ev = result.evaluations
-        _write_rows(folder.path / "evaluations.csv", ev)
-        result.lap.to_csv(folder.path / "lap.csv")
-        outputs.write_corners(folder.path / "corners.csv", result.lap)
-        if drawer is not None:
-            drawer.draw("plot_shift_gains", folder.path / "shift_gains.png", result)
-            drawer.draw("plot_drive", folder.path / "speed.png", result.lap)
-            drawer.wait()
-        interrupted = result.status == "interrupted" or interrupt.requested()
+        interrupted = _write_study(folder, drawer, result, ("plot_shift_gains", "shift_gains.png"))
         status = "interrupted" if interrupted else "complete"
         locations = [s.location for s in result.shifts]
         summary = {
@@ -466,7 +483,6 @@ def _gearing_into(
     from rich.console import Console
 
     from lapsim.cli import outputs
-    from lapsim.io.vehicle_files import dump_vehicle_toml
     from lapsim.studies.gearing import optimize_gearing
 
     with _study_run(out, "setup gearing", track, car, sets, step, line) as (
@@ -493,15 +509,7 @@ def _gearing_into(
                 stop=interrupt.requested,
             )
         ev = result.evaluations
-        _write_rows(folder.path / "evaluations.csv", ev)
-        result.lap.to_csv(folder.path / "lap.csv")
-        outputs.write_corners(folder.path / "corners.csv", result.lap)
-        (folder.path / "car.toml").write_text(dump_vehicle_toml(result.vehicle), encoding="utf-8")
-        if drawer is not None:
-            drawer.draw("plot_gearing", folder.path / "gearing.png", result)
-            drawer.draw("plot_drive", folder.path / "speed.png", result.lap)
-            drawer.wait()
-        interrupted = result.status == "interrupted" or interrupt.requested()
+        interrupted = _write_study(folder, drawer, result, ("plot_gearing", "gearing.png"), True)
         status = "interrupted" if interrupted else "complete"
         summary = {
             "command": "setup gearing",
@@ -541,3 +549,6 @@ def _gearing_into(
         raise Interrupted(
             f"interrupted ({interrupt.reason()}): the best gearing so far is saved in {out}"
         )
+
+
+from lapsim.cli import tire_commands  # noqa: E402, F401  (registers setup tire-pressure)

@@ -396,3 +396,81 @@ def plot_gearing(result, ax: Axes | None = None) -> Axes:
         fontsize=10,
     )
     return ax
+
+
+def plot_pressure(result, ax: Axes | None = None) -> Axes:
+    """A tyre-pressure search (:class:`lapsim.studies.tire_pressure.PressureResult`): lap time
+    against pressure, the sweep and the guesses' searches, the car's own and the one found."""
+    ax = _new_axes(ax, (8.0, 4.5), "small")
+    psi = 6894.757293168
+    ev = result.evaluations
+    sweep = [e for e in ev if e["source"] == "sweep"]
+    rest = [e for e in ev if e["source"] != "sweep"]
+    ax.plot(
+        [e["pressure_psi"] for e in sweep],
+        [e["lap_time_s"] for e in sweep],
+        "o-",
+        ms=3,
+        color="C0",
+        label="sweep",
+    )
+    if rest:
+        ax.plot(
+            [e["pressure_psi"] for e in rest],
+            [e["lap_time_s"] for e in rest],
+            "x",
+            color="C1",
+            label="searches from the guesses",
+        )
+    ax.plot(
+        [result.baseline_pressure / psi],
+        [result.baseline.lap_time],
+        "s",
+        color="k",
+        ms=7,
+        label="the car's own",
+    )
+    if result.pressure is not None:
+        ax.plot(
+            [result.pressure / psi], [result.lap.lap_time], "*", color="C3", ms=12, label="found"
+        )
+    ax.set_xlabel("tyre pressure [psi]")
+    ax.set_ylabel("lap time [s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    found = "flat" if result.pressure is None else f"{result.pressure / psi:.2f} psi"
+    ax.set_title(
+        f"{result.lap.track or 'line'} - {result.lap.vehicle}: {found}, "
+        f"{result.lap.lap_time:.3f} s",
+        fontsize=10,
+    )
+    return ax
+
+
+def plot_tire_fit(fit, data, ax: Axes | None = None) -> Axes:
+    """A fitted grip surface (:class:`lapsim.vehicle.tire_fit.TireFit`) with its
+    measurements (:class:`lapsim.io.tire_data.TireData`): friction against speed, a line per
+    measured pressure."""
+    ax = _new_axes(ax, (8.0, 4.5), "small")
+    psi = 6894.757293168
+    pressures = np.unique(np.round(data.pressure, 6))
+    if pressures.size > 8:
+        pressures = np.quantile(data.pressure, np.linspace(0.0, 1.0, 6))
+    lo, hi = fit.surface.speed_range
+    speed = np.linspace(lo, hi, 100)
+    for k, p in enumerate(pressures):
+        color = f"C{k % 10}"
+        fitted = fit.predict(np.full_like(speed, p), speed)
+        ax.plot(speed, fitted, "-", color=color, label=f"{p / psi:.3g} psi")
+        near = np.abs(data.pressure - p) <= 1e-6 * p
+        ax.plot(data.speed[near], data.mu[near], "o", ms=3, color=color)
+    ax.set_xlabel("speed [m/s]")
+    ax.set_ylabel("friction coefficient [-]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    at = "" if fit.load_ref is None else f" (lines at the reference load, {fit.load_ref:.0f} N)"
+    ax.set_title(
+        f"{data.name}: {fit.points} points, R^2 = {fit.r_squared:.4f}, RMS = {fit.rms:.3g}{at}",
+        fontsize=10,
+    )
+    return ax

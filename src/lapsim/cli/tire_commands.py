@@ -1,0 +1,252 @@
+"""The tyre commands: ``lapsim setup tire-pressure`` and ``lapsim fit-tire``.
+
+Registered on the ``setup`` group of :mod:`lapsim.cli.study_commands` when that module is
+imported.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from lapsim import interrupt
+from lapsim.cli.commands import (
+    CarOption,
+    Interrupted,
+    PlotsOption,
+    SetOption,
+    TrackOption,
+    _number,
+    app,
+)
+from lapsim.cli.study_commands import (
+    OptimizeLineOption,
+    StepOption,
+    StudyLineOption,
+    _check_line_options,
+    _study_line,
+    _study_run,
+    _write_study,
+    setup_app,
+)
+from lapsim.errors import LapsimError
+
+#: One psi. [Pa]
+PSI = 6894.757293168
+#: Most starting guesses.
+MAX_GUESSES = 20
+
+
+def _pressures(flag: str, text: str | None, count: int | None = None) -> list[float] | None:
+    """Comma-separated pressures with units (``17psi,26psi,35psi``) [Pa], or None."""
+    from lapsim.units import to_si
+
+    if text is None:
+        return None
+    items = [item.strip() for item in text.split(",")]
+    if not all(items):
+        raise LapsimError(f"{flag} {text!r}: expected pressures with units, e.g. 17psi,26psi")
+    if count is not None and len(items) != count:
+        raise LapsimError(f"{flag} {text!r}: expected {count} pressures, e.g. 20psi,33psi")
+    if len(items) > MAX_GUESSES:
+        raise LapsimError(f"{flag}: {len(items)} pressures; at most {MAX_GUESSES}")
+    return [to_si(item, "Pa", where=flag) for item in items]
+
+
+@setup_app.command("tire-pressure")
+def setup_tire_pressure(
+    track: TrackOption,
+    car: CarOption,
+    out: Annotated[
+        str,
+        typer.Option(
+            "--out",
+            "-o",
+            metavar="FOLDER",
+            help="Folder for evaluations.csv, lap.csv, summary.json, car.toml and the plots.",
+        ),
+    ],
+    guesses: Annotated[
+        str | None,
+        typer.Option(
+            "--guesses",
+            metavar="P1,P2,...",
+            help="Starting pressures with units (e.g. 17psi,26psi,35psi); default the bounds "
+            "and their middle. Their optima must agree.",
+        ),
+    ] = None,
+    bounds: Annotated[
+        str | None,
+        typer.Option(
+            "--bounds",
+            metavar="LO,HI",
+            help="Pressures allowed (e.g. 20psi,33psi); default the tyre grip surface's valid "
+            "range.",
+        ),
+    ] = None,
+    line: StudyLineOption = None,
+    optimize_line: OptimizeLineOption = None,
+    step_m: StepOption = None,
+    set_: SetOption = None,
+    plots: PlotsOption = True,
+) -> None:
+    """Tyre pressure for the least lap time: a sweep, then a bounded search from each guess."""
+    from lapsim.cli import figures, outputs
+    from lapsim.io.run_folder import check_target
+
+    step = _number("--step-m", step_m, "m")
+    sets = outputs.parse_sets(set_ or [])
+    starts = _pressures("--guesses", guesses)
+    limits = _pressures("--bounds", bounds, 2)
+    if limits is not None and not limits[0] < limits[1]:
+        raise LapsimError(f"--bounds {bounds!r}: the first pressure must be below the second")
+    _check_line_options(line, optimize_line)
+    check_target(out)
+    with figures.started(plots) as drawer:
+        _pressure_into(out, track, car, starts, limits, line, optimize_line, step, sets, drawer)
+
+
+def _pressure_into(out, track, car, starts, limits, line, optimize_line, step, sets, drawer):
+    from rich.console import Console
+
+    from lapsim.cli import outputs
+    from lapsim.studies.tire_pressure import optimize_pressure, psi
+
+    with _study_run(out, "setup tire-pressure", track, car, sets, step, line) as (
+        folder,
+        vehicle,
+        trk,
+        line_data,
+    ):
+        console = Console(stderr=True)
+        with console.status("setup tire-pressure: starting", spinner="dots") as spinner:
+            line_arg, line_name = _study_line(trk, vehicle, line, optimize_line, line_data)
+            result = optimize_pressure(
+                trk,
+                vehicle,
+                guesses=starts,
+                bounds=None if limits is None else (limits[0], limits[1]),
+                line=line_arg,
+                line_label=line,
+                progress=lambda info: spinner.update(
+                    f"setup tire-pressure: {info['evaluations']} laps, {psi(info['pressure'])} "
+                    f"{info['lap_time']:.3f} s"
+                ),
+                stop=interrupt.requested,
+            )
+        ev = result.evaluations
+        interrupted = _write_study(folder, drawer, result, ("plot_pressure", "pressure.png"), True)
+        status = "interrupted" if interrupted else "complete"
+        optimum = None
+        if result.pressure is not None:
+            optimum = {
+                "pressure_psi": result.pressure / PSI,
+                "pressure_kpa": result.pressure / 1e3,
+            }
+        summary = {
+            "command": "setup tire-pressure",
+            "track": trk.name,
+            "car": vehicle.name,
+            "line": line_name,
+            "step_m": float(trk.step),
+            "optimum": optimum,
+            "baseline": {
+                "pressure_psi": result.baseline_pressure / PSI,
+                "pressure_kpa": result.baseline_pressure / 1e3,
+            },
+            "bounds_psi": [b / PSI for b in result.bounds],
+            "guesses": [
+                {
+                    "guess_psi": g.guess / PSI,
+                    "pressure_psi": g.pressure / PSI,
+                    "lap_time_s": g.lap_time,
+                    "laps": g.laps,
+                }
+                for g in result.guesses
+            ],
+            "flat": result.status == "flat",
+            "lap_time_s": result.lap.lap_time,
+            "baseline_lap_time_s": result.baseline.lap_time,
+            "time_gained_s": result.time_gained,
+            "evaluations": len(ev),
+            "success": not interrupted,
+            "status": "interrupted" if interrupted else result.status,
+            "message": result.message,
+        }
+        outputs.write_json(folder.path / "summary.json", summary)
+        folder.commit(status)
+    found = "flat, no optimum" if result.pressure is None else psi(result.pressure)
+    typer.echo(
+        f"{trk.name} / {vehicle.name}: {found}; {result.baseline.lap_time:.3f} s at "
+        f"{psi(result.baseline_pressure)} -> {result.lap.lap_time:.3f} s ({len(ev)} laps) -> {out}"
+    )
+    if result.status == "guesses disagree":
+        typer.echo(f"note: {result.message}", err=True)
+    if interrupted:
+        raise Interrupted(
+            f"interrupted ({interrupt.reason()}): the best pressure so far is saved in {out}"
+        )
+
+
+@app.command("fit-tire")
+def fit_tire(
+    data: Annotated[
+        str,
+        typer.Argument(
+            metavar="DATA.csv",
+            help="Measurements: pressure_psi or pressure_kpa, speed_mps or speed_kph, "
+            "friction_coeff, optionally load_n.",
+        ),
+    ],
+    out: Annotated[
+        str,
+        typer.Option(
+            "--out",
+            "-o",
+            metavar="TIRE.toml",
+            help="The [tire] section to write (and a plot beside it, the same name in .png).",
+        ),
+    ],
+    plots: PlotsOption = True,
+) -> None:
+    """Fit a tyre grip surface (friction over pressure and speed) to measurements."""
+    from pathlib import Path
+
+    from lapsim.io.atomic import atomic_path
+    from lapsim.io.tire_data import FIT_HEADER, read_tire_data, tire_toml
+    from lapsim.vehicle.tire_fit import fit_grip_surface
+
+    target = Path(out)
+    picture = target.with_suffix(".png")
+    for path in (target, picture) if plots else (target,):
+        if path.is_dir():
+            raise LapsimError(f"--out {out}: {path} is a folder; expected a file name")
+    if target.exists():
+        head = target.read_text(encoding="utf-8", errors="replace")[: len(FIT_HEADER)]
+        if head != FIT_HEADER:
+            raise LapsimError(
+                f"--out {out}: the file exists and was not written by lapsim fit-tire; "
+                "give another name (lapsim replaces only what it wrote)"
+            )
+    elif plots and picture.exists():
+        raise LapsimError(
+            f"--out {out}: {picture} exists and was not written with it by lapsim fit-tire; "
+            "give another name"
+        )
+    measured = read_tire_data(data)
+    fit = fit_grip_surface(measured.pressure, measured.speed, measured.mu, measured.load)
+    with atomic_path(target) as tmp:
+        tmp.write_text(tire_toml(fit, measured.name), encoding="utf-8")
+    if plots:
+        from lapsim.cli.figures import draw
+
+        draw("plot_tire_fit", picture, fit, measured)
+    typer.echo(
+        f"{measured.name}: {fit.points} measurements, R^2 = {fit.r_squared:.4f}, RMS = "
+        f"{fit.rms:.4g}; friction {fit.mu:.4g} at {fit.surface.pressure_ref / PSI:.4g} psi and "
+        f"{fit.surface.speed_ref:.4g} m/s -> {out}"
+    )
+
+
+__all__ = ["fit_tire", "setup_tire_pressure"]
