@@ -80,7 +80,7 @@ def main() -> None:
         )
         pv = packed(car)
         seg = np.ascontiguousarray(path.segment_length)
-        args = (pv, np.ascontiguousarray(path.curvature), seg, True)
+        args = (pv, np.ascontiguousarray(path.curvature), seg, True, np.zeros(0, dtype=np.int64))
         kbest = (
             min(timeit.repeat(lambda args=args: kernel.simulate(*args), number=reps, repeat=5))
             / reps
