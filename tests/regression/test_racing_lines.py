@@ -18,6 +18,11 @@ arithmetic; its half-spread was up to 0.17 s on berlin_2018), so its golden is r
 0.01 s and its tolerance, 0.5 %, is about 2.5 times that spread. The spread across kernels was
 not re-measured on the new model.
 
+Re-made again at commit 2cdc289 (2026-12-15, same machine) for the shift that lasts exactly its
+time and the driver model's down-shift rule (issue 9): fsg / fsae and Monza / formula moved
+(before: fsg / fsae 24.106, 23.979, 19.475, 19.425, 19.255 s; Monza / formula 95.789, 107.961,
+86.497, 86.19, 84.49 s); the TUM research car has one gear and did not move.
+
 The previous goldens (point-mass lap simulation) for comparison: fsg / fsae 23.542, 23.449,
 18.657, 18.601, 18.572 s; berlin_2018 93.085, 95.219, 84.903, 83.85, 82.523 s; modena_2019
 85.480, 91.622, 84.292, 83.54, 82.573 s; Monza / formula 93.116, 105.971, 84.003, 83.37,
@@ -44,11 +49,11 @@ METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
 #: module docstring for how and where they were measured).
 GOLDEN = {
     ("fsg", "fsae"): {
-        "centerline": 24.106,
-        "shortest": 23.979,
-        "mincurv": 19.475,
-        "gates": 19.425,
-        "mintime": 19.255,
+        "centerline": 23.482,
+        "shortest": 23.397,
+        "mincurv": 19.136,
+        "gates": 19.12,
+        "mintime": 18.925,
     },
     ("berlin_2018", "tum-research-car"): {
         "centerline": 95.978,
@@ -65,11 +70,11 @@ GOLDEN = {
         "mintime": 85.636,
     },
     ("Monza", "formula"): {
-        "centerline": 95.789,
-        "shortest": 107.961,
-        "mincurv": 86.497,
-        "gates": 86.19,
-        "mintime": 84.49,
+        "centerline": 95.323,
+        "shortest": 107.455,
+        "mincurv": 86.156,
+        "gates": 85.77,
+        "mintime": 84.23,
     },
 }
 #: Tolerance of the golden times, relative to the lap time. The simulation's own steps are exact
