@@ -19,18 +19,10 @@ import warnings
 from lapsim.io.track_catalog import load_track, track_names
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.simulate.lap import simulate_lap
-from lapsim.studies.parameters import parameter, with_value
+from lapsim.studies.parameters import IMPROVEMENTS, parameter, with_value
 from lapsim.studies.shifts import global_schedule
 
 CARS = ("subaru-wrx-sti-2010", "fsae", "formula", "tum-research-car")
-IMPROVEMENTS = (
-    ("engine.rev_limit", "+100rpm"),
-    ("engine.power", "+1%"),
-    ("mass", "-1%"),
-    ("transmission.shift_time", "-10%"),
-    ("tire.friction", "+1%"),
-    ("aero.drag_area", "-1%"),
-)
 NOISE = 1e-3  # [s]
 
 

@@ -18,17 +18,9 @@ import pytest
 from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.simulate.lap import simulate_lap
-from lapsim.studies.parameters import parameter, with_value
+from lapsim.studies.parameters import IMPROVEMENTS, parameter, with_value
 from tests.regression.golden_runs import all_tracks_cases, all_tracks_key
 
-IMPROVEMENTS = (
-    ("engine.rev_limit", "+100rpm"),
-    ("engine.power", "+1%"),
-    ("mass", "-1%"),
-    ("transmission.shift_time", "-10%"),
-    ("tire.friction", "+1%"),
-    ("aero.drag_area", "-1%"),
-)
 NOISE = 1e-3  # [s]
 DEFAULT = {("Monza", "subaru-wrx-sti-2010"), ("fsg", "fsae")}
 CASES = [

@@ -44,6 +44,17 @@ COMPOSITES: dict[str, tuple[str, tuple[str, ...]]] = {
     ),
 }
 
+#: Steps that make any car strictly more capable (issue 9's monotonicity property): each must
+#: never make a lap slower on the same gears.
+IMPROVEMENTS: tuple[tuple[str, str], ...] = (
+    ("engine.rev_limit", "+100rpm"),
+    ("engine.power", "+1%"),
+    ("mass", "-1%"),
+    ("transmission.shift_time", "-10%"),
+    ("tire.friction", "+1%"),
+    ("aero.drag_area", "-1%"),
+)
+
 _STEP = re.compile(r"^\s*([+-])\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*(.*?)\s*$")
 
 
