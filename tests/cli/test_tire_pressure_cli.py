@@ -59,6 +59,7 @@ def test_setup_tire_pressure_writes_a_whole_run(monkeypatch, capsys, tmp_path):
         (["--bounds", "30psi,20psi"], "the first pressure must be below the second"),
         (["--guesses", "50psi"], "starting guess 50 psi: expected a pressure from 17 psi"),
         (["--guesses", "20kg"], "--guesses"),
+        (["--guesses", "17psi", "--bounds", "20psi,30psi"], "17 psi is outside --bounds"),
     ],
 )
 def test_bad_pressures_are_one_line_errors(monkeypatch, capsys, tmp_path, args, message):

@@ -101,6 +101,12 @@ def setup_tire_pressure(
     limits = _pressures("--bounds", bounds, 2)
     if limits is not None and not limits[0] < limits[1]:
         raise LapsimError(f"--bounds {bounds!r}: the first pressure must be below the second")
+    if limits is not None and starts is not None:
+        outside = [g for g in starts if not limits[0] <= g <= limits[1]]
+        if outside:
+            raise LapsimError(
+                f"--guesses {guesses!r}: {outside[0] / PSI:.4g} psi is outside --bounds {bounds!r}"
+            )
     _check_line_options(line, optimize_line)
     check_target(out)
     with figures.started(plots) as drawer:
@@ -141,8 +147,8 @@ def _pressure_into(out, track, car, starts, limits, line, optimize_line, step, s
         optimum = None
         if result.pressure is not None:
             optimum = {
-                "pressure_psi": result.pressure / PSI,
-                "pressure_kpa": result.pressure / 1e3,
+                "pressure_psi": round(result.pressure / PSI, 6),
+                "pressure_kpa": round(result.pressure / 1e3, 6),
             }
         summary = {
             "command": "setup tire-pressure",
@@ -152,14 +158,14 @@ def _pressure_into(out, track, car, starts, limits, line, optimize_line, step, s
             "step_m": float(trk.step),
             "optimum": optimum,
             "baseline": {
-                "pressure_psi": result.baseline_pressure / PSI,
-                "pressure_kpa": result.baseline_pressure / 1e3,
+                "pressure_psi": round(result.baseline_pressure / PSI, 6),
+                "pressure_kpa": round(result.baseline_pressure / 1e3, 6),
             },
-            "bounds_psi": [b / PSI for b in result.bounds],
+            "bounds_psi": [round(b / PSI, 6) for b in result.bounds],
             "guesses": [
                 {
-                    "guess_psi": g.guess / PSI,
-                    "pressure_psi": g.pressure / PSI,
+                    "guess_psi": round(g.guess / PSI, 6),
+                    "pressure_psi": round(g.pressure / PSI, 6),
                     "lap_time_s": g.lap_time,
                     "laps": g.laps,
                 }
