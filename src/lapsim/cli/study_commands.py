@@ -551,4 +551,4 @@ def _gearing_into(
         )
 
 
-from lapsim.cli import tire_commands  # noqa: E402, F401  (registers setup tire-pressure)
+from lapsim.cli import sweep_commands, tire_commands  # noqa: E402, F401  (register commands)

@@ -474,3 +474,46 @@ def plot_tire_fit(fit, data, ax: Axes | None = None) -> Axes:
         fontsize=10,
     )
     return ax
+
+
+def plot_sweep(result, ax: Axes | None = None) -> Axes:
+    """A design sweep (:class:`lapsim.studies.sweep.SweepResult`): lap time against the one
+    parameter, a heat map over two, or against each parameter of a hypercube (the first
+    panel returned)."""
+    ok = [r for r in result.done if r["status"] == "ok"]
+    axes_list = result.axes
+    t = np.array([r["lap_time_s"] for r in ok])
+    best = result.best()
+    grid = result.design == "grid" and len(axes_list) == 2
+    if len(axes_list) == 1 or not grid:
+        import matplotlib.pyplot as plt
+
+        n = len(axes_list)
+        fig, panels = plt.subplots(1, n, figsize=(max(8.0, 3.2 * n), 4.5), squeeze=False)
+        fig.subplots_adjust(**_MARGINS["small"])
+        for a, pan in zip(axes_list, panels[0], strict=True):
+            x = np.array([r[a.column] for r in ok])
+            order = np.argsort(x)
+            style = "o-" if n == 1 else "o"
+            pan.plot(x[order], t[order], style, ms=3, color="C0")
+            if best is not None:
+                pan.plot([best[a.column]], [best["lap_time_s"]], "*", color="C3", ms=12)
+            pan.set_xlabel(a.column)
+            pan.grid(alpha=0.3)
+        panels[0][0].set_ylabel("lap time [s]")
+        panels[0][0].set_title(f"{len(ok)} points", fontsize=10)
+        return panels[0][0]
+    ax = _new_axes(ax, (8.0, 5.5), "small")
+    a, b = axes_list
+    xs, ys = np.unique([r[a.column] for r in ok]), np.unique([r[b.column] for r in ok])
+    z = np.full((len(ys), len(xs)), np.nan)
+    for r in ok:
+        z[np.searchsorted(ys, r[b.column]), np.searchsorted(xs, r[a.column])] = r["lap_time_s"]
+    mesh = ax.pcolormesh(xs, ys, z, shading="nearest", cmap="viridis_r")
+    ax.figure.colorbar(mesh, ax=ax, label="lap time [s]")
+    if best is not None:
+        ax.plot([best[a.column]], [best[b.column]], "*", color="C3", ms=14)
+    ax.set_xlabel(a.column)
+    ax.set_ylabel(b.column)
+    ax.set_title(f"{len(ok)} points", fontsize=10)
+    return ax

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -182,7 +183,31 @@ def editable(vehicle: Vehicle) -> dict[str, Any]:
 
 def with_value(vehicle: Vehicle, param: Parameter, value: float, where: str = "") -> Vehicle:
     """The car with ``param`` set to ``value`` [SI; a composite's scale], validated."""
+    return with_values(vehicle, [(param, value)], where)
+
+
+def with_values(
+    vehicle: Vehicle, changes: Sequence[tuple[Parameter, float]], where: str = ""
+) -> Vehicle:
+    """The car with each ``(param, value)`` of ``changes`` set [SI; a composite's scale],
+    validated once, all together."""
     data = editable(vehicle)
+    for param, value in changes:
+        _apply(data, param, value)
+    try:
+        return Vehicle.model_validate(data)
+    except ConfigError:
+        raise
+    except Exception as exc:  # pydantic's ValidationError, said on one line
+        shown = ", ".join(f"{p.path} = {p.show(v)}" for p, v in changes)
+        raise ConfigError(
+            f"{where + ': ' if where else ''}{shown} makes an invalid car: "
+            + "; ".join(_messages(exc))
+        ) from None
+
+
+def _apply(data: dict[str, Any], param: Parameter, value: float) -> None:
+    """Set ``param`` to ``value`` in a car's fields (:func:`editable`)."""
     if param.composite:
         for field in COMPOSITES[param.path][1]:
             old = _get(data, field) if _has(data, field) else None
@@ -199,16 +224,6 @@ def with_value(vehicle: Vehicle, param: Parameter, value: float, where: str = ""
                     synth[key] = synth[key] * value
     else:
         _set(data, param.path, value)
-    try:
-        return Vehicle.model_validate(data)
-    except ConfigError:
-        raise
-    except Exception as exc:  # pydantic's ValidationError, said on one line
-        shown = param.show(value)
-        raise ConfigError(
-            f"{where + ': ' if where else ''}{param.path} = {shown} makes an invalid car: "
-            + "; ".join(_messages(exc))
-        ) from None
 
 
 def _messages(exc: Exception) -> list[str]:
@@ -218,7 +233,12 @@ def _messages(exc: Exception) -> list[str]:
     out = []
     for err in errors():
         loc = ".".join(str(x) for x in err.get("loc", ()) if x != "__root__")
-        out.append(f"{loc}: {err.get('msg', '')}" if loc else str(err.get("msg", "")))
+        ctx = err.get("ctx")
+        key = ctx.get("key") if isinstance(ctx, dict) else ""
+        if key:  # lapsim's own checks name the field inside the model (quantity._fail)
+            loc = f"{loc}.{key}" if loc else str(key)
+        msg = str(err.get("msg", ""))
+        out.append((f"{loc} {msg}" if msg.startswith("= ") else f"{loc}: {msg}") if loc else msg)
     return out
 
 

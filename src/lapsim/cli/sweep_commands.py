@@ -1,0 +1,189 @@
+"""The design-sweep command: ``lapsim sweep``.
+
+Registered on :data:`lapsim.cli.commands.app` when :mod:`lapsim.cli.study_commands` is
+imported.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from lapsim import interrupt
+from lapsim.cli.commands import (
+    CarOption,
+    Interrupted,
+    PlotsOption,
+    SetOption,
+    TrackOption,
+    _number,
+    app,
+)
+from lapsim.cli.study_commands import StepOption, StudyLineOption, _check_line_options, _study_run
+from lapsim.errors import LapsimError
+
+SWEEP_PARAM_HELP = (
+    "A car field and its range, PATH=START:STOP:STEP with units (tire.pressure=17psi:35psi:"
+    "1psi, mass=1400kg:1600kg:50kg); a scale takes bare factors (engine.power=0.9:1.1:0.05). "
+    "Repeatable: one gives a line, two a grid; more need --samples."
+)
+#: Most --param items.
+MAX_AXES = 20
+
+
+@app.command()
+def sweep(
+    track: TrackOption,
+    car: CarOption,
+    out: Annotated[
+        str,
+        typer.Option(
+            "--out", "-o", metavar="FOLDER", help="Folder for sweep.csv, summary.json, the plot."
+        ),
+    ],
+    param: Annotated[
+        list[str],
+        typer.Option("--param", "-p", metavar="PATH=START:STOP:STEP", help=SWEEP_PARAM_HELP),
+    ],
+    samples: Annotated[
+        int | None,
+        typer.Option(
+            "--samples",
+            metavar="N",
+            help="N points of a Latin hypercube over the ranges instead of a grid.",
+        ),
+    ] = None,
+    seed: Annotated[
+        int, typer.Option("--seed", metavar="S", help="Seed of the Latin hypercube.")
+    ] = 0,
+    workers: Annotated[
+        int | None,
+        typer.Option("--workers", metavar="N", help="Points run at once (default: the cores)."),
+    ] = None,
+    line: StudyLineOption = None,
+    reoptimize_line: Annotated[
+        str | None,
+        typer.Option(
+            "--reoptimize-line",
+            metavar="METHOD",
+            help="Optimize the line again for every point (centerline, shortest, mincurv, "
+            "gates, mintime) instead of driving a fixed one.",
+        ),
+    ] = None,
+    step_m: StepOption = None,
+    set_: SetOption = None,
+    plots: PlotsOption = True,
+) -> None:
+    """The lap over a grid or a Latin hypercube of car parameters."""
+    from lapsim.cli import figures, outputs
+    from lapsim.io.run_folder import check_target
+    from lapsim.studies.sweep import parse_axis, plan
+
+    step = _number("--step-m", step_m, "m")
+    sets = outputs.parse_sets(set_ or [])
+    if len(param) > MAX_AXES:
+        raise LapsimError(f"--param is given {len(param)} times; at most {MAX_AXES}")
+    if workers is not None and not 1 <= workers <= 256:
+        raise LapsimError(f"--workers {workers}: expected 1 to 256")
+    axes = [parse_axis(item) for item in param]
+    points = plan(axes, samples, seed)
+    _check_line_options(line, reoptimize_line, "--reoptimize-line")
+    check_target(out)
+    with figures.started(plots) as drawer:
+        _sweep_into(
+            out,
+            track,
+            car,
+            axes,
+            points,
+            samples,
+            workers,
+            line,
+            reoptimize_line,
+            step,
+            sets,
+            drawer,
+        )
+
+
+def _sweep_into(
+    out, track, car, axes, points, samples, workers, line, reoptimize, step, sets, drawer
+) -> None:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    from lapsim.cli import outputs
+    from lapsim.io.csv_table import write_csv
+    from lapsim.studies.sweep import run_sweep
+
+    with _study_run(out, "sweep", track, car, sets, step, line) as (
+        folder,
+        vehicle,
+        trk,
+        line_data,
+    ):
+        line_arg = outputs.line_for(line_data, line, trk)
+        columns = (BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+        with Progress("sweep", *columns, transient=True) as bar:
+            task = bar.add_task("points", total=len(points))
+            result = run_sweep(
+                trk,
+                vehicle,
+                axes,
+                points,
+                line=line_arg,
+                line_label=line,
+                reoptimize=reoptimize,
+                workers=workers,
+                design="latin hypercube" if samples is not None else "grid",
+                progress=lambda done, total: bar.update(task, completed=done),
+                stop=interrupt.requested,
+            )
+        write_csv(folder.path / "sweep.csv", result.table())
+        if drawer is not None and result.done:
+            drawer.draw("plot_sweep", folder.path / "sweep.png", result)
+            drawer.wait()
+        interrupted = result.status == "interrupted" or interrupt.requested()
+        best = result.best()
+        failed = result.failed
+        first = f" (first: point {failed[0]['point']}: {failed[0]['message']})" if failed else ""
+        summary = {
+            "command": "sweep",
+            "track": trk.name,
+            "car": vehicle.name,
+            "line": f"re-optimized by {reoptimize}" if reoptimize else (line or "reference"),
+            "step_m": float(trk.step),
+            "params": [{"param": a.param.path, "column": a.column, "range": a.text} for a in axes],
+            "design": result.design,
+            "points": len(points),
+            "points_run": len(result.done),
+            "points_failed": len(failed),
+            "optimum": None if best is None else {a.column: best[a.column] for a in axes},
+            "lap_time_s": None if best is None else best["lap_time_s"],
+            "baseline_lap_time_s": result.baseline_lap_time,
+            "sensitivities": result.sensitivities(),
+            "success": not interrupted and best is not None,
+            "status": "interrupted" if interrupted else "complete",
+            "message": (
+                f"interrupted: {len(result.done)} of {len(points)} points run and saved"
+                if interrupted
+                else f"{len(result.done)} points, {len(failed)} failed{first}"
+            ),
+        }
+        outputs.write_json(folder.path / "summary.json", summary)
+        folder.commit(summary["status"])
+    if best is not None:
+        at = ", ".join(f"{a.column} = {best[a.column]:.6g}" for a in axes)
+        typer.echo(f"best: {best['lap_time_s']:.3f} s at {at}")
+    typer.echo(
+        f"{trk.name} / {vehicle.name}: {len(result.done)} of {len(points)} points "
+        f"({len(failed)} failed), car as it is {result.baseline_lap_time:.3f} s -> {out}"
+    )
+    if interrupted:
+        raise Interrupted(
+            f"interrupted ({interrupt.reason()}): the {len(result.done)} points run are saved "
+            f"in {out}"
+        )
+
+
+__all__ = ["sweep"]
