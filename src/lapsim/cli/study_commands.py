@@ -48,6 +48,15 @@ OptimizeLineOption = Annotated[
     str | None, typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP)
 ]
 StepOption = Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)]
+ReoptimizeLineOption = Annotated[
+    str | None,
+    typer.Option(
+        "--reoptimize-line",
+        metavar="METHOD",
+        help="Optimize the line again for every car evaluated (centerline, shortest, mincurv, "
+        "gates, mintime) instead of driving a fixed one.",
+    ),
+]
 
 
 @contextmanager
@@ -123,15 +132,7 @@ def sensitivity(
             "the track's reference line.",
         ),
     ] = None,
-    reoptimize_line: Annotated[
-        str | None,
-        typer.Option(
-            "--reoptimize-line",
-            metavar="METHOD",
-            help="Optimize the line again for every car evaluated (centerline, shortest, "
-            "mincurv, gates, mintime) instead of driving a fixed one.",
-        ),
-    ] = None,
+    reoptimize_line: ReoptimizeLineOption = None,
     step_m: StepOption = None,
     set_: SetOption = None,
     plots: PlotsOption = True,

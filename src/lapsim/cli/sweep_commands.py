@@ -20,7 +20,13 @@ from lapsim.cli.commands import (
     _number,
     app,
 )
-from lapsim.cli.study_commands import StepOption, StudyLineOption, _check_line_options, _study_run
+from lapsim.cli.study_commands import (
+    ReoptimizeLineOption,
+    StepOption,
+    StudyLineOption,
+    _check_line_options,
+    _study_run,
+)
 from lapsim.errors import LapsimError
 
 SWEEP_PARAM_HELP = (
@@ -62,15 +68,7 @@ def sweep(
         typer.Option("--workers", metavar="N", help="Points run at once (default: the cores)."),
     ] = None,
     line: StudyLineOption = None,
-    reoptimize_line: Annotated[
-        str | None,
-        typer.Option(
-            "--reoptimize-line",
-            metavar="METHOD",
-            help="Optimize the line again for every point (centerline, shortest, mincurv, "
-            "gates, mintime) instead of driving a fixed one.",
-        ),
-    ] = None,
+    reoptimize_line: ReoptimizeLineOption = None,
     step_m: StepOption = None,
     set_: SetOption = None,
     plots: PlotsOption = True,

@@ -31,9 +31,8 @@ from lapsim.cli.study_commands import (
     setup_app,
 )
 from lapsim.errors import LapsimError
+from lapsim.units import from_si
 
-#: One psi. [Pa]
-PSI = 6894.757293168
 #: Most starting guesses.
 MAX_GUESSES = 20
 
@@ -105,7 +104,8 @@ def setup_tire_pressure(
         outside = [g for g in starts if not limits[0] <= g <= limits[1]]
         if outside:
             raise LapsimError(
-                f"--guesses {guesses!r}: {outside[0] / PSI:.4g} psi is outside --bounds {bounds!r}"
+                f"--guesses {guesses!r}: {from_si(outside[0], 'psi'):.4g} psi is outside "
+                f"--bounds {bounds!r}"
             )
     _check_line_options(line, optimize_line)
     check_target(out)
@@ -147,7 +147,7 @@ def _pressure_into(out, track, car, starts, limits, line, optimize_line, step, s
         optimum = None
         if result.pressure is not None:
             optimum = {
-                "pressure_psi": round(result.pressure / PSI, 6),
+                "pressure_psi": round(from_si(result.pressure, "psi"), 6),
                 "pressure_kpa": round(result.pressure / 1e3, 6),
             }
         summary = {
@@ -158,14 +158,14 @@ def _pressure_into(out, track, car, starts, limits, line, optimize_line, step, s
             "step_m": float(trk.step),
             "optimum": optimum,
             "baseline": {
-                "pressure_psi": round(result.baseline_pressure / PSI, 6),
+                "pressure_psi": round(from_si(result.baseline_pressure, "psi"), 6),
                 "pressure_kpa": round(result.baseline_pressure / 1e3, 6),
             },
-            "bounds_psi": [round(b / PSI, 6) for b in result.bounds],
+            "bounds_psi": [round(from_si(b, "psi"), 6) for b in result.bounds],
             "guesses": [
                 {
-                    "guess_psi": round(g.guess / PSI, 6),
-                    "pressure_psi": round(g.pressure / PSI, 6),
+                    "guess_psi": round(from_si(g.guess, "psi"), 6),
+                    "pressure_psi": round(from_si(g.pressure, "psi"), 6),
                     "lap_time_s": g.lap_time,
                     "laps": g.laps,
                 }
@@ -250,8 +250,9 @@ def fit_tire(
         draw("plot_tire_fit", picture, fit, measured)
     typer.echo(
         f"{measured.name}: {fit.points} measurements, R^2 = {fit.r_squared:.4f}, RMS = "
-        f"{fit.rms:.4g}; friction {fit.mu:.4g} at {fit.surface.pressure_ref / PSI:.4g} psi and "
-        f"{fit.surface.speed_ref:.4g} m/s -> {out}"
+        f"{fit.rms:.4g}; friction {fit.mu:.4g} at "
+        f"{from_si(fit.surface.pressure_ref, 'psi'):.4g} psi and {fit.surface.speed_ref:.4g} m/s "
+        f"-> {out}"
     )
 
 

@@ -22,9 +22,10 @@ from lapsim.io.text import (
     parse_number,
     read_text_file,
 )
+from lapsim.units import unit_factor
 
 #: Unit factors to SI of the columns that may be given.
-PRESSURE_COLUMNS = {"pressure_psi": 6894.757293168, "pressure_kpa": 1e3}
+PRESSURE_COLUMNS = {"pressure_psi": unit_factor("psi", "Pa"), "pressure_kpa": 1e3}
 SPEED_COLUMNS = {"speed_mps": 1.0, "speed_kph": 1.0 / 3.6}
 
 

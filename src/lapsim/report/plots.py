@@ -402,7 +402,9 @@ def plot_pressure(result, ax: Axes | None = None) -> Axes:
     """A tyre-pressure search (:class:`lapsim.studies.tire_pressure.PressureResult`): lap time
     against pressure, the sweep and the guesses' searches, the car's own and the one found."""
     ax = _new_axes(ax, (8.0, 4.5), "small")
-    psi = 6894.757293168
+    from lapsim.units import unit_factor
+
+    psi = unit_factor("psi", "Pa")
     ev = result.evaluations
     sweep = [e for e in ev if e["source"] == "sweep"]
     rest = [e for e in ev if e["source"] != "sweep"]
@@ -452,7 +454,9 @@ def plot_tire_fit(fit, data, ax: Axes | None = None) -> Axes:
     measurements (:class:`lapsim.io.tire_data.TireData`): friction against speed, a line per
     measured pressure."""
     ax = _new_axes(ax, (8.0, 4.5), "small")
-    psi = 6894.757293168
+    from lapsim.units import unit_factor
+
+    psi = unit_factor("psi", "Pa")
     pressures = np.unique(np.round(data.pressure, 6))
     if pressures.size > 8:
         pressures = np.quantile(data.pressure, np.linspace(0.0, 1.0, 6))

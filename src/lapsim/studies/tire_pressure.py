@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lapsim.units import format_quantity
+from lapsim.units import format_quantity, from_si
 
 if TYPE_CHECKING:
     from lapsim.simulate.result import LapResult
@@ -152,7 +152,7 @@ def optimize_pressure(
                 {
                     "evaluation": len(evaluations) + 1,
                     "source": source,
-                    "pressure_psi": p / 6894.757293168,
+                    "pressure_psi": from_si(p, "psi"),
                     "pressure_kpa": p / 1e3,
                     "lap_time_s": t,
                 }
