@@ -30,6 +30,7 @@ def test_sweep_writes_the_table_the_summary_and_the_plot(monkeypatch, capsys, tm
     assert code == 0, err
     assert {p.name for p in out.iterdir()} == {
         "sweep.csv",
+        "sweep-state.json",
         "summary.json",
         "sweep.png",
         "lapsim-run.json",

@@ -6,7 +6,8 @@ imported.
 
 from __future__ import annotations
 
-from typing import Annotated
+from contextlib import contextmanager
+from typing import Annotated, NamedTuple
 
 import typer
 
@@ -17,15 +18,17 @@ from lapsim.cli.commands import (
     PlotsOption,
     SetOption,
     TrackOption,
+    _argv,
+    _compiled_first,
     _number,
     app,
 )
+from lapsim.cli.engine_options import SchedulerOption, WorkersOption, check_engine_options
 from lapsim.cli.study_commands import (
     ReoptimizeLineOption,
     StepOption,
     StudyLineOption,
     _check_line_options,
-    _study_run,
 )
 from lapsim.errors import LapsimError
 
@@ -36,6 +39,8 @@ SWEEP_PARAM_HELP = (
 )
 #: Most --param items.
 MAX_AXES = 20
+#: The figures of each row of sweep.csv after the point and its values.
+ROW_FIGURES = ("lap_time_s", "top_speed_mps", "min_speed_mps", "gear_changes", "status", "message")
 
 
 @app.command()
@@ -63,10 +68,17 @@ def sweep(
     seed: Annotated[
         int, typer.Option("--seed", metavar="S", help="Seed of the Latin hypercube.")
     ] = 0,
-    workers: Annotated[
-        int | None,
-        typer.Option("--workers", metavar="N", help="Points run at once (default: the cores)."),
-    ] = None,
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    resume: Annotated[
+        bool,
+        typer.Option(
+            "--resume",
+            help="Continue the sweep that was interrupted or killed in --out: only the points "
+            "it has not run are run. The options must be those it was started with. Without an "
+            "earlier sweep there, every point runs.",
+        ),
+    ] = False,
     line: StudyLineOption = None,
     reoptimize_line: ReoptimizeLineOption = None,
     step_m: StepOption = None,
@@ -82,8 +94,7 @@ def sweep(
     sets = outputs.parse_sets(set_ or [])
     if len(param) > MAX_AXES:
         raise LapsimError(f"--param is given {len(param)} times; at most {MAX_AXES}")
-    if workers is not None and not 1 <= workers <= 256:
-        raise LapsimError(f"--workers {workers}: expected 1 to 256")
+    check_engine_options(workers, scheduler)
     axes = [parse_axis(item) for item in param]
     points = plan(axes, samples, seed)
     _check_line_options(line, reoptimize_line, "--reoptimize-line")
@@ -95,8 +106,7 @@ def sweep(
             car,
             axes,
             points,
-            samples,
-            workers,
+            _Design(samples, seed, workers, scheduler, resume),
             line,
             reoptimize_line,
             step,
@@ -105,24 +115,70 @@ def sweep(
         )
 
 
-def _sweep_into(
-    out, track, car, axes, points, samples, workers, line, reoptimize, step, sets, drawer
-) -> None:
+class _Design(NamedTuple):
+    """How the points were made and where they run."""
+
+    samples: int | None
+    seed: int
+    workers: int | None
+    scheduler: str | None
+    resume: bool
+
+
+@contextmanager
+def _sweep_run(out, track, car, sets, step, line, resume: bool):
+    """The sweep's run folder (resumable), with its car, track and ``--line`` file loaded:
+    ``(folder, vehicle, track, line_data)``; the folder is committed by the caller."""
+    from lapsim.cli import outputs
+    from lapsim.io.run_folder import RunFolder
+    from lapsim.io.track_catalog import load_track
+    from lapsim.io.vehicle_files import load_vehicle
+    from lapsim.studies.sweep_state import STATE_FILE
+
+    _compiled_first(out)
+    with RunFolder(out, command="sweep", argv=_argv(), resume=STATE_FILE if resume else None) as f:
+        line_data = outputs.read_line_file(line)
+        vehicle = load_vehicle(car, overrides=sets)
+        trk = load_track(track, step=step)
+        yield f, vehicle, trk, line_data
+
+
+def _sweep_into(out, track, car, axes, points, design, line, reoptimize, step, sets, drawer):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
     from lapsim.cli import outputs
     from lapsim.io.csv_table import write_csv
     from lapsim.studies.sweep import run_sweep
+    from lapsim.studies.sweep_state import STATE_FILE, StateWriter, plan_record, read_state
 
-    with _study_run(out, "sweep", track, car, sets, step, line) as (
+    with _sweep_run(out, track, car, sets, step, line, design.resume) as (
         folder,
         vehicle,
         trk,
         line_data,
     ):
         line_arg = outputs.line_for(line_data, line, trk)
-        columns = (BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
-        with Progress("sweep", *columns, transient=True) as bar:
+        plan = plan_record(
+            axes=axes,
+            points=points,
+            samples=design.samples,
+            seed=design.seed,
+            track=trk,
+            vehicle=vehicle,
+            line=line,
+            line_points=line_arg,
+            reoptimize=reoptimize,
+        )
+        earlier: dict[int, dict] = {}
+        if design.resume and folder.earlier is None:
+            typer.echo(f"--resume: no earlier sweep in {out}; every point runs", err=True)
+        elif folder.earlier is not None:
+            columns = ["point", *[a.column for a in axes], *ROW_FIGURES]
+            earlier = read_state(folder.earlier, plan, columns, out)
+        state = StateWriter(folder.path / STATE_FILE, plan, earlier)
+        state.save()  # the plan (and the rows carried over) before any point runs
+        bars = (BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+        with Progress("sweep", *bars, transient=True) as bar:
             task = bar.add_task("points", total=len(points))
             result = run_sweep(
                 trk,
@@ -132,16 +188,21 @@ def _sweep_into(
                 line=line_arg,
                 line_label=line,
                 reoptimize=reoptimize,
-                workers=workers,
-                design="latin hypercube" if samples is not None else "grid",
+                workers=design.workers,
+                scheduler=design.scheduler,
+                design="latin hypercube" if design.samples is not None else "grid",
                 progress=lambda done, total: bar.update(task, completed=done),
                 stop=interrupt.requested,
+                earlier=earlier,
+                on_row=state.add,
             )
+        state.save()
         write_csv(folder.path / "sweep.csv", result.table())
         if drawer is not None and result.done:
             drawer.draw("plot_sweep", folder.path / "sweep.png", result)
             drawer.wait()
         interrupted = result.status == "interrupted" or interrupt.requested()
+        lost = result.message  # the cluster went away
         best = result.best()
         failed = result.failed
         first = f" (first: point {failed[0]['point']}: {failed[0]['message']})" if failed else ""
@@ -163,7 +224,8 @@ def _sweep_into(
             "success": not interrupted and best is not None,
             "status": "interrupted" if interrupted else "complete",
             "message": (
-                f"interrupted: {len(result.done)} of {len(points)} points run and saved"
+                f"interrupted{': ' + lost if lost else ''}: {len(result.done)} of {len(points)} "
+                "points run and saved"
                 if interrupted
                 else f"{len(result.done)} points, {len(failed)} failed{first}"
             ),
@@ -173,14 +235,19 @@ def _sweep_into(
     if best is not None:
         at = ", ".join(f"{a.column} = {best[a.column]:.6g}" for a in axes)
         typer.echo(f"best: {best['lap_time_s']:.3f} s at {at}")
+    carried = f", {len(earlier)} of them from the earlier run" if earlier else ""
     typer.echo(
         f"{trk.name} / {vehicle.name}: {len(result.done)} of {len(points)} points "
-        f"({len(failed)} failed), car as it is {result.baseline_lap_time:.3f} s -> {out}"
+        f"({len(failed)} failed{carried}), car as it is {result.baseline_lap_time:.3f} s -> {out}"
     )
+    if lost:
+        raise LapsimError(
+            f"{lost}: the {len(result.done)} points run are saved in {out}; --resume runs the rest"
+        )
     if interrupted:
         raise Interrupted(
             f"interrupted ({interrupt.reason()}): the {len(result.done)} points run are saved "
-            f"in {out}"
+            f"in {out}; --resume runs the rest"
         )
 
 

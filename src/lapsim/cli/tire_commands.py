@@ -20,6 +20,7 @@ from lapsim.cli.commands import (
     _number,
     app,
 )
+from lapsim.cli.engine_options import SchedulerOption, WorkersOption, check_engine_options
 from lapsim.cli.study_commands import (
     OptimizeLineOption,
     StepOption,
@@ -86,6 +87,8 @@ def setup_tire_pressure(
     ] = None,
     line: StudyLineOption = None,
     optimize_line: OptimizeLineOption = None,
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
     step_m: StepOption = None,
     set_: SetOption = None,
     plots: PlotsOption = True,
@@ -108,12 +111,27 @@ def setup_tire_pressure(
                 f"--bounds {bounds!r}"
             )
     _check_line_options(line, optimize_line)
+    check_engine_options(workers, scheduler)
     check_target(out)
     with figures.started(plots) as drawer:
-        _pressure_into(out, track, car, starts, limits, line, optimize_line, step, sets, drawer)
+        _pressure_into(
+            out,
+            track,
+            car,
+            starts,
+            limits,
+            line,
+            optimize_line,
+            step,
+            sets,
+            drawer,
+            {"workers": workers, "scheduler": scheduler},
+        )
 
 
-def _pressure_into(out, track, car, starts, limits, line, optimize_line, step, sets, drawer):
+def _pressure_into(
+    out, track, car, starts, limits, line, optimize_line, step, sets, drawer, engine
+):
     from rich.console import Console
 
     from lapsim.cli import outputs
@@ -140,6 +158,7 @@ def _pressure_into(out, track, car, starts, limits, line, optimize_line, step, s
                     f"{info['lap_time']:.3f} s"
                 ),
                 stop=interrupt.requested,
+                **engine,
             )
         ev = result.evaluations
         interrupted = _write_study(folder, drawer, result, ("plot_pressure", "pressure.png"), True)

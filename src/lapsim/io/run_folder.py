@@ -9,6 +9,15 @@ folder holding files that its manifest does not list, is refused before any work
 in it is touched. Two runs with the same target cannot write at once: the second fails at once
 (:class:`OutputFolderError`), while the first holds a lock beside the target.
 
+A run that can be resumed (``RunFolder(..., resume=STATE)``, where ``STATE`` is the name of the
+file in which it keeps what it has done so far) finds what an earlier run left
+(:attr:`RunFolder.earlier`): the temporary folder of a killed run that holds ``STATE`` is taken
+over as this run's own (with ``STATE`` and nothing else of it kept), else the lapsim run in the
+target if its manifest lists ``STATE`` (an interrupted run, committed). Either way the new run
+ends as one whole run, moved into place by :meth:`RunFolder.commit`; a killed run's folder
+taken over and not committed (the run failed, or refused to resume) is left as it was found,
+with its state, for the next try.
+
 >>> import pathlib, tempfile
 >>> target = pathlib.Path(tempfile.mkdtemp()) / "run"
 >>> with RunFolder(target, command="doctest") as folder:
@@ -187,21 +196,40 @@ class RunFolder:
     argv : list of str, optional
         The command line (recorded in the manifest).
 
+    resume : str, optional
+        The name of the file in which a resumable run keeps its state: see the module's text
+        and :attr:`earlier`.
+
     Entering the block checks the target (:func:`check_target`), takes the lock beside it,
     removes what killed runs left there (their temporary folders, which carry
-    :data:`PARTIAL_MARKER`) and creates the temporary folder. Leaving it without a commit
-    removes the temporary folder, the lock, and the parent folders the block created.
+    :data:`PARTIAL_MARKER`; with ``resume``, the newest that holds the state file is taken
+    over instead) and creates the temporary folder. Leaving it without a commit removes the
+    temporary folder, the lock, and the parent folders the block created.
     """
 
-    def __init__(self, out: str | os.PathLike[str], *, command: str, argv: list[str] | None = None):
+    def __init__(
+        self,
+        out: str | os.PathLike[str],
+        *,
+        command: str,
+        argv: list[str] | None = None,
+        resume: str | None = None,
+    ):
         self.shown = os.fspath(out)
         self.command = command
         self.argv = list(argv or [])
+        self.resume = resume
         self.target = Path()
         self._tmp: Path | None = None
         self._lock_fd: int | None = None
         self._created: list[Path] = []
         self.committed = False
+        #: With ``resume``: the earlier run's state file (in the killed run's folder, now this
+        #: run's, or in the target), or None when there is none.
+        self.earlier: Path | None = None
+        #: Where :attr:`earlier` came from: ``"killed"`` (a killed run's temporary folder) or
+        #: ``"target"`` (the run in the target), or ``""``.
+        self.earlier_from = ""
 
     @property
     def path(self) -> Path:
@@ -215,10 +243,20 @@ class RunFolder:
         try:
             self._make_parents()
             self._lock()
-            self._remove_stale()
-            self._tmp = Path(
-                tempfile.mkdtemp(prefix=_tmp_prefix(self.target), dir=self.target.parent)
-            )
+            adopted = self._killed_state() if self.resume else None
+            self._remove_stale(keep=adopted)
+            if adopted is not None:
+                self._tmp = adopted
+                self._keep_only(adopted, {self.resume or "", PARTIAL_MARKER})
+                self.earlier, self.earlier_from = adopted / (self.resume or ""), "killed"
+            else:
+                self._tmp = Path(
+                    tempfile.mkdtemp(prefix=_tmp_prefix(self.target), dir=self.target.parent)
+                )
+                if self.resume and self.target.is_dir():
+                    manifest = read_manifest(self.target)
+                    if manifest is not None and self.resume in manifest["files"]:
+                        self.earlier, self.earlier_from = self.target / self.resume, "target"
             umask = os.umask(0)
             os.umask(umask)
             os.chmod(self._tmp, 0o777 & ~umask)  # mkdtemp makes 0700; a result folder is not
@@ -296,11 +334,41 @@ class RunFolder:
         os.close(self._lock_fd)  # closing releases the lock
         self._lock_fd = None
 
-    def _remove_stale(self) -> None:
+    def _killed_state(self) -> Path | None:
+        """The newest temporary folder of a killed run on this target that holds the state
+        file :attr:`resume` (we hold the lock, so no live run owns it), or None."""
+        found: list[tuple[float, Path]] = []
+        for folder in self.target.parent.glob(f"{_tmp_prefix(self.target)}*"):
+            state = folder / (self.resume or "")
+            if folder.is_dir() and not folder.is_symlink() and (folder / PARTIAL_MARKER).exists():
+                with contextlib.suppress(OSError):
+                    if state.is_file() and not state.is_symlink():
+                        found.append((state.stat().st_mtime, folder))
+        return max(found)[1] if found else None
+
+    @staticmethod
+    def _keep_only(folder: Path, names: set[str]) -> None:
+        """Empty a killed run's temporary folder (lapsim's own) but for ``names``."""
+        for name in _files_under(folder):
+            if name not in names:
+                path = folder / name
+                if path.is_dir() and not path.is_symlink():
+                    shutil.rmtree(path, ignore_errors=True)
+                else:
+                    with contextlib.suppress(OSError):
+                        path.unlink()
+        for root, _dirs, _files in sorted(os.walk(folder), key=lambda w: -len(w[0])):
+            if Path(root) != folder:
+                with contextlib.suppress(OSError):
+                    Path(root).rmdir()
+
+    def _remove_stale(self, keep: Path | None = None) -> None:
         """Temporary and old folders of killed runs on this target (we hold its lock, so no
-        live run owns them)."""
+        live run owns them), but for ``keep``."""
         for prefix in (_tmp_prefix(self.target), _old_prefix(self.target)):
             for folder in self.target.parent.glob(f"{prefix}*"):
+                if folder == keep:
+                    continue
                 if folder.is_dir() and not folder.is_symlink():
                     if (folder / PARTIAL_MARKER).exists():
                         shutil.rmtree(folder, ignore_errors=True)
@@ -349,7 +417,12 @@ class RunFolder:
 
     def _cleanup(self) -> None:
         if self._tmp is not None:
-            shutil.rmtree(self._tmp, ignore_errors=True)
+            if self.earlier_from == "killed":
+                # a killed run's folder taken over and not committed: left for the next
+                # resume, holding what both runs did
+                self._keep_only(self._tmp, {self.resume or "", PARTIAL_MARKER})
+            else:
+                shutil.rmtree(self._tmp, ignore_errors=True)
             self._tmp = None
         self._unlock()
         for folder in reversed(self._created):

@@ -7,18 +7,19 @@ two give every pair (a grid); with ``samples`` (required from three axes on) the
 Latin hypercube over the ranges (:class:`scipy.stats.qmc.LatinHypercube`, seeded, so a sweep
 is the same every time).
 
-The points run in parallel on threads (the compiled lap simulation releases the GIL); a point
-that fails (an invalid car, a lap that stalls) is a row with its message and does not stop the
-others. Every point gives its lap time and the key figures of its lap.
+The points run on the study engine (:mod:`lapsim.studies.engine`): in parallel on local
+threads (the compiled lap simulation releases the GIL), or on a Dask cluster. A point that
+fails (an invalid car, a lap that stalls, a worker that died under it) is a row with its
+message and does not stop the others. Every point gives its lap time and the key figures of
+its lap. A sweep can be resumed: the rows of the points already run are handed back
+(``earlier``) and only the others run.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import re
-from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -142,6 +143,7 @@ class SweepResult:
     baseline_lap_time: float  # [s] the car as it is
     status: str  # "complete" or "interrupted"
     design: str = "grid"  # or "latin hypercube"
+    message: str = ""  # why an interrupted sweep ended, when not by a stop request
 
     @property
     def done(self) -> list[dict[str, Any]]:
@@ -192,47 +194,38 @@ class SweepResult:
         return out
 
 
-def run_sweep(
-    track: Any,
-    vehicle: Vehicle,
-    axes: Sequence[Axis],
-    points: Sequence[Sequence[float]],
-    *,
-    line: Any = None,
-    line_label: str | None = None,
-    reoptimize: str | None = None,
-    workers: int | None = None,
-    design: str = "grid",
-    progress: Callable[[int, int], None] | None = None,
-    stop: Callable[[], bool] | None = None,
-) -> SweepResult:
-    """Run every point of ``points`` (one value per axis each [SI]) on ``track``.
+@dataclass(frozen=True)
+class PointTask:
+    """One point of a sweep as a task of :func:`lapsim.studies.engine.run_tasks`:
+    ``task(index)`` is the row of point ``index``. A plain object, so that it pickles (with
+    its track and car) for Dask workers in other processes."""
 
-    ``design`` says how the points were made (:func:`plan`: ``"grid"`` or ``"latin
-    hypercube"``). ``workers`` threads (default the machine's cores); ``progress(done,
-    total)`` after each point; ``stop()`` asked as points end: ``True`` lets the running
-    points finish and starts no more ("interrupted").
-    """
-    from lapsim.simulate.lap import simulate_lap
+    track: Any
+    vehicle: Vehicle
+    axes: tuple[Axis, ...]
+    points: tuple[tuple[float, ...], ...]  # [SI]
+    line: Any = None
+    line_label: str | None = None
+    reoptimize: str | None = None
 
-    axes = list(axes)
-    n_workers = max(1, workers if workers is not None else (os.cpu_count() or 1))
-
-    def lap_of(car: Vehicle):
-        if reoptimize is not None:
+    def lap_of(self, car: Vehicle) -> Any:
+        """The lap of ``car``: on the fixed line, or on a line optimized for it."""
+        if self.reoptimize is not None:
             from lapsim.optimize.api import optimize_line
 
-            return optimize_line(track, car, reoptimize).lap
-        return simulate_lap(track, car, line=line, line_label=line_label)
+            return optimize_line(self.track, car, self.reoptimize).lap
+        from lapsim.simulate.lap import simulate_lap
 
-    def one(index: int) -> dict[str, Any]:
-        values = points[index]
+        return simulate_lap(self.track, car, line=self.line, line_label=self.line_label)
+
+    def __call__(self, index: int) -> dict[str, Any]:
+        values = self.points[index]
         row: dict[str, Any] = {"point": index + 1}
-        for a, v in zip(axes, values, strict=True):
+        for a, v in zip(self.axes, values, strict=True):
             row[a.column] = a.shown(v)
         try:
-            car = with_values(vehicle, list(zip([a.param for a in axes], values, strict=True)))
-            lap = lap_of(car)
+            changes = list(zip([a.param for a in self.axes], values, strict=True))
+            lap = self.lap_of(with_values(self.vehicle, changes))
             row.update(
                 lap_time_s=float(lap.lap_time),
                 top_speed_mps=float(np.max(lap.speed)),
@@ -243,41 +236,90 @@ def run_sweep(
             )
         except Exception as exc:  # a failed point is a row, not the end of the sweep
             text = str(exc) if isinstance(exc, LapsimError) else f"{type(exc).__name__}: {exc}"
-            row.update(
-                lap_time_s=float("nan"),
-                top_speed_mps=float("nan"),
-                min_speed_mps=float("nan"),
-                gear_changes=0,
-                status="failed",
-                message=text.splitlines()[0] if text else type(exc).__name__,
-            )
+            row.update(failed_row(text.splitlines()[0] if text else type(exc).__name__))
         return row
 
-    baseline = lap_of(vehicle).lap_time
-    rows: list[dict[str, Any] | None] = [None] * len(points)
-    status = "complete"
-    finished = 0
-    with ThreadPoolExecutor(max_workers=n_workers) as pool:
-        pending: dict[Future, int] = {}
-        queue = iter(range(len(points)))
-        for index in queue:
-            pending[pool.submit(one, index)] = index
-            if len(pending) >= 2 * n_workers:
-                break
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                rows[pending.pop(fut)] = fut.result()
-                finished += 1
-                if progress is not None:
-                    progress(finished, len(points))
-            if stop is not None and stop():
-                status = "interrupted"
-                continue  # let the running points end, start no more
-            for index in queue:
-                pending[pool.submit(one, index)] = index
-                if len(pending) >= 2 * n_workers:
-                    break
-    if status == "complete" and finished < len(points):
-        status = "interrupted"
-    return SweepResult(axes, rows, float(baseline), status, design)
+    def lost(self, index: int, message: str) -> dict[str, Any]:
+        """The row of a point lost with the worker that ran it (a failed point)."""
+        row: dict[str, Any] = {"point": index + 1}
+        for a, v in zip(self.axes, self.points[index], strict=True):
+            row[a.column] = a.shown(v)
+        row.update(failed_row(message))
+        return row
+
+
+def failed_row(message: str) -> dict[str, Any]:
+    """The figures of a failed point."""
+    nan = float("nan")
+    return {
+        "lap_time_s": nan,
+        "top_speed_mps": nan,
+        "min_speed_mps": nan,
+        "gear_changes": 0,
+        "status": "failed",
+        "message": message,
+    }
+
+
+def run_sweep(
+    track: Any,
+    vehicle: Vehicle,
+    axes: Sequence[Axis],
+    points: Sequence[Sequence[float]],
+    *,
+    line: Any = None,
+    line_label: str | None = None,
+    reoptimize: str | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    design: str = "grid",
+    progress: Callable[[int, int], None] | None = None,
+    stop: Callable[[], bool] | None = None,
+    earlier: Mapping[int, dict[str, Any]] | None = None,
+    on_row: Callable[[int, dict[str, Any]], None] | None = None,
+) -> SweepResult:
+    """Run every point of ``points`` (one value per axis each [SI]) on ``track``.
+
+    ``design`` says how the points were made (:func:`plan`: ``"grid"`` or ``"latin
+    hypercube"``). The points run on the engine (:func:`lapsim.studies.engine.run_tasks`):
+    ``workers`` local threads (default the machine's cores), or the Dask cluster at
+    ``scheduler``; ``progress(done, total)`` after each point; ``stop()`` asked as points
+    end: ``True`` lets the running points finish and starts no more ("interrupted").
+    ``earlier`` holds the rows of points already run (by index, from an interrupted run of
+    the same plan): they are kept and not run again. ``on_row(index, row)`` is called as
+    each new row arrives (to save it).
+
+    A point lost with its Dask worker is a failed row saying so; a cluster lost altogether
+    ends the sweep as interrupted, with :attr:`SweepResult.message` saying why.
+    """
+    from lapsim.studies.engine import ClusterLost, run_tasks
+
+    task = PointTask(
+        track,
+        vehicle,
+        tuple(axes),
+        tuple(tuple(float(v) for v in p) for p in points),
+        line,
+        line_label,
+        reoptimize,
+    )
+    baseline = task.lap_of(vehicle).lap_time
+    kept = dict(earlier or {})
+    message = ""
+    try:
+        rows, status = run_tasks(
+            task,
+            len(task.points),
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+            stop=stop,
+            on_result=on_row,
+            skip=kept.keys(),
+            on_lost=task.lost,
+        )
+    except ClusterLost as exc:
+        rows, status, message = list(exc.results), "interrupted", str(exc)
+    for index, row in kept.items():
+        rows[index] = row
+    return SweepResult(list(axes), rows, float(baseline), status, design, message)

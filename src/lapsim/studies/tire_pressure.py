@@ -11,17 +11,20 @@ under braking, and where traction limits the drive. The search, in three parts:
 2. **From each starting guess** (default: both bounds and the middle), a descent over the
    sweep's points to a local minimum, then a bounded Brent minimization
    (:func:`scipy.optimize.minimize_scalar`) between that point's neighbours, to
-   :data:`PRESSURE_TOLERANCE`.
+   :data:`PRESSURE_TOLERANCE`. Each search reuses the sweep's laps (not another search's:
+   the searches run in parallel).
 3. **The guesses must agree**: their optima within :data:`AGREE_PRESSURE` of each other, or
    their lap times within :data:`AGREE_TIME`. If they do not, the lap time has several local
    minima over the range; the best is the answer, and the status says so.
 
-The answer is never worse than the best pressure of the sweep. Every lap run is recorded.
+The answer is never worse than the best pressure of the sweep. Every lap run is recorded
+(a pressure two searches both tried, once). The sweep's laps, then the searches (one task
+per guess), run on the study engine (:mod:`lapsim.studies.engine`): local threads, or a Dask
+cluster; the result is the same either way.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -54,7 +57,7 @@ class GuessResult:
     guess: float  # [Pa]
     pressure: float  # [Pa]
     lap_time: float  # [s]
-    laps: int  # laps its search ran (those the sweep had already run not counted)
+    laps: int  # laps its search ran (those of the sweep not counted)
 
 
 @dataclass
@@ -93,6 +96,8 @@ def optimize_pressure(
     line_label: str | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
     stop: Callable[[], bool] | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
 ) -> PressureResult:
     """The tyre pressure of ``vehicle`` for the least lap time on ``where`` (see the module's
     text).
@@ -106,13 +111,18 @@ def optimize_pressure(
     line, line_label :
         The line to drive, as :func:`lapsim.simulate.lap.simulate_lap` takes it.
     progress : callable, optional
-        Called after each lap with ``{"evaluations", "pressure", "lap_time"}``.
+        Called after each lap of the sweep and each search from a guess with
+        ``{"evaluations", "pressure", "lap_time"}``.
     stop : callable, optional
-        Asked between laps: ``True`` ends the search ("interrupted"; the best so far is kept).
+        Asked as laps end: ``True`` lets the running ones finish and ends the search
+        ("interrupted"; the best so far is kept).
+    workers, scheduler :
+        Where the laps run (:func:`lapsim.studies.engine.run_tasks`): ``workers`` local
+        threads (default the machine's cores), or the Dask cluster at ``scheduler``.
     """
     from lapsim.errors import ConfigError
     from lapsim.simulate.lap import simulate_lap
-    from lapsim.studies.parameters import parameter, with_value
+    from lapsim.studies.engine import run_tasks
 
     surface = vehicle.tire.grip_surface
     if surface is None:
@@ -137,44 +147,46 @@ def optimize_pressure(
             )
     if not starts:
         raise ConfigError("give at least one starting guess")
-    p_param = parameter("tire.pressure")
-    evaluations: list[dict[str, Any]] = []
-    laps: dict[float, LapResult] = {}
-
-    def lap_at(p: float, source: str) -> float:
-        p = min(max(float(p), lo), hi)
-        key = round(p, 6)
-        if key not in laps:
-            car = with_value(vehicle, p_param, p, "tire.pressure")
-            laps[key] = simulate_lap(where, car, line=line, line_label=line_label)
-            t = laps[key].lap_time
-            evaluations.append(
-                {
-                    "evaluation": len(evaluations) + 1,
-                    "source": source,
-                    "pressure_psi": from_si(p, "psi"),
-                    "pressure_kpa": p / 1e3,
-                    "lap_time_s": t,
-                }
-            )
-            if progress is not None:
-                progress({"evaluations": len(evaluations), "pressure": p, "lap_time": t})
-        return laps[key].lap_time
-
-    def stopped() -> bool:
-        return stop is not None and stop()
-
+    laps = _PressureLaps(where, vehicle, lo, hi, line, line_label)
     baseline_p = float(vehicle.tire.pressure)
     baseline = simulate_lap(where, vehicle, line=line, line_label=line_label)
     grid = np.linspace(lo, hi, SWEEP_POINTS)
-    times = []
-    for p in grid:
-        if stopped():
-            break
-        times.append(lap_at(p, "sweep"))
-    if len(times) < len(grid):
-        return _ended(vehicle, baseline, laps, evaluations, lo, hi, [], "interrupted")
-    sweep = np.array(times)
+    evaluations: list[dict[str, Any]] = []
+
+    def record(pressure: float, lap_time: float, source: str) -> None:
+        evaluations.append(
+            {
+                "evaluation": len(evaluations) + 1,
+                "source": source,
+                "pressure_psi": from_si(pressure, "psi"),
+                "pressure_kpa": pressure / 1e3,
+                "lap_time_s": lap_time,
+            }
+        )
+
+    laps_run = [0]  # laps run so far, for progress
+
+    def swept(index: int, lap_time: float) -> None:
+        laps_run[0] += 1
+        if progress is not None:
+            progress({"evaluations": laps_run[0], "pressure": grid[index], "lap_time": lap_time})
+
+    times, status = run_tasks(
+        _SweepLap(laps, tuple(grid.tolist())),
+        len(grid),
+        workers=workers,
+        scheduler=scheduler,
+        stop=stop,
+        on_result=swept,
+    )
+    known: dict[float, tuple[float, float]] = {}  # every lap run: key -> (pressure, lap time)
+    for p, t in zip(grid, times, strict=True):
+        if t is not None:
+            known[laps.key(p)] = (laps.clip(p), t)
+            record(laps.clip(p), t, "sweep")
+    if status != "complete":
+        return _ended(vehicle, baseline, laps, known, evaluations, [], "interrupted")
+    sweep = np.array(times, dtype=float)
     if float(np.ptp(sweep)) < FLAT_TOLERANCE:
         message = (
             f"flat: the lap time changes by {np.ptp(sweep) * 1e3:.3f} ms over {psi(lo)} to "
@@ -192,16 +204,115 @@ def optimize_pressure(
             message=message,
             evaluations=evaluations,
         )
-    ended: list[GuessResult] = []
-    for g in starts:
-        if stopped():
-            return _ended(vehicle, baseline, laps, evaluations, lo, hi, ended, "interrupted")
-        before = len(evaluations)
-        p_best, t_best = _from_guess(
-            g, grid, sweep, functools.partial(lap_at, source=f"guess {psi(g)}")
-        )
-        ended.append(GuessResult(g, p_best, t_best, len(evaluations) - before))
-    return _ended(vehicle, baseline, laps, evaluations, lo, hi, ended, "converged")
+
+    def searched(index: int, found: _Search) -> None:
+        laps_run[0] += len(found.laps)
+        if progress is not None:
+            progress(
+                {
+                    "evaluations": laps_run[0],
+                    "pressure": found.pressure,
+                    "lap_time": found.lap_time,
+                }
+            )
+
+    searches = _GuessSearch(laps, tuple(starts), tuple(grid.tolist()), tuple(sweep.tolist()))
+    ends, status = run_tasks(
+        searches,
+        len(starts),
+        workers=workers,
+        scheduler=scheduler,
+        stop=stop,
+        on_result=searched,
+    )
+    guessed: list[GuessResult] = []
+    for g, found in zip(starts, ends, strict=True):
+        if found is None:
+            continue
+        for p, t in found.laps:  # in the order it ran them; a pressure run before is not new
+            if laps.key(p) not in known:
+                known[laps.key(p)] = (p, t)
+                record(p, t, f"guess {psi(g)}")
+        guessed.append(GuessResult(g, found.pressure, found.lap_time, len(found.laps)))
+    if status != "complete":
+        return _ended(vehicle, baseline, laps, known, evaluations, guessed, "interrupted")
+    return _ended(vehicle, baseline, laps, known, evaluations, guessed, "converged")
+
+
+class _PressureLaps:
+    """The lap time of the car at a pressure (clipped to the bounds): what every task of the
+    search runs. Picklable, for Dask workers."""
+
+    def __init__(self, where, vehicle, lo, hi, line, line_label):
+        from lapsim.studies.parameters import parameter
+
+        self.where, self.vehicle = where, vehicle
+        self.lo, self.hi = lo, hi
+        self.line, self.line_label = line, line_label
+        self.param = parameter("tire.pressure")
+
+    def clip(self, p: float) -> float:
+        """The pressure a lap at ``p`` runs at: ``p`` within the bounds. [Pa]"""
+        return min(max(float(p), self.lo), self.hi)
+
+    def key(self, p: float) -> float:
+        """The key of a lap at ``p`` among the laps run (to 1e-6 Pa). [Pa]"""
+        return round(self.clip(p), 6)
+
+    def car(self, p: float) -> Vehicle:
+        from lapsim.studies.parameters import with_value
+
+        return with_value(self.vehicle, self.param, self.clip(p), "tire.pressure")
+
+    def lap(self, p: float) -> LapResult:
+        from lapsim.simulate.lap import simulate_lap
+
+        return simulate_lap(self.where, self.car(p), line=self.line, line_label=self.line_label)
+
+
+@dataclass(frozen=True)
+class _SweepLap:
+    """Task: the lap time at the sweep's pressure ``index``. [s]"""
+
+    laps: _PressureLaps
+    grid: tuple[float, ...]  # [Pa]
+
+    def __call__(self, index: int) -> float:
+        return float(self.laps.lap(self.grid[index]).lap_time)
+
+
+@dataclass(frozen=True)
+class _Search:
+    """Where the search from one guess ended, and the laps it ran (pressure, lap time) that
+    the sweep had not."""
+
+    pressure: float  # [Pa]
+    lap_time: float  # [s]
+    laps: list[tuple[float, float]]
+
+
+@dataclass(frozen=True)
+class _GuessSearch:
+    """Task: the search from guess ``index`` (:func:`_from_guess`), reusing the sweep's laps."""
+
+    laps: _PressureLaps
+    guesses: tuple[float, ...]  # [Pa]
+    grid: tuple[float, ...]  # [Pa]
+    times: tuple[float, ...]  # [s] the sweep's
+
+    def __call__(self, index: int) -> _Search:
+        seen = {self.laps.key(p): t for p, t in zip(self.grid, self.times, strict=True)}
+        ran: list[tuple[float, float]] = []
+
+        def lap_time(p: float) -> float:
+            key = self.laps.key(p)
+            if key not in seen:
+                seen[key] = float(self.laps.lap(p).lap_time)
+                ran.append((self.laps.clip(p), seen[key]))
+            return seen[key]
+
+        p, t = _from_guess(self.guesses[index], np.array(self.grid), np.array(self.times), lap_time)
+        return _Search(p, t, ran)
 
 
 def _from_guess(
@@ -227,11 +338,11 @@ def _from_guess(
     return p, t
 
 
-def _ended(vehicle, baseline, laps, evaluations, lo, hi, guesses, status) -> PressureResult:
-    """The result from the laps run: the best of them."""
-    from lapsim.studies.parameters import parameter, with_value
-
-    if not laps:
+def _ended(vehicle, baseline, laps, known, evaluations, guesses, status) -> PressureResult:
+    """The result from the laps run (``known``: key -> (pressure, lap time)): the best of
+    them, its lap run again here (the tasks return lap times only)."""
+    lo, hi = laps.lo, laps.hi
+    if not known:
         return PressureResult(
             vehicle=vehicle,
             lap=baseline,
@@ -244,11 +355,12 @@ def _ended(vehicle, baseline, laps, evaluations, lo, hi, guesses, status) -> Pre
             guesses=list(guesses),
             evaluations=evaluations,
         )
-    key = min(laps, key=lambda k: laps[k].lap_time)
-    car = with_value(vehicle, parameter("tire.pressure"), key)
-    message = f"{psi(key)}: {laps[key].lap_time:.3f} s"
-    if min(key - lo, hi - key) <= PRESSURE_TOLERANCE:
-        edge = "lower" if key - lo <= PRESSURE_TOLERANCE else "upper"
+    best = min(known.values(), key=lambda known_lap: known_lap[1])[0]  # [Pa]
+    car = laps.car(best)
+    lap = laps.lap(best)
+    message = f"{psi(best)}: {lap.lap_time:.3f} s"
+    if min(best - lo, hi - best) <= PRESSURE_TOLERANCE:
+        edge = "lower" if best - lo <= PRESSURE_TOLERANCE else "upper"
         message += f" (at the {edge} bound: a pressure beyond it might be faster still)"
     if status == "interrupted":
         message = f"interrupted after {len(evaluations)} laps; the best so far, {message}"
@@ -267,9 +379,9 @@ def _ended(vehicle, baseline, laps, evaluations, lo, hi, guesses, status) -> Pre
             )
     return PressureResult(
         vehicle=car,
-        lap=laps[key],
+        lap=lap,
         baseline=baseline,
-        pressure=float(key),
+        pressure=float(best),
         baseline_pressure=float(vehicle.tire.pressure),
         bounds=(lo, hi),
         status=status,
