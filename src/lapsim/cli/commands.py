@@ -8,6 +8,7 @@ or :class:`Interrupted` (exit 130) and turned into one line by :func:`lapsim.cli
 
 from __future__ import annotations
 
+import math
 import sys
 from typing import Annotated
 
@@ -219,6 +220,18 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
         f"top {s['speed_max_mps'] * 3.6:.1f} km/h, min {s['speed_min_mps'] * 3.6:.1f} km/h, "
         f"sectors {', '.join(f'{t:.2f}' for t in s['sector_times_s'])} s -> {out}"
     )
+    if "suspension" in s:
+        sus = s["suspension"]
+        left = min(sus["bump_left_front_m"], sus["bump_left_rear_m"])
+        typer.echo(
+            f"suspension: roll up to {math.degrees(sus['roll_max_rad']):.2f} deg; "
+            + (
+                f"bottoms out over {sus['bottoming_length_m']:.0f} m of the lap, up to "
+                f"{-left * 1e3:.1f} mm past the bump stop (travel.png)"
+                if left < 0.0
+                else f"stays off the bump stops, {left * 1e3:.1f} mm left at the least"
+            )
+        )
     if drivable:
         d = s["drivable"]
         left = sum(s["drivability"]["demands"].values())

@@ -39,9 +39,10 @@ def draw(figure: str, path: Path, *args: Any) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    from lapsim.report import plots
+    from lapsim.report import plots, setup_plots
 
-    plots.save_figure(getattr(plots, figure)(*args), path)
+    plot = getattr(plots, figure, None) or getattr(setup_plots, figure)
+    plots.save_figure(plot(*args), path)
 
 
 def send(stream: IO[bytes], data: bytes) -> None:

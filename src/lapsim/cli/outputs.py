@@ -146,6 +146,8 @@ def write_simulation(
     if figures is not None:
         figures.draw("plot_track_speed", folder / "track_speed.png", lap, track)
         figures.draw("plot_drive", folder / "speed.png", lap)
+        if lap.suspension is not None:
+            figures.draw("plot_travel", folder / "travel.png", lap)
         figures.wait()
     return summary
 

@@ -57,6 +57,24 @@ ReoptimizeLineOption = Annotated[
         "gates, mintime) instead of driving a fixed one.",
     ),
 ]
+WorkersOption = Annotated[
+    int | None,
+    typer.Option("--workers", metavar="N", help="Laps run at once (default: the cores)."),
+]
+SchedulerOption = Annotated[
+    str | None,
+    typer.Option(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Run the laps on a Dask cluster: the address of its scheduler "
+        "(tcp://host:8786); default: on this machine's cores.",
+    ),
+]
+
+
+def _check_workers(workers: int | None) -> None:
+    if workers is not None and not 1 <= workers <= 256:
+        raise LapsimError(f"--workers {workers}: expected 1 to 256")
 
 
 @contextmanager
@@ -552,4 +570,5 @@ def _gearing_into(
         )
 
 
-from lapsim.cli import sweep_commands, tire_commands  # noqa: E402, F401  (register commands)
+# register the commands of these modules
+from lapsim.cli import spring_commands, sweep_commands, tire_commands  # noqa: E402, F401

@@ -254,6 +254,12 @@ def _build_result(path, vehicle, name, sectors, out, seg) -> LapResult:
         frac = (at - distance[k]) / np.maximum(nxt_d - distance[k], 1e-12)
         marks[1:-1] = time[k] + frac * (nxt_t - time[k])
     curvature = np.asarray(path.curvature, dtype=float)
+    travel = None
+    if vehicle.suspension is not None:
+        from lapsim.vehicle.params import GRAVITY
+        from lapsim.vehicle.suspension import lap_travel
+
+        travel = lap_travel(vehicle, speed, accel_long, speed * speed * curvature, GRAVITY)
     return LapResult(
         distance=distance,
         time=time,
@@ -279,4 +285,5 @@ def _build_result(path, vehicle, name, sectors, out, seg) -> LapResult:
         track=name,
         vehicle=vehicle.name,
         passes=int(out.passes),
+        suspension=travel,
     )

@@ -16,6 +16,8 @@ if TYPE_CHECKING:
 
     import pandas as pd
 
+    from lapsim.vehicle.suspension import Travel
+
 #: Names of the limit codes of :attr:`LapResult.limit`, by code.
 LIMIT_NAMES = ("cornering", "traction", "power", "rev limit", "braking", "shift", "driver")
 
@@ -54,6 +56,7 @@ class LapResult:
     track: str = ""
     vehicle: str = ""
     passes: int = 1  # forward passes needed for the flying lap to repeat
+    suspension: Travel | None = None  # body roll and wheel travel, for a car with a suspension
 
     @property
     def n_points(self) -> int:
@@ -102,6 +105,21 @@ class LapResult:
             "shift": self.shift,
             "shift_elapsed_s": self.shift_elapsed,
             "engine_torque_Nm": self.engine_torque,
+            **self._travel_columns(),
+        }
+
+    def _travel_columns(self) -> dict[str, Any]:
+        travel = self.suspension
+        if travel is None:
+            return {}
+        fl, fr, rl, rr = travel.wheels
+        return {
+            "roll_rad": travel.roll,
+            "travel_fl_m": fl,
+            "travel_fr_m": fr,
+            "travel_rl_m": rl,
+            "travel_rr_m": rr,
+            "bump_left_m": travel.bump - travel.used,
         }
 
     def to_dataframe(self) -> pd.DataFrame:
@@ -141,4 +159,26 @@ class LapResult:
             "limit_share": {
                 name: float(np.mean(self.limit == code)) for code, name in enumerate(LIMIT_NAMES)
             },
+            **self._travel_summary(),
+        }
+
+    def _travel_summary(self) -> dict[str, Any]:
+        travel = self.suspension
+        if travel is None:
+            return {}
+        front, rear = travel.margins()
+        end = self.length if self.closed else self.distance[-1]
+        step = np.diff(self.distance, append=end)  # the length each point stands for
+        return {
+            "suspension": {
+                "roll_max_rad": float(np.max(np.abs(travel.roll))),
+                "bump_travel_m": travel.bump,
+                "travel_max_front_m": float(np.max(travel.wheels[:2])),
+                "travel_max_rear_m": float(np.max(travel.wheels[2:])),
+                "bump_left_front_m": front,
+                "bump_left_rear_m": rear,
+                "droop_max_m": float(max(0.0, -np.min(travel.wheels))),
+                "droop_travel_m": travel.droop,
+                "bottoming_length_m": float(np.sum(step[travel.bottoming])),
+            }
         }

@@ -51,6 +51,7 @@ from lapsim.vehicle.quantity import (
     _Ratio,
 )
 from lapsim.vehicle.response import Turbo
+from lapsim.vehicle.suspension import Suspension
 
 __all__ = [
     "MAX_DESCRIPTION_LENGTH",
@@ -66,6 +67,7 @@ __all__ = [
     "QuantityField",
     "QuantityListField",
     "QuantityPairField",
+    "Suspension",
     "TableGripSurface",
     "Tire",
     "TorqueCurve",
@@ -103,7 +105,8 @@ class Chassis(_Model):
         Overall width of the car, wheels included (for racing-line margins). [m]
     roll_stiffness_front : float or None
         Share of the lateral load transfer taken by the front axle, in (0, 1); None means
-        ``weight_dist_front``. [-]
+        ``weight_dist_front``, or, for a car with a ``suspension``, the share its springs,
+        bars and roll centres give (then this must not be set). [-]
     yaw_inertia : float or None
         Moment of inertia about the vertical axis through the centre of gravity, for models
         with yaw dynamics (the load-transfer model of ``mintime``); None means not given.
@@ -521,6 +524,9 @@ class Vehicle(_Model):
         Total mass with driver. [kg]
     chassis, aero, tire, engine, transmission, brakes
         The parts; see their classes.
+    suspension : Suspension or None
+        Springs, bars, roll centres and travel (:mod:`lapsim.vehicle.suspension`); None: a
+        rigid body whose lateral load transfer is shared by ``chassis.roll_stiffness_front``.
     """
 
     name: Annotated[str, TextField(MAX_NAME_LENGTH)]
@@ -532,6 +538,7 @@ class Vehicle(_Model):
     engine: Engine
     transmission: Transmission
     brakes: Brakes
+    suspension: Suspension | None = None
 
     @field_validator("name")
     @classmethod
@@ -551,6 +558,19 @@ class Vehicle(_Model):
                 f"{format_quantity(engine.rev_limit, 'rpm', digits=5)})",
                 key="transmission.launch_speed",
             )
+        if self.suspension is not None:
+            if self.chassis.roll_stiffness_front is not None:
+                raise _fail(
+                    f"= {_num(self.chassis.roll_stiffness_front)} must not be set on a car with "
+                    "a [suspension]: its springs, bars and roll centres set the split",
+                    key="chassis.roll_stiffness_front",
+                )
+            from lapsim.vehicle.params import GRAVITY
+            from lapsim.vehicle.suspension import check_roll
+
+            problem = check_roll(self, GRAVITY)
+            if problem is not None:
+                raise _fail(problem, key="suspension")
         return self
 
     @property

@@ -1,11 +1,14 @@
 """Normal loads on the axles and wheels, and how the lateral force is shared by the axles.
 
-Rigid-body, steady-state: a longitudinal acceleration ``ax`` moves ``m ax h / L`` from the
-front to the rear axle; a lateral acceleration ``ay`` moves ``m ay h`` (the roll moment) from
-the inner to the outer wheels, shared between the axles by their share of the roll stiffness;
-downforce adds to each axle by the aero balance. In a steady corner the yaw moments balance, so
-the front axle gives ``m ay b / L`` and the rear ``m ay a / L`` of the lateral force (``a`` and
-``b`` the distances from the centre of gravity to the front and rear axle).
+Steady-state: a longitudinal acceleration ``ax`` moves ``m ax h / L`` from the front to the
+rear axle; a lateral acceleration ``ay`` moves ``c_i ay`` from the inner to the outer wheel of
+each axle, ``c_i`` the axle's lateral transfer gradient (:attr:`VehicleParams.transfer_front`
+and ``transfer_rear``: from the springs, bars and roll centres of
+:mod:`lapsim.vehicle.suspension`, or for a rigid body ``m h / t_i`` times the axle's share of
+the roll moment, :func:`lateral_load_transfer`); downforce adds to each axle by the aero
+balance. In a steady corner the yaw moments balance, so the front axle gives ``m ay b / L`` and
+the rear ``m ay a / L`` of the lateral force (``a`` and ``b`` the distances from the centre of
+gravity to the front and rear axle).
 
 Signs: ``ax`` positive forward; ``ay`` positive to the left (a left-hand corner), which loads
 the right-hand wheels. Plain arithmetic, see :mod:`lapsim.vehicle.aero`.
@@ -95,12 +98,13 @@ def axle_loads(p, speed, accel_long):
 def wheel_loads(p, speed, accel_long, accel_lat):
     """Normal loads of the front-left, front-right, rear-left and rear-right wheel. [N]
 
-    :func:`axle_loads` shared by the wheels, with :func:`lateral_load_transfer` on each axle.
-    With ``accel_lat >= 0`` the left wheels are the inner ones.
+    :func:`axle_loads` shared by the wheels, with each axle's lateral load transfer
+    ``accel_lat * p.transfer_front`` (``transfer_rear``). With ``accel_lat >= 0`` the left
+    wheels are the inner ones.
     """
     front, rear = axle_loads(p, speed, accel_long)
-    roll_f = lateral_load_transfer(p.mass, accel_lat, p.cg_height, p.track_front, p.roll_front)
-    roll_r = lateral_load_transfer(p.mass, accel_lat, p.cg_height, p.track_rear, 1.0 - p.roll_front)
+    roll_f = accel_lat * p.transfer_front
+    roll_r = accel_lat * p.transfer_rear
     return 0.5 * front - roll_f, 0.5 * front + roll_f, 0.5 * rear - roll_r, 0.5 * rear + roll_r
 
 

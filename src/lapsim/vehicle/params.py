@@ -14,6 +14,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from lapsim.vehicle.suspension import lateral_transfer_gradients
+
 if TYPE_CHECKING:
     from lapsim.vehicle.config import Vehicle
 
@@ -43,7 +45,8 @@ class VehicleParams(NamedTuple):
     weight_front: float  # static share of the weight on the front axle [-]
     track_front: float  # [m]
     track_rear: float  # [m]
-    roll_front: float  # share of the lateral load transfer on the front axle [-]
+    transfer_front: float  # lateral load transfer of the front axle per lateral accel. [kg]
+    transfer_rear: float  # ... of the rear axle [kg]
     drag_area: float  # Cd A [m^2]
     lift_area: float  # Cl A, positive = downforce [m^2]
     aero_front: float  # share of the downforce on the front axle [-]
@@ -105,6 +108,7 @@ def pack_vehicle(vehicle: Vehicle) -> PackedVehicle:
     eng, tr, br = vehicle.engine, vehicle.transmission, vehicle.brakes
     turbo = eng.turbo
     speed_cap = vehicle.top_speed
+    transfer_front, transfer_rear = lateral_transfer_gradients(vehicle, GRAVITY)
     grip_speed = np.arange(0.0, speed_cap + 2 * GRIP_SPEED_STEP, GRIP_SPEED_STEP)
     params = VehicleParams(
         mass=float(vehicle.mass),
@@ -116,7 +120,8 @@ def pack_vehicle(vehicle: Vehicle) -> PackedVehicle:
         weight_front=float(ch.weight_dist_front),
         track_front=float(ch.track_front),
         track_rear=float(ch.track_rear),
-        roll_front=float(ch.lateral_transfer_front),
+        transfer_front=float(transfer_front),
+        transfer_rear=float(transfer_rear),
         drag_area=float(aero.drag_area),
         lift_area=float(aero.lift_area),
         aero_front=float(aero.balance_front),

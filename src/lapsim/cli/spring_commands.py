@@ -1,0 +1,302 @@
+"""The spring-rate study: ``lapsim setup springs``.
+
+Registered on the ``setup`` group of :mod:`lapsim.cli.study_commands` when that module is
+imported.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+import typer
+
+from lapsim import interrupt
+from lapsim.cli.commands import CarOption, Interrupted, PlotsOption, SetOption, TrackOption, _number
+from lapsim.cli.study_commands import (
+    OptimizeLineOption,
+    SchedulerOption,
+    StepOption,
+    StudyLineOption,
+    WorkersOption,
+    _check_line_options,
+    _check_workers,
+    _study_line,
+    _study_run,
+    _write_study,
+    setup_app,
+)
+from lapsim.errors import LapsimError
+from lapsim.units import from_si, to_si
+
+#: Most weight distributions and starting guesses.
+MAX_ITEMS = 20
+
+
+def _weights(text: str | None) -> list[float] | None:
+    """``0.65,0.60,0.55`` or ``65%,60%`` as front shares, or None."""
+    if text is None:
+        return None
+    items = [item.strip() for item in text.split(",")]
+    if not all(items) or len(items) > MAX_ITEMS:
+        raise LapsimError(
+            f"--weight-dist {text!r}: expected 1 to {MAX_ITEMS} front weight shares, e.g. "
+            "0.65,0.60,0.55"
+        )
+    values = [to_si(item, "1", where="--weight-dist") for item in items]
+    for item, w in zip(items, values, strict=True):
+        if not 0.05 <= w <= 0.95:
+            raise LapsimError(f"--weight-dist {item!r}: expected a front share of 0.05 to 0.95")
+    return values
+
+
+def _rate_pair(flag: str, text: str, sep: str) -> tuple[float, float]:
+    parts = [p.strip() for p in text.split(sep)]
+    if len(parts) != 2 or not all(parts):
+        example = "100lbf/in,600lbf/in" if sep == "," else "220lbf/in:185lbf/in"
+        raise LapsimError(f"{flag} {text!r}: expected two spring rates with units, e.g. {example}")
+    a, b = (to_si(p, "N/m", where=flag) for p in parts)
+    return a, b
+
+
+def _bounds(flag: str, text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    lo, hi = _rate_pair(flag, text, ",")
+    if not 0.0 < lo < hi:
+        raise LapsimError(f"{flag} {text!r}: expected 0 < LO < HI")
+    return lo, hi
+
+
+def _guesses(text: str | None) -> list[tuple[float, float]] | None:
+    if text is None:
+        return None
+    items = [item.strip() for item in text.split(",")]
+    if not all(items) or len(items) > MAX_ITEMS:
+        raise LapsimError(
+            f"--guesses {text!r}: expected 1 to {MAX_ITEMS} FRONT:REAR pairs, e.g. "
+            "220lbf/in:185lbf/in,400lbf/in:300lbf/in"
+        )
+    return [_rate_pair("--guesses", item, ":") for item in items]
+
+
+@setup_app.command("springs")
+def setup_springs(
+    track: TrackOption,
+    car: CarOption,
+    out: Annotated[
+        str,
+        typer.Option(
+            "--out",
+            "-o",
+            metavar="FOLDER",
+            help="Folder for evaluations.csv, lap.csv, summary.json, car.toml and the plots.",
+        ),
+    ],
+    weight_dist: Annotated[
+        str | None,
+        typer.Option(
+            "--weight-dist",
+            metavar="W1,W2,...",
+            help="Front weight shares to study (e.g. 0.65,0.60,0.55); default the car's own. "
+            "The first one's springs are the answer written to car.toml and lap.csv.",
+        ),
+    ] = None,
+    objective: Annotated[
+        str,
+        typer.Option(
+            "--objective",
+            metavar="GOAL",
+            help="stiffness: the softest springs (least front + rear rate) off the bump "
+            "stops; lap-time: the fastest lap off the bump stops.",
+        ),
+    ] = "stiffness",
+    bounds_front: Annotated[
+        str | None,
+        typer.Option(
+            "--bounds-front",
+            metavar="LO,HI",
+            help="Front spring rates allowed (e.g. 100lbf/in,600lbf/in); default 0.25 to 3 "
+            "times the car's own.",
+        ),
+    ] = None,
+    bounds_rear: Annotated[
+        str | None,
+        typer.Option("--bounds-rear", metavar="LO,HI", help="Rear spring rates allowed."),
+    ] = None,
+    guesses: Annotated[
+        str | None,
+        typer.Option(
+            "--guesses",
+            metavar="F:R,...",
+            help="Starting pairs (e.g. 220lbf/in:185lbf/in,400lbf/in:300lbf/in); default the "
+            "car's own and four near the corners of the bounds. Their answers must agree.",
+        ),
+    ] = None,
+    grid: Annotated[
+        int,
+        typer.Option("--grid", metavar="N", help="Rates per axle of the map of the region."),
+    ] = 11,
+    workers: WorkersOption = None,
+    scheduler: SchedulerOption = None,
+    line: StudyLineOption = None,
+    optimize_line: OptimizeLineOption = None,
+    step_m: StepOption = None,
+    set_: SetOption = None,
+    plots: PlotsOption = True,
+) -> None:
+    """Front and rear spring rates that keep the suspension off the bump stops."""
+    from lapsim.cli import figures, outputs
+    from lapsim.io.run_folder import check_target
+    from lapsim.studies.springs import OBJECTIVES
+
+    step = _number("--step-m", step_m, "m")
+    sets = outputs.parse_sets(set_ or [])
+    if objective not in OBJECTIVES:
+        raise LapsimError(f"--objective {objective!r}: expected one of {', '.join(OBJECTIVES)}")
+    if not 2 <= grid <= 101:
+        raise LapsimError(f"--grid {grid}: expected 2 to 101")
+    _check_workers(workers)
+    options: dict[str, Any] = {
+        "weights": _weights(weight_dist),
+        "objective": objective,
+        "bounds": (_bounds("--bounds-front", bounds_front), _bounds("--bounds-rear", bounds_rear)),
+        "guesses": _guesses(guesses),
+        "grid_points": grid,
+        "workers": workers,
+        "scheduler": scheduler,
+    }
+    _check_line_options(line, optimize_line)
+    check_target(out)
+    with figures.started(plots) as drawer:
+        _springs_into(out, track, car, options, line, optimize_line, step, sets, drawer)
+
+
+def _rates(front: float, rear: float) -> dict[str, float]:
+    return {
+        "spring_rate_front_lbf_per_in": round(from_si(front, "lbf/in"), 6),
+        "spring_rate_rear_lbf_per_in": round(from_si(rear, "lbf/in"), 6),
+        "spring_rate_front_n_per_mm": round(from_si(front, "N/mm"), 6),
+        "spring_rate_rear_n_per_mm": round(from_si(rear, "N/mm"), 6),
+    }
+
+
+def _weight_summary(study) -> dict[str, Any]:
+    own = study.own
+    found = study.found
+    return {
+        "weight_dist_front": study.weight_front,
+        "status": study.status,
+        "message": study.message,
+        "optimum": None if found is None else _rates(found.rate_front, found.rate_rear),
+        "lap_time_s": None if found is None else found.lap_time,
+        "bump_left_front_m": None if found is None else found.bump_left_front,
+        "bump_left_rear_m": None if found is None else found.bump_left_rear,
+        "own": {
+            "lap_time_s": own.lap_time,
+            "bump_left_front_m": own.bump_left_front,
+            "bump_left_rear_m": own.bump_left_rear,
+            "bottoms_out": bool(own.ran and own.margin < 0.0),
+        },
+        "feasible_grid_points": sum(e.feasible for e in study.grid),
+        "grid_points": len(study.grid),
+        "guesses": [
+            {
+                "guess": _rates(*g.guess),
+                "found": _rates(g.found.rate_front, g.found.rate_rear),
+                "lap_time_s": g.found.lap_time,
+                "feasible": g.found.feasible,
+                "laps": g.laps,
+                "search": g.message,
+            }
+            for g in study.guesses
+        ],
+    }
+
+
+def _springs_into(out, track, car, options, line, optimize_line, step, sets, drawer):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    from lapsim.cli import outputs
+    from lapsim.studies.springs import rate, study_springs
+
+    with _study_run(out, "setup springs", track, car, sets, step, line) as (
+        folder,
+        vehicle,
+        trk,
+        line_data,
+    ):
+        line_arg, line_name = _study_line(trk, vehicle, line, optimize_line, line_data)
+        columns = (BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+        with Progress("setup springs", *columns, transient=True) as bar:
+            task = bar.add_task("laps", total=None)
+            result = study_springs(
+                trk,
+                vehicle,
+                line=line_arg,
+                line_label=line,
+                progress=lambda done, total: bar.update(task, completed=done, total=total),
+                stop=interrupt.requested,
+                **options,
+            )
+        interrupted = _write_study(folder, drawer, result, ("plot_springs", "springs.png"), True)
+        if drawer is not None and result.lap.suspension is not None:
+            drawer.draw("plot_travel", folder.path / "travel.png", result.lap)
+            drawer.wait()
+        first = result.weights[0]
+        found = first.found
+        optimum = None
+        if found is not None:
+            optimum = {**_rates(found.rate_front, found.rate_rear)}
+            optimum["weight_dist_front"] = first.weight_front
+        s = vehicle.suspension
+        travel = result.baseline.suspension
+        assert s is not None and travel is not None
+        status = "interrupted" if interrupted else result.status
+        summary = {
+            "command": "setup springs",
+            "track": trk.name,
+            "car": vehicle.name,
+            "line": line_name,
+            "step_m": float(trk.step),
+            "objective": result.objective,
+            "optimum": optimum,
+            "baseline": {
+                **_rates(s.spring_rate_front, s.spring_rate_rear),
+                "weight_dist_front": vehicle.chassis.weight_dist_front,
+                "bottoms_out": bool(min(travel.margins()) < 0.0),
+            },
+            "bump_travel_m": s.bump_travel,
+            "bounds_lbf_per_in": {
+                "front": [round(from_si(b, "lbf/in"), 6) for b in result.bounds[0]],
+                "rear": [round(from_si(b, "lbf/in"), 6) for b in result.bounds[1]],
+            },
+            "weights": [_weight_summary(w) for w in result.weights],
+            "lap_time_s": result.lap.lap_time,
+            "baseline_lap_time_s": result.baseline.lap_time,
+            "evaluations": len(result.evaluations),
+            "success": not interrupted and status not in ("infeasible",),
+            "status": status,
+            "message": result.message,
+        }
+        outputs.write_json(folder.path / "summary.json", summary)
+        folder.commit(status)
+    found_text = (
+        f"{first.status}, no rates found"
+        if found is None
+        else (
+            f"{rate(found.rate_front)} front, {rate(found.rate_rear)} rear, {found.lap_time:.3f} s"
+        )
+    )
+    typer.echo(
+        f"{trk.name} / {vehicle.name} at {first.weight_front:.0%} front: {found_text}; the car "
+        f"as it is {result.baseline.lap_time:.3f} s ({len(result.evaluations)} laps) -> {out}"
+    )
+    for w in result.weights:
+        typer.echo(f"  {w.weight_front:.0%} front: {w.status}: {w.message}")
+    if interrupted:
+        raise Interrupted(
+            f"interrupted ({interrupt.reason()}): the best springs so far are saved in {out}"
+        )
+
+
+__all__ = ["setup_springs"]
