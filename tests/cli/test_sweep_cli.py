@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 
@@ -86,3 +87,191 @@ def test_bad_sweeps_are_one_line_errors(monkeypatch, capsys, tmp_path, args, mes
     assert code != 0
     assert message in err and "Traceback" not in err
     assert not (tmp_path / "x").exists()
+
+
+# --- resuming: after an interrupt, after a kill; the plan must match ---------------------------
+
+#: 20 points on small_track, 4 of them failed (a rev limit below its peak power speed, 6000
+#: rpm, makes an invalid STI).
+RESUMABLE = [
+    "--track",
+    "small_track",
+    "--car",
+    "subaru-wrx-sti-2010",
+    "--param",
+    "engine.rev_limit=5800rpm:7000rpm:300rpm",
+    "--param",
+    "tire.pressure=20psi:35psi:5psi",
+    "--no-plots",
+]
+#: 228 points on Monza, 19 failed: long enough on one thread (2.5 s) to be killed half-way.
+KILLABLE = [
+    "--track",
+    "Monza",
+    "--car",
+    "subaru-wrx-sti-2010",
+    "--param",
+    "engine.rev_limit=5950rpm:7050rpm:100rpm",
+    "--param",
+    "tire.pressure=17psi:35psi:1psi",
+    "--no-plots",
+]
+
+
+def _counting_points(monkeypatch) -> list[int]:
+    """Count the points run (each builds its car once through with_values)."""
+    from lapsim.studies import sweep as sweep_module
+
+    calls: list[int] = []
+    real = sweep_module.with_values
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sweep_module, "with_values", counted)
+    return calls
+
+
+def _state_rows(folder) -> list[dict]:
+    return json.loads((folder / "sweep-state.json").read_text())["rows"]
+
+
+def _straight(tmp_path_factory, args, points, failed):
+    """A sweep run straight through: its sweep.csv and summary.json."""
+    out = tmp_path_factory.mktemp("straight") / "sweep"
+    with pytest.MonkeyPatch.context() as mp:
+        code, _, err = run_inprocess(mp, _Capture(), "sweep", *args, "--out", str(out))
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["points"] == points and summary["points_failed"] == failed
+    return (out / "sweep.csv").read_bytes(), summary
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    return _straight(tmp_path_factory, RESUMABLE, 20, 4)
+
+
+@pytest.fixture(scope="module")
+def straight_monza(tmp_path_factory):
+    return _straight(tmp_path_factory, KILLABLE, 228, 19)
+
+
+class _Capture:
+    """A stand-in for capsys in a module-scoped fixture (the output is not looked at)."""
+
+    def readouterr(self):
+        from types import SimpleNamespace
+
+        return SimpleNamespace(out="", err="")
+
+
+def test_an_interrupted_sweep_resumes_to_the_straight_run(monkeypatch, capsys, tmp_path, straight):
+    from lapsim import interrupt
+
+    out = tmp_path / "sweep"
+    asked: list[int] = []
+
+    def stop_after_ten() -> bool:  # Ctrl-C as the tenth point ends
+        asked.append(1)
+        return len(asked) >= 10
+
+    with monkeypatch.context() as mp:
+        mp.setattr(interrupt, "requested", stop_after_ten)
+        code, _, err = run_inprocess(
+            mp, capsys, "sweep", *RESUMABLE, "--workers", "2", "--out", str(out)
+        )
+    assert code == 130, err
+    assert "--resume runs the rest" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    done = len(_state_rows(out))
+    assert 10 <= done < 20 and summary["points_run"] == done
+
+    calls = _counting_points(monkeypatch)
+    code, stdout, err = run_inprocess(
+        monkeypatch, capsys, "sweep", *RESUMABLE, "--resume", "--out", str(out)
+    )
+    assert code == 0, err
+    assert len(calls) == 20 - done  # only the points not run before
+    assert f"{done} of them from the earlier run" in stdout
+    assert (out / "sweep.csv").read_bytes() == straight[0]
+    assert json.loads((out / "summary.json").read_text()) == straight[1]
+    assert {p.name for p in tmp_path.iterdir()} == {"sweep"}  # no temporary folder left
+
+
+def test_a_killed_sweep_resumes_to_the_straight_run(monkeypatch, capsys, tmp_path, straight_monza):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "sweep"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "lapsim", "sweep", *KILLABLE, "--workers", "1", "--out", "sweep"],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    # kill it once it has saved some rows (the state is replaced whole, so always readable)
+    done = 0
+    ends = time.monotonic() + 120
+    try:
+        while not done and time.monotonic() < ends and proc.poll() is None:
+            for state in tmp_path.glob(".sweep.lapsim-tmp-*/sweep-state.json"):
+                with contextlib.suppress(OSError, ValueError):
+                    done = len(json.loads(state.read_text())["rows"])
+            time.sleep(0.005)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL, f"the run ended by itself: {err}"
+    assert not out.exists()
+    (partial,) = tmp_path.glob(".sweep.lapsim-tmp-*")
+    done = len(_state_rows(partial))  # it may have saved more before the kill landed
+    assert 0 < done < 228
+
+    calls = _counting_points(monkeypatch)
+    code, stdout, err = run_inprocess(
+        monkeypatch, capsys, "sweep", *KILLABLE, "--resume", "--out", str(out)
+    )
+    assert code == 0, err
+    assert len(calls) == 228 - done
+    assert f"{done} of them from the earlier run" in stdout
+    assert (out / "sweep.csv").read_bytes() == straight_monza[0]
+    assert json.loads((out / "summary.json").read_text()) == straight_monza[1]
+    assert {p.name for p in tmp_path.iterdir()} == {"sweep"}  # the killed run's folder taken up
+
+
+def test_a_resume_with_another_plan_is_refused_and_changes_nothing(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "sweep"
+    code, _, err = run_inprocess(monkeypatch, capsys, "sweep", *RESUMABLE, "--out", str(out))
+    assert code == 0, err
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    for changed, flag in [
+        (["--param", "tire.pressure=20psi:35psi:3psi"], "--param"),
+        (["--set", "mass=1400kg"], "--car/--set (the car's fields)"),
+        (["--step-m", "0.75"], "--step-m"),
+    ]:
+        args = [*RESUMABLE, *changed]
+        if changed[0] == "--param":
+            args = [*RESUMABLE[:6], *changed, "--no-plots"]
+        code, _, err = run_inprocess(
+            monkeypatch, capsys, "sweep", *args, "--resume", "--out", str(out)
+        )
+        assert code != 0 and "Traceback" not in err, changed
+        assert f"was planned with another {flag}" in err, err
+        assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_resume_without_an_earlier_sweep_runs_every_point(monkeypatch, capsys, tmp_path, straight):
+    out = tmp_path / "sweep"
+    code, _, err = run_inprocess(
+        monkeypatch, capsys, "sweep", *RESUMABLE, "--resume", "--out", str(out)
+    )
+    assert code == 0, err
+    assert "no earlier sweep" in err
+    assert (out / "sweep.csv").read_bytes() == straight[0]

@@ -58,9 +58,9 @@ IN_FLIGHT_PER_THREAD = 2
 #: Tasks queued per Dask worker thread at once: more than locally, to cover the round trip
 #: through the scheduler (measured in benchmarks/bench_sweep.py).
 DASK_IN_FLIGHT_PER_THREAD = 4
-#: Times a task lost with its worker is submitted again before it counts as lost (Dask has
-#: already retried it on other workers; a task queued behind the one that killed a worker
-#: dies with it, through no fault of its own).
+#: Times a task lost with its worker is submitted again, alone, before it counts as lost
+#: (Dask has already retried it on other workers, but a task queued behind the one that
+#: killed a worker dies with it, through no fault of its own).
 LOST_RETRIES = 1
 #: Seconds without a single result, while the client has lost its scheduler, before the
 #: cluster counts as gone. [s]
@@ -292,11 +292,16 @@ def _submit_all(client, task, todo, address, run: _Run, stop, on_lost) -> bool:
     again: list[int] = []  # lost indices to submit again
 
     def fill() -> None:
+        if again:  # a lost task runs again alone, once the others have ended: a task queued
+            if not pending:  # behind the one that killed a worker then survives, that one not
+                index = again.pop(0)
+                key = f"{prefix}{index}-{tries[index]}"
+                pending[client.submit(_call, remote, index, key=key, pure=False)] = index
+            return
         room = DASK_IN_FLIGHT_PER_THREAD * threads() - len(pending)
-        batch = [again.pop() for _ in range(min(len(again), max(room, 0)))]
-        batch += list(itertools.islice(queue, max(room - len(batch), 0)))
+        batch = list(itertools.islice(queue, max(room, 0)))
         if batch:  # one message for the batch
-            keys = [f"{prefix}{i}-{tries.get(i, 0)}" for i in batch]
+            keys = [f"{prefix}{i}-0" for i in batch]
             futures = client.map(_call, [remote] * len(batch), batch, key=keys, pure=False)
             pending.update(zip(futures, batch, strict=True))
 

@@ -77,7 +77,8 @@ def plan_record(
     line_points: Any,
     reoptimize: str | None,
 ) -> dict[str, Any]:
-    """Everything that makes a sweep's points and laps, as plain JSON values."""
+    """Everything that makes a sweep's points and laps, as plain JSON values (in the order in
+    which a difference is reported: what the user gave before what it makes)."""
     car = json.dumps(vehicle.model_dump(mode="json"), sort_keys=True)
     return {
         "params": [{"param": a.param.path, "range": a.text} for a in axes],
@@ -86,8 +87,8 @@ def plan_record(
         "points": len(points),
         "points_sha": _sha(points),
         "track": track.name,
-        "track_sha": _sha(track.x, track.y, track.width_left, track.width_right),
         "step_m": float(track.step),
+        "track_sha": _sha(track.x, track.y, track.width_left, track.width_right),
         "car": vehicle.name,
         "car_sha": hashlib.sha1(car.encode()).hexdigest()[:16],
         "line": line,
