@@ -108,8 +108,8 @@ class Suspension(_Model):
 def wheel_rate(spring_rate, motion_ratio):
     """Rate of a spring at its wheel, ``k MR^2``. [N/m]
 
-    >>> wheel_rate(40e3, 0.8)
-    25600.000000000007
+    >>> wheel_rate(40e3, 0.5)
+    10000.0
     """
     return spring_rate * motion_ratio * motion_ratio
 
@@ -137,8 +137,8 @@ def roll_arm(cg_height, rc_front, rc_rear, weight_front):
 def roll_gradient(mass, gravity, arm, stiffness):
     """Roll angle per lateral acceleration, ``m h' / (K - m g h')``. [rad per m s^-2]
 
-    >>> round(roll_gradient(1000.0, 9.81, 0.4, 100e3), 9)
-    0.00417
+    >>> round(roll_gradient(1000.0, 9.81, 0.4, 100e3), 9)  # 400 / (100e3 - 3924)
+    0.004163371
     """
     return mass * arm / (stiffness - mass * gravity * arm)
 

@@ -67,7 +67,7 @@ def test_bad_requests_are_named():
         study_springs(circle_path(40.0), point_mass_car())
     with pytest.raises(ConfigError, match="starting guess"):
         study_springs(circle_path(40.0), car, guesses=[(1e6, 30e3)])
-    with pytest.raises(ConfigError, match="weight distribution 0.99"):
+    with pytest.raises(ConfigError, match="weight distribution 0\\.99"):
         study_springs(circle_path(40.0), car, weights=[0.99])
     with pytest.raises(ConfigError, match="front spring bounds"):
         study_springs(circle_path(40.0), car, bounds=((5e4, 1e4), None))
