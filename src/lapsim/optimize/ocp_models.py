@@ -58,11 +58,14 @@ class Guess:
     curvature: np.ndarray
 
 
-def wheel_grip(p: VehicleParams, loads, gfac=1.0, longitudinal: bool = False) -> tuple:
-    """Friction force capacity of each wheel at its load, lateral or longitudinal. [N]"""
-    mu = (p.mu_long if longitudinal else p.mu_lat) * gfac
+def wheel_grip(p: VehicleParams, loads, gfac=(1.0, 1.0), longitudinal: bool = False) -> tuple:
+    """Friction force capacity of each wheel (fl, fr, rl, rr) at its load, lateral or
+    longitudinal, with the grip factors ``gfac = (front, rear)``. [N]"""
+    mu = p.mu_long if longitudinal else p.mu_lat
     sens = p.load_sens_long if longitudinal else p.load_sens_lat
-    return tuple(tire_grip(mu, fz, p.load_ref, sens) for fz in loads)
+    return tuple(
+        tire_grip(mu * gfac[0 if i < 2 else 1], fz, p.load_ref, sens) for i, fz in enumerate(loads)
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -181,25 +184,36 @@ class PointMass:
     @property
     def constant_grip(self) -> bool:
         """Whether the grip factor is 1 at every speed (no pressure/speed surface)."""
-        return bool(np.all(self.tables.grip_value == 1.0))
+        t = self.tables
+        return bool(np.all(t.grip_value == 1.0) and np.all(t.grip_value_rear == 1.0))
 
     def grip_factor(self, v):
-        """Grip factor at speed ``v`` (1 without a surface; else a smooth spline). [-]"""
+        """Grip factors ``(front, rear)`` at speed ``v`` (1 without a surface; else smooth
+        splines). [-]"""
         if self.constant_grip:
-            return 1.0
-        spline = ca.interpolant("grip", "bspline", [self.tables.grip_speed], self.tables.grip_value)
-        return spline(v)
+            return (1.0, 1.0)
+        t = self.tables
+        front = ca.interpolant("grip", "bspline", [t.grip_speed], t.grip_value)(v)
+        if np.array_equal(t.grip_value, t.grip_value_rear):
+            return (front, front)
+        rear = ca.interpolant("grip_rear", "bspline", [t.grip_speed], t.grip_value_rear)(v)
+        return (front, rear)
 
-    def grip_factor_values(self, v) -> np.ndarray:
-        """The grip factor at speeds ``v`` (array), as the kernel interpolates it. [-]"""
-        return np.interp(v, self.tables.grip_speed, self.tables.grip_value)
+    def grip_factor_values(self, v) -> tuple[np.ndarray, np.ndarray]:
+        """The grip factors ``(front, rear)`` at speeds ``v`` (arrays), as the kernel
+        interpolates them. [-]"""
+        t = self.tables
+        return (
+            np.interp(v, t.grip_speed, t.grip_value),
+            np.interp(v, t.grip_speed, t.grip_value_rear),
+        )
 
     @property
     def has_slip(self) -> bool:
         """Whether the car has a tyre slip model (and so slip drag in corners)."""
         return bool(self.tables.slip_angle[-1] > 0.0)
 
-    def cornering_resistance(self, v, ay, gfac=1.0):
+    def cornering_resistance(self, v, ay, gfac=(1.0, 1.0)):
         """Drag, rolling resistance and slip drag in a steady corner, as
         :func:`lapsim.simulate.limits.cornering_resistance` computes it (the slip angles from a
         smooth spline of the same table). [N]"""

@@ -128,3 +128,57 @@ def plot_springs(result, ax: Axes | None = None) -> Axes:
         fontsize=10,
     )
     return ax
+
+
+def plot_axle_pressures(result, ax: Axes | None = None) -> Axes:
+    """A per-axle tyre-pressure search (:class:`lapsim.studies.axle_pressures.
+    AxlePressureResult`): the grid's lap time over front and rear pressure, each guess's end,
+    the car's own pair and the pair found."""
+    from lapsim.units import from_si
+
+    ax = _new_axes(ax, (7.5, 6.0), "small")
+    fronts = sorted({f for f, _, _ in result.grid})
+    rears = sorted({r for _, r, _ in result.grid})
+    if len(fronts) > 1 and len(rears) > 1:
+        times = np.full((len(rears), len(fronts)), np.nan)
+        for f, r, t in result.grid:
+            times[rears.index(r), fronts.index(f)] = t
+        x = [from_si(f, "psi") for f in fronts]
+        y = [from_si(r, "psi") for r in rears]
+        filled = ax.contourf(x, y, times, levels=14, cmap="viridis_r")
+        ax.figure.colorbar(filled, ax=ax, label="lap time [s]")
+    for g in result.guesses:
+        ax.plot(
+            [from_si(g.guess[0], "psi"), from_si(g.pressures[0], "psi")],
+            [from_si(g.guess[1], "psi"), from_si(g.pressures[1], "psi")],
+            ":x",
+            color="w",
+            lw=0.8,
+            ms=5,
+        )
+    own = result.baseline_pressures
+    ax.plot(
+        from_si(own[0], "psi"), from_si(own[1], "psi"), "s", color="k", ms=7, label="the car's own"
+    )
+    if result.pressures is not None:
+        ax.plot(
+            from_si(result.pressures[0], "psi"),
+            from_si(result.pressures[1], "psi"),
+            "*",
+            color="C3",
+            markeredgecolor="k",
+            ms=14,
+            label="found",
+        )
+    ax.set_xlabel("front tyre pressure [psi]")
+    ax.set_ylabel("rear tyre pressure [psi]")
+    ax.legend(fontsize=8, loc="upper right")
+    from lapsim.studies.axle_pressures import pair_text
+
+    found = "flat" if result.pressures is None else pair_text(result.pressures)
+    ax.set_title(
+        f"{result.lap.track or 'line'} - {result.lap.vehicle}: {found}, "
+        f"{result.lap.lap_time:.3f} s",
+        fontsize=10,
+    )
+    return ax

@@ -46,19 +46,25 @@ FORCE_TOL = 1e-11
 
 @njit(cache=True, nogil=True)
 def speed_grip(t, speed):
-    """Grip factor of the tyres at ``speed`` (the pressure/speed response surface). [-]"""
-    return grip_factor(speed, t.grip_speed, t.grip_value)
+    """Grip factors of the front and of the rear tyres at ``speed`` (the pressure/speed
+    response surface at each axle's pressure): ``(front, rear)``. [-]"""
+    return (
+        grip_factor(speed, t.grip_speed, t.grip_value),
+        grip_factor(speed, t.grip_speed, t.grip_value_rear),
+    )
 
 
 @njit(cache=True, nogil=True)
 def _axle_capacities(p, fl, fr, rl, rr, gfac):
-    """Lateral capacity of the front and of the rear axle from the four wheel loads. [N]"""
-    mu = p.mu_lat * gfac
-    cap_f = tire_grip_bounded(mu, fl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu, fr, p.load_ref, p.load_sens_lat
+    """Lateral capacity of the front and of the rear axle from the four wheel loads and the
+    axles' grip factors ``gfac = (front, rear)``. [N]"""
+    mu_f = p.mu_lat * gfac[0]
+    mu_r = p.mu_lat * gfac[1]
+    cap_f = tire_grip_bounded(mu_f, fl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
+        mu_f, fr, p.load_ref, p.load_sens_lat
     )
-    cap_r = tire_grip_bounded(mu, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
-        mu, rr, p.load_ref, p.load_sens_lat
+    cap_r = tire_grip_bounded(mu_r, rl, p.load_ref, p.load_sens_lat) + tire_grip_bounded(
+        mu_r, rr, p.load_ref, p.load_sens_lat
     )
     return cap_f, cap_r
 
@@ -166,7 +172,7 @@ def _solve_bound(p, t, ka, hi, u0):
 @njit(cache=True, nogil=True)
 def _linear_guess(p, t, ka):
     """Bound in v^2 for constant friction with downforce and no load transfer. [m^2 s^-2]"""
-    mu = p.mu_lat * speed_grip(t, 0.0)
+    mu = p.mu_lat * min(speed_grip(t, 0.0))
     denom = p.mass * ka - mu * 0.5 * p.air_density * p.lift_area
     return mu * p.mass * p.gravity / denom if denom > 0.0 else -1.0
 
@@ -232,7 +238,8 @@ def _force_slack(p, speed, accel_lat, gfac, share_f, share_r, sign, res, force):
     resistance) less its share of ``force``, with the load transfer of ``force``. [N]"""
     mass = p.mass
     fl, fr, rl, rr = wheel_loads(p, speed, (sign * force - res) / mass, accel_lat)
-    mu_x = p.mu_long * gfac
+    mu_xf = p.mu_long * gfac[0]
+    mu_xr = p.mu_long * gfac[1]
     need_f, need_r = lateral_force_split(p, mass * accel_lat)
     cap_f, cap_r = _axle_capacities(p, fl, fr, rl, rr, gfac)
     e_f = ellipse_factor(_axle_usage(need_f, cap_f - need_f))
@@ -244,6 +251,7 @@ def _force_slack(p, speed, accel_lat, gfac, share_f, share_r, sign, res, force):
         if share <= 0.0:
             continue
         z = (fl if w == 0 else fr) if front else (rl if w == 2 else rr)
+        mu_x = mu_xf if front else mu_xr
         grip = (e_f if front else e_r) * tire_grip_bounded(mu_x, z, p.load_ref, p.load_sens_long)
         # the tyre's rolling resistance is longitudinal force too: it adds to a brake force
         # and takes from a drive force

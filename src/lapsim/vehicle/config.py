@@ -248,7 +248,10 @@ class Tire(_Model):
     rolling_resistance : float, default 0.015
         Rolling-resistance coefficient. [-]
     pressure : float
-        Tyre pressure used for this run. [Pa]
+        Tyre pressure used for this run: all four tyres, or the front ones when
+        ``pressure_rear`` is set. [Pa]
+    pressure_rear : float or None
+        The rear tyres' pressure, for per-axle pressures; None means ``pressure``. [Pa]
     grip_surface : PolynomialGripSurface or TableGripSurface or None
         Grip factor over pressure and speed; None means 1. [-]
     magic_formula : MagicFormula or None
@@ -263,6 +266,7 @@ class Tire(_Model):
     load_sensitivity_long: Annotated[float, QuantityField("1", ge=-1, le=1)] | None = None
     rolling_resistance: Annotated[float, QuantityField("1", ge=0, le=0.1)] = 0.015
     pressure: Annotated[float, QuantityField("Pa", ge=20e3, le=1e6, **_PRESSURE)]
+    pressure_rear: Annotated[float | None, QuantityField("Pa", ge=20e3, le=1e6, **_PRESSURE)] = None
     grip_surface: GripSurface | None = None
     magic_formula: MagicFormula | None = None
 
@@ -271,19 +275,33 @@ class Tire(_Model):
         surface = self.grip_surface
         if surface is not None:
             lo, hi = surface.pressure_range
-            if not lo - 1e-9 * hi <= self.pressure <= hi * (1 + 1e-9):
-                raise _fail(
-                    f"= {_pressures(self.pressure)} is outside the grip surface's valid range "
-                    f"{_pressure_range(surface.pressure_range)}",
-                    key="pressure",
-                )
+            for key in ("pressure", "pressure_rear"):
+                value = getattr(self, key)
+                if value is not None and not lo - 1e-9 * hi <= value <= hi * (1 + 1e-9):
+                    raise _fail(
+                        f"= {_pressures(value)} is outside the grip surface's valid range "
+                        f"{_pressure_range(surface.pressure_range)}",
+                        key=key,
+                    )
         return self
 
-    def grip_factor(self, speed):
-        """Grip factor [-] at the set pressure and a road ``speed`` [m/s]; 1.0 without a surface."""
+    @property
+    def per_axle(self) -> bool:
+        """Whether the rear tyres have a pressure of their own (``pressure_rear``)."""
+        return self.pressure_rear is not None
+
+    def axle_pressure(self, rear: bool = False) -> float:
+        """The front (or, with ``rear``, the rear) tyres' pressure. [Pa]"""
+        if rear and self.pressure_rear is not None:
+            return self.pressure_rear
+        return self.pressure
+
+    def grip_factor(self, speed, rear: bool = False):
+        """Grip factor [-] of the front (or, with ``rear``, the rear) tyres at their pressure and
+        a road ``speed`` [m/s]; 1.0 without a surface."""
         if self.grip_surface is None:
             return 1.0 if np.ndim(speed) == 0 else np.ones(np.shape(speed))
-        return self.grip_surface.factor(self.pressure, speed)
+        return self.grip_surface.factor(self.axle_pressure(rear), speed)
 
     @property
     def load_sensitivity_longitudinal(self) -> float:

@@ -81,7 +81,9 @@ class VehicleTables(NamedTuple):
     curve_speed: np.ndarray  # full-load torque table: engine speeds [rad s^-1]
     curve_torque: np.ndarray  # ... torques [N m]
     grip_speed: np.ndarray  # uniform speed grid from 0 of the grip factor [m s^-1]
-    grip_value: np.ndarray  # grip factor at the set pressure [-]
+    grip_value: np.ndarray  # grip factor of the front tyres at their pressure [-]
+    grip_value_rear: np.ndarray  # ... of the rear tyres (the same table without per-axle
+    #                              pressures) [-]
     slip_angle: np.ndarray  # slip angle at shares 0 .. 1 (uniform) of the peak lateral force;
     #                         zeros without a Magic Formula (no slip model, no slip drag) [rad]
 
@@ -154,6 +156,7 @@ def pack_vehicle(vehicle: Vehicle) -> PackedVehicle:
         curve_torque=_array(eng.torque_curve.torque),
         grip_speed=_array(grip_speed),
         grip_value=_array(tire.grip_factor(grip_speed)),
+        grip_value_rear=_array(tire.grip_factor(grip_speed, rear=True)),
         slip_angle=_array(_slip_angles(vehicle)),
     )
     return PackedVehicle(params, tables)

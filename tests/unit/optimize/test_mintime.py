@@ -54,12 +54,18 @@ def _numeric(expr_fn, *args):
 # --- the point-mass model states the lap simulation's limits ------------------------------
 
 
-@pytest.mark.parametrize("name", CARS)
-def test_point_mass_grip_constraints_bind_at_the_kernels_limits(name):
+#: The STI with its rear tyres at a pressure of their own (per-axle grip factors).
+PER_AXLE = ["tire.pressure=34psi", "tire.pressure_rear=19psi"]
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"), [(name, []) for name in CARS] + [("subaru-wrx-sti-2010", PER_AXLE)]
+)
+def test_point_mass_grip_constraints_bind_at_the_kernels_limits(name, overrides):
     # one physics: the kernel's largest brake and drive forces are exactly where the optimal
     # control's wheel constraints become active (the same lapsim.vehicle functions, solved by
     # the kernel, stated as constraints by the optimal control)
-    pm = om.PointMass.from_vehicle(load_vehicle(name))
+    pm = om.PointMass.from_vehicle(load_vehicle(name, overrides))
     p, t = pm.params, pm.tables
     for v, kappa in [(8.0, 0.05), (25.0, 0.01), (45.0, -0.004), (60.0, 0.0015), (30.0, 0.0)]:
         if v >= pm.speed_cap:
@@ -88,8 +94,10 @@ def test_point_mass_grip_constraints_bind_at_the_kernels_limits(name):
             assert worst(traction * (1 - 1e-6), 0.0) <= 0.0 < worst(traction * (1 + 1e-4), 0.0)
 
 
-@pytest.mark.parametrize("name", CARS)
-def test_point_mass_cornering_limit_is_the_kernels_speed_bound(name):
+@pytest.mark.parametrize(
+    ("name", "overrides"), [(name, []) for name in CARS] + [("subaru-wrx-sti-2010", PER_AXLE)]
+)
+def test_point_mass_cornering_limit_is_the_kernels_speed_bound(name, overrides):
     # the kernel's speed bound is the highest speed at which the car can coast on a curvature
     # (no drive or brake force; drag, rolling and slip resistance decelerate it): there the
     # optimal control's axle that saturates first is at its lateral limit, and with the
@@ -97,7 +105,7 @@ def test_point_mass_cornering_limit_is_the_kernels_speed_bound(name):
     # is not
     from lapsim.vehicle.loads import lateral_force_split, wheel_loads
 
-    pm = om.PointMass.from_vehicle(load_vehicle(name))
+    pm = om.PointMass.from_vehicle(load_vehicle(name, overrides))
     p, t = pm.params, pm.tables
     for radius in (15.0, 60.0, 250.0):
         v = float(limits.speed_bound(p, t, np.array([1.0 / radius]))[0])
@@ -134,14 +142,18 @@ def test_drive_force_envelope_is_the_kernels_best_gear_force(name):
     assert spline == pytest.approx(force[len(speed) // 2], rel=2e-3)
 
 
-def test_grip_factor_against_speed_follows_the_kernels():
-    car = load_vehicle("subaru-wrx-sti-2010")  # the one preset with a pressure/speed surface
+@pytest.mark.parametrize("overrides", [[], PER_AXLE])
+def test_grip_factor_against_speed_follows_the_kernels(overrides):
+    # the one preset with a pressure/speed surface, at one pressure and at two
+    car = load_vehicle("subaru-wrx-sti-2010", overrides)
     pm = om.PointMass.from_vehicle(car)
     assert not pm.constant_grip
     for v in (5.0, 22.25, 40.0, 61.5):
         expected = limits.speed_grip(pm.tables, v)
-        assert _numeric(pm.grip_factor, v)[0] == pytest.approx(expected, rel=1e-4)
-    assert om.PointMass.from_vehicle(load_vehicle("formula")).grip_factor(30.0) == 1.0
+        assert _numeric(pm.grip_factor, v) == pytest.approx(expected, rel=1e-4)
+        assert expected[0] == pytest.approx(car.tire.grip_factor(v), rel=1e-3)
+        assert expected[1] == pytest.approx(car.tire.grip_factor(v, rear=True), rel=1e-3)
+    assert om.PointMass.from_vehicle(load_vehicle("formula")).grip_factor(30.0) == (1.0, 1.0)
 
 
 def test_research_car_drive_force_is_tums_limit():

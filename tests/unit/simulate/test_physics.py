@@ -233,10 +233,10 @@ def test_traction_limit_of_a_rear_driven_car_with_load_transfer():
     m, mu, h, wb = 1000.0, 1.2, 0.4, 2.5
     fz_rear = 0.5 * m * GRAVITY
     expected = mu * fz_rear / (1 - mu * h / wb)
-    got = limits.traction_capacity(pv.params, 0.0, 0.0, 1.0, 0.0)
+    got = limits.traction_capacity(pv.params, 0.0, 0.0, (1.0, 1.0), 0.0)
     assert got == pytest.approx(expected, rel=1e-9)
     front = packed(point_mass_car("transmission.driven_axle=front"))
-    assert limits.traction_capacity(front.params, 0.0, 0.0, 1.0, 0.0) == pytest.approx(
+    assert limits.traction_capacity(front.params, 0.0, 0.0, (1.0, 1.0), 0.0) == pytest.approx(
         mu * fz_rear / (1 + mu * h / wb), rel=1e-9
     )
 
@@ -259,10 +259,10 @@ def test_with_an_open_differential_the_inner_wheel_spins_first():
         return math.sqrt(1 - usage**2) * mu * inner - 0.5 * force
 
     expected = brentq(slack, 0.0, 2e4, xtol=1e-10)
-    got = limits.traction_capacity(p, v, 1.0 / radius, 1.0, 0.0)
+    got = limits.traction_capacity(p, v, 1.0 / radius, (1.0, 1.0), 0.0)
     assert got == pytest.approx(expected, rel=1e-9)
     # the same on a straight: both wheels alike, the whole axle
-    assert limits.traction_capacity(p, v, 0.0, 1.0, 0.0) == pytest.approx(
+    assert limits.traction_capacity(p, v, 0.0, (1.0, 1.0), 0.0) == pytest.approx(
         mu * 0.5 * m * GRAVITY / (1 - mu * h / wb), rel=1e-9
     )
 
@@ -325,7 +325,7 @@ def test_friction_ellipse_leaves_no_braking_at_the_cornering_limit():
     p = packed(car).params
     radius = 50.0
     v = math.sqrt(1.2 * GRAVITY * radius)
-    assert limits.brake_capacity(p, v, 1 / radius, 1.0, 0.0) == pytest.approx(0.0, abs=1e-6)
+    assert limits.brake_capacity(p, v, 1 / radius, (1.0, 1.0), 0.0) == pytest.approx(0.0, abs=1e-6)
     # part way: braking moves load to the front, so the rear axle's lateral use grows with the
     # brake force F; with 50 % bias each rear wheel takes F / 4 and the inner one locks first:
     # F / 4 = e mu (Fz_r / 2 - F h / (2 L) - m ay h / (2 t)), e = sqrt(1 - u^2),
@@ -341,11 +341,11 @@ def test_friction_ellipse_leaves_no_braking_at_the_cornering_limit():
         return math.sqrt(max(1 - usage**2, 0.0)) * mu * inner - 0.25 * force
 
     expected = brentq(slack, 0.0, 8000.0, xtol=1e-10)
-    part = limits.brake_capacity(p, speed, 1 / radius, 1.0, 0.0)
+    part = limits.brake_capacity(p, speed, 1 / radius, (1.0, 1.0), 0.0)
     assert part == pytest.approx(expected, rel=1e-9)
     # ideal bias for that deceleration: the brakes' own 8 kN limit holds
     ideal = packed(point_mass_car("brakes.bias_front=0.7", "tire.mu_long=3.0")).params
-    assert limits.brake_capacity(ideal, speed, 1 / radius, 1.0, 0.0) == pytest.approx(
+    assert limits.brake_capacity(ideal, speed, 1 / radius, (1.0, 1.0), 0.0) == pytest.approx(
         8000.0, rel=1e-12
     )
 
@@ -362,7 +362,7 @@ def test_slip_drag_is_the_lateral_force_times_the_slip_angle():
     mf = car.tire.magic_formula
     for speed, radius in ((20.0, 60.0), (45.0, 250.0)):
         ay = speed**2 / radius
-        margins = limits.axle_lateral_margins(p, speed, 0.0, ay, 1.0)
+        margins = limits.axle_lateral_margins(p, speed, 0.0, ay, (1.0, 1.0))
         needs = lateral_force_split(p, p.mass * ay)
         slip = [
             float(
@@ -373,11 +373,11 @@ def test_slip_drag_is_the_lateral_force_times_the_slip_angle():
             for need, margin in zip(needs, margins, strict=True)
         ]
         expected = resistance(p, speed) + needs[0] * slip[0] + needs[1] * slip[1]
-        got = limits.cornering_resistance(p, t, speed, 1.0 / radius, 1.0)
+        got = limits.cornering_resistance(p, t, speed, 1.0 / radius, (1.0, 1.0))
         assert got == pytest.approx(expected, rel=2e-3)  # the slip angles: a 257-point table
         assert got > resistance(p, speed) * 1.05
     # no Magic Formula: no slip model, no slip drag
     formula = packed(load_vehicle("formula"))
-    assert limits.cornering_resistance(formula.params, formula.tables, 30.0, 0.02, 1.0) == (
+    assert limits.cornering_resistance(formula.params, formula.tables, 30.0, 0.02, (1.0, 1.0)) == (
         resistance(formula.params, 30.0)
     )

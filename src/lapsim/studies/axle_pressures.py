@@ -1,0 +1,378 @@
+"""Front and rear tyre pressures for a track, for a car whose file sets them per axle
+(``tire.pressure`` the front, ``tire.pressure_rear`` the rear).
+
+Each axle's grip factor is the tyre's grip surface at that axle's pressure, so the two
+pressures change the lap separately: through the front axle's grip where it saturates first
+(turn-in, the front-limited corners), through the rear's where it does. The search is
+:mod:`lapsim.studies.tire_pressure`'s in two dimensions:
+
+1. **A grid** of :data:`GRID_POINTS` x :data:`GRID_POINTS` pressure pairs over the bounds. If
+   its lap times differ by less than :data:`~lapsim.studies.tire_pressure.FLAT_TOLERANCE`,
+   the lap is flat in the pressures and no pair is claimed.
+2. **From each starting pair** (default: the grid's corners and its middle), down the grid to
+   a local minimum of its lap times, then a bounded Powell search (:func:`scipy.optimize.
+   minimize`, in coordinates scaled to the bounds: a Brent line search along each direction)
+   to :data:`PRESSURE_TOLERANCE`.
+3. **The guesses must agree**: their pairs within
+   :data:`~lapsim.studies.tire_pressure.AGREE_PRESSURE` on both axles, or their lap times
+   within :data:`~lapsim.studies.tire_pressure.AGREE_TIME`; else the best is taken and the
+   status says so.
+
+The answer is never worse than the grid's best pair. The grid's laps and the searches run on
+the study engine (:func:`lapsim.studies.engine.run_tasks`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from lapsim.errors import ConfigError
+from lapsim.studies.tire_pressure import AGREE_PRESSURE, AGREE_TIME, FLAT_TOLERANCE, psi
+from lapsim.units import from_si
+
+if TYPE_CHECKING:
+    from lapsim.simulate.result import LapResult
+    from lapsim.vehicle.config import Vehicle
+
+#: Pressures per axle of the grid.
+GRID_POINTS = 7
+#: The searches end within this pressure (0.01 psi). [Pa]
+PRESSURE_TOLERANCE = 68.9476
+#: Most laps of one search.
+MAX_LAPS = 200
+
+Pair = tuple[float, float]
+
+
+@dataclass
+class AxleGuess:
+    """Where the search from one starting pair ended."""
+
+    guess: Pair  # [Pa] front, rear
+    pressures: Pair  # [Pa]
+    lap_time: float  # [s]
+    laps: int  # laps it ran that the grid had not
+
+
+@dataclass
+class AxlePressureResult:
+    """The pair found, its lap, the car's own, the guesses and every lap run."""
+
+    vehicle: Vehicle  # the car at the pair found (the car's own when flat)
+    lap: LapResult
+    baseline: LapResult
+    pressures: Pair | None  # [Pa] front, rear; None when flat
+    baseline_pressures: Pair  # [Pa]
+    bounds: Pair  # [Pa] the same for both axles
+    status: str  # "converged", "flat", "guesses disagree" or "interrupted"
+    message: str
+    guesses: list[AxleGuess] = field(default_factory=list)
+    evaluations: list[dict[str, Any]] = field(default_factory=list)
+    grid: list[tuple[float, float, float]] = field(default_factory=list)  # (front, rear, time)
+
+    @property
+    def time_gained(self) -> float:
+        """[s] the car's own lap time less the one found."""
+        return self.baseline.lap_time - self.lap.lap_time
+
+
+def pair_text(pair: Pair) -> str:
+    """A pressure pair for people: ``30.5/28 psi``."""
+    return f"{from_si(pair[0], 'psi'):.4g}/{from_si(pair[1], 'psi'):.4g} psi"
+
+
+class _Laps:
+    """The lap time of the car at a pressure pair (clipped to the bounds). Picklable."""
+
+    def __init__(self, where, vehicle, lo, hi, line, line_label):
+        from lapsim.studies.parameters import parameter
+
+        self.where, self.vehicle = where, vehicle
+        self.lo, self.hi = lo, hi
+        self.line, self.line_label = line, line_label
+        self.params = (parameter("tire.pressure"), parameter("tire.pressure_rear"))
+
+    def clip(self, pair: Sequence[float]) -> Pair:
+        return (
+            min(max(float(pair[0]), self.lo), self.hi),
+            min(max(float(pair[1]), self.lo), self.hi),
+        )
+
+    def key(self, pair: Sequence[float]) -> Pair:
+        front, rear = self.clip(pair)
+        return round(front, 6), round(rear, 6)
+
+    def car(self, pair: Sequence[float]) -> Vehicle:
+        from lapsim.studies.parameters import with_values
+
+        front, rear = self.clip(pair)
+        return with_values(self.vehicle, [(self.params[0], front), (self.params[1], rear)])
+
+    def lap(self, pair: Sequence[float]) -> LapResult:
+        from lapsim.simulate.lap import simulate_lap
+
+        return simulate_lap(self.where, self.car(pair), line=self.line, line_label=self.line_label)
+
+
+@dataclass(frozen=True)
+class _GridLap:
+    """Task: the lap time at the grid's pair ``index``. [s]"""
+
+    laps: _Laps
+    pairs: tuple[Pair, ...]
+
+    def __call__(self, index: int) -> float:
+        return float(self.laps.lap(self.pairs[index]).lap_time)
+
+
+@dataclass(frozen=True)
+class _Found:
+    pressures: Pair
+    lap_time: float
+    laps: list[tuple[Pair, float]]  # the laps it ran that the grid had not
+
+
+@dataclass(frozen=True)
+class _Search:
+    """Task: the Powell search from start ``index``, reusing the grid's laps."""
+
+    laps: _Laps
+    starts: tuple[Pair, ...]  # where the guesses' descents on the grid ended
+    known: tuple[tuple[Pair, float], ...]  # the grid's (pair, lap time)
+
+    def __call__(self, index: int) -> _Found:
+        from scipy.optimize import minimize
+
+        seen = {self.laps.key(p): t for p, t in self.known}
+        ran: list[tuple[Pair, float]] = []
+        lo, span = self.laps.lo, self.laps.hi - self.laps.lo
+
+        def lap_time(u) -> float:
+            pair = self.laps.clip((lo + u[0] * span, lo + u[1] * span))
+            key = self.laps.key(pair)
+            if key not in seen:
+                seen[key] = float(self.laps.lap(pair).lap_time)
+                ran.append((pair, seen[key]))
+            return seen[key]
+
+        start = np.array([(g - lo) / span for g in self.starts[index]])
+        minimize(
+            lap_time,
+            np.clip(start, 0.0, 1.0),
+            method="Powell",
+            bounds=[(0.0, 1.0), (0.0, 1.0)],
+            options={"xtol": PRESSURE_TOLERANCE / span, "ftol": 1e-9, "maxfev": MAX_LAPS},
+        )
+        best = min(seen, key=lambda k: seen[k])  # never worse than the grid or a point it ran
+        return _Found(best, seen[best], ran)
+
+
+def _descend(guess: Pair, known: Sequence[tuple[Pair, float]]) -> Pair:
+    """From the grid pair nearest ``guess``, down the grid (to the fastest of the 8
+    neighbours while one is faster) to a local minimum of the grid's lap times."""
+    fronts = sorted({p[0] for p, _ in known})
+    rears = sorted({p[1] for p, _ in known})
+    times = {(fronts.index(p[0]), rears.index(p[1])): t for p, t in known}
+    i = int(np.argmin([abs(f - guess[0]) for f in fronts]))
+    j = int(np.argmin([abs(r - guess[1]) for r in rears]))
+    while True:
+        around = [
+            (i + di, j + dj)
+            for di in (-1, 0, 1)
+            for dj in (-1, 0, 1)
+            if (di or dj) and (i + di, j + dj) in times
+        ]
+        best = min(around, key=times.__getitem__, default=None)
+        if best is None or times[best] >= times[(i, j)]:
+            return fronts[i], rears[j]
+        i, j = best
+
+
+def optimize_axle_pressures(
+    where: Any,
+    vehicle: Vehicle,
+    *,
+    guesses: Sequence[Pair] | None = None,
+    bounds: Pair | None = None,
+    line: Any = None,
+    line_label: str | None = None,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+    stop: Callable[[], bool] | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> AxlePressureResult:
+    """The front and rear tyre pressures of ``vehicle`` for the least lap time on ``where``
+    (see the module's text). ``bounds`` [Pa] hold for both axles (default the grip surface's
+    valid range); ``guesses`` are (front, rear) pairs [Pa]; the rest as
+    :func:`lapsim.studies.tire_pressure.optimize_pressure`."""
+    from lapsim.simulate.lap import simulate_lap
+    from lapsim.studies.engine import run_tasks
+
+    tire = vehicle.tire
+    surface = tire.grip_surface
+    if surface is None:
+        raise ConfigError(
+            f"{vehicle.name}: its tire has no grip_surface, so the pressures do not change its "
+            "grip; give [tire.grip_surface] (lapsim fit-tire makes one from measurements)"
+        )
+    valid = (float(surface.pressure_range[0]), float(surface.pressure_range[1]))
+    lo, hi = valid if bounds is None else (float(bounds[0]), float(bounds[1]))
+    tol = 1e-9 * valid[1]
+    if not (valid[0] - tol <= lo < hi <= valid[1] + tol):
+        raise ConfigError(
+            f"pressure bounds {psi(lo)} to {psi(hi)}: expected a range inside the grip "
+            f"surface's valid range {psi(valid[0])} to {psi(valid[1])}"
+        )
+    mid = 0.5 * (lo + hi)
+    starts = (
+        [(lo, lo), (hi, hi), (mid, mid), (lo, hi), (hi, lo)]
+        if guesses is None
+        else [(float(g[0]), float(g[1])) for g in guesses]
+    )
+    if not starts:
+        raise ConfigError("give at least one starting guess")
+    for g in starts:
+        if not all(math.isfinite(x) and lo - tol <= x <= hi + tol for x in g):
+            raise ConfigError(
+                f"starting guess {pair_text(g)}: expected a front and a rear pressure from "
+                f"{psi(lo)} to {psi(hi)}"
+            )
+    laps = _Laps(where, vehicle, lo, hi, line, line_label)
+    own = (float(tire.axle_pressure()), float(tire.axle_pressure(rear=True)))
+    baseline = simulate_lap(where, vehicle, line=line, line_label=line_label)
+    axis = np.linspace(lo, hi, GRID_POINTS)
+    pairs = tuple((float(f), float(r)) for r in axis for f in axis)
+    evaluations: list[dict[str, Any]] = []
+    known: dict[Pair, tuple[Pair, float]] = {}
+
+    def record(pair: Pair, lap_time: float, source: str) -> None:
+        if laps.key(pair) in known:
+            return
+        known[laps.key(pair)] = (pair, lap_time)
+        evaluations.append(
+            {
+                "evaluation": len(evaluations) + 1,
+                "source": source,
+                "pressure_front_psi": from_si(pair[0], "psi"),
+                "pressure_rear_psi": from_si(pair[1], "psi"),
+                "pressure_front_kpa": pair[0] / 1e3,
+                "pressure_rear_kpa": pair[1] / 1e3,
+                "lap_time_s": lap_time,
+            }
+        )
+
+    count = [0]
+
+    def told(pair: Pair, lap_time: float, laps_run: int = 1) -> None:
+        count[0] += laps_run
+        if progress is not None:
+            progress({"evaluations": count[0], "pressure": pair, "lap_time": lap_time})
+
+    times, status = run_tasks(
+        _GridLap(laps, pairs),
+        len(pairs),
+        workers=workers,
+        scheduler=scheduler,
+        stop=stop,
+        on_result=lambda i, t: told(pairs[i], t),
+    )
+    grid = [(p[0], p[1], t) for p, t in zip(pairs, times, strict=True) if t is not None]
+    for f, r, t in grid:
+        record((f, r), t, "grid")
+
+    def result(status: str, message: str, found: list[AxleGuess]) -> AxlePressureResult:
+        return _ended(
+            vehicle, laps, baseline, own, (lo, hi), known, evaluations, grid, found, status, message
+        )
+
+    if status != "complete":
+        return result("interrupted", "", [])
+    spread = max(t for _, _, t in grid) - min(t for _, _, t in grid)
+    if spread < FLAT_TOLERANCE:
+        message = (
+            f"flat: the lap time changes by {spread * 1e3:.3f} ms over {psi(lo)} to {psi(hi)} "
+            "on both axles; grip never limits this car on this line, or its grip surface does "
+            "not change with pressure, so no pair is better than another"
+        )
+        return AxlePressureResult(
+            vehicle, baseline, baseline, None, own, (lo, hi), "flat", message, [], evaluations, grid
+        )
+    known_grid = tuple((p, t) for p, t in known.values())
+    # guesses whose descents on the grid end at the same pair share one search
+    begins = [_descend(g, known_grid) for g in starts]
+    unique = sorted(set(begins))
+    ends, status = run_tasks(
+        _Search(laps, tuple(unique), known_grid),
+        len(unique),
+        workers=workers,
+        scheduler=scheduler,
+        stop=stop,
+        on_result=lambda i, f: told(f.pressures, f.lap_time, len(f.laps)),
+    )
+    found: list[AxleGuess] = []
+    for g, begin in zip(starts, begins, strict=True):
+        end = ends[unique.index(begin)]
+        if end is None:
+            continue
+        for pair, t in end.laps:
+            record(pair, t, f"guess {pair_text(g)}")
+        found.append(AxleGuess(g, end.pressures, end.lap_time, len(end.laps)))
+    return result("interrupted" if status != "complete" else "converged", "", found)
+
+
+def _ended(
+    vehicle, laps, baseline, own, bounds, known, evaluations, grid, found, status, message
+) -> AxlePressureResult:
+    """The result from the laps run: the best of them."""
+    if not known:
+        return AxlePressureResult(
+            vehicle,
+            baseline,
+            baseline,
+            None,
+            own,
+            bounds,
+            status,
+            "interrupted before any pressure was tried: the car's own are kept",
+            found,
+            evaluations,
+            grid,
+        )
+    pair, lap_time = min(known.values(), key=lambda v: v[1])
+    text = f"{pair_text(pair)}: {lap_time:.3f} s"
+    lo, hi = bounds
+    edges = [
+        f"the {'lower' if x - lo <= PRESSURE_TOLERANCE else 'upper'} {axle} bound"
+        for x, axle in zip(pair, ("front", "rear"), strict=True)
+        if min(x - lo, hi - x) <= PRESSURE_TOLERANCE
+    ]
+    if edges:
+        text += f" (at {' and '.join(edges)}: beyond it might be faster still)"
+    if status == "interrupted":
+        text = f"interrupted after {len(evaluations)} laps; the best so far, {text}"
+    elif found:
+        fronts = [g.pressures[0] for g in found]
+        rears = [g.pressures[1] for g in found]
+        times = [g.lap_time for g in found]
+        agree = (
+            max(fronts) - min(fronts) <= AGREE_PRESSURE
+            and max(rears) - min(rears) <= AGREE_PRESSURE
+        ) or max(times) - min(times) <= AGREE_TIME
+        if agree:
+            text += f"; the {len(found)} starting guesses agree"
+        else:
+            status = "guesses disagree"
+            text += (
+                f"; the lap time has several local minima: the {len(found)} starting guesses "
+                "end apart (see summary.json), the best is taken"
+            )
+    car = laps.car(pair)
+    lap = laps.lap(pair)
+    return AxlePressureResult(
+        car, lap, baseline, pair, own, bounds, status, message or text, found, evaluations, grid
+    )
