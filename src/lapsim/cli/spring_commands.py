@@ -12,14 +12,12 @@ import typer
 
 from lapsim import interrupt
 from lapsim.cli.commands import CarOption, Interrupted, PlotsOption, SetOption, TrackOption, _number
+from lapsim.cli.engine_options import SchedulerOption, WorkersOption, check_engine_options
 from lapsim.cli.study_commands import (
     OptimizeLineOption,
-    SchedulerOption,
     StepOption,
     StudyLineOption,
-    WorkersOption,
     _check_line_options,
-    _check_workers,
     _study_line,
     _study_run,
     _write_study,
@@ -32,16 +30,19 @@ from lapsim.units import from_si, to_si
 MAX_ITEMS = 20
 
 
+def _items(flag: str, text: str, expected: str) -> list[str]:
+    """The comma-separated items of ``text``: 1 to :data:`MAX_ITEMS`, none empty."""
+    items = [item.strip() for item in text.split(",")]
+    if not all(items) or len(items) > MAX_ITEMS:
+        raise LapsimError(f"{flag} {text!r}: expected 1 to {MAX_ITEMS} {expected}")
+    return items
+
+
 def _weights(text: str | None) -> list[float] | None:
     """``0.65,0.60,0.55`` or ``65%,60%`` as front shares, or None."""
     if text is None:
         return None
-    items = [item.strip() for item in text.split(",")]
-    if not all(items) or len(items) > MAX_ITEMS:
-        raise LapsimError(
-            f"--weight-dist {text!r}: expected 1 to {MAX_ITEMS} front weight shares, e.g. "
-            "0.65,0.60,0.55"
-        )
+    items = _items("--weight-dist", text, "front weight shares, e.g. 0.65,0.60,0.55")
     values = [to_si(item, "1", where="--weight-dist") for item in items]
     for item, w in zip(items, values, strict=True):
         if not 0.05 <= w <= 0.95:
@@ -70,12 +71,9 @@ def _bounds(flag: str, text: str | None) -> tuple[float, float] | None:
 def _guesses(text: str | None) -> list[tuple[float, float]] | None:
     if text is None:
         return None
-    items = [item.strip() for item in text.split(",")]
-    if not all(items) or len(items) > MAX_ITEMS:
-        raise LapsimError(
-            f"--guesses {text!r}: expected 1 to {MAX_ITEMS} FRONT:REAR pairs, e.g. "
-            "220lbf/in:185lbf/in,400lbf/in:300lbf/in"
-        )
+    items = _items(
+        "--guesses", text, "FRONT:REAR pairs, e.g. 220lbf/in:185lbf/in,400lbf/in:300lbf/in"
+    )
     return [_rate_pair("--guesses", item, ":") for item in items]
 
 
@@ -155,7 +153,7 @@ def setup_springs(
         raise LapsimError(f"--objective {objective!r}: expected one of {', '.join(OBJECTIVES)}")
     if not 2 <= grid <= 101:
         raise LapsimError(f"--grid {grid}: expected 2 to 101")
-    _check_workers(workers)
+    check_engine_options(workers, scheduler)
     options: dict[str, Any] = {
         "weights": _weights(weight_dist),
         "objective": objective,

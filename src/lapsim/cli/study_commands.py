@@ -57,24 +57,6 @@ ReoptimizeLineOption = Annotated[
         "gates, mintime) instead of driving a fixed one.",
     ),
 ]
-WorkersOption = Annotated[
-    int | None,
-    typer.Option("--workers", metavar="N", help="Laps run at once (default: the cores)."),
-]
-SchedulerOption = Annotated[
-    str | None,
-    typer.Option(
-        "--scheduler",
-        metavar="ADDRESS",
-        help="Run the laps on a Dask cluster: the address of its scheduler "
-        "(tcp://host:8786); default: on this machine's cores.",
-    ),
-]
-
-
-def _check_workers(workers: int | None) -> None:
-    if workers is not None and not 1 <= workers <= 256:
-        raise LapsimError(f"--workers {workers}: expected 1 to 256")
 
 
 @contextmanager
