@@ -191,3 +191,31 @@ def test_transfer_invariants(k_f, k_r, rc_f, rc_r):
     )
     share = model.transfer_front / (model.transfer_front + model.transfer_rear)
     assert stiffer.transfer_front / (stiffer.transfer_front + stiffer.transfer_rear) > share
+
+
+@pytest.mark.parametrize("front", ["30 N/mm", "60 N/mm"])
+def test_the_optimal_control_sees_the_springs(front):
+    # one vehicle model: on a ring the minimum-time line hugs the inner edge at the cornering
+    # limit that the springs' split of the load transfer sets (the closed form above)
+    from lapsim.optimize.api import optimize_line
+    from lapsim.optimize.common import lateral_limits
+    from lapsim.optimize.mintime import LIMIT_BUFFER
+    from tests.unit.optimize.test_mintime import _ring
+
+    k, mu = -0.2, 1.2
+    fz0 = M * GRAVITY / 4
+    car = sprung(f"tire.load_sensitivity={k}", f"tire.load_ref={fz0!r}", front=front)
+    c_f, c_r = lateral_transfer_gradients(car, GRAVITY)
+    axle = M * GRAVITY / 2
+
+    def margin(ay, c):
+        return mu * ((1 - k) * axle + k / fz0 * (axle**2 / 2 + 2 * (c * ay) ** 2)) - M * ay / 2
+
+    ay = min(brentq(margin, 1.0, 20.0, args=(c,), xtol=1e-12) for c in (c_f, c_r))
+    ring = _ring()
+    result = optimize_line(ring, car, "mintime")
+    assert result.success, result.message
+    radius = 50.0 - (lateral_limits(ring, car)[1] - LIMIT_BUFFER)[0]
+    expected = 2 * math.pi * math.sqrt(radius / ay)
+    assert result.diagnostics.lap_time_ocp == pytest.approx(expected, rel=2e-3)
+    assert result.lap_time == pytest.approx(expected, rel=2e-3)
