@@ -49,26 +49,30 @@ def _cluster(folder: Path) -> tuple[str, list[subprocess.Popen]]:
             **common,
         )
     ]
-    ends = time.monotonic() + 60
-    while not address_file.exists():
-        if time.monotonic() > ends or procs[0].poll() is not None:
-            raise SystemExit(f"the Dask scheduler did not start: see {folder / 'cluster.log'}")
-        time.sleep(0.1)
-    time.sleep(0.2)
-    address = json.loads(address_file.read_text())["address"]
-    procs.append(
-        subprocess.Popen(
-            [dask, "worker", "--scheduler-file", str(address_file), "--host", "127.0.0.1"]
-            + ["--nworkers", "2", "--nthreads", "1", "--no-dashboard", "--memory-limit", "0"]
-            + ["--local-directory", str(folder / "work")],
-            **common,
+    try:  # a cluster that fails to start is stopped, not left running
+        ends = time.monotonic() + 60
+        while not address_file.exists():
+            if time.monotonic() > ends or procs[0].poll() is not None:
+                raise SystemExit(f"the Dask scheduler did not start: see {folder / 'cluster.log'}")
+            time.sleep(0.1)
+        time.sleep(0.2)
+        address = json.loads(address_file.read_text())["address"]
+        procs.append(
+            subprocess.Popen(
+                [dask, "worker", "--scheduler-file", str(address_file), "--host", "127.0.0.1"]
+                + ["--nworkers", "2", "--nthreads", "1", "--no-dashboard", "--memory-limit", "0"]
+                + ["--local-directory", str(folder / "work")],
+                **common,
+            )
         )
-    )
-    from distributed import Client
+        from distributed import Client
 
-    with Client(address, timeout=30, set_as_default=False) as client:
-        client.wait_for_workers(2, timeout=60)
-        client.run(_warm)
+        with Client(address, timeout=30, set_as_default=False) as client:
+            client.wait_for_workers(2, timeout=60)
+            client.run(_warm)
+    except BaseException:
+        _stop(procs)
+        raise
     return address, procs
 
 

@@ -4,6 +4,7 @@ nothing heavy: a Dask worker restarted after a crash imports it again before its
 from __future__ import annotations
 
 import os
+import time
 
 
 def square_or_die(index: int) -> int:
@@ -12,4 +13,10 @@ def square_or_die(index: int) -> int:
         os._exit(3)
     if index == 5:
         raise ValueError("not a task's way")
+    return index * index
+
+
+def slow_square(index: int) -> int:
+    """``index ** 2`` after 50 ms."""
+    time.sleep(0.05)
     return index * index

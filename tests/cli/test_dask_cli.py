@@ -9,6 +9,7 @@ fail (they are never skipped).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -21,7 +22,7 @@ from pathlib import Path
 import pytest
 
 from lapsim.studies import engine
-from tests.cli.dask_tasks import square_or_die
+from tests.cli.dask_tasks import slow_square, square_or_die
 from tests.cli.test_cli import run_inprocess
 
 #: Seconds for the cluster to come up (the workers import distributed).
@@ -46,16 +47,16 @@ def _stop(proc: subprocess.Popen) -> None:
             proc.wait(timeout=30)
 
 
-@pytest.fixture(scope="module")
-def scheduler(tmp_path_factory):
-    """The address of a Dask scheduler on loopback with 2 workers x 1 thread."""
-    folder = tmp_path_factory.mktemp("dask")
+@contextlib.contextmanager
+def _cluster(folder: Path, workers: int = 2, warm: bool = True):
+    """A Dask scheduler on loopback with ``workers`` workers x 1 thread:
+    ``(address, scheduler process)``. Stopped on leaving."""
     address_file = folder / "scheduler.json"
     dask = _dask_command()
     logs = {name: open(folder / f"{name}.log", "w") for name in ("scheduler", "workers")}  # noqa: SIM115
     procs: list[subprocess.Popen] = []
-    # the tests' own tasks are functions of this module, pickled by reference: the workers
-    # import it from the checkout
+    # the tests' own tasks are functions of tests.cli modules, pickled by reference: the
+    # workers import them from the checkout
     root = str(Path(__file__).resolve().parents[2])
     path = os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")]))
     # a task that kills its worker is given up at the first death (Dask's default retries it
@@ -90,7 +91,7 @@ def scheduler(tmp_path_factory):
         procs.append(
             subprocess.Popen(
                 [dask, "worker", "--scheduler-file", str(address_file), "--host", "127.0.0.1"]
-                + ["--nworkers", "2", "--nthreads", "1", "--no-dashboard"]
+                + ["--nworkers", str(workers), "--nthreads", "1", "--no-dashboard"]
                 + ["--local-directory", str(folder / "work"), "--memory-limit", "0"],
                 cwd=folder,
                 env=env,
@@ -101,15 +102,25 @@ def scheduler(tmp_path_factory):
         from distributed import Client
 
         with Client(address, timeout=30, set_as_default=False) as client:
-            client.wait_for_workers(2, timeout=START_TIMEOUT)
-            # each worker imports lapsim and loads its compiled kernels once, here
-            client.run(_import_lapsim)
-        yield address
+            try:
+                client.wait_for_workers(workers, timeout=START_TIMEOUT)
+            except TimeoutError:
+                raise AssertionError(started("the Dask workers did not start")) from None
+            if warm:  # each worker imports lapsim and loads its compiled kernels once, here
+                client.run(_import_lapsim)
+        yield address, procs[0]
     finally:
         for proc in reversed(procs):
             _stop(proc)
         for log in logs.values():
             log.close()
+
+
+@pytest.fixture(scope="module")
+def scheduler(tmp_path_factory):
+    """The address of a Dask scheduler on loopback with 2 workers x 1 thread."""
+    with _cluster(tmp_path_factory.mktemp("dask")) as (address, _):
+        yield address
 
 
 def _import_lapsim() -> None:
@@ -228,3 +239,39 @@ def test_a_task_that_kills_its_worker_is_lost_and_the_others_kept(monkeypatch, s
     # a task's own error is raised as it is
     with pytest.raises(ValueError, match="not a task's way"):
         engine.run_tasks(square_or_die, 8, scheduler=scheduler, skip={2})
+
+
+def test_a_scheduler_that_goes_away_ends_the_run_with_what_arrived(tmp_path):
+    with _cluster(tmp_path, workers=1, warm=False) as (address, scheduler_process):
+
+        def progress(done: int, total: int) -> None:
+            if done == 5:
+                scheduler_process.kill()
+
+        started = time.monotonic()
+        with pytest.raises(engine.ClusterLost, match="lost the connection to the Dask sched"):
+            engine.run_tasks(slow_square, 200, scheduler=address, progress=progress)
+        assert time.monotonic() - started < engine.LOST_AFTER + 20  # no hang
+        scheduler_process.wait(timeout=30)
+
+
+def test_a_sweep_whose_cluster_goes_away_saves_its_rows(monkeypatch, capsys, tmp_path):
+    real = engine.run_tasks
+
+    def lost_after_five(task, count, **options):  # the engine as the cluster goes away
+        results, _ = real(task, count, workers=1, skip=set(range(5, count)))
+        for index in range(5):
+            options["on_result"](index, results[index])
+        raise engine.ClusterLost("--scheduler tcp://x:1: lost the connection", results)
+
+    monkeypatch.setattr(engine, "run_tasks", lost_after_five)
+    out = tmp_path / "sweep"
+    code, _, err = run_inprocess(monkeypatch, capsys, *SWEEP, "--out", str(out))
+    assert code not in (0, 130) and "Traceback" not in err
+    assert "lost the connection: the 5 points run are saved" in err and "--resume" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["points_run"] == 5
+    monkeypatch.setattr(engine, "run_tasks", real)
+    code, _, err = run_inprocess(monkeypatch, capsys, *SWEEP, "--resume", "--out", str(out))
+    assert code == 0, err
+    assert json.loads((out / "summary.json").read_text())["points_run"] == 20
