@@ -52,9 +52,20 @@ class Axis:
 
     @property
     def values(self) -> np.ndarray:
-        """``start``, ``start + step``, ... up to ``stop`` (within rounding). [SI]"""
+        """``start``, ``start + step``, ... up to ``stop`` (within rounding). [SI]
+
+        Each value is the one its displayed number gives (rounded to 12 significant digits in
+        the display unit, then converted back): ``3500rpm:7000rpm:500rpm`` holds exactly the
+        6000 rpm of a car file, not a value an ulp below it that the sum of the steps makes
+        (which a check such as ``peak power speed <= rev limit`` would refuse)."""
         count = int(math.floor((self.stop - self.start) / self.step * (1 + 1e-12) + 1e-9)) + 1
-        return self.start + self.step * np.arange(count)
+        raw = self.start + self.step * np.arange(count)
+        if self.param.composite:
+            return np.array([float(f"{v:.12g}") for v in raw])
+        p = self.param
+        return np.array(
+            [to_si(f"{self.shown(v):.12g} {p.display}", p.unit, where=p.path) for v in raw]
+        )
 
     @property
     def column(self) -> str:

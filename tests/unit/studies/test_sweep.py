@@ -121,3 +121,17 @@ def test_a_stopped_sweep_keeps_the_points_it_ran(small):
     assert result.status == "interrupted"
     assert 0 < len(result.done) < 19
     assert all(r["status"] == "ok" for r in result.done)
+
+
+def test_a_grid_value_is_exactly_the_value_its_number_gives():
+    # 3500 + 5 x 500 rpm summed in rad/s is an ulp below 6000 rpm, which the STI refuses
+    # (its peak power is at 6000 rpm, at most the rev limit)
+    from lapsim.units import to_si
+
+    axis = parse_axis("engine.rev_limit=3500rpm:7000rpm:500rpm")
+    expected = [to_si(f"{rpm} rpm", "rad/s", where="") for rpm in range(3500, 7001, 500)]
+    assert axis.values.tolist() == expected
+    track = load_track("small_track")
+    car = load_vehicle("subaru-wrx-sti-2010")
+    (row,) = run_sweep(track, car, [axis], plan([axis])[5:6], workers=1).done  # 6000 rpm
+    assert row["status"] == "ok", row["message"]
