@@ -71,3 +71,31 @@ def test_bad_requests_are_named():
         study_springs(circle_path(40.0), car, weights=[0.99])
     with pytest.raises(ConfigError, match="front spring bounds"):
         study_springs(circle_path(40.0), car, bounds=((5e4, 1e4), None))
+
+
+def test_a_stopped_study_says_so_and_keeps_the_best_pair_so_far():
+    calls = []
+
+    def stop() -> bool:
+        calls.append(1)
+        return len(calls) >= 6
+
+    result = study_springs(
+        circle_path(40.0),
+        _car(),
+        bounds=((5e3, 60e3), (5e3, 60e3)),
+        grid_points=4,
+        workers=1,
+        stop=stop,
+    )
+    study = result.weights[0]
+    assert result.status == "interrupted" and study.status == "interrupted"
+    assert not study.guesses  # the searches never started
+    ran = [e for e in study.grid if e.ran]
+    assert 0 < len(ran) < 16
+    # one thread: the grid runs in order, softest rear first; its fourth pair (60 / 5 N/mm)
+    # is the first feasible one, and the best so far is kept
+    feasible = [e for e in ran if e.feasible]
+    assert feasible and (feasible[0].rate_front, feasible[0].rate_rear) == (60e3, 5e3)
+    assert study.found is min(feasible, key=lambda e: e.rate_front + e.rate_rear)
+    assert study.message.startswith("interrupted")
