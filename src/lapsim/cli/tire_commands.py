@@ -54,6 +54,39 @@ def _pressures(flag: str, text: str | None, count: int | None = None) -> list[fl
     return [to_si(item, "Pa", where=flag) for item in items]
 
 
+Guess = float | tuple[float, float]
+
+
+def _guesses(text: str | None) -> list[Guess] | None:
+    """``--guesses``: pressures (``17psi,26psi``), and for a car with per-axle pressures also
+    FRONT:REAR pairs (``30psi:26psi``) [Pa]; or None."""
+    from lapsim.units import to_si
+
+    if text is None:
+        return None
+    items = [item.strip() for item in text.split(",")]
+    if not all(items):
+        raise LapsimError(
+            f"--guesses {text!r}: expected pressures with units, e.g. 17psi,26psi (or FRONT:REAR "
+            "pairs, 30psi:26psi)"
+        )
+    if len(items) > MAX_GUESSES:
+        raise LapsimError(f"--guesses: {len(items)} pressures; at most {MAX_GUESSES}")
+    out: list[Guess] = []
+    for item in items:
+        parts = [part.strip() for part in item.split(":")]
+        if len(parts) > 2 or not all(parts):
+            raise LapsimError(f"--guesses {item!r}: expected a pressure or a FRONT:REAR pair")
+        values = [to_si(part, "Pa", where="--guesses") for part in parts]
+        out.append(values[0] if len(values) == 1 else (values[0], values[1]))
+    return out
+
+
+def _flat(starts: list[Guess]) -> list[float]:
+    """Every pressure of the guesses."""
+    return [x for g in starts for x in (g if isinstance(g, tuple) else (g,))]
+
+
 @setup_app.command("tire-pressure")
 def setup_tire_pressure(
     track: TrackOption,
@@ -72,8 +105,9 @@ def setup_tire_pressure(
         typer.Option(
             "--guesses",
             metavar="P1,P2,...",
-            help="Starting pressures with units (e.g. 17psi,26psi,35psi); default the bounds "
-            "and their middle. Their optima must agree.",
+            help="Starting pressures with units (e.g. 17psi,26psi,35psi), and for a car with "
+            "per-axle pressures (tire.pressure_rear) FRONT:REAR pairs (30psi:26psi); default "
+            "the bounds and their middle. Their optima must agree.",
         ),
     ] = None,
     bounds: Annotated[
@@ -99,12 +133,12 @@ def setup_tire_pressure(
 
     step = _number("--step-m", step_m, "m")
     sets = outputs.parse_sets(set_ or [])
-    starts = _pressures("--guesses", guesses)
+    starts = _guesses(guesses)
     limits = _pressures("--bounds", bounds, 2)
     if limits is not None and not limits[0] < limits[1]:
         raise LapsimError(f"--bounds {bounds!r}: the first pressure must be below the second")
     if limits is not None and starts is not None:
-        outside = [g for g in starts if not limits[0] <= g <= limits[1]]
+        outside = [g for g in _flat(starts) if not limits[0] <= g <= limits[1]]
         if outside:
             raise LapsimError(
                 f"--guesses {guesses!r}: {from_si(outside[0], 'psi'):.4g} psi is outside "
@@ -135,7 +169,6 @@ def _pressure_into(
     from rich.console import Console
 
     from lapsim.cli import outputs
-    from lapsim.studies.tire_pressure import optimize_pressure, psi
 
     with _study_run(out, "setup tire-pressure", track, car, sets, step, line) as (
         folder,
@@ -143,68 +176,52 @@ def _pressure_into(
         trk,
         line_data,
     ):
+        per_axle = vehicle.tire.per_axle
+        if not per_axle and starts is not None and any(isinstance(g, tuple) for g in starts):
+            raise LapsimError(
+                "--guesses: FRONT:REAR pairs are for a car with per-axle pressures; "
+                f"{vehicle.name} has one for all four tyres (set tire.pressure_rear to give the "
+                "rear tyres their own)"
+            )
         console = Console(stderr=True)
         with console.status("setup tire-pressure: starting", spinner="dots") as spinner:
             line_arg, line_name = _study_line(trk, vehicle, line, optimize_line, line_data)
-            result = optimize_pressure(
-                trk,
-                vehicle,
-                guesses=starts,
-                bounds=None if limits is None else (limits[0], limits[1]),
-                line=line_arg,
-                line_label=line,
-                progress=lambda info: spinner.update(
-                    f"setup tire-pressure: {info['evaluations']} laps, {psi(info['pressure'])} "
-                    f"{info['lap_time']:.3f} s"
-                ),
-                stop=interrupt.requested,
-                **engine,
-            )
-        ev = result.evaluations
-        interrupted = _write_study(folder, drawer, result, ("plot_pressure", "pressure.png"), True)
+            search = _search_axles if per_axle else _search_one
+            result = search(trk, vehicle, starts, limits, line_arg, line, engine, spinner)
+        figure = "plot_axle_pressures" if per_axle else "plot_pressure"
+        interrupted = _write_study(folder, drawer, result, (figure, "pressure.png"), True)
         status = "interrupted" if interrupted else "complete"
-        optimum = None
-        if result.pressure is not None:
-            optimum = {
-                "pressure_psi": round(from_si(result.pressure, "psi"), 6),
-                "pressure_kpa": round(result.pressure / 1e3, 6),
-            }
         summary = {
             "command": "setup tire-pressure",
             "track": trk.name,
             "car": vehicle.name,
             "line": line_name,
             "step_m": float(trk.step),
-            "optimum": optimum,
-            "baseline": {
-                "pressure_psi": round(from_si(result.baseline_pressure, "psi"), 6),
-                "pressure_kpa": round(result.baseline_pressure / 1e3, 6),
-            },
-            "bounds_psi": [round(from_si(b, "psi"), 6) for b in result.bounds],
-            "guesses": [
-                {
-                    "guess_psi": round(from_si(g.guess, "psi"), 6),
-                    "pressure_psi": round(from_si(g.pressure, "psi"), 6),
-                    "lap_time_s": g.lap_time,
-                    "laps": g.laps,
-                }
-                for g in result.guesses
-            ],
+            "per_axle": per_axle,
+            **(_axle_summary(result) if per_axle else _one_summary(result)),
             "flat": result.status == "flat",
             "lap_time_s": result.lap.lap_time,
             "baseline_lap_time_s": result.baseline.lap_time,
             "time_gained_s": result.time_gained,
-            "evaluations": len(ev),
+            "evaluations": len(result.evaluations),
             "success": not interrupted,
             "status": "interrupted" if interrupted else result.status,
             "message": result.message,
         }
         outputs.write_json(folder.path / "summary.json", summary)
         folder.commit(status)
-    found = "flat, no optimum" if result.pressure is None else psi(result.pressure)
+    if per_axle:
+        from lapsim.studies.axle_pressures import pair_text as shown
+
+        found, own = result.pressures, result.baseline_pressures
+    else:
+        from lapsim.studies.tire_pressure import psi as shown  # type: ignore[assignment]
+
+        found, own = result.pressure, result.baseline_pressure
     typer.echo(
-        f"{trk.name} / {vehicle.name}: {found}; {result.baseline.lap_time:.3f} s at "
-        f"{psi(result.baseline_pressure)} -> {result.lap.lap_time:.3f} s ({len(ev)} laps) -> {out}"
+        f"{trk.name} / {vehicle.name}: {'flat, no optimum' if found is None else shown(found)}; "
+        f"{result.baseline.lap_time:.3f} s at {shown(own)} -> {result.lap.lap_time:.3f} s "
+        f"({len(result.evaluations)} laps) -> {out}"
     )
     if result.status == "guesses disagree":
         typer.echo(f"note: {result.message}", err=True)
@@ -212,6 +229,93 @@ def _pressure_into(
         raise Interrupted(
             f"interrupted ({interrupt.reason()}): the best pressure so far is saved in {out}"
         )
+
+
+def _search_one(trk, vehicle, starts, limits, line_arg, line, engine, spinner):
+    """One pressure for all four tyres (:func:`lapsim.studies.tire_pressure.optimize_pressure`)."""
+    from lapsim.studies.tire_pressure import optimize_pressure, psi
+
+    return optimize_pressure(
+        trk,
+        vehicle,
+        guesses=starts,
+        bounds=None if limits is None else (limits[0], limits[1]),
+        line=line_arg,
+        line_label=line,
+        progress=lambda info: spinner.update(
+            f"setup tire-pressure: {info['evaluations']} laps, {psi(info['pressure'])} "
+            f"{info['lap_time']:.3f} s"
+        ),
+        stop=interrupt.requested,
+        **engine,
+    )
+
+
+def _search_axles(trk, vehicle, starts, limits, line_arg, line, engine, spinner):
+    """Front and rear pressures (:func:`lapsim.studies.axle_pressures.optimize_axle_pressures`);
+    a single guess stands for both axles."""
+    from lapsim.studies.axle_pressures import optimize_axle_pressures, pair_text
+
+    pairs = None if starts is None else [g if isinstance(g, tuple) else (g, g) for g in starts]
+    return optimize_axle_pressures(
+        trk,
+        vehicle,
+        guesses=pairs,
+        bounds=None if limits is None else (limits[0], limits[1]),
+        line=line_arg,
+        line_label=line,
+        progress=lambda info: spinner.update(
+            f"setup tire-pressure: {info['evaluations']} laps, {pair_text(info['pressure'])} "
+            f"{info['lap_time']:.3f} s"
+        ),
+        stop=interrupt.requested,
+        **engine,
+    )
+
+
+def _kpa_psi(pressure: float, name: str = "pressure") -> dict[str, float]:
+    return {
+        f"{name}_psi": round(from_si(pressure, "psi"), 6),
+        f"{name}_kpa": round(pressure / 1e3, 6),
+    }
+
+
+def _one_summary(result) -> dict:
+    return {
+        "optimum": None if result.pressure is None else _kpa_psi(result.pressure),
+        "baseline": _kpa_psi(result.baseline_pressure),
+        "bounds_psi": [round(from_si(b, "psi"), 6) for b in result.bounds],
+        "guesses": [
+            {
+                "guess_psi": round(from_si(g.guess, "psi"), 6),
+                "pressure_psi": round(from_si(g.pressure, "psi"), 6),
+                "lap_time_s": g.lap_time,
+                "laps": g.laps,
+            }
+            for g in result.guesses
+        ],
+    }
+
+
+def _pair(pair, prefix: str = "pressure") -> dict[str, float]:
+    return {**_kpa_psi(pair[0], f"{prefix}_front"), **_kpa_psi(pair[1], f"{prefix}_rear")}
+
+
+def _axle_summary(result) -> dict:
+    return {
+        "optimum": None if result.pressures is None else _pair(result.pressures),
+        "baseline": _pair(result.baseline_pressures),
+        "bounds_psi": [round(from_si(b, "psi"), 6) for b in result.bounds],
+        "guesses": [
+            {
+                **_pair(g.guess, "guess"),
+                **_pair(g.pressures),
+                "lap_time_s": g.lap_time,
+                "laps": g.laps,
+            }
+            for g in result.guesses
+        ],
+    }
 
 
 @app.command("fit-tire")
