@@ -50,13 +50,9 @@ def main() -> None:
             f"{args.workers} threads ({took / lap:.0f} one-lap times, {laps / took:.0f} laps/s)"
         )
         for w in result.weights:
-            found = (
-                "-"
-                if w.found is None
-                else (
-                    f"{rate(w.found.rate_front)} / {rate(w.found.rate_rear)}, {w.found.lap_time:.3f} s"
-                )
-            )
+            f = w.found
+            found = "-" if f is None else f"{rate(f.rate_front)} / {rate(f.rate_rear)}"
+            found += "" if f is None else f", {f.lap_time:.3f} s"
             print(f"  {w.weight_front:.0%} front: {w.status}: {found}; own {w.own.lap_time:.3f} s")
     per_axle = load_vehicle(CAR, ["tire.pressure_rear=32psi"])
     result, took = timed(lambda: optimize_axle_pressures(track, per_axle, workers=args.workers))

@@ -60,16 +60,18 @@ ReoptimizeLineOption = Annotated[
 
 
 @contextmanager
-def _study_run(out, command, track, car, sets, step, line):
+def _study_run(out, command, track, car, sets, step, line, resume: str | None = None):
     """A study's run folder, with its car, track and ``--line`` file loaded:
-    ``(folder, vehicle, track, line_data)``; the folder is committed by the caller."""
+    ``(folder, vehicle, track, line_data)``; the folder is committed by the caller. With
+    ``resume`` (the file that marks a resumable run), the folder takes up an earlier run
+    (:class:`~lapsim.io.run_folder.RunFolder`)."""
     from lapsim.cli import outputs
     from lapsim.io.run_folder import RunFolder
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
 
     _compiled_first(out)
-    with RunFolder(out, command=command, argv=_argv()) as folder:
+    with RunFolder(out, command=command, argv=_argv(), resume=resume) as folder:
         line_data = outputs.read_line_file(line)
         vehicle = load_vehicle(car, overrides=sets)
         trk = load_track(track, step=step)

@@ -6,7 +6,6 @@ imported.
 
 from __future__ import annotations
 
-from contextlib import contextmanager
 from typing import Annotated, NamedTuple
 
 import typer
@@ -18,8 +17,6 @@ from lapsim.cli.commands import (
     PlotsOption,
     SetOption,
     TrackOption,
-    _argv,
-    _compiled_first,
     _number,
     app,
 )
@@ -29,6 +26,7 @@ from lapsim.cli.study_commands import (
     StepOption,
     StudyLineOption,
     _check_line_options,
+    _study_run,
 )
 from lapsim.errors import LapsimError
 
@@ -125,24 +123,6 @@ class _Design(NamedTuple):
     resume: bool
 
 
-@contextmanager
-def _sweep_run(out, track, car, sets, step, line, resume: bool):
-    """The sweep's run folder (resumable), with its car, track and ``--line`` file loaded:
-    ``(folder, vehicle, track, line_data)``; the folder is committed by the caller."""
-    from lapsim.cli import outputs
-    from lapsim.io.run_folder import RunFolder
-    from lapsim.io.track_catalog import load_track
-    from lapsim.io.vehicle_files import load_vehicle
-    from lapsim.studies.sweep_state import STATE_FILE
-
-    _compiled_first(out)
-    with RunFolder(out, command="sweep", argv=_argv(), resume=STATE_FILE if resume else None) as f:
-        line_data = outputs.read_line_file(line)
-        vehicle = load_vehicle(car, overrides=sets)
-        trk = load_track(track, step=step)
-        yield f, vehicle, trk, line_data
-
-
 def _sweep_into(out, track, car, axes, points, design, line, reoptimize, step, sets, drawer):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
@@ -151,7 +131,8 @@ def _sweep_into(out, track, car, axes, points, design, line, reoptimize, step, s
     from lapsim.studies.sweep import run_sweep
     from lapsim.studies.sweep_state import STATE_FILE, StateWriter, plan_record, read_state
 
-    with _sweep_run(out, track, car, sets, step, line, design.resume) as (
+    resume = STATE_FILE if design.resume else None
+    with _study_run(out, "sweep", track, car, sets, step, line, resume) as (
         folder,
         vehicle,
         trk,
