@@ -180,6 +180,32 @@ def test_setup_tire_pressure_on_the_cluster_finds_the_local_optimum(
         assert (cluster / name).read_bytes() == (local / name).read_bytes(), name
 
 
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["setup", "springs", "--grid", "3", "--guesses", "220lbf/in:185lbf/in"],
+        ["setup", "tire-pressure", "--set", "tire.pressure_rear=30psi", "--guesses", "26psi"],
+    ],
+    ids=["springs", "per-axle pressures"],
+)
+def test_the_other_setup_studies_on_the_cluster_equal_the_local_run(
+    monkeypatch, capsys, tmp_path, scheduler, args
+):
+    car = ["--track", "small_track", "--car", "subaru-wrx-sti-2010", "--no-plots"]
+    local, cluster = tmp_path / "local", tmp_path / "cluster"
+    code, _, err = run_inprocess(monkeypatch, capsys, *args, *car, "--out", str(local))
+    assert code == 0, err
+    code, _, err = run_inprocess(
+        monkeypatch, capsys, *args, *car, "--scheduler", scheduler, "--out", str(cluster)
+    )
+    assert code == 0, err
+    mine = json.loads((cluster / "summary.json").read_text())
+    assert mine["status"] == "converged", mine["message"]
+    assert mine == json.loads((local / "summary.json").read_text())
+    for name in ("evaluations.csv", "car.toml", "lap.csv"):
+        assert (cluster / name).read_bytes() == (local / name).read_bytes(), name
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
