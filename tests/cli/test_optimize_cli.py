@@ -85,6 +85,7 @@ def test_optimize_bad_input(extra, needle, tmp_path, monkeypatch, capsys):
     assert len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.slow  # about 55 s: every method, mintime included, on fsg
 def test_optimize_all_methods_writes_a_comparison(tmp_path, monkeypatch, capsys):
     out = tmp_path / "all"
     code, _, err = run_inprocess(
