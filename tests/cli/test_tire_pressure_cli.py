@@ -121,6 +121,7 @@ def test_per_axle_pressures_are_optimized_front_and_rear(monkeypatch, capsys, tm
     car = (out / "car.toml").read_text()
     assert "pressure_rear" in car
     assert (out / "pressure.png").exists()
+    assert "at 32/30 psi" in stdout  # the car's own pair
 
 
 def test_pairs_for_a_car_with_one_pressure_are_a_one_line_error(monkeypatch, capsys, tmp_path):
