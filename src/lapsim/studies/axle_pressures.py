@@ -32,7 +32,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from lapsim.errors import ConfigError
-from lapsim.studies.tire_pressure import AGREE_PRESSURE, AGREE_TIME, FLAT_TOLERANCE, psi
+from lapsim.studies.tire_pressure import (
+    AGREE_PRESSURE,
+    AGREE_TIME,
+    FLAT_TOLERANCE,
+    pressure_bounds,
+    psi,
+)
 from lapsim.units import from_si
 
 if TYPE_CHECKING:
@@ -214,20 +220,7 @@ def optimize_axle_pressures(
     from lapsim.studies.engine import run_tasks
 
     tire = vehicle.tire
-    surface = tire.grip_surface
-    if surface is None:
-        raise ConfigError(
-            f"{vehicle.name}: its tire has no grip_surface, so the pressures do not change its "
-            "grip; give [tire.grip_surface] (lapsim fit-tire makes one from measurements)"
-        )
-    valid = (float(surface.pressure_range[0]), float(surface.pressure_range[1]))
-    lo, hi = valid if bounds is None else (float(bounds[0]), float(bounds[1]))
-    tol = 1e-9 * valid[1]
-    if not (valid[0] - tol <= lo < hi <= valid[1] + tol):
-        raise ConfigError(
-            f"pressure bounds {psi(lo)} to {psi(hi)}: expected a range inside the grip "
-            f"surface's valid range {psi(valid[0])} to {psi(valid[1])}"
-        )
+    lo, hi, tol = pressure_bounds(vehicle, bounds)
     mid = 0.5 * (lo + hi)
     starts = (
         [(lo, lo), (hi, hi), (mid, mid), (lo, hi), (hi, lo)]

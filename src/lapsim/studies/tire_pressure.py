@@ -86,6 +86,31 @@ def psi(pressure: float) -> str:
     return format_quantity(pressure, "psi", digits=4)
 
 
+def pressure_bounds(
+    vehicle: Vehicle, bounds: tuple[float, float] | None
+) -> tuple[float, float, float]:
+    """The pressures a search may try, ``(lo, hi, tol)`` [Pa]: ``bounds``, or the tyre's grip
+    surface's valid range, and the tolerance of a check against them. A car without a grip
+    surface, or bounds outside its range, are errors."""
+    from lapsim.errors import ConfigError
+
+    surface = vehicle.tire.grip_surface
+    if surface is None:
+        raise ConfigError(
+            f"{vehicle.name}: its tire has no grip_surface, so the pressure does not change its "
+            "grip; give [tire.grip_surface] (lapsim fit-tire makes one from measurements)"
+        )
+    valid = (float(surface.pressure_range[0]), float(surface.pressure_range[1]))
+    lo, hi = valid if bounds is None else (float(bounds[0]), float(bounds[1]))
+    tol = 1e-9 * valid[1]
+    if not (valid[0] - tol <= lo < hi <= valid[1] + tol):
+        raise ConfigError(
+            f"pressure bounds {psi(lo)} to {psi(hi)}: expected a range inside the grip "
+            f"surface's valid range {psi(valid[0])} to {psi(valid[1])}"
+        )
+    return lo, hi, tol
+
+
 def optimize_pressure(
     where: Any,
     vehicle: Vehicle,
@@ -124,20 +149,7 @@ def optimize_pressure(
     from lapsim.simulate.lap import simulate_lap
     from lapsim.studies.engine import run_tasks
 
-    surface = vehicle.tire.grip_surface
-    if surface is None:
-        raise ConfigError(
-            f"{vehicle.name}: its tire has no grip_surface, so the pressure does not change its "
-            "grip; give [tire.grip_surface] (lapsim fit-tire makes one from measurements)"
-        )
-    valid = (float(surface.pressure_range[0]), float(surface.pressure_range[1]))
-    lo, hi = valid if bounds is None else (float(bounds[0]), float(bounds[1]))
-    tol = 1e-9 * valid[1]
-    if not (valid[0] - tol <= lo < hi <= valid[1] + tol):
-        raise ConfigError(
-            f"pressure bounds {psi(lo)} to {psi(hi)}: expected a range inside the grip "
-            f"surface's valid range {psi(valid[0])} to {psi(valid[1])}"
-        )
+    lo, hi, tol = pressure_bounds(vehicle, bounds)
     starts = [lo, 0.5 * (lo + hi), hi] if guesses is None else [float(g) for g in guesses]
     for g in starts:
         if not (math.isfinite(g) and lo - tol <= g <= hi + tol):
