@@ -434,7 +434,7 @@ def _conclude(weight, own, grid, ends, objective, bounds, status) -> WeightResul
         worst = max(grid, key=lambda e: e.margin, default=None)
         near = (
             ""
-            if worst is None
+            if worst is None or not worst.ran  # no lap of the grid ran
             else (
                 f"; the least bottoming on the grid, {_mm(-worst.margin)} past the stop, at "
                 f"{rate(worst.rate_front)} front, {rate(worst.rate_rear)} rear"
