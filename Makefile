@@ -48,7 +48,7 @@ dev: $(VENV)/.dev-installed
 
 demo: install
 	$(BIN)/lapsim simulate --track $(DEMO_TRACK) --car $(DEMO_CAR) --out results/demo
-	@echo "results written to results/demo/ (lap.csv, corners.csv, summary.json, track_speed.png, speed.png)"
+	@echo "results written to results/demo/ (lap.csv, corners.csv, drivability.csv, summary.json, track_speed.png, speed.png, travel.png)"
 
 test: dev
 	$(BIN)/python -m pytest -m "not slow" -q
