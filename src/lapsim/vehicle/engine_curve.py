@@ -186,7 +186,9 @@ def synthesize_torque_curve(
     t_max, p_max = spec.peak_torque, spec.peak_power
     t_p = p_max / w_p
     rpm = lambda w: format_quantity(w, "rpm", digits=5)  # noqa: E731
-    if not w_i < w_t < w_p <= w_r:
+    # a rev limit within rounding of the peak power speed (a computed value, a sweep's point)
+    # is the peak power speed
+    if not w_i < w_t < w_p <= w_r * (1.0 + 1e-12):
         raise ValueError(
             f"needs idle_speed < peak_torque_speed < peak_power_speed <= rev_limit, got "
             f"{rpm(w_i)}, {rpm(w_t)}, {rpm(w_p)}, {rpm(w_r)}"

@@ -77,6 +77,17 @@ def test_synthesized_curve_is_smooth_and_monotone_on_each_side_of_the_peaks():
     assert np.all(np.diff(power[i_p:]) <= 0)
 
 
+def test_a_rev_limit_within_rounding_of_the_peak_power_speed_is_that_speed():
+    # a rev limit computed or swept to the peak power speed may land an ulp below it
+    spec = TorqueSynthesis(**STI_PEAKS)
+    w_p = spec.peak_power_speed
+    speed, torque, _ = synthesize_torque_curve(spec, 800 * RPM, w_p * (1 - 4e-16))
+    assert speed[-1] == pytest.approx(w_p, rel=1e-15)
+    assert speed[-1] * torque[-1] == pytest.approx(spec.peak_power, rel=1e-12)
+    with pytest.raises(ValueError, match="peak_power_speed <= rev_limit"):
+        synthesize_torque_curve(spec, 800 * RPM, w_p - 1 * RPM)
+
+
 @pytest.mark.parametrize(
     ("changes", "fragment"),
     [
