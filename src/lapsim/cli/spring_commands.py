@@ -170,12 +170,9 @@ def setup_springs(
 
 
 def _rates(front: float, rear: float) -> dict[str, float]:
-    return {
-        "spring_rate_front_lbf_per_in": round(from_si(front, "lbf/in"), 6),
-        "spring_rate_rear_lbf_per_in": round(from_si(rear, "lbf/in"), 6),
-        "spring_rate_front_n_per_mm": round(from_si(front, "N/mm"), 6),
-        "spring_rate_rear_n_per_mm": round(from_si(rear, "N/mm"), 6),
-    }
+    from lapsim.studies.springs import rate_fields
+
+    return rate_fields(front, rear, digits=6)
 
 
 def _weight_summary(study) -> dict[str, Any]:

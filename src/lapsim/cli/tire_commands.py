@@ -298,7 +298,9 @@ def _one_summary(result) -> dict:
 
 
 def _pair(pair, prefix: str = "pressure") -> dict[str, float]:
-    return {**_kpa_psi(pair[0], f"{prefix}_front"), **_kpa_psi(pair[1], f"{prefix}_rear")}
+    from lapsim.studies.axle_pressures import pair_fields
+
+    return pair_fields(pair, prefix, digits=6)
 
 
 def _axle_summary(result) -> dict:

@@ -87,6 +87,17 @@ class AxlePressureResult:
         return self.baseline.lap_time - self.lap.lap_time
 
 
+def pair_fields(pair: Pair, prefix: str = "pressure", digits: int | None = None) -> dict:
+    """A front and rear pressure [Pa] as unit-suffixed fields (``pressure_front_psi``,
+    ``pressure_rear_psi``, ``..._kpa``), rounded to ``digits`` decimals if given."""
+    fields = {
+        f"{prefix}_{axle}_{name}": from_si(value, "psi") if name == "psi" else value / 1e3
+        for name in ("psi", "kpa")
+        for axle, value in (("front", pair[0]), ("rear", pair[1]))
+    }
+    return fields if digits is None else {k: round(v, digits) for k, v in fields.items()}
+
+
 def pair_text(pair: Pair) -> str:
     """A pressure pair for people: ``30.5/28 psi``."""
     return f"{from_si(pair[0], 'psi'):.4g}/{from_si(pair[1], 'psi'):.4g} psi"
@@ -251,10 +262,7 @@ def optimize_axle_pressures(
             {
                 "evaluation": len(evaluations) + 1,
                 "source": source,
-                "pressure_front_psi": from_si(pair[0], "psi"),
-                "pressure_rear_psi": from_si(pair[1], "psi"),
-                "pressure_front_kpa": pair[0] / 1e3,
-                "pressure_rear_kpa": pair[1] / 1e3,
+                **pair_fields(pair),
                 "lap_time_s": lap_time,
             }
         )

@@ -28,6 +28,7 @@ for every rate and weight distribution, so the bump travel is the car's own.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -68,6 +69,17 @@ _FRONT, _REAR, _WEIGHT = (
 )
 
 
+def rate_fields(front: float, rear: float, digits: int | None = None) -> dict[str, float]:
+    """Front and rear rates [N/m] as unit-suffixed fields (``spring_rate_front_lbf_per_in``,
+    ... ``_n_per_mm``), rounded to ``digits`` decimals if given."""
+    fields = {
+        f"spring_rate_{axle}_{name}": from_si(value, unit)
+        for unit, name in (("lbf/in", "lbf_per_in"), ("N/mm", "n_per_mm"))
+        for axle, value in (("front", front), ("rear", rear))
+    }
+    return fields if digits is None else {k: round(v, digits) for k, v in fields.items()}
+
+
 def rate(value: float) -> str:
     """A spring rate for people: ``220 lbf/in (38.5 N/mm)``."""
     return f"{from_si(value, 'lbf/in'):.1f} lbf/in ({from_si(value, 'N/mm'):.2f} N/mm)"
@@ -103,10 +115,7 @@ class Evaluation:
         return {
             "weight_dist_front": self.weight_front,
             "source": self.source,
-            "spring_rate_front_lbf_per_in": from_si(self.rate_front, "lbf/in"),
-            "spring_rate_rear_lbf_per_in": from_si(self.rate_rear, "lbf/in"),
-            "spring_rate_front_n_per_mm": from_si(self.rate_front, "N/mm"),
-            "spring_rate_rear_n_per_mm": from_si(self.rate_rear, "N/mm"),
+            **rate_fields(self.rate_front, self.rate_rear),
             "lap_time_s": self.lap_time,
             "bump_left_front_m": self.bump_left_front,
             "bump_left_rear_m": self.bump_left_rear,
@@ -153,8 +162,9 @@ class SpringsResult:
     status: str
     message: str
 
-    @property
+    @functools.cached_property
     def evaluations(self) -> list[dict[str, Any]]:
+        """Every lap run, as the rows of ``evaluations.csv``."""
         rows = []
         for w in self.weights:
             for e in [w.own, *w.grid, *(e for g in w.guesses for e in g.evaluations)]:
