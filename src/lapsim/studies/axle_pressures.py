@@ -19,7 +19,9 @@ pressures change the lap separately: through the front axle's grip where it satu
    status says so.
 
 The answer is never worse than the grid's best pair. The grid's laps and the searches run on
-the study engine (:func:`lapsim.studies.engine.run_tasks`).
+the study engine (:func:`lapsim.studies.engine.run_tasks`). Each lap is driven as
+:mod:`lapsim.studies.tire_pressure`'s: on the study's line, the fastest on the car's own gear
+schedule and the schedule of the car as it is.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ from lapsim.units import from_si
 
 if TYPE_CHECKING:
     from lapsim.simulate.result import LapResult
+    from lapsim.studies.line import StudyLine
+    from lapsim.studies.schedules import Against, Timed
     from lapsim.vehicle.config import Vehicle
 
 #: Pressures per axle of the grid.
@@ -80,6 +84,7 @@ class AxlePressureResult:
     guesses: list[AxleGuess] = field(default_factory=list)
     evaluations: list[dict[str, Any]] = field(default_factory=list)
     grid: list[tuple[float, float, float]] = field(default_factory=list)  # (front, rear, time)
+    line: StudyLine | None = None  # the line every lap drove
 
     @property
     def time_gained(self) -> float:
@@ -106,12 +111,11 @@ def pair_text(pair: Pair) -> str:
 class _Laps:
     """The lap time of the car at a pressure pair (clipped to the bounds). Picklable."""
 
-    def __init__(self, where, vehicle, lo, hi, line, line_label):
+    def __init__(self, shared: Against, vehicle, lo, hi):
         from lapsim.studies.parameters import parameter
 
-        self.where, self.vehicle = where, vehicle
+        self.shared, self.vehicle = shared, vehicle
         self.lo, self.hi = lo, hi
-        self.line, self.line_label = line, line_label
         self.params = (parameter("tire.pressure"), parameter("tire.pressure_rear"))
 
     def clip(self, pair: Sequence[float]) -> Pair:
@@ -130,28 +134,31 @@ class _Laps:
         front, rear = self.clip(pair)
         return with_values(self.vehicle, [(self.params[0], front), (self.params[1], rear)])
 
-    def lap(self, pair: Sequence[float]) -> LapResult:
-        from lapsim.simulate.lap import simulate_lap
+    def timed(self, pair: Sequence[float]) -> Timed:
+        """The fastest lap time at ``pair`` and whose schedule it is on."""
+        return self.shared.timed(self.car(pair))
 
-        return simulate_lap(self.where, self.car(pair), line=self.line, line_label=self.line_label)
+    def lap(self, pair: Sequence[float]) -> LapResult:
+        """The fastest whole lap at ``pair``."""
+        return self.shared.lap(self.car(pair))[0]
 
 
 @dataclass(frozen=True)
 class _GridLap:
-    """Task: the lap time at the grid's pair ``index``. [s]"""
+    """Task: the lap at the grid's pair ``index``."""
 
     laps: _Laps
     pairs: tuple[Pair, ...]
 
-    def __call__(self, index: int) -> float:
-        return float(self.laps.lap(self.pairs[index]).lap_time)
+    def __call__(self, index: int) -> Timed:
+        return self.laps.timed(self.pairs[index])
 
 
 @dataclass(frozen=True)
 class _Found:
     pressures: Pair
     lap_time: float
-    laps: list[tuple[Pair, float]]  # the laps it ran that the grid had not
+    laps: list[tuple[Pair, Timed]]  # the laps it ran that the grid had not
 
 
 @dataclass(frozen=True)
@@ -166,15 +173,16 @@ class _Search:
         from scipy.optimize import minimize
 
         seen = {self.laps.key(p): t for p, t in self.known}
-        ran: list[tuple[Pair, float]] = []
+        ran: list[tuple[Pair, Timed]] = []
         lo, span = self.laps.lo, self.laps.hi - self.laps.lo
 
         def lap_time(u) -> float:
             pair = self.laps.clip((lo + u[0] * span, lo + u[1] * span))
             key = self.laps.key(pair)
             if key not in seen:
-                seen[key] = float(self.laps.lap(pair).lap_time)
-                ran.append((pair, seen[key]))
+                lap = self.laps.timed(pair)
+                seen[key] = lap.lap_time
+                ran.append((pair, lap))
             return seen[key]
 
         start = np.array([(g - lo) / span for g in self.starts[index]])
@@ -222,13 +230,14 @@ def optimize_axle_pressures(
     stop: Callable[[], bool] | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
+    schedules: str = "faster",
 ) -> AxlePressureResult:
     """The front and rear tyre pressures of ``vehicle`` for the least lap time on ``where``
     (see the module's text). ``bounds`` [Pa] hold for both axles (default the grip surface's
     valid range); ``guesses`` are (front, rear) pairs [Pa]; the rest as
     :func:`lapsim.studies.tire_pressure.optimize_pressure`."""
-    from lapsim.simulate.lap import simulate_lap
     from lapsim.studies.engine import run_tasks
+    from lapsim.studies.schedules import against
 
     tire = vehicle.tire
     lo, hi, tol = pressure_bounds(vehicle, bounds)
@@ -246,24 +255,25 @@ def optimize_axle_pressures(
                 f"starting guess {pair_text(g)}: expected a front and a rear pressure from "
                 f"{psi(lo)} to {psi(hi)}"
             )
-    laps = _Laps(where, vehicle, lo, hi, line, line_label)
+    shared, baseline = against(where, vehicle, line, line_label=line_label, mode=schedules)
+    laps = _Laps(shared, vehicle, lo, hi)
     own = (float(tire.axle_pressure()), float(tire.axle_pressure(rear=True)))
-    baseline = simulate_lap(where, vehicle, line=line, line_label=line_label)
     axis = np.linspace(lo, hi, GRID_POINTS)
     pairs = tuple((float(f), float(r)) for r in axis for f in axis)
     evaluations: list[dict[str, Any]] = []
     known: dict[Pair, tuple[Pair, float]] = {}
 
-    def record(pair: Pair, lap_time: float, source: str) -> None:
+    def record(pair: Pair, lap: Timed, source: str) -> None:
         if laps.key(pair) in known:
             return
-        known[laps.key(pair)] = (pair, lap_time)
+        known[laps.key(pair)] = (pair, lap.lap_time)
         evaluations.append(
             {
                 "evaluation": len(evaluations) + 1,
                 "source": source,
                 **pair_fields(pair),
-                "lap_time_s": lap_time,
+                "lap_time_s": lap.lap_time,
+                "schedule": lap.schedule,
             }
         )
 
@@ -280,11 +290,12 @@ def optimize_axle_pressures(
         workers=workers,
         scheduler=scheduler,
         stop=stop,
-        on_result=lambda i, t: told(pairs[i], t),
+        on_result=lambda i, t: told(pairs[i], t.lap_time),
     )
-    grid = [(p[0], p[1], t) for p, t in zip(pairs, times, strict=True) if t is not None]
-    for f, r, t in grid:
-        record((f, r), t, "grid")
+    for p, t in zip(pairs, times, strict=True):
+        if t is not None:
+            record(p, t, "grid")
+    grid = [(p[0], p[1], t.lap_time) for p, t in zip(pairs, times, strict=True) if t is not None]
 
     def result(status: str, message: str, found: list[AxleGuess]) -> AxlePressureResult:
         return _ended(
@@ -301,7 +312,18 @@ def optimize_axle_pressures(
             "not change with pressure, so no pair is better than another"
         )
         return AxlePressureResult(
-            vehicle, baseline, baseline, None, own, (lo, hi), "flat", message, [], evaluations, grid
+            vehicle,
+            baseline,
+            baseline,
+            None,
+            own,
+            (lo, hi),
+            "flat",
+            message,
+            [],
+            evaluations,
+            grid,
+            shared.laps.line,
         )
     known_grid = tuple((p, t) for p, t in known.values())
     # guesses whose descents on the grid end at the same pair share one search
@@ -343,6 +365,7 @@ def _ended(
             found,
             evaluations,
             grid,
+            laps.shared.laps.line,
         )
     pair, lap_time = min(known.values(), key=lambda v: v[1])
     text = f"{pair_text(pair)}: {lap_time:.3f} s"
@@ -375,5 +398,16 @@ def _ended(
     car = laps.car(pair)
     lap = laps.lap(pair)
     return AxlePressureResult(
-        car, lap, baseline, pair, own, bounds, status, message or text, found, evaluations, grid
+        car,
+        lap,
+        baseline,
+        pair,
+        own,
+        bounds,
+        status,
+        message or text,
+        found,
+        evaluations,
+        grid,
+        laps.shared.laps.line,
     )

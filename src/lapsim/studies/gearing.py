@@ -20,6 +20,11 @@ the shift study's schedule (:func:`lapsim.studies.shifts.global_schedule`, ``sch
 gears (``"driver"``). The driver model's gears reward a gearing for needing fewer of its
 poorly placed shifts: on Monza with the STI they ask for a final drive 28 % shorter, worth
 1.4 s, where on the optimal schedule the same change is worth 0.09 s.
+
+Every lap drives the study's one line (default the minimum-curvature line of the car as it is,
+:mod:`lapsim.studies.line`), and a candidate's lap is the fastest on its own schedule (as
+``schedule`` says) and on the schedule of the car as it is (:class:`lapsim.studies.schedules.
+Against`): a gearing is never judged on a schedule worse than one it can drive.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from lapsim.simulate.result import LapResult
+    from lapsim.studies.line import StudyLine
     from lapsim.vehicle.config import Vehicle
 
 #: Final drives scanned before the refinement.
@@ -62,6 +68,7 @@ class GearingResult:
     baseline_final_drive: float  # [-] the car's own
     baseline_gear_ratios: tuple[float, ...]  # [-] the car's own
     evaluations: list[dict[str, Any]] = field(default_factory=list)
+    line: StudyLine | None = None  # the line every lap drove
 
     @property
     def time_gained(self) -> float:
@@ -81,6 +88,7 @@ def optimize_gearing(
     line_label: str | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
     stop: Callable[[], bool] | None = None,
+    schedules: str = "faster",
 ) -> GearingResult:
     """The gearing of ``vehicle`` for the least lap time on ``where`` (see the module's text).
 
@@ -97,9 +105,14 @@ def optimize_gearing(
     stop : callable, optional
         Asked between candidates: ``True`` ends the search ("interrupted"; the best so far is
         kept).
+    schedules : {"faster", "all", "own"}
+        How a candidate shares the schedule of the car as it is
+        (:func:`lapsim.studies.schedules.fastest`).
     """
     from lapsim.errors import ConfigError
     from lapsim.simulate.lap import simulate_lap
+    from lapsim.studies.schedules import BASELINE, Against, Schedule, course
+    from lapsim.studies.sharing import check_mode
 
     if not (isinstance(bounds, (int, float)) and 0.0 < bounds < 0.9):
         raise ConfigError(f"bounds must be a share between 0 and 0.9, got {bounds!r}")
@@ -107,6 +120,7 @@ def optimize_gearing(
         raise ConfigError(f"schedule must be one of {', '.join(SCHEDULES)}, got {schedule!r}")
     if min_top_speed is not None and not (math.isfinite(min_top_speed) and min_top_speed > 0):
         raise ConfigError(f"min_top_speed must be a speed > 0 m/s, got {min_top_speed!r}")
+    check_mode(schedules)
     base_fd = float(vehicle.transmission.final_drive)
     base_ratios = np.array(vehicle.transmission.gear_ratios, dtype=float)
     start_fd = base_fd
@@ -123,14 +137,27 @@ def optimize_gearing(
             )
     evaluations: list[dict[str, Any]] = []
     cache: dict[tuple[float, ...], float] = {}
+    laps = course(where, vehicle, line, line_label=line_label)
+    assert laps.line is not None
+    path = laps.line.path
 
-    def lap_of(car: Vehicle) -> LapResult:
+    def own_of(car: Vehicle) -> LapResult:
+        """The car's lap on its own schedule: the programme's, or the driver model's."""
         if schedule == "optimal":
             from lapsim.studies.shifts import global_schedule
 
-            gears = global_schedule(where, car, line=line, line_label=line_label)
-            return simulate_lap(where, car, line=line, line_label=line_label, gears=gears)
-        return simulate_lap(where, car, line=line, line_label=line_label)
+            gears = global_schedule(path, car)
+            return simulate_lap(path, car, name=laps.name, gears=gears)
+        return simulate_lap(path, car, name=laps.name)
+
+    base_lap = own_of(vehicle)
+    shared = Against(laps, Schedule.of(base_lap, BASELINE), schedules)
+
+    def lap_of(car: Vehicle) -> tuple[LapResult, str]:
+        if car is vehicle:
+            return base_lap, "own"
+        lap = own_of(car)
+        return shared.lap(car, (lap, Schedule.of(lap, "own")))
 
     def evaluate(fd: float, gears: np.ndarray) -> float:
         key = (round(fd, 12), *np.round(gears, 12))
@@ -138,7 +165,10 @@ def optimize_gearing(
             return cache[key]
         top = _top_speed(vehicle, fd, gears)
         feasible = _feasible(top, fd, gears, base_fd, base_ratios, bounds, min_top_speed)
-        t = lap_of(_with_gearing(vehicle, fd, gears)).lap_time if feasible else math.inf
+        t, won = math.inf, ""
+        if feasible:
+            lap, won = lap_of(_with_gearing(vehicle, fd, gears))
+            t = lap.lap_time
         cache[key] = t
         evaluations.append(
             {
@@ -147,13 +177,14 @@ def optimize_gearing(
                 "top_speed_mps": top,
                 "feasible": feasible,
                 "lap_time_s": t,
+                "schedule": won,
             }
         )
         if progress is not None:
             progress({"evaluations": len(evaluations), "lap_time": min(cache.values())})
         return t
 
-    baseline = lap_of(vehicle)
+    baseline = base_lap
     own_ok = min_top_speed is None or vehicle.top_speed >= min_top_speed
     cache[(round(base_fd, 12), *np.round(base_ratios, 12))] = (
         baseline.lap_time if own_ok else math.inf
@@ -170,7 +201,7 @@ def optimize_gearing(
             f"no gearing within the bounds ({bounds:.0%}) meets the minimum top speed"
         )
     best = _with_gearing(vehicle, fd, gears)
-    lap = lap_of(best)
+    lap = lap_of(best)[0]
     if own_ok and lap.lap_time > baseline.lap_time:  # the car's own was never beaten
         best, lap, fd, gears = vehicle, baseline, base_fd, base_ratios
     return GearingResult(
@@ -183,6 +214,7 @@ def optimize_gearing(
         base_fd,
         tuple(float(g) for g in base_ratios),
         evaluations,
+        laps.line,
     )
 
 

@@ -19,12 +19,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from lapsim.studies.parameters import Parameter, Step, parameter, with_value
+from lapsim.studies.schedules import OWN
+from lapsim.studies.sharing import Sharing
 
 if TYPE_CHECKING:
-    from lapsim.simulate.result import LapResult
+    from lapsim.studies.line import StudyLine
     from lapsim.track.track import Track
     from lapsim.vehicle.config import Vehicle
 
@@ -65,6 +65,7 @@ class Sensitivity:
     smooth: bool
     note: str  # why not smooth, else ""
     shifts: tuple[int, int, int]  # gear changes in the minus, base and plus laps
+    schedules: tuple[str, str] = (OWN, OWN)  # whose schedule the minus and plus laps are on
 
 
 @dataclass(frozen=True)
@@ -73,10 +74,17 @@ class SensitivityResult:
 
     track: str
     vehicle: str
-    lap_time: float  # [s] the car as it is
-    line: str  # what the line was: "reference", a file, or "re-optimized by METHOD"
+    lap_time: float  # [s] the car as it is, its fastest over the schedules shared
+    line: str  # the line's name: "mincurv", "centerline", a file, "re-optimized by METHOD"
     rows: tuple[Sensitivity, ...]
-    evaluations: list[dict[str, Any]] = field(default_factory=list)  # every lap simulated
+    evaluations: list[dict[str, Any]] = field(default_factory=list)  # one per car
+    own_schedule_lap_time: float = float("nan")  # [s] the car as it is on its own schedule
+    schedule: str = OWN  # whose schedule the car as it is laps fastest on
+    line_headline: str = ""  # "on the mincurv line", for headlines and titles
+    study_line: StudyLine | None = None  # the line driven (None: re-optimized for each car)
+    laps: int = 0  # laps run, the shared schedules' included
+    refused: int = 0  # schedules a car could not drive (lapsim.studies.schedules)
+    rounds: int = 0  # rounds of sharing
 
     def table(self) -> dict[str, list[Any]]:
         """The columns of ``sensitivity.csv``."""
@@ -90,6 +98,8 @@ class SensitivityResult:
             "value_plus": [r.shown_plus for r in self.rows],
             "smooth": [r.smooth for r in self.rows],
             "note": [r.note for r in self.rows],
+            "schedule_minus": [r.schedules[0] for r in self.rows],
+            "schedule_plus": [r.schedules[1] for r in self.rows],
         }
 
 
@@ -115,10 +125,6 @@ def parse_steps(items: Sequence[str], where: str = "--param") -> list[tuple[Para
     return out
 
 
-def _shift_count(lap: LapResult) -> int:
-    return int(np.count_nonzero(np.diff(lap.gear)))
-
-
 def sensitivity(
     track: Track,
     vehicle: Vehicle,
@@ -130,6 +136,7 @@ def sensitivity(
     margin: float | None = None,
     progress: Callable[[str], None] | None = None,
     skip_invalid: bool | None = None,
+    schedules: str = "faster",
 ) -> SensitivityResult:
     """The lap-time sensitivity table of ``vehicle`` on ``track``.
 
@@ -140,8 +147,9 @@ def sensitivity(
         less those the car has no value for (a lift area of zero on a car without aero is
         still varied: the step is absolute).
     line : optional
-        The line to drive (as :func:`lapsim.simulate.lap.simulate_lap` takes it); default the
-        track's reference line.
+        The line every car drives (:func:`lapsim.studies.line.study_line`): default the
+        minimum-curvature line of the car as it is; ``"centerline"`` the track's reference
+        line; lambda per gate or x/y points; a :class:`~lapsim.studies.line.StudyLine`.
     reoptimize : str, optional
         A racing-line method (``"mincurv"``, ...): the line is optimized for each car instead.
     progress : callable, optional
@@ -150,38 +158,28 @@ def sensitivity(
         A step that makes an invalid car (a rev limit past the end of a torque table) gives a
         row without a figure, whose note says why, instead of an error. Default: only for the
         default set (a parameter asked for by name is an error).
+    schedules : {"faster", "all", "own"}
+        How the gear schedules are shared (:class:`~lapsim.studies.sharing.Sharing`'s mode),
+        or ``"own"``: each car on its own schedule only.
     """
     from lapsim.errors import ConfigError
-    from lapsim.simulate.lap import simulate_lap
+    from lapsim.studies.schedules import course, figures
+    from lapsim.studies.sharing import check_mode
+
+    check_mode(schedules)
 
     if skip_invalid is None:
         skip_invalid = steps is None
     if steps is None:
         steps = parse_steps([f"{p}={s}" for p, s in DEFAULT_STEPS])
-    evaluations: list[dict[str, Any]] = []
-
-    def lap_of(car: Vehicle, param: str, value: str) -> LapResult:
-        if reoptimize is not None:
-            from lapsim.optimize.api import optimize_line
-
-            lap = optimize_line(track, car, reoptimize, margin=margin).lap
-        else:
-            lap = simulate_lap(track, car, line=line, line_label=line_label)
-        evaluations.append(
-            {
-                "param": param,
-                "value": value,
-                "lap_time_s": lap.lap_time,
-                "shifts": _shift_count(lap),
-            }
-        )
-        return lap
-
-    base = lap_of(vehicle, "", "")
-    rows = []
-    for param, step in steps:
-        if progress is not None:
-            progress(f"{param.path} {step.text}")
+    laps = course(track, vehicle, line, line_label=line_label, reoptimize=reoptimize, margin=margin)
+    # the cars: the car as it is, then each parameter's minus and plus car
+    cars: list[Vehicle] = [vehicle]
+    names = [BASE]
+    cars_param = [""]  # the parameter each car changes
+    evaluated: list[tuple[Parameter, Step, float, float, float, int] | None] = []
+    skipped: dict[int, str] = {}
+    for k, (param, step) in enumerate(steps):
         x = param.value(vehicle)
         if step.relative and x == 0.0:
             raise ConfigError(
@@ -191,31 +189,105 @@ def sensitivity(
         lo, hi = step.new_value(x, -1.0), step.new_value(x, 1.0)
         where = f"--param {param.path}={step.text}"
         try:
-            car_lo = with_value(vehicle, param, lo, where)
-            car_hi = with_value(vehicle, param, hi, where)
+            pair = (with_value(vehicle, param, lo, where), with_value(vehicle, param, hi, where))
         except ConfigError as exc:
             if not skip_invalid:
                 raise
-            rows.append(_not_evaluated(param, step, x, lo, hi, str(exc)))
+            skipped[k] = str(exc)
+            evaluated.append(None)
             continue
-        lap_lo = lap_of(car_lo, param.path, param.show(lo))
-        lap_hi = lap_of(car_hi, param.path, param.show(hi))
-        t0, t_lo, t_hi = base.lap_time, lap_lo.lap_time, lap_hi.lap_time
-        shifts = (_shift_count(lap_lo), _shift_count(base), _shift_count(lap_hi))
+        evaluated.append((param, step, x, lo, hi, len(cars)))
+        cars.extend(pair)
+        names.extend([f"{param.path} {param.show(lo)}", f"{param.path} {param.show(hi)}"])
+        cars_param.extend([param.path, param.path])
+    # each car's own lap, then the schedules shared along the table's comparisons
+    owns = [laps.own(vehicle, BASE)]
+    for entry in evaluated:
+        if entry is not None:
+            param, step, m = entry[0], entry[1], entry[5]
+            if progress is not None:
+                progress(f"{param.path} {step.text}")
+            owns += [laps.own(cars[m], names[m]), laps.own(cars[m + 1], names[m + 1])]
+    neighbours: list[list[int]] = [[] for _ in cars]
+    for entry in evaluated:
+        if entry is not None:
+            m = entry[5]  # the minus car; the plus car follows it
+            neighbours[0] += [m, m + 1]
+            neighbours[m].append(m + 1)
+    if progress is not None:
+        progress("shared gear schedules")
+    if schedules == OWN:
+        neighbours = [[] for _ in cars]
+    drives = [figures(lap) for lap, _ in owns]
+    shared = share(laps, cars, [s for _, s in owns], drives, neighbours, schedules)
+    evaluations = [
+        {
+            "param": "" if k == 0 else cars_param[k],
+            "value": "" if k == 0 else names[k][len(cars_param[k]) + 1 :],
+            "lap_time_s": shared.drive(k).lap_time,
+            "own_schedule_lap_time_s": figures(owns[k][0]).lap_time,
+            "schedule": _winner_name(shared, k, names),
+            "shifts": shared.drive(k).gear_changes,
+        }
+        for k in range(len(cars))
+    ]
+    rows = []
+    t0 = shared.best(0)
+    base_shifts = shared.drive(0).gear_changes
+    for k, entry in enumerate(evaluated):
+        if entry is None:
+            param, step = steps[k]
+            x = param.value(vehicle)
+            lo, hi = step.new_value(x, -1.0), step.new_value(x, 1.0)
+            rows.append(_not_evaluated(param, step, x, lo, hi, skipped[k]))
+            continue
+        param, step, x, lo, hi, m = entry
+        t_lo, t_hi = shared.best(m), shared.best(m + 1)
+        shifts = (shared.drive(m).gear_changes, base_shifts, shared.drive(m + 1).gear_changes)
         smooth, note = _smoothness(t_lo, t0, t_hi, shifts)
-        rows.append(_row(param, step, x, lo, hi, t_lo, t_hi, smooth, note, shifts))
-    label = f"re-optimized by {reoptimize}" if reoptimize else (line_label or "reference")
+        winners = (_winner_name(shared, m, names), _winner_name(shared, m + 1, names))
+        rows.append(_row(param, step, x, lo, hi, t_lo, t_hi, smooth, note, shifts, winners))
     return SensitivityResult(
         track=getattr(track, "name", ""),
         vehicle=vehicle.name,
-        lap_time=base.lap_time,
-        line=label,
+        lap_time=t0,
+        line=laps.label,
         rows=tuple(rows),
         evaluations=evaluations,
+        own_schedule_lap_time=figures(owns[0][0]).lap_time,
+        schedule=_winner_name(shared, 0, names),
+        line_headline=laps.headline,
+        study_line=laps.line,
+        laps=len(cars) + shared.laps,
+        refused=shared.refused,
+        rounds=shared.rounds,
     )
 
 
-def _row(param, step, x, lo, hi, t_lo, t_hi, smooth, note, shifts) -> Sensitivity:
+#: The name of the car as it is among the cars of a table.
+BASE = "the car as it is"
+
+
+def _winner_name(shared: Sharing, k: int, names: Sequence[str]) -> str:
+    w = shared.winners[k]
+    return OWN if w == k or shared.canon[w] == shared.canon[k] else names[w]
+
+
+def share(laps, cars, schedules, drives, neighbours, mode) -> Sharing:
+    """The rounds of :class:`lapsim.studies.sharing.Sharing` run here, one car after another
+    (a table has a few dozen cars)."""
+    from lapsim.studies.sharing import try_origins
+
+    state = Sharing(schedules, drives, neighbours, mode="faster" if mode == OWN else mode)
+    while work := state.work():
+        found = [
+            try_origins(laps, cars[w.node], w, state.schedules, state.best(w.node)) for w in work
+        ]
+        state.apply(work, found)
+    return state
+
+
+def _row(param, step, x, lo, hi, t_lo, t_hi, smooth, note, shifts, winners=(OWN, OWN)):
     return Sensitivity(
         param=param.path,
         step=step.text,
@@ -230,25 +302,34 @@ def _row(param, step, x, lo, hi, t_lo, t_hi, smooth, note, shifts) -> Sensitivit
         smooth=smooth,
         note=note,
         shifts=shifts,
+        schedules=winners,
     )
 
 
 def _not_evaluated(param: Parameter, step: Step, x: float, lo: float, hi: float, why: str):
     nan = float("nan")
-    return _row(param, step, x, lo, hi, nan, nan, False, f"not evaluated: {why}", (0, 0, 0))
+    return _row(
+        param, step, x, lo, hi, nan, nan, False, f"not evaluated: {why}", (0, 0, 0), ("", "")
+    )
 
 
 def _smoothness(
     t_lo: float, t0: float, t_hi: float, shifts: tuple[int, int, int]
 ) -> tuple[bool, str]:
-    """Whether the lap time is smooth across the three laps, and if not, why."""
-    notes = []
-    if len(set(shifts)) > 1:
-        notes.append(f"gear changes per lap {shifts[0]}/{shifts[1]}/{shifts[2]} (minus/base/plus)")
+    """Whether the lap time is smooth across the three laps, and if not, why.
+
+    Each lap is the fastest over the schedules shared, a minimum of lap times that each
+    change smoothly with the car on their fixed schedule: the response has no jumps, only
+    kinks where another schedule becomes the fastest (the gearbox's gears are discrete). The
+    one-sided differences find the kinks; a different number of gear changes in the three
+    laps is named as the likely cause."""
     back, ahead = t0 - t_lo, t_hi - t0
     big = max(abs(back), abs(ahead))
-    if abs(ahead - back) > max(SMOOTH_TOLERANCE * big, NOISE):
-        notes.append(
-            f"one-sided differences {back:+.4f} s and {ahead:+.4f} s disagree (a jump, not a slope)"
-        )
-    return not notes, "; ".join(notes)
+    if abs(ahead - back) <= max(SMOOTH_TOLERANCE * big, NOISE):
+        return True, ""
+    notes = [
+        f"one-sided differences {back:+.4f} s and {ahead:+.4f} s disagree (a kink, not a slope)"
+    ]
+    if len(set(shifts)) > 1:
+        notes.append(f"gear changes per lap {shifts[0]}/{shifts[1]}/{shifts[2]} (minus/base/plus)")
+    return False, "; ".join(notes)

@@ -10,11 +10,18 @@ move is kept only for what it gains over the lap, shift time and throttle lag in
 A shift is where the scheduled gear changes from one point to the next; it keeps at least one
 point between it and its neighbours, so shifts keep their order and none vanishes. The table
 gives, per shift, where it was and where it is, the gears, the points moved and the time the
-moves of that shift gained.
+moves of that shift gained. A move the car cannot drive (a down-shift moved to where the lower
+gear would take the engine past its rev limit: :func:`lapsim.studies.schedules.drive`) is not
+taken.
+
+The laps drive the study's one line, by default the minimum-curvature line of the car as it is
+(:mod:`lapsim.studies.line`). The study compares schedules of one car, so there are no other
+cars' schedules to share: its candidates are schedules already.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -23,6 +30,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from lapsim.simulate.result import LapResult
+    from lapsim.studies.line import StudyLine
     from lapsim.track.path import Path
     from lapsim.vehicle.config import Vehicle
 
@@ -62,6 +70,7 @@ class ShiftResult:
     evaluations: list[dict[str, Any]] = field(default_factory=list)
     candidates: dict[str, float] = field(default_factory=dict)  # [s] lap time per search
     seed_lap_time: float = float("nan")  # [s] the lap on the schedule the search began from
+    line: StudyLine | None = None  # the line every lap drove
 
     @property
     def time_gained(self) -> float:
@@ -120,7 +129,12 @@ def optimize_shifts(
 
     if method not in METHODS:
         raise SimulationError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    baseline = simulate_lap(where, vehicle, line=line, line_label=line_label)
+    from lapsim.studies.schedules import course
+
+    laps = course(where, vehicle, line, line_label=line_label)
+    assert laps.line is not None
+    where, line, line_label = laps.line.path, None, None  # the line resolved once
+    baseline = simulate_lap(where, vehicle, line=line, line_label=line_label, name=laps.name)
     found: list[ShiftResult] = []
     if method in ("local", "both"):
         found.append(
@@ -157,6 +171,7 @@ def optimize_shifts(
         )
     best = min(found, key=lambda r: r.lap.lap_time)
     best.candidates = {r.method: r.lap.lap_time for r in found}
+    best.line = laps.line
     for r in found:
         if r is not best:
             best.evaluations.extend(r.evaluations)
@@ -258,7 +273,9 @@ def _search(
         if sweep_gain <= 0.0:
             status = "converged"
             break
-    lap = simulate_lap(where, vehicle, line=line, line_label=line_label, gears=gears)
+    lap = simulate_lap(
+        where, vehicle, line=line, line_label=line_label, gears=gears, name=baseline.track
+    )
     s = baseline.distance
     first = np.asarray(seed, dtype=np.int64)
     shifts = [
@@ -334,15 +351,11 @@ def _path_of(where: Any, line: Any, line_label: str | None) -> Path:
 
 def _lap_time(path: Path, vehicle: Vehicle, schedule: np.ndarray) -> float:
     """The lap time of ``path`` with the gear ``schedule`` (1 = first), straight from the
-    kernel (no result table built)."""
-    from lapsim.simulate import kernel
-    from lapsim.simulate.lap import kernel_arrays, packed
+    kernel (no result table built); infinite where the car cannot drive it."""
+    from lapsim.studies.schedules import drive
 
-    curvature, seg = kernel_arrays(path)
-    out = kernel.simulate(
-        packed(vehicle), curvature, seg, bool(path.closed), np.ascontiguousarray(schedule - 1)
-    )
-    return float(np.sum(out.trace.dt))
+    found = drive(path, vehicle, np.asarray(schedule))
+    return math.inf if found is None else found.lap_time
 
 
 def global_schedule(where: Any, vehicle: Vehicle, *, line: Any = None, line_label=None):

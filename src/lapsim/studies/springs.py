@@ -23,7 +23,10 @@ For each weight distribution, in three parts:
 
 The grid and the searches are tasks of :func:`lapsim.studies.engine.run_tasks`, on local
 threads or a Dask cluster. The ride height is taken as set back to the same static position
-for every rate and weight distribution, so the bump travel is the car's own.
+for every rate and weight distribution, so the bump travel is the car's own. Every lap drives
+the study's one line (default the minimum-curvature line of the car as it is) and is the
+fastest on the car's own gear schedule and the schedule of the car as it is
+(:class:`lapsim.studies.schedules.Against`); its wheel travel is that lap's.
 """
 
 from __future__ import annotations
@@ -41,6 +44,8 @@ from lapsim.units import format_quantity, from_si
 
 if TYPE_CHECKING:
     from lapsim.simulate.result import LapResult
+    from lapsim.studies.line import StudyLine
+    from lapsim.studies.schedules import Against
     from lapsim.vehicle.config import Vehicle
 
 #: Rates per axis of the grid.
@@ -94,6 +99,7 @@ class Evaluation:
     rate_rear: float  # [N/m]
     source: str  # "grid", "guess k" or "own"
     lap_time: float = math.nan  # [s]
+    schedule: str = ""  # whose gear schedule the lap is on ("own" or the car as it is)
     bump_left_front: float = math.nan  # least bump travel left over the lap [m]
     bump_left_rear: float = math.nan  # [m]
     message: str = ""  # why the lap failed ("" when it ran)
@@ -117,6 +123,7 @@ class Evaluation:
             "source": self.source,
             **rate_fields(self.rate_front, self.rate_rear),
             "lap_time_s": self.lap_time,
+            "schedule": self.schedule,
             "bump_left_front_m": self.bump_left_front,
             "bump_left_rear_m": self.bump_left_rear,
             "feasible": self.feasible,
@@ -161,6 +168,7 @@ class SpringsResult:
     baseline: LapResult  # the car as it is
     status: str
     message: str
+    line: StudyLine | None = None  # the line every lap drove
 
     @functools.cached_property
     def evaluations(self) -> list[dict[str, Any]]:
@@ -174,12 +182,6 @@ class SpringsResult:
         return rows
 
 
-def _lap_of(track, car, line, line_label):
-    from lapsim.simulate.lap import simulate_lap
-
-    return simulate_lap(track, car, line=line, line_label=line_label)
-
-
 def _car(vehicle: Vehicle, weight: float, front: float, rear: float) -> Vehicle:
     from lapsim.studies.parameters import parameter, with_values
 
@@ -189,11 +191,11 @@ def _car(vehicle: Vehicle, weight: float, front: float, rear: float) -> Vehicle:
     )
 
 
-def evaluate(track, vehicle, weight, front, rear, source, line=None, line_label=None):
+def evaluate(shared: Against, vehicle, weight, front, rear, source):
     """One :class:`Evaluation`: the lap of ``vehicle`` at these rates [N/m] and weight."""
     e = Evaluation(weight, float(front), float(rear), source)
     try:
-        lap = _lap_of(track, _car(vehicle, weight, front, rear), line, line_label)
+        lap, e.schedule = shared.lap(_car(vehicle, weight, front, rear))
         assert lap.suspension is not None
         e.bump_left_front, e.bump_left_rear = lap.suspension.margins()
         e.lap_time = float(lap.lap_time)
@@ -202,7 +204,7 @@ def evaluate(track, vehicle, weight, front, rear, source, line=None, line_label=
     return e
 
 
-def _search(track, vehicle, weight, guess, objective, bounds, line, line_label, name):
+def _search(shared, vehicle, weight, guess, objective, bounds, name):
     """A COBYLA search from ``guess`` (see the module's text): a :class:`GuessResult`."""
     from scipy.optimize import minimize
 
@@ -214,7 +216,7 @@ def _search(track, vehicle, weight, guess, objective, bounds, line, line_label, 
         k = lo + np.clip(u, 0.0, 1.0) * span
         key = (round(float(k[0]), 6), round(float(k[1]), 6))
         if key not in seen:
-            seen[key] = evaluate(track, vehicle, weight, *key, name, line, line_label)
+            seen[key] = evaluate(shared, vehicle, weight, *key, name)
         return seen[key]
 
     def cost(u) -> float:
@@ -272,6 +274,7 @@ def study_springs(
     scheduler: str | None = None,
     progress: Callable[[int, int], None] | None = None,
     stop: Callable[[], bool] | None = None,
+    schedules: str = "faster",
 ) -> SpringsResult:
     """The spring rates of ``vehicle`` for ``track`` (see the module's text).
 
@@ -287,14 +290,21 @@ def study_springs(
     guesses : sequence of (float, float), optional
         Starting pairs [N/m] inside the bounds; default the car's own and four pairs near the
         corners of the bounds.
+    line, line_label :
+        The line every lap drives (:func:`lapsim.studies.line.study_line`): default the
+        minimum-curvature line of the car as it is.
     workers, scheduler :
         Where the laps run (:func:`lapsim.studies.engine.run_tasks`).
     progress : callable, optional
         ``progress(done, total)`` over the grid's laps and then the searches.
     stop : callable, optional
         ``True`` ends the study: the laps running end, the best so far is kept.
+    schedules : {"faster", "all", "own"}
+        How a lap shares the schedule of the car as it is
+        (:func:`lapsim.studies.schedules.fastest`).
     """
     from lapsim.studies.engine import run_tasks
+    from lapsim.studies.schedules import against
 
     s = vehicle.suspension
     if s is None:
@@ -331,7 +341,7 @@ def study_springs(
     for w in weights:  # a weight distribution that makes an invalid car fails before any lap
         _car(vehicle, w, *own)
 
-    baseline = _lap_of(track, vehicle, line, line_label)
+    shared, baseline = against(track, vehicle, line, line_label=line_label, mode=schedules)
     # geometric steps: the travel goes with 1 / k, so the margins are near linear in log k
     axes = [np.geomspace(lo, hi, grid_points) for lo, hi in limits]
     pairs = [(float(a), float(b)) for b in axes[1] for a in axes[0]]
@@ -341,9 +351,9 @@ def study_springs(
 
     def grid_task(i: int) -> Evaluation:
         if i < n_own:
-            return evaluate(track, vehicle, weights[i], *own, "own", line, line_label)
+            return evaluate(shared, vehicle, weights[i], *own, "own")
         w, (kf, kr) = grid_jobs[i - n_own]
-        return evaluate(track, vehicle, w, kf, kr, "grid", line, line_label)
+        return evaluate(shared, vehicle, w, kf, kr, "grid")
 
     def told(offset: int) -> Callable[[int, int], None] | None:
         if progress is None:
@@ -365,7 +375,7 @@ def study_springs(
         def search_task(i: int) -> GuessResult:
             w, g = search_jobs[i]
             name = f"guess {starts.index(g) + 1}"
-            return _search(track, vehicle, w, g, objective, limits, line, line_label, name)
+            return _search(shared, vehicle, w, g, objective, limits, name)
 
         searched, status = run_tasks(
             search_task,
@@ -394,12 +404,14 @@ def study_springs(
     pick = first.found or first.own
     if pick is not None and pick.ran:
         car = _car(vehicle, pick.weight_front, pick.rate_front, pick.rate_rear)
-        lap = _lap_of(track, car, line, line_label)
+        lap = shared.lap(car)[0]
     else:
         car, lap = vehicle, baseline
     overall = "interrupted" if status == "interrupted" else first.status
     message = "; ".join(f"{w.weight_front:.0%} front: {w.message}" for w in studies)
-    return SpringsResult(objective, limits, studies, car, lap, baseline, overall, message)
+    return SpringsResult(
+        objective, limits, studies, car, lap, baseline, overall, message, shared.laps.line
+    )
 
 
 Bounds = tuple[tuple[float, float], tuple[float, float]]

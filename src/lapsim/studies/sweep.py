@@ -20,16 +20,18 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from lapsim.errors import ConfigError, LapsimError
 from lapsim.studies.parameters import Parameter, parameter, with_values
+from lapsim.studies.schedules import OWN
 from lapsim.units import from_si, to_si
 
 if TYPE_CHECKING:
+    from lapsim.studies.schedules import Laps, Schedule
     from lapsim.vehicle.config import Vehicle
 
 #: Most points of one sweep.
@@ -145,6 +147,23 @@ def plan(axes: Sequence[Axis], samples: int | None = None, seed: int = 0) -> lis
     return points.tolist()
 
 
+#: The figures of each row after the point and its values (``sweep.csv``'s columns).
+ROW_FIGURES = (
+    "lap_time_s",
+    "own_schedule_lap_time_s",
+    "schedule",
+    "top_speed_mps",
+    "min_speed_mps",
+    "gear_changes",
+    "status",
+    "message",
+)
+#: What a row keeps beyond :data:`ROW_FIGURES` (in the sweep's state, not in ``sweep.csv``):
+#: the point's own schedule as runs (:func:`lapsim.studies.schedules.encode`), and with
+#: lines re-optimized for each point its line (lambda per gate).
+ROW_STATE = ("gears", "lambda")
+
+
 @dataclass
 class SweepResult:
     """Every point run, in the order of the plan (``None`` where a point did not run)."""
@@ -155,6 +174,9 @@ class SweepResult:
     status: str  # "complete" or "interrupted"
     design: str = "grid"  # or "latin hypercube"
     message: str = ""  # why an interrupted sweep ended, when not by a stop request
+    line: str = ""  # the line's name (lapsim.studies.schedules.Laps.label)
+    line_headline: str = ""  # "on the mincurv line"
+    sharing: dict[str, Any] = field(default_factory=dict)  # see run_sweep
 
     @property
     def done(self) -> list[dict[str, Any]]:
@@ -174,9 +196,8 @@ class SweepResult:
         columns: dict[str, list[Any]] = {"point": [r["point"] for r in rows]}
         for a in self.axes:
             columns[a.column] = [r[a.column] for r in rows]
-        for key in ("lap_time_s", "top_speed_mps", "min_speed_mps", "gear_changes", "status"):
+        for key in ROW_FIGURES:
             columns[key] = [r[key] for r in rows]
-        columns["message"] = [r["message"] for r in rows]
         return columns
 
     def sensitivities(self) -> list[dict[str, Any]]:
@@ -205,45 +226,61 @@ class SweepResult:
         return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PointTask:
     """One point of a sweep as a task of :func:`lapsim.studies.engine.run_tasks`:
-    ``task(index)`` is the row of point ``index``. A plain object, so that it pickles (with
-    its track and car) for Dask workers in other processes."""
+    ``task(index)`` is the row of point ``index``, its lap on its own schedule. A plain
+    object, so that it pickles (with its track, line and car) for Dask workers in other
+    processes; the cars it builds are kept for the rounds that share the schedules (not
+    pickled)."""
 
-    track: Any
+    laps: Laps
     vehicle: Vehicle
     axes: tuple[Axis, ...]
     points: tuple[tuple[float, ...], ...]  # [SI]
-    line: Any = None
-    line_label: str | None = None
-    reoptimize: str | None = None
+    cars: dict[int, Vehicle] = field(default_factory=dict, repr=False)
 
-    def lap_of(self, car: Vehicle) -> Any:
-        """The lap of ``car``: on the fixed line, or on a line optimized for it."""
-        if self.reoptimize is not None:
-            from lapsim.optimize.api import optimize_line
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["cars"] = {}
+        return state
 
-            return optimize_line(self.track, car, self.reoptimize).lap
-        from lapsim.simulate.lap import simulate_lap
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
 
-        return simulate_lap(self.track, car, line=self.line, line_label=self.line_label)
+    def car(self, index: int) -> Vehicle:
+        """The car of point ``index`` (validated; an invalid one raises ConfigError)."""
+        car = self.cars.get(index)
+        if car is None:
+            changes = list(zip([a.param for a in self.axes], self.points[index], strict=True))
+            car = with_values(self.vehicle, changes)
+            self.cars[index] = car
+        return car
+
+    def _head(self, index: int) -> dict[str, Any]:
+        row: dict[str, Any] = {"point": index + 1}
+        for a, v in zip(self.axes, self.points[index], strict=True):
+            row[a.column] = a.shown(v)
+        return row
 
     def __call__(self, index: int) -> dict[str, Any]:
-        values = self.points[index]
-        row: dict[str, Any] = {"point": index + 1}
-        for a, v in zip(self.axes, values, strict=True):
-            row[a.column] = a.shown(v)
+        from lapsim.studies.schedules import encode, figures
+
+        row = self._head(index)
         try:
-            changes = list(zip([a.param for a in self.axes], values, strict=True))
-            lap = self.lap_of(with_values(self.vehicle, changes))
+            lap, schedule = self.laps.own(self.car(index), f"point {index + 1}")
+            d = figures(lap)
             row.update(
-                lap_time_s=float(lap.lap_time),
-                top_speed_mps=float(np.max(lap.speed)),
-                min_speed_mps=float(np.min(lap.speed)),
-                gear_changes=int(np.count_nonzero(np.diff(lap.gear))),
+                lap_time_s=d.lap_time,
+                own_schedule_lap_time_s=d.lap_time,
+                schedule=OWN,
+                top_speed_mps=d.top_speed,
+                min_speed_mps=d.min_speed,
+                gear_changes=d.gear_changes,
                 status="ok",
                 message="",
+                gears=encode(schedule.gears),
+                **{"lambda": _lambda_of(self.laps, schedule)},
             )
         except Exception as exc:  # a failed point is a row, not the end of the sweep
             text = str(exc) if isinstance(exc, LapsimError) else f"{type(exc).__name__}: {exc}"
@@ -252,11 +289,16 @@ class PointTask:
 
     def lost(self, index: int, message: str) -> dict[str, Any]:
         """The row of a point lost with the worker that ran it (a failed point)."""
-        row: dict[str, Any] = {"point": index + 1}
-        for a, v in zip(self.axes, self.points[index], strict=True):
-            row[a.column] = a.shown(v)
+        row = self._head(index)
         row.update(failed_row(message))
         return row
+
+
+def _lambda_of(laps: Laps, schedule: Schedule) -> list[float] | None:
+    """The line of a point's own lap as lambda per gate, where each point has its own."""
+    if laps.reoptimize is None or schedule.lam is None:
+        return None
+    return [float(x) for x in schedule.lam]
 
 
 def failed_row(message: str) -> dict[str, Any]:
@@ -264,11 +306,15 @@ def failed_row(message: str) -> dict[str, Any]:
     nan = float("nan")
     return {
         "lap_time_s": nan,
+        "own_schedule_lap_time_s": nan,
+        "schedule": "",
         "top_speed_mps": nan,
         "min_speed_mps": nan,
         "gear_changes": 0,
         "status": "failed",
         "message": message,
+        "gears": [],
+        "lambda": None,
     }
 
 
@@ -288,33 +334,43 @@ def run_sweep(
     stop: Callable[[], bool] | None = None,
     earlier: Mapping[int, dict[str, Any]] | None = None,
     on_row: Callable[[int, dict[str, Any]], None] | None = None,
+    shared: Mapping[str, Any] | None = None,
+    on_round: Callable[[dict[str, Any], dict[int, dict[str, Any]]], None] | None = None,
+    schedules: str = "faster",
 ) -> SweepResult:
     """Run every point of ``points`` (one value per axis each [SI]) on ``track``.
 
-    ``design`` says how the points were made (:func:`plan`: ``"grid"`` or ``"latin
-    hypercube"``). The points run on the engine (:func:`lapsim.studies.engine.run_tasks`):
-    ``workers`` local threads (default the machine's cores), or the Dask cluster at
-    ``scheduler``; ``progress(done, total)`` after each point; ``stop()`` asked as points
-    end: ``True`` lets the running points finish and starts no more ("interrupted").
-    ``earlier`` holds the rows of points already run (by index, from an interrupted run of
-    the same plan): they are kept and not run again. ``on_row(index, row)`` is called as
-    each new row arrives (to save it).
+    ``line`` is the line every point drives (:func:`lapsim.studies.line.study_line`; default
+    the minimum-curvature line of the car as it is), or ``reoptimize`` a method that
+    optimizes one for each point. ``design`` says how the points were made (:func:`plan`:
+    ``"grid"`` or ``"latin hypercube"``). The points run on the engine
+    (:func:`lapsim.studies.engine.run_tasks`): ``workers`` local threads (default the
+    machine's cores), or the Dask cluster at ``scheduler``; ``progress(done, total)`` after
+    each point (and each lap of a round); ``stop()`` asked as points end: ``True`` lets the
+    running points finish and starts no more ("interrupted"). ``earlier`` holds the rows of
+    points already run (by index, from an interrupted run of the same plan): they are kept
+    and not run again. ``on_row(index, row)`` is called as each new row arrives (to save it).
+
+    Then the points' gear schedules are shared between neighbours
+    (:mod:`lapsim.studies.sweep_rounds`) in rounds until no lap improves: ``schedules`` is
+    the :class:`~lapsim.studies.sharing.Sharing` mode (``"faster"``, default, or ``"all"``),
+    or ``"own"`` for none (each point on its own schedule only);
+    ``shared`` is the rounds' progress of an interrupted run, ``on_round(progress, rows)``
+    is called after each whole round with the rows it changed. :attr:`SweepResult.sharing`
+    says how many rounds and laps it took.
 
     A point lost with its Dask worker is a failed row saying so; a cluster lost altogether
     ends the sweep as interrupted, with :attr:`SweepResult.message` saying why.
     """
     from lapsim.studies.engine import ClusterLost, run_tasks
+    from lapsim.studies.schedules import course
+    from lapsim.studies.sharing import check_mode
+    from lapsim.studies.sweep_rounds import neighbours, share_rounds
 
-    task = PointTask(
-        track,
-        vehicle,
-        tuple(axes),
-        tuple(tuple(float(v) for v in p) for p in points),
-        line,
-        line_label,
-        reoptimize,
-    )
-    baseline = task.lap_of(vehicle).lap_time
+    check_mode(schedules)
+    laps = course(track, vehicle, line, line_label=line_label, reoptimize=reoptimize)
+    task = PointTask(laps, vehicle, tuple(axes), tuple(tuple(float(v) for v in p) for p in points))
+    baseline = laps.own(vehicle, "the car as it is")[0].lap_time
     kept = dict(earlier or {})
     message = ""
     try:
@@ -333,4 +389,34 @@ def run_sweep(
         rows, status, message = list(exc.results), "interrupted", str(exc)
     for index, row in kept.items():
         rows[index] = row
-    return SweepResult(list(axes), rows, float(baseline), status, design, message)
+    sharing: dict[str, Any] = {}
+    if schedules != OWN and status == "complete":
+        graph = neighbours(design, axes, task.points)
+        status, message, sharing = share_rounds(
+            task,
+            rows,
+            graph,
+            None if shared is None else dict(shared),
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+            stop=stop,
+            on_round=on_round,
+            mode=schedules,
+        )
+        ok = sum(1 for r in rows if r is not None and r["status"] == "ok")
+        sharing["points_on_other_schedules"] = sum(
+            1 for r in rows if r is not None and r["status"] == "ok" and r["schedule"] != OWN
+        )
+        sharing["laps_per_point"] = (ok + sharing["laps"]) / ok if ok else 0.0
+    return SweepResult(
+        list(axes),
+        rows,
+        float(baseline),
+        status,
+        design,
+        message,
+        laps.label,
+        laps.headline,
+        sharing,
+    )

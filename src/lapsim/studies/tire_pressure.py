@@ -21,6 +21,11 @@ The answer is never worse than the best pressure of the sweep. Every lap run is 
 (a pressure two searches both tried, once). The sweep's laps, then the searches (one task
 per guess), run on the study engine (:mod:`lapsim.studies.engine`): local threads, or a Dask
 cluster; the result is the same either way.
+
+Every lap drives the study's one line, by default the minimum-curvature line of the car as it
+is (:mod:`lapsim.studies.line`), and is the fastest of the car's lap on its own gear schedule
+and on the schedule of the car as it is (:class:`lapsim.studies.schedules.Against`); the
+evaluations say which won.
 """
 
 from __future__ import annotations
@@ -36,6 +41,8 @@ from lapsim.units import format_quantity, from_si
 
 if TYPE_CHECKING:
     from lapsim.simulate.result import LapResult
+    from lapsim.studies.line import StudyLine
+    from lapsim.studies.schedules import Against, Timed
     from lapsim.vehicle.config import Vehicle
 
 #: Pressures of the sweep over the bounds (1 psi apart over 17-35 psi).
@@ -74,6 +81,7 @@ class PressureResult:
     message: str
     guesses: list[GuessResult] = field(default_factory=list)
     evaluations: list[dict[str, Any]] = field(default_factory=list)
+    line: StudyLine | None = None  # the line every lap drove
 
     @property
     def time_gained(self) -> float:
@@ -123,6 +131,7 @@ def optimize_pressure(
     stop: Callable[[], bool] | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
+    schedules: str = "faster",
 ) -> PressureResult:
     """The tyre pressure of ``vehicle`` for the least lap time on ``where`` (see the module's
     text).
@@ -134,7 +143,8 @@ def optimize_pressure(
     bounds : (float, float), optional
         The pressures allowed [Pa], inside the grip surface's valid range; default that range.
     line, line_label :
-        The line to drive, as :func:`lapsim.simulate.lap.simulate_lap` takes it.
+        The line every lap drives (:func:`lapsim.studies.line.study_line`): default the
+        minimum-curvature line of the car as it is.
     progress : callable, optional
         Called after each lap of the sweep and each search from a guess with
         ``{"evaluations", "pressure", "lap_time"}``.
@@ -144,10 +154,13 @@ def optimize_pressure(
     workers, scheduler :
         Where the laps run (:func:`lapsim.studies.engine.run_tasks`): ``workers`` local
         threads (default the machine's cores), or the Dask cluster at ``scheduler``.
+    schedules : {"faster", "all", "own"}
+        Each pressure's lap is the fastest on its own gear schedule and the car as it is's
+        (:class:`lapsim.studies.schedules.Against`; ``"own"``: its own only).
     """
     from lapsim.errors import ConfigError
-    from lapsim.simulate.lap import simulate_lap
     from lapsim.studies.engine import run_tasks
+    from lapsim.studies.schedules import against
 
     lo, hi, tol = pressure_bounds(vehicle, bounds)
     starts = [lo, 0.5 * (lo + hi), hi] if guesses is None else [float(g) for g in guesses]
@@ -159,29 +172,32 @@ def optimize_pressure(
             )
     if not starts:
         raise ConfigError("give at least one starting guess")
-    laps = _PressureLaps(where, vehicle, lo, hi, line, line_label)
+    shared, baseline = against(where, vehicle, line, line_label=line_label, mode=schedules)
+    laps = _PressureLaps(shared, vehicle, lo, hi)
     baseline_p = float(vehicle.tire.pressure)
-    baseline = simulate_lap(where, vehicle, line=line, line_label=line_label)
     grid = np.linspace(lo, hi, SWEEP_POINTS)
     evaluations: list[dict[str, Any]] = []
 
-    def record(pressure: float, lap_time: float, source: str) -> None:
+    def record(pressure: float, lap: Timed, source: str) -> None:
         evaluations.append(
             {
                 "evaluation": len(evaluations) + 1,
                 "source": source,
                 "pressure_psi": from_si(pressure, "psi"),
                 "pressure_kpa": pressure / 1e3,
-                "lap_time_s": lap_time,
+                "lap_time_s": lap.lap_time,
+                "schedule": lap.schedule,
             }
         )
 
     laps_run = [0]  # laps run so far, for progress
 
-    def swept(index: int, lap_time: float) -> None:
+    def swept(index: int, lap: Timed) -> None:
         laps_run[0] += 1
         if progress is not None:
-            progress({"evaluations": laps_run[0], "pressure": grid[index], "lap_time": lap_time})
+            progress(
+                {"evaluations": laps_run[0], "pressure": grid[index], "lap_time": lap.lap_time}
+            )
 
     times, status = run_tasks(
         _SweepLap(laps, tuple(grid.tolist())),
@@ -194,11 +210,11 @@ def optimize_pressure(
     known: dict[float, tuple[float, float]] = {}  # every lap run: key -> (pressure, lap time)
     for p, t in zip(grid, times, strict=True):
         if t is not None:
-            known[laps.key(p)] = (laps.clip(p), t)
+            known[laps.key(p)] = (laps.clip(p), t.lap_time)
             record(laps.clip(p), t, "sweep")
     if status != "complete":
         return _ended(vehicle, baseline, laps, known, evaluations, [], "interrupted")
-    sweep = np.array(times, dtype=float)
+    sweep = np.array([t.lap_time for t in times if t is not None], dtype=float)
     if float(np.ptp(sweep)) < FLAT_TOLERANCE:
         message = (
             f"flat: the lap time changes by {np.ptp(sweep) * 1e3:.3f} ms over {psi(lo)} to "
@@ -215,6 +231,7 @@ def optimize_pressure(
             status="flat",
             message=message,
             evaluations=evaluations,
+            line=shared.laps.line,
         )
 
     def searched(index: int, found: _Search) -> None:
@@ -243,7 +260,7 @@ def optimize_pressure(
             continue
         for p, t in found.laps:  # in the order it ran them; a pressure run before is not new
             if laps.key(p) not in known:
-                known[laps.key(p)] = (p, t)
+                known[laps.key(p)] = (p, t.lap_time)
                 record(p, t, f"guess {psi(g)}")
         guessed.append(GuessResult(g, found.pressure, found.lap_time, len(found.laps)))
     if status != "complete":
@@ -255,12 +272,11 @@ class _PressureLaps:
     """The lap time of the car at a pressure (clipped to the bounds): what every task of the
     search runs. Picklable, for Dask workers."""
 
-    def __init__(self, where, vehicle, lo, hi, line, line_label):
+    def __init__(self, shared: Against, vehicle, lo, hi):
         from lapsim.studies.parameters import parameter
 
-        self.where, self.vehicle = where, vehicle
+        self.shared, self.vehicle = shared, vehicle
         self.lo, self.hi = lo, hi
-        self.line, self.line_label = line, line_label
         self.param = parameter("tire.pressure")
 
     def clip(self, p: float) -> float:
@@ -276,21 +292,24 @@ class _PressureLaps:
 
         return with_value(self.vehicle, self.param, self.clip(p), "tire.pressure")
 
-    def lap(self, p: float) -> LapResult:
-        from lapsim.simulate.lap import simulate_lap
+    def timed(self, p: float) -> Timed:
+        """The fastest lap time at ``p`` and whose schedule it is on."""
+        return self.shared.timed(self.car(p))
 
-        return simulate_lap(self.where, self.car(p), line=self.line, line_label=self.line_label)
+    def lap(self, p: float) -> LapResult:
+        """The fastest whole lap at ``p``."""
+        return self.shared.lap(self.car(p))[0]
 
 
 @dataclass(frozen=True)
 class _SweepLap:
-    """Task: the lap time at the sweep's pressure ``index``. [s]"""
+    """Task: the lap at the sweep's pressure ``index``."""
 
     laps: _PressureLaps
     grid: tuple[float, ...]  # [Pa]
 
-    def __call__(self, index: int) -> float:
-        return float(self.laps.lap(self.grid[index]).lap_time)
+    def __call__(self, index: int) -> Timed:
+        return self.laps.timed(self.grid[index])
 
 
 @dataclass(frozen=True)
@@ -300,7 +319,7 @@ class _Search:
 
     pressure: float  # [Pa]
     lap_time: float  # [s]
-    laps: list[tuple[float, float]]
+    laps: list[tuple[float, Timed]]
 
 
 @dataclass(frozen=True)
@@ -314,13 +333,14 @@ class _GuessSearch:
 
     def __call__(self, index: int) -> _Search:
         seen = {self.laps.key(p): t for p, t in zip(self.grid, self.times, strict=True)}
-        ran: list[tuple[float, float]] = []
+        ran: list[tuple[float, Timed]] = []
 
         def lap_time(p: float) -> float:
             key = self.laps.key(p)
             if key not in seen:
-                seen[key] = float(self.laps.lap(p).lap_time)
-                ran.append((self.laps.clip(p), seen[key]))
+                lap = self.laps.timed(p)
+                seen[key] = lap.lap_time
+                ran.append((self.laps.clip(p), lap))
             return seen[key]
 
         p, t = _from_guess(self.guesses[index], np.array(self.grid), np.array(self.times), lap_time)
@@ -366,6 +386,7 @@ def _ended(vehicle, baseline, laps, known, evaluations, guesses, status) -> Pres
             message="interrupted before any pressure was tried: the car's own is kept",
             guesses=list(guesses),
             evaluations=evaluations,
+            line=laps.shared.laps.line,
         )
     best = min(known.values(), key=lambda known_lap: known_lap[1])[0]  # [Pa]
     car = laps.car(best)
@@ -400,4 +421,5 @@ def _ended(vehicle, baseline, laps, known, evaluations, guesses, status) -> Pres
         message=message,
         guesses=list(guesses),
         evaluations=evaluations,
+        line=laps.shared.laps.line,
     )

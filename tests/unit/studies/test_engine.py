@@ -12,6 +12,7 @@ import pytest
 from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.studies import engine
+from lapsim.studies.schedules import course
 from lapsim.studies.sweep import PointTask, parse_axis, plan
 
 
@@ -64,26 +65,38 @@ def test_nothing_to_run_is_complete():
     assert engine.run_tasks(lambda i: i, 0) == ([], "complete")
 
 
-def test_a_sweep_task_with_its_track_and_car_pickles_and_runs_the_same():
+def test_a_sweep_task_with_its_track_line_and_car_pickles_and_runs_the_same():
+    from lapsim.studies.sharing import Work
+    from lapsim.studies.sweep_rounds import ShareTask, _schedule
+
     axes = [parse_axis("tire.pressure=20psi:30psi:5psi"), parse_axis("mass=1500kg:1600kg:50kg")]
+    car = load_vehicle("subaru-wrx-sti-2010")
     task = PointTask(
-        load_track("small_track"),
-        load_vehicle("subaru-wrx-sti-2010"),
+        course(load_track("small_track"), car),  # on the mincurv line
+        car,
         tuple(axes),
         tuple(tuple(p) for p in plan(axes)),
     )
     copy = cloudpickle.loads(cloudpickle.dumps(task))
-    assert [copy(i) for i in range(9)] == [task(i) for i in range(9)]
+    rows = [task(i) for i in range(9)]
+    assert [copy(i) for i in range(9)] == rows
+    assert all(r["status"] == "ok" for r in rows)
+    schedules = tuple(_schedule(task, r) for r in rows)
+    work = (Work(4, (0, 1, 2, 3, 5, 6, 7, 8)),)
+    share = ShareTask(task, work, schedules, (rows[4]["lap_time_s"],))
+    assert cloudpickle.loads(cloudpickle.dumps(share))(0) == share(0)
 
 
 def test_a_tire_pressure_search_task_pickles_and_runs_the_same():
+    from lapsim.studies.schedules import against
     from lapsim.studies.tire_pressure import _GuessSearch, _PressureLaps
 
     car = load_vehicle("subaru-wrx-sti-2010")
     lo, hi = car.tire.grip_surface.pressure_range
-    laps = _PressureLaps(load_track("small_track"), car, lo, hi, None, None)
+    shared, _ = against(load_track("small_track"), car, "centerline")
+    laps = _PressureLaps(shared, car, lo, hi)
     grid = tuple(lo + (hi - lo) * k / 4 for k in range(5))
-    times = tuple(float(laps.lap(p).lap_time) for p in grid)
+    times = tuple(laps.timed(p).lap_time for p in grid)
     task = _GuessSearch(laps, (grid[2],), grid, times)
     copy = cloudpickle.loads(cloudpickle.dumps(task))
     assert copy(0) == task(0)

@@ -24,7 +24,9 @@ def fsg():
 @pytest.mark.parametrize("schedule", ["driver", "optimal"])
 def test_the_gearing_found_is_bounded_ordered_and_never_slower(fsg, ratios, schedule):
     trk, car = fsg
-    r = study.optimize_gearing(trk, car, ratios=ratios, schedule=schedule, bounds=0.3)
+    r = study.optimize_gearing(
+        trk, car, ratios=ratios, schedule=schedule, bounds=0.3, line="centerline"
+    )
     assert r.status == "converged"
     assert r.lap.lap_time <= r.baseline.lap_time
     fd0 = car.transmission.final_drive
@@ -35,10 +37,12 @@ def test_the_gearing_found_is_bounded_ordered_and_never_slower(fsg, ratios, sche
     assert np.all(g[1:] < g[:-1])
     if not ratios:
         assert r.gear_ratios == tuple(car.transmission.gear_ratios)
-    # the lap reported is the lap simulation's of the car found
+    # the lap reported is the lap simulation's of the car found, on the schedule it shows
+    # (its own, or the car as it is's where that is faster)
     assert r.vehicle.transmission.final_drive == pytest.approx(r.final_drive)
+    assert simulate_lap(trk, r.vehicle, gears=r.lap.gear).lap_time == r.lap.lap_time
     if schedule == "driver":
-        assert simulate_lap(trk, r.vehicle).lap_time == r.lap.lap_time
+        assert r.lap.lap_time <= simulate_lap(trk, r.vehicle).lap_time
     best = min(e["lap_time_s"] for e in r.evaluations if e["feasible"])
     assert r.lap.lap_time <= best + 1e-9
 

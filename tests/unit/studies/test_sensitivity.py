@@ -16,6 +16,7 @@ from lapsim.simulate.lap import simulate_lap
 from lapsim.studies import sensitivity as sens
 from lapsim.studies.parameters import parameter, with_value
 from tests.conftest import GRAVITY, circle_path, point_mass_car
+from tests.unit.studies.conftest import mincurv_line
 
 RADIUS = 50.0  # [m]
 
@@ -107,8 +108,11 @@ def test_default_set_on_a_car_whose_table_ends_at_its_rev_limit_says_why_it_skip
     assert "extend the table" in rev.note
     others = result.rows[1:]
     assert all(math.isfinite(r.sensitivity) for r in others)
-    base = simulate_lap(track, car).lap_time
-    assert result.lap_time == base
+    # on the mincurv line of the car as it is, the fastest over the schedules shared
+    line = mincurv_line("small_track", "fsae")
+    assert result.line == "mincurv" and result.line_headline == "on the mincurv line"
+    assert result.own_schedule_lap_time == simulate_lap(line.path, car).lap_time
+    assert result.lap_time <= result.own_schedule_lap_time < simulate_lap(track, car).lap_time
 
 
 def test_a_parameter_asked_for_by_name_that_makes_an_invalid_car_is_an_error():
@@ -130,11 +134,12 @@ def test_a_relative_step_of_a_zero_value_is_an_error():
         ((10.2, 10.0, 9.8), (5, 5, 5), True, ""),
         ((10.2, 10.0, 9.9), (5, 5, 5), True, ""),  # a curve, not a jump: 0.2 and 0.1
         ((10.2, 10.0, 10.0), (5, 5, 5), False, "disagree"),  # flat on one side: a kink
-        ((10.2, 10.0, 9.8), (5, 5, 6), False, "gear changes per lap 5/5/6"),
+        ((10.2, 10.0, 9.8), (5, 5, 6), True, ""),  # another schedule, on the same slope
+        ((10.2, 10.0, 10.0), (5, 5, 6), False, "kink, not a slope); gear changes per lap 5/5/6"),
         ((10.0, 10.0, 10.0), (5, 5, 5), True, ""),  # no effect at all
     ],
 )
-def test_smoothness_flags_jumps_and_gear_changes(times, shifts, smooth, word):
+def test_smoothness_flags_kinks_and_names_a_change_of_gear_changes(times, shifts, smooth, word):
     ok, note = sens._smoothness(*times, shifts)
     assert ok is smooth
     assert word in note

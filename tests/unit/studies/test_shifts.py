@@ -11,6 +11,7 @@ from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.simulate.lap import simulate_lap
 from lapsim.studies import shifts as study
+from tests.unit.studies.conftest import mincurv_line
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +21,7 @@ def fsg():
 
 @pytest.fixture(scope="module")
 def fsg_result(fsg):
-    return study.optimize_shifts(*fsg)
+    return study.optimize_shifts(*fsg, line="centerline")
 
 
 @pytest.mark.parametrize(
@@ -71,7 +72,7 @@ def test_the_search_is_never_slower_and_its_lap_is_the_schedule_driven(fsg, fsg_
 def test_the_local_search_ends_where_no_single_move_pays(fsg):
     """The report's search: from its answer, no shift moved one point either way is faster."""
     trk, car = fsg
-    r = study.optimize_shifts(trk, car, method="local")
+    r = study.optimize_shifts(trk, car, method="local", line="centerline")
     assert r.method == "local" and r.lap.lap_time <= r.baseline.lap_time
     current = study.shift_indices(r.gears, True)
     assert len(current) == len(study.shift_indices(r.baseline.gear, True))  # none vanished
@@ -129,7 +130,16 @@ def test_an_interrupted_search_keeps_the_best_schedule_so_far(fsg):
         asked.append(1)
         return len(asked) > 3
 
-    r = study.optimize_shifts(trk, car, method="local", stop=stop)
+    r = study.optimize_shifts(trk, car, method="local", stop=stop, line="centerline")
     assert r.status == "interrupted"
     assert r.lap.lap_time <= r.baseline.lap_time
     assert simulate_lap(trk, car, gears=r.gears).lap_time == r.lap.lap_time
+
+
+def test_the_search_drives_the_mincurv_line_of_the_car_by_default(fsg):
+    trk, car = fsg
+    line = mincurv_line("fsg", "fsae")
+    r = study.optimize_shifts(trk, car, method="local", max_sweeps=1)
+    assert r.baseline.lap_time == simulate_lap(line.path, car).lap_time
+    assert r.lap.lap_time == simulate_lap(line.path, car, gears=r.gears).lap_time
+    assert r.lap.lap_time <= r.baseline.lap_time < simulate_lap(trk, car).lap_time

@@ -75,20 +75,32 @@ def test_each_point_is_the_lap_of_the_car_so_changed(small):
     track, car = small
     axis = parse_axis("tire.pressure=20psi:34psi:7psi")
     points = plan([axis])
-    result = run_sweep(track, car, [axis], points, workers=2)
+    result = run_sweep(track, car, [axis], points, workers=2, line="centerline")
     assert (
         result.status == "complete"
         and result.baseline_lap_time == simulate_lap(track, car).lap_time
     )
+    assert result.line == "centerline" and result.line_headline == "on the centre line"
     param = parameter("tire.pressure")
-    for row, (value,) in zip(result.done, points, strict=True):
+    own = [simulate_lap(track, with_value(car, param, value)) for (value,) in points]
+    for row, lap in zip(result.done, own, strict=True):
         assert row["status"] == "ok"
-        lap = simulate_lap(track, with_value(car, param, value))
-        assert row["lap_time_s"] == lap.lap_time
-        assert row["top_speed_mps"] == float(np.max(lap.speed))
+        assert row["own_schedule_lap_time_s"] == lap.lap_time
+        # the fastest over its own schedule and its neighbours': that lap, exactly
+        k = row["point"] - 1 if row["schedule"] == "own" else int(row["schedule"].split()[1]) - 1
+        on = simulate_lap(
+            track, lap_car(car, param, points[row["point"] - 1][0]), gears=own[k].gear
+        )
+        assert row["lap_time_s"] == on.lap_time <= lap.lap_time
+        assert row["top_speed_mps"] == float(np.max(on.speed))
+        assert row["gear_changes"] == int(np.count_nonzero(np.diff(on.gear)))
     assert result.best()["tire.pressure_psi"] == pytest.approx(34.0)
     (sens,) = result.sensitivities()
     assert sens["param"] == "tire.pressure" and sens["slope_s_per_unit"] < 0.0
+
+
+def lap_car(car, param, value):
+    return with_value(car, param, value)
 
 
 def test_a_failed_point_is_a_row_and_the_others_run(small):

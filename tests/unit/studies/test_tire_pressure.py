@@ -43,7 +43,10 @@ def test_the_best_grip_is_found_from_every_guess(small):
     sweep = [e["lap_time_s"] for e in result.evaluations if e["source"] == "sweep"]
     assert len(sweep) == 19 and result.lap.lap_time <= min(sweep)
     assert result.vehicle.tire.pressure == result.pressure
-    assert simulate_lap(small, result.vehicle).lap_time == result.lap.lap_time
+    # on the mincurv line of the car as it is, on the schedule the lap shows
+    path = result.line.path
+    assert result.lap.lap_time == simulate_lap(path, result.vehicle, gears=result.lap.gear).lap_time
+    assert result.lap.lap_time <= simulate_lap(path, result.vehicle).lap_time
     assert result.time_gained > 0.0
 
 
