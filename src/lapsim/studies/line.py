@@ -90,6 +90,15 @@ class StudyLine:
         return {"distance_m": distance, "x_m": pts[:, 0], "y_m": pts[:, 1], "lambda": self.lam}
 
 
+def restored(track: Track, saved: dict[str, Any]) -> StudyLine:
+    """A line optimized earlier, from what :func:`lapsim.studies.sweep_state.line_record`
+    kept of it (its name, status and lambda per gate)."""
+    lam = np.asarray(saved["lambda"], dtype=float)
+    name, status = str(saved["name"]), str(saved["status"])
+    description = f"the {name} line of the car as it is ({status})"
+    return StudyLine(track.line(lam), name, description, True, status, lam)
+
+
 def is_method(line: Any) -> bool:
     """Whether ``line`` names a racing-line method (``"mincurv"``, ``"centerline"``, ...)."""
     from lapsim.optimize.methods import METHOD_NAMES
@@ -167,4 +176,4 @@ def study_line(
     return StudyLine(path, name, described, points=arr)
 
 
-__all__ = ["CENTERLINE", "DEFAULT_LINE", "StudyLine", "is_method", "study_line"]
+__all__ = ["CENTERLINE", "DEFAULT_LINE", "StudyLine", "is_method", "restored", "study_line"]

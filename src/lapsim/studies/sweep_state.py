@@ -2,18 +2,25 @@
 interrupted or killed sweep can be resumed (``lapsim sweep --resume``).
 
 The state is one JSON file, :data:`STATE_FILE`, in the run's folder: ``{"lapsim_sweep_state":
-1, "plan": {...}, "rows": [...]}``. Its floats are written exactly (JSON keeps every digit of a
-double; a failed point's NaN as ``NaN``), so a resumed sweep's table and summary are those of
-a sweep run straight through. It is replaced whole (written beside it, then moved over it),
-so a sweep killed at any moment leaves either the previous state or the new one, never half
-a file. It is written at most every :data:`SAVE_INTERVAL` seconds, and less often when
-writing it takes long (a large sweep), so that saving never costs more than a small part of
-the run.
+2, "plan": {...}, "rows": [...], "sharing": {...}, "line": {...}}``. Its floats are written
+exactly (JSON keeps every digit of a double; a failed point's NaN as ``NaN``), so a resumed
+sweep's table and summary are those of a sweep run straight through. It is replaced whole
+(written beside it, then moved over it), so a sweep killed at any moment leaves either the
+previous state or the new one, never half a file. It is written at most every
+:data:`SAVE_INTERVAL` seconds, and less often when writing it takes long (a large sweep), so
+that saving never costs more than a small part of the run.
 
 The plan (:func:`plan_record`) holds everything that makes the points and their laps: the
 parameters and ranges, the design (samples, seed), the track and its step, the car (its
-fields after ``--set``) and the line. A resumed sweep must have the same plan: any difference
-is refused, naming what differs (:func:`read_state`).
+fields after ``--set``), the line and how the schedules are shared. A resumed sweep must have
+the same plan: any difference is refused, naming what differs (:func:`read_state`).
+
+Each row keeps its point's own gear schedule (as runs) beside its figures, and ``sharing``
+the progress of the rounds that share them (:mod:`lapsim.studies.sweep_rounds`): the rows
+hold the winners of the last whole round, so a resumed sweep continues from there to the same
+table. ``line`` holds a line optimized for the sweep (the default minimum-curvature line of
+the car as it is), so that a resumed sweep drives that line without optimizing it again
+(:func:`earlier_line`).
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ import math
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -32,8 +39,8 @@ from lapsim.errors import LapsimError
 
 #: The state file in a sweep's run folder.
 STATE_FILE = "sweep-state.json"
-#: Format of the state file.
-STATE_FORMAT = 1
+#: Format of the state file (2: rows with their schedules, the sharing rounds, the line).
+STATE_FORMAT = 2
 #: Least time between two saves of the state. [s]
 SAVE_INTERVAL = 0.5
 #: A save waits at least this many times as long as the last one took, so that saving a
@@ -55,6 +62,7 @@ _FLAGS = {
     "line": "--line",
     "line_sha": "--line (the line's points)",
     "reoptimize_line": "--reoptimize-line",
+    "schedules": "the sharing of gear schedules",
 }
 
 
@@ -73,12 +81,13 @@ def plan_record(
     seed: int,
     track: Any,
     vehicle: Any,
-    line: str | None,
-    line_points: Any,
+    line: Any,
     reoptimize: str | None,
+    schedules: str = "faster",
 ) -> dict[str, Any]:
     """Everything that makes a sweep's points and laps, as plain JSON values (in the order in
-    which a difference is reported: what the user gave before what it makes)."""
+    which a difference is reported: what the user gave before what it makes). ``line`` is
+    the :class:`~lapsim.studies.line.StudyLine` driven (None with ``reoptimize``)."""
     car = json.dumps(vehicle.model_dump(mode="json"), sort_keys=True)
     return {
         "params": [{"param": a.param.path, "range": a.text} for a in axes],
@@ -91,19 +100,50 @@ def plan_record(
         "track_sha": _sha(track.x, track.y, track.width_left, track.width_right),
         "car": vehicle.name,
         "car_sha": hashlib.sha1(car.encode()).hexdigest()[:16],
-        "line": line,
-        "line_sha": None if line_points is None else _sha(line_points),
+        "line": None if line is None else line.name,
+        "line_sha": None if line is None else _sha(line.path.x, line.path.y),
         "reoptimize_line": reoptimize,
+        "schedules": schedules,
     }
+
+
+def line_record(line: Any) -> dict[str, Any] | None:
+    """What the state keeps of a line optimized for the sweep (None for another line)."""
+    if line is None or not line.optimized or line.lam is None:
+        return None
+    return {"name": line.name, "status": line.status, "lambda": [float(x) for x in line.lam]}
+
+
+def earlier_line(path: Path) -> dict[str, Any] | None:
+    """The line an earlier sweep's state at ``path`` kept (:func:`line_record`), or None (no
+    readable state, or no line in it): then the line is made again, and the plan check says
+    whether it is the same."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    line = data.get("line") if isinstance(data, dict) else None
+    if not isinstance(line, dict) or not isinstance(line.get("lambda"), list):
+        return None
+    return line
 
 
 class StateWriter:
     """Keeps a sweep's rows and saves them with the plan to ``path`` as they arrive."""
 
-    def __init__(self, path: Path, plan: dict[str, Any], rows: dict[int, dict[str, Any]]):
+    def __init__(
+        self,
+        path: Path,
+        plan: dict[str, Any],
+        rows: dict[int, dict[str, Any]],
+        sharing: dict[str, Any] | None = None,
+        line: dict[str, Any] | None = None,
+    ):
         self.path = Path(path)
         self.plan = plan
         self.rows = dict(rows)  # index -> row
+        self.sharing = sharing  # the rounds' progress (lapsim.studies.sweep_rounds.record)
+        self.line = line  # line_record of the line driven
         self._saved = time.monotonic()
         self._took = 0.0
         self.saves = 0
@@ -115,6 +155,12 @@ class StateWriter:
         if time.monotonic() - self._saved >= wait:
             self.save()
 
+    def shared(self, sharing: dict[str, Any], rows: dict[int, dict[str, Any]]) -> None:
+        """A whole round of the sharing: its progress and the rows it changed, saved now."""
+        self.sharing = sharing
+        self.rows.update(rows)
+        self.save()
+
     def save(self) -> None:
         """Write the state now (atomically: beside the file, then moved over it)."""
         from lapsim.io.atomic import atomic_path
@@ -124,6 +170,8 @@ class StateWriter:
             "lapsim_sweep_state": STATE_FORMAT,
             "plan": self.plan,
             "rows": [self.rows[i] for i in sorted(self.rows)],
+            "sharing": self.sharing,
+            "line": self.line,
         }
         with atomic_path(self.path) as tmp:
             tmp.write_text(json.dumps(data) + "\n", encoding="utf-8")
@@ -132,11 +180,17 @@ class StateWriter:
         self.saves += 1
 
 
-def read_state(
-    path: Path, plan: dict[str, Any], columns: Sequence[str], shown: str
-) -> dict[int, dict[str, Any]]:
-    """The rows of an earlier sweep's state at ``path`` (by index), after checking that its
-    plan is ``plan`` and its rows have ``columns``. ``shown`` names the folder in messages."""
+class Earlier(NamedTuple):
+    """What an earlier sweep's state holds: its rows by index, and the rounds' progress."""
+
+    rows: dict[int, dict[str, Any]]
+    sharing: dict[str, Any] | None
+
+
+def read_state(path: Path, plan: dict[str, Any], columns: Sequence[str], shown: str) -> Earlier:
+    """The rows of an earlier sweep's state at ``path`` (by index) and the progress of its
+    sharing rounds, after checking that its plan is ``plan`` and its rows have ``columns``.
+    ``shown`` names the folder in messages."""
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
@@ -173,7 +227,13 @@ def read_state(
                 "another --out"
             )
         rows[point - 1] = row
-    return rows
+    sharing = data.get("sharing")
+    if sharing is not None and not (
+        isinstance(sharing, dict)
+        and {"rounds", "changed", "complete", "laps", "refused"} <= set(sharing)
+    ):
+        raise LapsimError(f"--resume: {shown}/{STATE_FILE} is damaged (its sharing rounds)")
+    return Earlier(rows, sharing)
 
 
 def _said(value: Any) -> str:
@@ -184,4 +244,12 @@ def _said(value: Any) -> str:
     return "none" if value is None else str(value)
 
 
-__all__ = ["STATE_FILE", "StateWriter", "plan_record", "read_state"]
+__all__ = [
+    "STATE_FILE",
+    "Earlier",
+    "StateWriter",
+    "earlier_line",
+    "line_record",
+    "plan_record",
+    "read_state",
+]
