@@ -169,3 +169,24 @@ def test_control_characters_never_reach_the_terminal(tmp_path):
     )
     assert res.returncode == 2
     assert "\x1b" not in res.stderr and len(res.stderr.splitlines()) == 1
+
+
+def test_every_command_is_registered_once_in_the_app():
+    """Commands are registered in lapsim.cli.app and nowhere else: every public function of the
+    command modules is one row of COMMANDS, and the command line has exactly those commands."""
+    from typer.main import get_command
+
+    from lapsim.cli import app
+
+    modules = ("commands", "study_commands", "sweep_commands", "tire_commands", "spring_commands")
+    public = {
+        getattr(module, name)
+        for module in (import_module(f"lapsim.cli.{m}") for m in modules)
+        for name in module.__all__
+    }
+    functions = [function for _, _, function in app.COMMANDS]
+    assert len(functions) == len(set(functions)) and set(functions) == public
+    root = get_command(app.app)
+    names = {("", n) for n in root.commands if n != "setup"}
+    names |= {("setup", n) for n in root.commands["setup"].commands}
+    assert names == {(group, name) for group, name, _ in app.COMMANDS}

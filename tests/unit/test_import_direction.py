@@ -95,3 +95,120 @@ def test_the_checker_sees_every_kind_of_import(tmp_path):
     }
     catalog = imported_modules(PACKAGE / "io" / "track_catalog.py")
     assert {"lapsim.io.track_files", "lapsim.io.cones", "lapsim.track.track"} <= catalog
+
+
+# -- no import cycles ---------------------------------------------------------------------------
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def _run_at_import(body: list[ast.stmt]) -> list[ast.stmt]:
+    """The statements of ``body`` that run when the module is imported: the module's own, those
+    of its ``if``/``try``/``with`` blocks and class bodies, not those of functions, nor those of
+    an ``if TYPE_CHECKING:`` block (whose ``else`` does run)."""
+    found: list[ast.stmt] = []
+    for node in body:
+        found.append(node)
+        if isinstance(node, ast.If):
+            found += _run_at_import(node.orelse if _is_type_checking(node.test) else node.body)
+            if not _is_type_checking(node.test):
+                found += _run_at_import(node.orelse)
+        elif isinstance(node, ast.Try):
+            for block in (node.body, node.orelse, node.finalbody):
+                found += _run_at_import(block)
+            for handler in node.handlers:
+                found += _run_at_import(handler.body)
+        elif isinstance(node, (ast.With, ast.ClassDef)):
+            found += _run_at_import(node.body)
+    return found
+
+
+def import_time_edges(source: str, name: str, is_package: bool, modules: set[str]) -> set[str]:
+    """The modules of ``modules`` that the module ``name`` (its ``source``) imports when it is
+    imported. ``from a import b`` is an edge to ``a.b`` if that is a module, else to ``a``."""
+    package = name if is_package else name.rpartition(".")[0]
+    edges: set[str] = set()
+    for node in _run_at_import(ast.parse(source).body):
+        if isinstance(node, ast.Import):
+            edges.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*anchor, base] if base else anchor)
+            for alias in node.names:
+                sub = f"{base}.{alias.name}"
+                edges.add(sub if sub in modules else base)
+    return edges & modules - {name}
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected groups of more than one module of ``graph`` (module -> the
+    modules it imports), each sorted: every group is at least one import cycle (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    groups: list[list[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for nxt in sorted(graph.get(node, ())):
+            if nxt not in index:
+                visit(nxt)
+                low[node] = min(low[node], low[nxt])
+            elif nxt in on_stack:
+                low[node] = min(low[node], index[nxt])
+        if low[node] == index[node]:
+            group = []
+            while True:
+                top = stack.pop()
+                on_stack.discard(top)
+                group.append(top)
+                if top == node:
+                    break
+            if len(group) > 1:
+                groups.append(sorted(group))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return sorted(groups)
+
+
+def package_graph() -> dict[str, set[str]]:
+    """lapsim's import-time imports among its own modules."""
+    paths = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+    modules = set(paths)
+    return {
+        name: import_time_edges(
+            path.read_text(encoding="utf-8"), name, path.name == "__init__.py", modules
+        )
+        for name, path in paths.items()
+    }
+
+
+def test_no_import_cycles_in_the_package():
+    cycles = import_cycles(package_graph())
+    assert not cycles, "import cycles: " + "; ".join(" <-> ".join(c) for c in cycles)
+
+
+def test_the_cycle_finder_sees_cycles_through_from_imports_and_skips_lazy_ones():
+    modules = {"p", "p.a", "p.b", "p.c", "p.d"}
+    sources = {
+        "p.a": "from p import b\n",  # p.b is a module: an edge to it
+        "p.b": "from p.c import thing\nif TYPE_CHECKING:\n    import p.d\n",
+        "p.c": "import p.a\n",  # closes p.a -> p.b -> p.c -> p.a
+        "p.d": "def f():\n    import p.a\nclass K:\n    from p import VERSION\n",
+    }
+    graph = {n: import_time_edges(s, n, False, modules) for n, s in sources.items()}
+    assert graph == {"p.a": {"p.b"}, "p.b": {"p.c"}, "p.c": {"p.a"}, "p.d": {"p"}}
+    assert import_cycles(graph) == [["p.a", "p.b", "p.c"]]
+    graph["p.c"] = set()
+    assert import_cycles(graph) == []

@@ -1,4 +1,6 @@
-"""The commands of ``lapsim``: parse, check, call the API, write one whole run, exit code.
+"""The lap and line commands of ``lapsim`` (``simulate``, ``optimize``, ``tracks``, ``cars``,
+``warmup``): parse, check, call the API, write one whole run, exit code. They are registered
+on the command line in :mod:`lapsim.cli.app`.
 
 Each command checks its arguments and its ``--out`` folder before any work, writes its files
 into a temporary folder beside ``--out`` and moves it into place when everything is written
@@ -9,136 +11,43 @@ or :class:`Interrupted` (exit 130) and turned into one line by :func:`lapsim.cli
 from __future__ import annotations
 
 import math
-import sys
 from typing import Annotated
 
 import typer
 
-from lapsim import __version__, interrupt
+from lapsim import interrupt
+from lapsim.cli.options import (
+    CarOption,
+    PlotsOption,
+    SetOption,
+    TrackOption,
+    line_option,
+    out_option,
+    read_count,
+    read_number,
+    step_option,
+)
+from lapsim.cli.running import Interrupted, argv, compiled_first, stopped_before
 from lapsim.errors import LapsimError
 
-app = typer.Typer(
-    add_completion=False,
-    no_args_is_help=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,  # help text is plain: "[m]" is a unit, not markup
-    context_settings={"help_option_names": ["--help", "-h"]},
-    help="Lap-time simulation on real circuits and Formula Student courses.",
-)
-
-
-class Interrupted(Exception):
-    """Ctrl-C or SIGTERM ended the command; the message says what was saved (exit 130)."""
-
-
-def _version(value: bool) -> None:
-    if value:
-        typer.echo(f"lapsim {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _root(
-    version: Annotated[
-        bool, typer.Option("--version", callback=_version, is_eager=True, help="Show the version.")
-    ] = False,
-    debug: Annotated[
-        bool, typer.Option("--debug", help="On an internal error, show the traceback.")
-    ] = False,
-) -> None:
-    """lapsim: the fastest speed, gear and pedal inputs at every metre of a circuit."""
-
-
-TRACK_HELP = "Bundled track name (see 'lapsim tracks') or a track file (CSV, cone map)."
-CAR_HELP = "Bundled car name (see 'lapsim cars') or a car TOML file."
-SET_HELP = (
-    "Override a car field by its dotted path: KEY=VALUE with units, e.g. "
-    "engine.rev_limit=7100rpm; repeatable."
-)
-STEP_HELP = "Resampling step [m]; default 2 m on circuits, 0.5 m on Formula Student courses."
-PLOTS_HELP = "Write the PNG plots."
 #: Most sectors of ``simulate --sectors`` (the lap simulation's own limit).
 MAX_SECTORS = 1000
 
-# the options that several commands share
-TrackOption = Annotated[str, typer.Option("--track", "-t", metavar="NAME|FILE", help=TRACK_HELP)]
-CarOption = Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help=CAR_HELP)]
-SetOption = Annotated[list[str] | None, typer.Option("--set", metavar="KEY=VALUE", help=SET_HELP)]
-PlotsOption = Annotated[bool, typer.Option("--plots/--no-plots", help=PLOTS_HELP)]
 
-
-#: A plain decimal number: digits, an optional point and exponent (no "1_000", no hex).
-_NUMBER = r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?"
-
-
-def _number(flag: str, text: str | None, unit: str, *, zero: bool = False) -> float | None:
-    """A numeric option, finite and > 0 (>= 0 with ``zero``), or None if not given."""
-    import math
-    import re
-
-    if text is None:
-        return None
-    expected = ">= 0" if zero else "> 0"
-    if not re.fullmatch(_NUMBER, text.strip()):
-        raise LapsimError(f"{flag} must be a number {expected} in {unit}, got {text!r}")
-    value = float(text)
-    if not math.isfinite(value) or value < 0 or (value == 0 and not zero):
-        raise LapsimError(f"{flag} must be a finite number {expected} in {unit}, got {text}")
-    return value
-
-
-def _count(flag: str, text: str, most: int) -> int:
-    """A whole-number option from 1 to ``most``."""
-    import re
-
-    if not re.fullmatch(r"\+?\d{1,12}", text.strip()) or not 1 <= int(text) <= most:
-        raise LapsimError(f"{flag} must be a whole number from 1 to {most}, got {text!r}")
-    return int(text)
-
-
-def _argv() -> list[str]:
-    return list(sys.argv[1:])
-
-
-def _stopped_before(what: str, out: str) -> Interrupted:
-    return Interrupted(
-        f"interrupted ({interrupt.reason()}) before {what}: nothing written, {out} is as it was"
-    )
-
-
-def _compiled_first(out: str) -> None:
-    """Compile every method's kernels first if nothing has (a plain ``pip install``), saying
-    so on stderr; see :mod:`lapsim.warmup`."""
-    from lapsim.warmup import ensure_warm
-
-    report = ensure_warm(notify=lambda text: typer.echo(text, err=True))
-    if report is not None and report.interrupted:
-        raise _stopped_before("the kernels were compiled", out)
-
-
-@app.command()
 def simulate(
     track: TrackOption,
     car: CarOption,
     out: Annotated[
-        str,
-        typer.Option(
-            "--out",
-            "-o",
-            metavar="FOLDER",
-            help="Folder for lap.csv, summary.json and the plots (one whole run).",
-        ),
+        str, out_option("Folder for lap.csv, summary.json and the plots (one whole run).")
     ],
     line: Annotated[
         str | None,
-        typer.Option(
-            "--line",
-            metavar="FILE",
-            help="Line to drive: a line.csv of 'lapsim optimize' (lambda per gate) or any CSV with "
-            "x_m,y_m columns. Default: the track's reference line.",
+        line_option(
+            "Line to drive: a line.csv of 'lapsim optimize' (lambda per gate) or any CSV with "
+            "x_m,y_m columns. Default: the track's reference line."
         ),
     ] = None,
-    step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
+    step_m: Annotated[str | None, step_option()] = None,
     set_: SetOption = None,
     sectors: Annotated[
         str,
@@ -173,8 +82,8 @@ def simulate(
     from lapsim.cli import figures, outputs
     from lapsim.io.run_folder import check_target
 
-    step = _number("--step-m", step_m, "m")
-    n_sectors = _count("--sectors", sectors, MAX_SECTORS)
+    step = read_number("--step-m", step_m, "m")
+    n_sectors = read_count("--sectors", sectors, MAX_SECTORS)
     sets = outputs.parse_sets(set_ or [])
     from lapsim.simulate.drivability import parse_limits
 
@@ -189,12 +98,12 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
     from lapsim.cli import outputs
     from lapsim.io.run_folder import RunFolder
 
-    _compiled_first(out)
+    compiled_first(out)
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
     from lapsim.simulate.lap import simulate_lap
 
-    with RunFolder(out, command="simulate", argv=_argv()) as folder:
+    with RunFolder(out, command="simulate", argv=argv()) as folder:
         line_data = outputs.read_line_file(line)
         vehicle = load_vehicle(car, overrides=sets)
         trk = load_track(track, step=step)
@@ -206,7 +115,7 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
                 trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line, driver=limits
             )
         if interrupt.requested():
-            raise _stopped_before("the lap was simulated", out)
+            raise stopped_before("the lap was simulated", out)
         summary = outputs.write_simulation(folder.path, lap, trk, line, drawer, limits)
         if drivable:
             summary["drivable"] = outputs.drivable_summary(lap, perfect)
@@ -257,18 +166,14 @@ def _method_help() -> str:
     )
 
 
-@app.command()
 def optimize(
     track: TrackOption,
     car: CarOption,
     out: Annotated[
         str,
-        typer.Option(
-            "--out",
-            "-o",
-            metavar="FOLDER",
-            help="Folder for line.csv, lap.csv, summary.json and the plots (with --method all: one "
-            "subfolder per method and comparison.csv).",
+        out_option(
+            "Folder for line.csv, lap.csv, summary.json and the plots (with --method all: one "
+            "subfolder per method and comparison.csv)."
         ),
     ],
     method: Annotated[
@@ -282,11 +187,7 @@ def optimize(
     ] = "mincurv",
     step_m: Annotated[
         str | None,
-        typer.Option(
-            "--step-m",
-            metavar="M",
-            help="Gate spacing [m]; default 2 m on circuits, 0.5 m on Formula Student courses.",
-        ),
+        step_option("Gate spacing [m]; default 2 m on circuits, 0.5 m on Formula Student courses."),
     ] = None,
     margin_m: Annotated[
         str | None,
@@ -307,8 +208,8 @@ def optimize(
     from lapsim.io.run_folder import RunFolder, check_target
     from lapsim.optimize.methods import METHOD_NAMES, build_options
 
-    step = _number("--step-m", step_m, "m")
-    margin = _number("--margin-m", margin_m, "m", zero=True)
+    step = read_number("--step-m", step_m, "m")
+    margin = read_number("--margin-m", margin_m, "m", zero=True)
     if method != "all" and method not in METHOD_NAMES:
         raise LapsimError(
             f"--method {method!r} is not a method; expected one of {', '.join(METHOD_NAMES)} or all"
@@ -322,8 +223,8 @@ def optimize(
     sets = outputs.parse_sets(set_ or [])
     check_target(out)
     with figures.started(plots) as drawer:
-        _compiled_first(out)
-        with RunFolder(out, command="optimize", argv=_argv()) as folder:
+        compiled_first(out)
+        with RunFolder(out, command="optimize", argv=argv()) as folder:
             status = _optimize_into(
                 folder.path, track, car, methods, step, margin, sets, options, drawer, out
             )
@@ -352,7 +253,7 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     trk = load_track(track, step=step_m)
     lateral_limits(trk, vehicle, margin_m)  # a car that does not fit fails here, for any method
     if interrupt.requested():
-        raise _stopped_before("the optimization started", out)
+        raise stopped_before("the optimization started", out)
     console = Console(stderr=True)
     rows, status = [], "complete"
     for name in methods:
@@ -387,7 +288,6 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     return status
 
 
-@app.command()
 def tracks() -> None:
     """List the bundled tracks with length, width range and source."""
     from rich.console import Console
@@ -411,7 +311,6 @@ def tracks() -> None:
     Console(width=160).print(table)
 
 
-@app.command()
 def cars(
     show: Annotated[
         str | None,
@@ -456,7 +355,6 @@ def cars(
     Console(width=160).print(table)
 
 
-@app.command()
 def warmup(
     force: Annotated[
         bool, typer.Option("--force", help="Compile again even if the cache is warm already.")
@@ -483,5 +381,4 @@ def warmup(
     return 1 if report.failed else 0
 
 
-# the setup-study commands register themselves on ``app``
-from lapsim.cli import study_commands  # noqa: E402, F401
+__all__ = ["cars", "optimize", "simulate", "tracks", "warmup"]

@@ -86,7 +86,8 @@ def main(*, process: bool = False) -> None:
 
 
 def _run() -> int:
-    from lapsim.cli.commands import Interrupted, app
+    from lapsim.cli.app import app
+    from lapsim.cli.running import Interrupted
     from lapsim.errors import LapsimError
 
     try:

@@ -1,7 +1,5 @@
-"""The spring-rate study: ``lapsim setup springs``.
-
-Registered on the ``setup`` group of :mod:`lapsim.cli.study_commands` when that module is
-imported.
+"""The spring-rate study ``lapsim setup springs``; registered on the command line in
+:mod:`lapsim.cli.app`.
 """
 
 from __future__ import annotations
@@ -11,18 +9,24 @@ from typing import Annotated, Any
 import typer
 
 from lapsim import interrupt
-from lapsim.cli.commands import CarOption, Interrupted, PlotsOption, SetOption, TrackOption, _number
-from lapsim.cli.engine_options import SchedulerOption, WorkersOption, check_engine_options
-from lapsim.cli.study_commands import (
+from lapsim.cli.options import (
+    STUDY_OUT_HELP,
+    CarOption,
     OptimizeLineOption,
+    PlotsOption,
+    SchedulerOption,
+    SetOption,
     StepOption,
     StudyLineOption,
-    _check_line_options,
-    _study_line,
-    _study_run,
-    _write_study,
-    setup_app,
+    TrackOption,
+    WorkersOption,
+    check_engine_options,
+    check_line_options,
+    out_option,
+    read_number,
 )
+from lapsim.cli.running import Interrupted
+from lapsim.cli.study_run import study_line, study_run, write_study
 from lapsim.errors import LapsimError
 from lapsim.units import from_si, to_si
 
@@ -77,19 +81,10 @@ def _guesses(text: str | None) -> list[tuple[float, float]] | None:
     return [_rate_pair("--guesses", item, ":") for item in items]
 
 
-@setup_app.command("springs")
 def setup_springs(
     track: TrackOption,
     car: CarOption,
-    out: Annotated[
-        str,
-        typer.Option(
-            "--out",
-            "-o",
-            metavar="FOLDER",
-            help="Folder for evaluations.csv, lap.csv, summary.json, car.toml and the plots.",
-        ),
-    ],
+    out: Annotated[str, out_option(STUDY_OUT_HELP)],
     weight_dist: Annotated[
         str | None,
         typer.Option(
@@ -147,7 +142,7 @@ def setup_springs(
     from lapsim.io.run_folder import check_target
     from lapsim.studies.springs import OBJECTIVES
 
-    step = _number("--step-m", step_m, "m")
+    step = read_number("--step-m", step_m, "m")
     sets = outputs.parse_sets(set_ or [])
     if objective not in OBJECTIVES:
         raise LapsimError(f"--objective {objective!r}: expected one of {', '.join(OBJECTIVES)}")
@@ -163,7 +158,7 @@ def setup_springs(
         "workers": workers,
         "scheduler": scheduler,
     }
-    _check_line_options(line, optimize_line)
+    check_line_options(line, optimize_line)
     check_target(out)
     with figures.started(plots) as drawer:
         _springs_into(out, track, car, options, line, optimize_line, step, sets, drawer)
@@ -214,13 +209,13 @@ def _springs_into(out, track, car, options, line, optimize_line, step, sets, dra
     from lapsim.cli import outputs
     from lapsim.studies.springs import rate, study_springs
 
-    with _study_run(out, "setup springs", track, car, sets, step, line) as (
+    with study_run(out, "setup springs", track, car, sets, step, line) as (
         folder,
         vehicle,
         trk,
         line_data,
     ):
-        line_arg, line_name = _study_line(trk, vehicle, line, optimize_line, line_data)
+        line_arg, line_name = study_line(trk, vehicle, line, optimize_line, line_data)
         columns = (BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
         with Progress("setup springs", *columns, transient=True) as bar:
             task = bar.add_task("laps", total=None)
@@ -233,7 +228,7 @@ def _springs_into(out, track, car, options, line, optimize_line, step, sets, dra
                 stop=interrupt.requested,
                 **options,
             )
-        interrupted = _write_study(folder, drawer, result, ("plot_springs", "springs.png"), True)
+        interrupted = write_study(folder, drawer, result, ("plot_springs", "springs.png"), True)
         if drawer is not None and result.lap.suspension is not None:
             drawer.draw("plot_travel", folder.path / "travel.png", result.lap)
             drawer.wait()

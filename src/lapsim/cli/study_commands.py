@@ -1,29 +1,31 @@
-"""The setup-study commands: ``lapsim sensitivity``.
-
-Registered on :data:`lapsim.cli.commands.app` when that module is imported.
+"""The study commands ``lapsim sensitivity``, ``lapsim setup shifts`` and ``lapsim setup
+gearing``; registered on the command line in :mod:`lapsim.cli.app`.
 """
 
 from __future__ import annotations
 
-from contextlib import contextmanager
 from typing import Annotated
 
 import typer
 
 from lapsim import interrupt
-from lapsim.cli.commands import (
-    STEP_HELP,
+from lapsim.cli.options import (
+    STUDY_OUT_HELP,
     CarOption,
-    Interrupted,
+    OptimizeLineOption,
     PlotsOption,
+    ReoptimizeLineOption,
     SetOption,
+    StepOption,
+    StudyLineOption,
     TrackOption,
-    _argv,
-    _compiled_first,
-    _number,
-    _stopped_before,
-    app,
+    check_line_options,
+    line_option,
+    out_option,
+    read_number,
 )
+from lapsim.cli.running import Interrupted, stopped_before
+from lapsim.cli.study_run import study_line, study_run, write_study
 from lapsim.errors import LapsimError
 
 PARAM_HELP = (
@@ -35,91 +37,15 @@ PARAM_HELP = (
 )
 #: Most --param items.
 MAX_PARAMS = 100
-OPTIMIZE_LINE_HELP = (
-    "Optimize the line first with this method (centerline, shortest, mincurv, gates, mintime) "
-    "and study the car on it."
-)
-
-# the options every setup study shares
-StudyLineOption = Annotated[
-    str | None, typer.Option("--line", metavar="FILE", help="Line to drive (a line.csv).")
-]
-OptimizeLineOption = Annotated[
-    str | None, typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP)
-]
-StepOption = Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)]
-ReoptimizeLineOption = Annotated[
-    str | None,
-    typer.Option(
-        "--reoptimize-line",
-        metavar="METHOD",
-        help="Optimize the line again for every car evaluated (centerline, shortest, mincurv, "
-        "gates, mintime) instead of driving a fixed one.",
-    ),
-]
 
 
-@contextmanager
-def _study_run(out, command, track, car, sets, step, line, resume: str | None = None):
-    """A study's run folder, with its car, track and ``--line`` file loaded:
-    ``(folder, vehicle, track, line_data)``; the folder is committed by the caller. With
-    ``resume`` (the file that marks a resumable run), the folder takes up an earlier run
-    (:class:`~lapsim.io.run_folder.RunFolder`)."""
-    from lapsim.cli import outputs
-    from lapsim.io.run_folder import RunFolder
-    from lapsim.io.track_catalog import load_track
-    from lapsim.io.vehicle_files import load_vehicle
-
-    _compiled_first(out)
-    with RunFolder(out, command=command, argv=_argv(), resume=resume) as folder:
-        line_data = outputs.read_line_file(line)
-        vehicle = load_vehicle(car, overrides=sets)
-        trk = load_track(track, step=step)
-        yield folder, vehicle, trk, line_data
-
-
-def _write_rows(path, rows: list[dict]) -> None:
-    """A list of same-keyed dicts as a CSV table."""
-    from lapsim.io.csv_table import write_csv
-
-    write_csv(path, {k: [r[k] for r in rows] for k in rows[0]})
-
-
-def _write_study(folder, drawer, result, figure: tuple[str, str], car: bool = False) -> bool:
-    """The files a setup study writes into ``folder``: ``evaluations.csv`` (every lap run, if
-    any), ``lap.csv`` and ``corners.csv`` of ``result.lap``, ``car.toml`` of
-    ``result.vehicle`` (with ``car``), the study's figure ``(plot function, file name)`` and
-    ``speed.png``. Returns whether the study was interrupted."""
-    from lapsim.cli import outputs
-
-    ev = result.evaluations
-    if ev:
-        _write_rows(folder.path / "evaluations.csv", ev)
-    result.lap.to_csv(folder.path / "lap.csv")
-    outputs.write_corners(folder.path / "corners.csv", result.lap)
-    if car:
-        from lapsim.io.vehicle_files import dump_vehicle_toml
-
-        (folder.path / "car.toml").write_text(dump_vehicle_toml(result.vehicle), encoding="utf-8")
-    if drawer is not None:
-        if ev:
-            drawer.draw(figure[0], folder.path / figure[1], result)
-        drawer.draw("plot_drive", folder.path / "speed.png", result.lap)
-        drawer.wait()
-    return result.status == "interrupted" or interrupt.requested()
-
-
-@app.command()
 def sensitivity(
     track: TrackOption,
     car: CarOption,
     out: Annotated[
         str,
-        typer.Option(
-            "--out",
-            "-o",
-            metavar="FOLDER",
-            help="Folder for sensitivity.csv, evaluations.csv, summary.json and the tornado plot.",
+        out_option(
+            "Folder for sensitivity.csv, evaluations.csv, summary.json and the tornado plot."
         ),
     ],
     param: Annotated[
@@ -127,11 +53,9 @@ def sensitivity(
     ] = None,
     line: Annotated[
         str | None,
-        typer.Option(
-            "--line",
-            metavar="FILE",
-            help="Line to drive (a line.csv of 'lapsim optimize' or x_m,y_m points); default "
-            "the track's reference line.",
+        line_option(
+            "Line to drive (a line.csv of 'lapsim optimize' or x_m,y_m points); default "
+            "the track's reference line."
         ),
     ] = None,
     reoptimize_line: ReoptimizeLineOption = None,
@@ -144,12 +68,12 @@ def sensitivity(
     from lapsim.io.run_folder import check_target
     from lapsim.studies.sensitivity import parse_steps
 
-    step = _number("--step-m", step_m, "m")
+    step = read_number("--step-m", step_m, "m")
     sets = outputs.parse_sets(set_ or [])
     if param and len(param) > MAX_PARAMS:
         raise LapsimError(f"--param is given {len(param)} times; at most {MAX_PARAMS}")
     steps = parse_steps(param) if param else None  # None: the default set
-    _check_line_options(line, reoptimize_line, "--reoptimize-line")
+    check_line_options(line, reoptimize_line, "--reoptimize-line")
     check_target(out)
     with figures.started(plots) as drawer:
         _sensitivity_into(out, track, car, steps, line, reoptimize_line, step, sets, drawer)
@@ -162,7 +86,7 @@ def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, draw
     from lapsim.io.csv_table import write_csv
     from lapsim.studies.sensitivity import sensitivity as study
 
-    with _study_run(out, "sensitivity", track, car, sets, step, line) as (
+    with study_run(out, "sensitivity", track, car, sets, step, line) as (
         folder,
         vehicle,
         trk,
@@ -181,7 +105,7 @@ def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, draw
                 progress=lambda text: spinner.update(f"sensitivity: {text}"),
             )
         if interrupt.requested():
-            raise _stopped_before("the table was complete", out)
+            raise stopped_before("the table was complete", out)
         write_csv(folder.path / "sensitivity.csv", result.table())
         ev = result.evaluations
         write_csv(
@@ -249,52 +173,12 @@ def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, draw
     )
 
 
-__all__ = ["Interrupted", "sensitivity"]
-
-
-setup_app = typer.Typer(
-    no_args_is_help=True,
-    help="Setup studies: the car's setup found for lap time on a track.",
-)
-app.add_typer(setup_app, name="setup")
-
-
-def _study_line(trk, vehicle, line, optimize_line, line_data):
-    """The line a setup study drives, and what to call it."""
-    from lapsim.cli import outputs
-
-    if optimize_line is None:
-        return outputs.line_for(line_data, line, trk), line or "reference"
-    from lapsim.optimize.api import optimize_line as optimize
-
-    result = optimize(trk, vehicle, optimize_line)
-    return result.lam, f"optimized by {optimize_line} ({result.status})"
-
-
-def _check_line_options(line, method, flag: str = "--optimize-line") -> None:
-    """``method`` (given with ``flag``) names a racing-line method, and not with ``--line``."""
-    from lapsim.optimize.methods import METHOD_NAMES
-
-    if method is not None and method not in METHOD_NAMES:
-        raise LapsimError(
-            f"{flag} {method!r} is not a method; expected one of {', '.join(METHOD_NAMES)}"
-        )
-    if method is not None and line is not None:
-        raise LapsimError(f"--line and {flag} exclude each other: give one")
-
-
-@setup_app.command("shifts")
 def setup_shifts(
     track: TrackOption,
     car: CarOption,
     out: Annotated[
         str,
-        typer.Option(
-            "--out",
-            "-o",
-            metavar="FOLDER",
-            help="Folder for shifts.csv, lap.csv, evaluations.csv, summary.json and the plots.",
-        ),
+        out_option("Folder for shifts.csv, lap.csv, evaluations.csv, summary.json and the plots."),
     ],
     method: Annotated[
         str,
@@ -317,11 +201,11 @@ def setup_shifts(
     from lapsim.io.run_folder import check_target
     from lapsim.studies.shifts import METHODS
 
-    step = _number("--step-m", step_m, "m")
+    step = read_number("--step-m", step_m, "m")
     sets = outputs.parse_sets(set_ or [])
     if method not in METHODS:
         raise LapsimError(f"--method {method!r}: expected one of {', '.join(METHODS)}")
-    _check_line_options(line, optimize_line)
+    check_line_options(line, optimize_line)
     check_target(out)
     with figures.started(plots) as drawer:
         _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawer)
@@ -334,7 +218,7 @@ def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawe
     from lapsim.io.csv_table import write_csv
     from lapsim.studies.shifts import optimize_shifts
 
-    with _study_run(out, "setup shifts", track, car, sets, step, line) as (
+    with study_run(out, "setup shifts", track, car, sets, step, line) as (
         folder,
         vehicle,
         trk,
@@ -342,7 +226,7 @@ def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawe
     ):
         console = Console(stderr=True)
         with console.status("setup shifts: starting", spinner="dots") as spinner:
-            line_arg, line_name = _study_line(trk, vehicle, line, optimize_line, line_data)
+            line_arg, line_name = study_line(trk, vehicle, line, optimize_line, line_data)
             result = optimize_shifts(
                 trk,
                 vehicle,
@@ -357,7 +241,7 @@ def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawe
             )
         write_csv(folder.path / "shifts.csv", result.table())
         ev = result.evaluations
-        interrupted = _write_study(folder, drawer, result, ("plot_shift_gains", "shift_gains.png"))
+        interrupted = write_study(folder, drawer, result, ("plot_shift_gains", "shift_gains.png"))
         status = "interrupted" if interrupted else "complete"
         locations = [s.location for s in result.shifts]
         summary = {
@@ -401,19 +285,10 @@ def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawe
         )
 
 
-@setup_app.command("gearing")
 def setup_gearing(
     track: TrackOption,
     car: CarOption,
-    out: Annotated[
-        str,
-        typer.Option(
-            "--out",
-            "-o",
-            metavar="FOLDER",
-            help="Folder for evaluations.csv, lap.csv, summary.json, car.toml and the plots.",
-        ),
-    ],
+    out: Annotated[str, out_option(STUDY_OUT_HELP)],
     ratios: Annotated[
         bool,
         typer.Option("--ratios/--final-drive", help="Every gear ratio too, or the final drive."),
@@ -453,12 +328,12 @@ def setup_gearing(
     from lapsim.studies.gearing import SCHEDULES
     from lapsim.units import to_si
 
-    step = _number("--step-m", step_m, "m")
+    step = read_number("--step-m", step_m, "m")
     sets = outputs.parse_sets(set_ or [])
     text = bounds.strip()
-    number = text[:-1] if text.endswith("%") else text
+    digits = text[:-1] if text.endswith("%") else text
     try:
-        share = float(number) / (100.0 if text.endswith("%") else 1.0)
+        share = float(digits) / (100.0 if text.endswith("%") else 1.0)
     except ValueError:
         share = float("nan")
     if not 0.0 < share < 0.9:
@@ -472,7 +347,7 @@ def setup_gearing(
             raise LapsimError(f"--min-top-speed must be a speed > 0, got {min_top_speed!r}")
     if schedule not in SCHEDULES:
         raise LapsimError(f"--schedule {schedule!r}: expected one of {', '.join(SCHEDULES)}")
-    _check_line_options(line, optimize_line)
+    check_line_options(line, optimize_line)
     check_target(out)
     with figures.started(plots) as drawer:
         _gearing_into(
@@ -488,7 +363,7 @@ def _gearing_into(
     from lapsim.cli import outputs
     from lapsim.studies.gearing import optimize_gearing
 
-    with _study_run(out, "setup gearing", track, car, sets, step, line) as (
+    with study_run(out, "setup gearing", track, car, sets, step, line) as (
         folder,
         vehicle,
         trk,
@@ -496,7 +371,7 @@ def _gearing_into(
     ):
         console = Console(stderr=True)
         with console.status("setup gearing: starting", spinner="dots") as spinner:
-            line_arg, line_name = _study_line(trk, vehicle, line, optimize_line, line_data)
+            line_arg, line_name = study_line(trk, vehicle, line, optimize_line, line_data)
             result = optimize_gearing(
                 trk,
                 vehicle,
@@ -512,7 +387,7 @@ def _gearing_into(
                 stop=interrupt.requested,
             )
         ev = result.evaluations
-        interrupted = _write_study(folder, drawer, result, ("plot_gearing", "gearing.png"), True)
+        interrupted = write_study(folder, drawer, result, ("plot_gearing", "gearing.png"), True)
         status = "interrupted" if interrupted else "complete"
         summary = {
             "command": "setup gearing",
@@ -554,5 +429,4 @@ def _gearing_into(
         )
 
 
-# register the commands of these modules
-from lapsim.cli import spring_commands, sweep_commands, tire_commands  # noqa: E402, F401
+__all__ = ["sensitivity", "setup_gearing", "setup_shifts"]

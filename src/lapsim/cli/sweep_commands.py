@@ -1,7 +1,5 @@
-"""The design-sweep command: ``lapsim sweep``.
-
-Registered on :data:`lapsim.cli.commands.app` when :mod:`lapsim.cli.study_commands` is
-imported.
+"""The design-sweep command ``lapsim sweep``; registered on the command line in
+:mod:`lapsim.cli.app`.
 """
 
 from __future__ import annotations
@@ -11,23 +9,23 @@ from typing import Annotated, NamedTuple
 import typer
 
 from lapsim import interrupt
-from lapsim.cli.commands import (
+from lapsim.cli.options import (
     CarOption,
-    Interrupted,
     PlotsOption,
-    SetOption,
-    TrackOption,
-    _number,
-    app,
-)
-from lapsim.cli.engine_options import SchedulerOption, WorkersOption, check_engine_options
-from lapsim.cli.study_commands import (
     ReoptimizeLineOption,
+    SchedulerOption,
+    SetOption,
     StepOption,
     StudyLineOption,
-    _check_line_options,
-    _study_run,
+    TrackOption,
+    WorkersOption,
+    check_engine_options,
+    check_line_options,
+    out_option,
+    read_number,
 )
+from lapsim.cli.running import Interrupted
+from lapsim.cli.study_run import study_run
 from lapsim.errors import LapsimError
 
 SWEEP_PARAM_HELP = (
@@ -41,16 +39,10 @@ MAX_AXES = 20
 ROW_FIGURES = ("lap_time_s", "top_speed_mps", "min_speed_mps", "gear_changes", "status", "message")
 
 
-@app.command()
 def sweep(
     track: TrackOption,
     car: CarOption,
-    out: Annotated[
-        str,
-        typer.Option(
-            "--out", "-o", metavar="FOLDER", help="Folder for sweep.csv, summary.json, the plot."
-        ),
-    ],
+    out: Annotated[str, out_option("Folder for sweep.csv, summary.json, the plot.")],
     param: Annotated[
         list[str],
         typer.Option("--param", "-p", metavar="PATH=START:STOP:STEP", help=SWEEP_PARAM_HELP),
@@ -88,14 +80,14 @@ def sweep(
     from lapsim.io.run_folder import check_target
     from lapsim.studies.sweep import parse_axis, plan
 
-    step = _number("--step-m", step_m, "m")
+    step = read_number("--step-m", step_m, "m")
     sets = outputs.parse_sets(set_ or [])
     if len(param) > MAX_AXES:
         raise LapsimError(f"--param is given {len(param)} times; at most {MAX_AXES}")
     check_engine_options(workers, scheduler)
     axes = [parse_axis(item) for item in param]
     points = plan(axes, samples, seed)
-    _check_line_options(line, reoptimize_line, "--reoptimize-line")
+    check_line_options(line, reoptimize_line, "--reoptimize-line")
     check_target(out)
     with figures.started(plots) as drawer:
         _sweep_into(
@@ -132,7 +124,7 @@ def _sweep_into(out, track, car, axes, points, design, line, reoptimize, step, s
     from lapsim.studies.sweep_state import STATE_FILE, StateWriter, plan_record, read_state
 
     resume = STATE_FILE if design.resume else None
-    with _study_run(out, "sweep", track, car, sets, step, line, resume) as (
+    with study_run(out, "sweep", track, car, sets, step, line, resume) as (
         folder,
         vehicle,
         trk,

@@ -1,7 +1,5 @@
-"""The tyre commands: ``lapsim setup tire-pressure`` and ``lapsim fit-tire``.
-
-Registered on the ``setup`` group of :mod:`lapsim.cli.study_commands` when that module is
-imported.
+"""The tyre commands ``lapsim setup tire-pressure`` and ``lapsim fit-tire``; registered on
+the command line in :mod:`lapsim.cli.app`.
 """
 
 from __future__ import annotations
@@ -11,26 +9,24 @@ from typing import Annotated
 import typer
 
 from lapsim import interrupt
-from lapsim.cli.commands import (
+from lapsim.cli.options import (
+    STUDY_OUT_HELP,
     CarOption,
-    Interrupted,
-    PlotsOption,
-    SetOption,
-    TrackOption,
-    _number,
-    app,
-)
-from lapsim.cli.engine_options import SchedulerOption, WorkersOption, check_engine_options
-from lapsim.cli.study_commands import (
     OptimizeLineOption,
+    PlotsOption,
+    SchedulerOption,
+    SetOption,
     StepOption,
     StudyLineOption,
-    _check_line_options,
-    _study_line,
-    _study_run,
-    _write_study,
-    setup_app,
+    TrackOption,
+    WorkersOption,
+    check_engine_options,
+    check_line_options,
+    out_option,
+    read_number,
 )
+from lapsim.cli.running import Interrupted
+from lapsim.cli.study_run import study_line, study_run, write_study
 from lapsim.errors import LapsimError
 from lapsim.units import from_si
 
@@ -87,19 +83,10 @@ def _flat(starts: list[Guess]) -> list[float]:
     return [x for g in starts for x in (g if isinstance(g, tuple) else (g,))]
 
 
-@setup_app.command("tire-pressure")
 def setup_tire_pressure(
     track: TrackOption,
     car: CarOption,
-    out: Annotated[
-        str,
-        typer.Option(
-            "--out",
-            "-o",
-            metavar="FOLDER",
-            help="Folder for evaluations.csv, lap.csv, summary.json, car.toml and the plots.",
-        ),
-    ],
+    out: Annotated[str, out_option(STUDY_OUT_HELP)],
     guesses: Annotated[
         str | None,
         typer.Option(
@@ -131,7 +118,7 @@ def setup_tire_pressure(
     from lapsim.cli import figures, outputs
     from lapsim.io.run_folder import check_target
 
-    step = _number("--step-m", step_m, "m")
+    step = read_number("--step-m", step_m, "m")
     sets = outputs.parse_sets(set_ or [])
     starts = _guesses(guesses)
     limits = _pressures("--bounds", bounds, 2)
@@ -144,7 +131,7 @@ def setup_tire_pressure(
                 f"--guesses {guesses!r}: {from_si(outside[0], 'psi'):.4g} psi is outside "
                 f"--bounds {bounds!r}"
             )
-    _check_line_options(line, optimize_line)
+    check_line_options(line, optimize_line)
     check_engine_options(workers, scheduler)
     check_target(out)
     with figures.started(plots) as drawer:
@@ -170,7 +157,7 @@ def _pressure_into(
 
     from lapsim.cli import outputs
 
-    with _study_run(out, "setup tire-pressure", track, car, sets, step, line) as (
+    with study_run(out, "setup tire-pressure", track, car, sets, step, line) as (
         folder,
         vehicle,
         trk,
@@ -185,11 +172,11 @@ def _pressure_into(
             )
         console = Console(stderr=True)
         with console.status("setup tire-pressure: starting", spinner="dots") as spinner:
-            line_arg, line_name = _study_line(trk, vehicle, line, optimize_line, line_data)
+            line_arg, line_name = study_line(trk, vehicle, line, optimize_line, line_data)
             search = _search_axles if per_axle else _search_one
             result = search(trk, vehicle, starts, limits, line_arg, line, engine, spinner)
         figure = "plot_axle_pressures" if per_axle else "plot_pressure"
-        interrupted = _write_study(folder, drawer, result, (figure, "pressure.png"), True)
+        interrupted = write_study(folder, drawer, result, (figure, "pressure.png"), True)
         status = "interrupted" if interrupted else "complete"
         summary = {
             "command": "setup tire-pressure",
@@ -320,7 +307,6 @@ def _axle_summary(result) -> dict:
     }
 
 
-@app.command("fit-tire")
 def fit_tire(
     data: Annotated[
         str,

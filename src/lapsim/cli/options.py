@@ -1,0 +1,130 @@
+"""The options that several commands share, their help texts and the checks of their values.
+
+A command declares a shared option with one line, ``track: TrackOption`` or, where the help
+text is the command's own, ``out: Annotated[str, out_option("Folder for ...")]``; the checks
+(:func:`read_number`, :func:`read_count`, :func:`check_line_options`,
+:func:`check_engine_options`) run before any work, so a bad value is a usage error (exit 2)
+and nothing is written.
+
+This module imports only typer and :mod:`lapsim.errors`: every command module imports it, and
+``lapsim --help`` must stay quick.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Annotated, Any
+
+import typer
+
+from lapsim.errors import LapsimError
+
+TRACK_HELP = "Bundled track name (see 'lapsim tracks') or a track file (CSV, cone map)."
+CAR_HELP = "Bundled car name (see 'lapsim cars') or a car TOML file."
+SET_HELP = (
+    "Override a car field by its dotted path: KEY=VALUE with units, e.g. "
+    "engine.rev_limit=7100rpm; repeatable."
+)
+STEP_HELP = "Resampling step [m]; default 2 m on circuits, 0.5 m on Formula Student courses."
+PLOTS_HELP = "Write the PNG plots."
+STUDY_OUT_HELP = "Folder for evaluations.csv, lap.csv, summary.json, car.toml and the plots."
+STUDY_LINE_HELP = "Line to drive (a line.csv)."
+OPTIMIZE_LINE_HELP = (
+    "Optimize the line first with this method (centerline, shortest, mincurv, gates, mintime) "
+    "and study the car on it."
+)
+REOPTIMIZE_LINE_HELP = (
+    "Optimize the line again for every car evaluated (centerline, shortest, mincurv, "
+    "gates, mintime) instead of driving a fixed one."
+)
+WORKERS_HELP = "Laps run at once (default: the cores)."
+SCHEDULER_HELP = (
+    "Run on the Dask cluster of this scheduler (tcp://host:8786; the scheduler and "
+    "its workers need lapsim installed) instead of on local threads."
+)
+#: Most local threads of ``--workers``.
+MAX_WORKERS = 256
+
+
+def out_option(help: str) -> Any:
+    """``--out``/``-o FOLDER``, with the command's own help (what the folder holds)."""
+    return typer.Option("--out", "-o", metavar="FOLDER", help=help)
+
+
+def step_option(help: str = STEP_HELP) -> Any:
+    """``--step-m M``, a text checked by :func:`read_number` (``"1_000"`` is refused)."""
+    return typer.Option("--step-m", metavar="M", help=help)
+
+
+def line_option(help: str = STUDY_LINE_HELP) -> Any:
+    """``--line FILE``: the line to drive."""
+    return typer.Option("--line", metavar="FILE", help=help)
+
+
+TrackOption = Annotated[str, typer.Option("--track", "-t", metavar="NAME|FILE", help=TRACK_HELP)]
+CarOption = Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help=CAR_HELP)]
+SetOption = Annotated[list[str] | None, typer.Option("--set", metavar="KEY=VALUE", help=SET_HELP)]
+PlotsOption = Annotated[bool, typer.Option("--plots/--no-plots", help=PLOTS_HELP)]
+StepOption = Annotated[str | None, step_option()]
+StudyLineOption = Annotated[str | None, line_option()]
+OptimizeLineOption = Annotated[
+    str | None, typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP)
+]
+ReoptimizeLineOption = Annotated[
+    str | None, typer.Option("--reoptimize-line", metavar="METHOD", help=REOPTIMIZE_LINE_HELP)
+]
+WorkersOption = Annotated[int | None, typer.Option("--workers", metavar="N", help=WORKERS_HELP)]
+SchedulerOption = Annotated[
+    str | None, typer.Option("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
+]
+
+
+#: A plain decimal number: digits, an optional point and exponent (no "1_000", no hex).
+_NUMBER = r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?"
+
+
+def read_number(flag: str, text: str | None, unit: str, *, zero: bool = False) -> float | None:
+    """A numeric option, finite and > 0 (>= 0 with ``zero``), or None if not given."""
+    if text is None:
+        return None
+    expected = ">= 0" if zero else "> 0"
+    if not re.fullmatch(_NUMBER, text.strip()):
+        raise LapsimError(f"{flag} must be a number {expected} in {unit}, got {text!r}")
+    value = float(text)
+    if not math.isfinite(value) or value < 0 or (value == 0 and not zero):
+        raise LapsimError(f"{flag} must be a finite number {expected} in {unit}, got {text}")
+    return value
+
+
+def read_count(flag: str, text: str, most: int) -> int:
+    """A whole-number option from 1 to ``most``."""
+    if not re.fullmatch(r"\+?\d{1,12}", text.strip()) or not 1 <= int(text) <= most:
+        raise LapsimError(f"{flag} must be a whole number from 1 to {most}, got {text!r}")
+    return int(text)
+
+
+def check_line_options(line: str | None, method: str | None, flag: str = "--optimize-line") -> None:
+    """``method`` (given with ``flag``) names a racing-line method, and not with ``--line``."""
+    from lapsim.optimize.methods import METHOD_NAMES
+
+    if method is not None and method not in METHOD_NAMES:
+        raise LapsimError(
+            f"{flag} {method!r} is not a method; expected one of {', '.join(METHOD_NAMES)}"
+        )
+    if method is not None and line is not None:
+        raise LapsimError(f"--line and {flag} exclude each other: give one")
+
+
+def check_engine_options(workers: int | None, scheduler: str | None) -> None:
+    """``--workers`` and ``--scheduler``: one or the other, each within its range."""
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise LapsimError(f"--workers {workers}: expected 1 to {MAX_WORKERS}")
+    if scheduler is not None:
+        if not scheduler.strip():
+            raise LapsimError("--scheduler is empty: give the address of a Dask scheduler")
+        if workers is not None:
+            raise LapsimError(
+                f"--workers {workers} with --scheduler {scheduler}: the cluster's workers run "
+                "the laps; give one or the other"
+            )
