@@ -37,6 +37,7 @@ def test_sensitivity_writes_the_table_the_evaluations_the_summary_and_the_tornad
     assert {p.name for p in out.iterdir()} == {
         "sensitivity.csv",
         "evaluations.csv",
+        "line.csv",
         "summary.json",
         "tornado.png",
         "lapsim-run.json",
@@ -54,12 +55,47 @@ def test_sensitivity_writes_the_table_the_evaluations_the_summary_and_the_tornad
     assert summary["status"] == "complete" and summary["success"] is True
     assert summary["baseline_lap_time_s"] == summary["lap_time_s"] > 0
     assert summary["evaluations"] == 5
+    # the mincurv line of the car as it is, optimized once and kept in the run
+    assert summary["line"] == "mincurv" and summary["line_file"] == "line.csv"
+    assert summary["line_status"] == "converged"
+    assert summary["lap_time_s"] <= summary["own_schedule_lap_time_s"]
+    assert summary["schedules_shared"]["laps"] >= 5
     assert [s["param"] for s in summary["sensitivities"]] == ["engine.rev_limit", "mass"]
     with open(out / "evaluations.csv", newline="") as handle:
         evaluations = list(csv.DictReader(handle))
     assert len(evaluations) == 5 and evaluations[0]["param"] == "(car as it is)"
     assert math.isclose(float(evaluations[0]["lap_time_s"]), summary["lap_time_s"], rel_tol=1e-9)
+    assert {"schedule", "own_schedule_lap_time_s"} <= set(evaluations[0])
+    for e in evaluations:
+        assert float(e["lap_time_s"]) <= float(e["own_schedule_lap_time_s"])
     assert "mass" in stdout and "s/lap" in stdout
+    assert "small_track / Subaru Impreza WRX STI (2010, US) on the mincurv line:" in stdout
+
+
+def test_sensitivity_on_the_centre_line_says_so(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "sens"
+    code, stdout, err = run_inprocess(
+        monkeypatch,
+        capsys,
+        "sensitivity",
+        "--track",
+        "small_track",
+        "--car",
+        "fsae",
+        "--param",
+        "mass=-1%",
+        "--line",
+        "centerline",
+        "--out",
+        str(out),
+        "--no-plots",
+    )
+    assert code == 0, err
+    assert "line.csv" not in {p.name for p in out.iterdir()}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["line"] == "centerline"
+    assert summary["line_description"] == "the centre line"
+    assert " on the centre line: base lap" in stdout
 
 
 @pytest.mark.parametrize(
@@ -69,6 +105,8 @@ def test_sensitivity_writes_the_table_the_evaluations_the_summary_and_the_tornad
         (["--param", "mass=5kg"], ["signed step"]),
         (["--param", "mass"], ["PATH=STEP"]),
         (["--reoptimize-line", "fastest"], ["not a method", "mincurv"]),
+        (["--reoptimize-line", "mincurv", "--line", "x.csv"], ["exclude each other"]),
+        (["--line", "nothere.csv"], ["nothere.csv"]),
         (["--param", "engine.rev_limit=+100rpm"], ["13000 rpm", "invalid car"]),  # fsae table
     ],
 )
@@ -115,6 +153,7 @@ def test_setup_shifts_writes_one_whole_study(monkeypatch, capsys, tmp_path):
         "evaluations.csv",
         "lap.csv",
         "corners.csv",
+        "line.csv",
         "summary.json",
         "shift_gains.png",
         "speed.png",
@@ -136,7 +175,8 @@ def test_setup_shifts_writes_one_whole_study(monkeypatch, capsys, tmp_path):
     with open(out / "lap.csv", newline="") as handle:
         lap = list(csv.DictReader(handle))
     assert float(lap[-1]["time_s"]) < summary["lap_time_s"]
-    assert "gained" in stdout
+    assert "gained" in stdout and "fsg / " in stdout and " on the mincurv line:" in stdout
+    assert summary["line"] == "mincurv"
 
 
 @pytest.mark.parametrize(
@@ -145,6 +185,7 @@ def test_setup_shifts_writes_one_whole_study(monkeypatch, capsys, tmp_path):
         (["--method", "fastest"], ["--method 'fastest'", "local, global, both"]),
         (["--optimize-line", "fastest"], ["not a method"]),
         (["--optimize-line", "mincurv", "--line", "x.csv"], ["exclude each other"]),
+        (["--line", ""], ["--line is empty"]),
     ],
 )
 def test_setup_shifts_bad_input_is_one_line(monkeypatch, capsys, tmp_path, args, words):
@@ -189,6 +230,7 @@ def test_setup_gearing_writes_one_whole_study(monkeypatch, capsys, tmp_path):
         "evaluations.csv",
         "lap.csv",
         "corners.csv",
+        "line.csv",
         "summary.json",
         "car.toml",
         "gearing.png",
@@ -203,7 +245,8 @@ def test_setup_gearing_writes_one_whole_study(monkeypatch, capsys, tmp_path):
 
     found = load_vehicle(out / "car.toml")  # the car found loads as a car file
     assert found.transmission.final_drive == pytest.approx(summary["optimum"]["final_drive"])
-    assert "final drive" in stdout
+    assert "final drive" in stdout and " on the mincurv line:" in stdout
+    assert summary["line"] == "mincurv" and summary["lap_schedule"] in ("own", "the car as it is")
 
 
 @pytest.mark.parametrize(

@@ -41,6 +41,7 @@ def test_setup_springs_writes_a_whole_run(monkeypatch, capsys, tmp_path):
         "evaluations.csv",
         "lap.csv",
         "corners.csv",
+        "line.csv",
         "car.toml",
         "summary.json",
         "springs.png",
@@ -50,6 +51,8 @@ def test_setup_springs_writes_a_whole_run(monkeypatch, capsys, tmp_path):
     }
     summary = json.loads((out / "summary.json").read_text())
     assert summary["success"] is True and summary["status"] == "converged", summary["message"]
+    assert summary["line"] == "mincurv" and summary["line_file"] == "line.csv"
+    assert summary["lap_schedule"] in ("own", "the car as it is")
     assert set(summary["optimum"]) == {
         "spring_rate_front_lbf_per_in",
         "spring_rate_rear_lbf_per_in",

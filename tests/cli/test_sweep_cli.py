@@ -32,6 +32,7 @@ def test_sweep_writes_the_table_the_summary_and_the_plot(monkeypatch, capsys, tm
     assert {p.name for p in out.iterdir()} == {
         "sweep.csv",
         "sweep-state.json",
+        "line.csv",
         "summary.json",
         "sweep.png",
         "lapsim-run.json",
@@ -50,6 +51,16 @@ def test_sweep_writes_the_table_the_summary_and_the_plot(monkeypatch, capsys, tm
     }
     assert [s["param"] for s in summary["sensitivities"]] == ["tire.pressure", "mass"]
     assert "best:" in stdout
+    # on the mincurv line of the car as it is, each point the fastest over the schedules shared
+    assert summary["line"] == "mincurv" and summary["line_file"] == "line.csv"
+    assert " on the mincurv line: 12 of 12 points" in stdout
+    assert list(rows[0])[3:6] == ["lap_time_s", "own_schedule_lap_time_s", "schedule"]
+    for r in rows:
+        assert float(r["lap_time_s"]) <= float(r["own_schedule_lap_time_s"])
+        assert r["schedule"] == "own" or r["schedule"].startswith("point ")
+    shared = summary["schedules_shared"]
+    assert shared["complete"] is True and shared["refused"] == 0
+    assert shared["points_on_other_schedules"] == sum(r["schedule"] != "own" for r in rows)
 
 
 @pytest.mark.parametrize(
@@ -119,17 +130,18 @@ KILLABLE = [
 
 
 def _counting_points(monkeypatch) -> list[int]:
-    """Count the points run (each builds its car once through with_values)."""
+    """Count the points run (each is one call of the point task: its lap on its own
+    schedule; the sharing rounds that follow are another task's)."""
     from lapsim.studies import sweep as sweep_module
 
     calls: list[int] = []
-    real = sweep_module.with_values
+    real = sweep_module.PointTask.__call__
 
-    def counted(*args, **kwargs):
+    def counted(self, index):
         calls.append(1)
-        return real(*args, **kwargs)
+        return real(self, index)
 
-    monkeypatch.setattr(sweep_module, "with_values", counted)
+    monkeypatch.setattr(sweep_module.PointTask, "__call__", counted)
     return calls
 
 
@@ -246,6 +258,67 @@ def test_a_killed_sweep_resumes_to_the_straight_run(monkeypatch, capsys, tmp_pat
     assert {p.name for p in tmp_path.iterdir()} == {"sweep"}  # the killed run's folder taken up
 
 
+def test_a_sweep_interrupted_while_sharing_schedules_resumes_to_the_straight_run(
+    monkeypatch, capsys, tmp_path, straight
+):
+    from lapsim import interrupt
+    from lapsim.studies.sweep_state import StateWriter
+
+    out = tmp_path / "sweep"
+    rounds: list[int] = []
+    real = StateWriter.shared
+
+    def shared(self, progress, rows):  # Ctrl-C as the first round of sharing ends
+        real(self, progress, rows)
+        rounds.append(1)
+
+    with monkeypatch.context() as mp:
+        mp.setattr(StateWriter, "shared", shared)
+        mp.setattr(interrupt, "requested", lambda: bool(rounds))
+        code, _, err = run_inprocess(
+            mp, capsys, "sweep", *RESUMABLE, "--workers", "1", "--out", str(out)
+        )
+    assert code == 130, err
+    state = json.loads((out / "sweep-state.json").read_text())
+    assert straight[1]["schedules_shared"]["rounds"] == 2  # so it stopped half-way
+    assert len(state["rows"]) == 20 and state["sharing"]["rounds"] == 1
+    assert not state["sharing"]["complete"]
+    assert all(r["gears"] for r in state["rows"] if r["status"] == "ok")
+    calls = _counting_points(monkeypatch)
+    code, _, err = run_inprocess(
+        monkeypatch, capsys, "sweep", *RESUMABLE, "--resume", "--out", str(out)
+    )
+    assert code == 0, err
+    assert not calls  # every point had run: only the rounds go on
+    assert (out / "sweep.csv").read_bytes() == straight[0]
+    resumed = json.loads((out / "summary.json").read_text())
+    assert resumed == straight[1]
+
+
+def test_a_resumed_sweep_drives_the_line_it_saved(monkeypatch, capsys, tmp_path):
+    """The mincurv line optimized by the first run is taken from its state, not again."""
+    from lapsim import interrupt
+    from lapsim.optimize import api
+
+    out = tmp_path / "sweep"
+    asked: list[int] = []
+    with monkeypatch.context() as mp:
+        mp.setattr(interrupt, "requested", lambda: asked.append(1) or len(asked) >= 5)
+        code, _, err = run_inprocess(mp, capsys, "sweep", *RESUMABLE, "--out", str(out))
+    assert code == 130, err
+    line_csv = (out / "line.csv").read_bytes()
+
+    def no_optimizer(*args, **kwargs):
+        raise AssertionError("the line was optimized again")
+
+    monkeypatch.setattr(api, "optimize_line", no_optimizer)
+    code, _, err = run_inprocess(
+        monkeypatch, capsys, "sweep", *RESUMABLE, "--resume", "--out", str(out)
+    )
+    assert code == 0, err
+    assert (out / "line.csv").read_bytes() == line_csv
+
+
 def test_a_resume_with_another_plan_is_refused_and_changes_nothing(monkeypatch, capsys, tmp_path):
     out = tmp_path / "sweep"
     code, _, err = run_inprocess(monkeypatch, capsys, "sweep", *RESUMABLE, "--out", str(out))
@@ -255,6 +328,7 @@ def test_a_resume_with_another_plan_is_refused_and_changes_nothing(monkeypatch, 
         (["--param", "tire.pressure=20psi:35psi:3psi"], "--param"),
         (["--set", "mass=1400kg"], "--car/--set (the car's fields)"),
         (["--step-m", "0.75"], "--step-m"),
+        (["--line", "centerline"], "--line"),
     ]:
         args = [*RESUMABLE, *changed]
         if changed[0] == "--param":

@@ -32,6 +32,7 @@ def test_setup_tire_pressure_writes_a_whole_run(monkeypatch, capsys, tmp_path):
         "evaluations.csv",
         "lap.csv",
         "corners.csv",
+        "line.csv",
         "car.toml",
         "summary.json",
         "pressure.png",
@@ -40,6 +41,8 @@ def test_setup_tire_pressure_writes_a_whole_run(monkeypatch, capsys, tmp_path):
     }
     summary = json.loads((out / "summary.json").read_text())
     assert summary["success"] is True and summary["status"] == "converged"
+    assert summary["line"] == "mincurv" and summary["line_file"] == "line.csv"
+    assert summary["lap_schedule"] in ("own", "the car as it is")
     assert set(summary["optimum"]) == {"pressure_psi", "pressure_kpa"}
     assert summary["baseline"]["pressure_psi"] == pytest.approx(32.0)
     assert [g["guess_psi"] for g in summary["guesses"]] == pytest.approx([20.0, 21.7557], rel=1e-4)

@@ -124,8 +124,10 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
         outputs.write_json(folder.path / "summary.json", summary)  # last: the run is whole
         folder.commit(status)
     s = summary
+    on = "on the centre line" if line is None else f"on the line of {line}"
     typer.echo(
-        f"{s['track']} / {s['car']}: lap {s['lap_time_s']:.3f} s over {s['length_m']:.0f} m, "
+        f"{s['track']} / {s['car']} {on}: lap {s['lap_time_s']:.3f} s over "
+        f"{s['length_m']:.0f} m, "
         f"top {s['speed_max_mps'] * 3.6:.1f} km/h, min {s['speed_min_mps'] * 3.6:.1f} km/h, "
         f"sectors {', '.join(f'{t:.2f}' for t in s['sector_times_s'])} s -> {out}"
     )

@@ -28,15 +28,22 @@ SET_HELP = (
 )
 STEP_HELP = "Resampling step [m]; default 2 m on circuits, 0.5 m on Formula Student courses."
 PLOTS_HELP = "Write the PNG plots."
-STUDY_OUT_HELP = "Folder for evaluations.csv, lap.csv, summary.json, car.toml and the plots."
-STUDY_LINE_HELP = "Line to drive (a line.csv)."
-OPTIMIZE_LINE_HELP = (
-    "Optimize the line first with this method (centerline, shortest, mincurv, gates, mintime) "
-    "and study the car on it."
+STUDY_OUT_HELP = (
+    "Folder for evaluations.csv, lap.csv, line.csv, summary.json, car.toml and the plots."
 )
+#: The line a study drives when ``--line`` is not given (lapsim.studies.line.DEFAULT_LINE).
+STUDY_LINE_DEFAULT = "mincurv"
+STUDY_LINE_HELP = (
+    "The line every car of the study drives: mincurv (the default: the minimum-curvature "
+    "line of the car as it is, optimized once and written to line.csv), centerline (the "
+    "track's reference line), shortest, gates or mintime (that method's line of the car as "
+    "it is, optimized once), or a FILE (a line.csv of 'lapsim optimize' or x_m,y_m points; "
+    "./NAME for a file named like a method)."
+)
+OPTIMIZE_LINE_HELP = "The same as --line METHOD (kept for scripts written before --line took one)."
 REOPTIMIZE_LINE_HELP = (
     "Optimize the line again for every car evaluated (centerline, shortest, mincurv, "
-    "gates, mintime) instead of driving a fixed one."
+    "gates, mintime) instead of driving one line."
 )
 WORKERS_HELP = "Laps run at once (default: the cores)."
 SCHEDULER_HELP = (
@@ -67,9 +74,12 @@ CarOption = Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help
 SetOption = Annotated[list[str] | None, typer.Option("--set", metavar="KEY=VALUE", help=SET_HELP)]
 PlotsOption = Annotated[bool, typer.Option("--plots/--no-plots", help=PLOTS_HELP)]
 StepOption = Annotated[str | None, step_option()]
-StudyLineOption = Annotated[str | None, line_option()]
+StudyLineOption = Annotated[
+    str | None, typer.Option("--line", metavar="METHOD|FILE", help=STUDY_LINE_HELP)
+]
 OptimizeLineOption = Annotated[
-    str | None, typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP)
+    str | None,
+    typer.Option("--optimize-line", metavar="METHOD", help=OPTIMIZE_LINE_HELP, hidden=True),
 ]
 ReoptimizeLineOption = Annotated[
     str | None, typer.Option("--reoptimize-line", metavar="METHOD", help=REOPTIMIZE_LINE_HELP)
@@ -114,6 +124,25 @@ def check_line_options(line: str | None, method: str | None, flag: str = "--opti
         )
     if method is not None and line is not None:
         raise LapsimError(f"--line and {flag} exclude each other: give one")
+
+
+def study_line_option(
+    line: str | None, optimize_line: str | None = None, reoptimize_line: str | None = None
+) -> str | None:
+    """What a study's line options ask for: a method name or a file (``--line``, default
+    :data:`STUDY_LINE_DEFAULT`; ``--optimize-line METHOD`` is ``--line METHOD``), or None
+    with ``--reoptimize-line`` (a line for each car). Two of them together are refused."""
+    check_line_options(line, optimize_line)
+    check_line_options(line, reoptimize_line, "--reoptimize-line")
+    if optimize_line is not None and reoptimize_line is not None:
+        raise LapsimError("--optimize-line and --reoptimize-line exclude each other: give one")
+    if reoptimize_line is not None:
+        return None
+    if optimize_line is not None:
+        return optimize_line
+    if line is not None and not line.strip():
+        raise LapsimError("--line is empty: give a method (mincurv, centerline, ...) or a file")
+    return STUDY_LINE_DEFAULT if line is None else line
 
 
 def check_engine_options(workers: int | None, scheduler: str | None) -> None:

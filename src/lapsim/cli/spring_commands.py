@@ -21,12 +21,12 @@ from lapsim.cli.options import (
     TrackOption,
     WorkersOption,
     check_engine_options,
-    check_line_options,
     out_option,
     read_number,
+    study_line_option,
 )
 from lapsim.cli.running import Interrupted
-from lapsim.cli.study_run import study_line, study_run, write_study
+from lapsim.cli.study_run import line_summary, study_line, study_run, write_study
 from lapsim.errors import LapsimError
 from lapsim.units import from_si, to_si
 
@@ -158,10 +158,10 @@ def setup_springs(
         "workers": workers,
         "scheduler": scheduler,
     }
-    check_line_options(line, optimize_line)
+    spec = study_line_option(line, optimize_line)
     check_target(out)
     with figures.started(plots) as drawer:
-        _springs_into(out, track, car, options, line, optimize_line, step, sets, drawer)
+        _springs_into(out, track, car, options, spec, step, sets, drawer)
 
 
 def _rates(front: float, rear: float) -> dict[str, float]:
@@ -203,34 +203,35 @@ def _weight_summary(study) -> dict[str, Any]:
     }
 
 
-def _springs_into(out, track, car, options, line, optimize_line, step, sets, drawer):
+def _springs_into(out, track, car, options, spec, step, sets, drawer):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
     from lapsim.cli import outputs
     from lapsim.studies.springs import rate, study_springs
 
-    with study_run(out, "setup springs", track, car, sets, step, line) as (
+    with study_run(out, "setup springs", track, car, sets, step, spec) as (
         folder,
         vehicle,
         trk,
         line_data,
     ):
-        line_arg, line_name = study_line(trk, vehicle, line, optimize_line, line_data)
+        line = study_line(trk, vehicle, spec, line_data)
         columns = (BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
         with Progress("setup springs", *columns, transient=True) as bar:
             task = bar.add_task("laps", total=None)
             result = study_springs(
                 trk,
                 vehicle,
-                line=line_arg,
-                line_label=line,
+                line=line,
                 progress=lambda done, total: bar.update(task, completed=done, total=total),
                 stop=interrupt.requested,
                 **options,
             )
-        interrupted = write_study(folder, drawer, result, ("plot_springs", "springs.png"), True)
+        interrupted = write_study(
+            folder, drawer, result, ("plot_springs", "springs.png"), trk, True
+        )
         if drawer is not None and result.lap.suspension is not None:
-            drawer.draw("plot_travel", folder.path / "travel.png", result.lap)
+            drawer.draw("plot_travel", folder.path / "travel.png", result.lap, None, line.headline)
             drawer.wait()
         first = result.weights[0]
         found = first.found
@@ -246,7 +247,7 @@ def _springs_into(out, track, car, options, line, optimize_line, step, sets, dra
             "command": "setup springs",
             "track": trk.name,
             "car": vehicle.name,
-            "line": line_name,
+            **line_summary(line),
             "step_m": float(trk.step),
             "objective": result.objective,
             "optimum": optimum,
@@ -263,6 +264,7 @@ def _springs_into(out, track, car, options, line, optimize_line, step, sets, dra
             "weights": [_weight_summary(w) for w in result.weights],
             "lap_time_s": result.lap.lap_time,
             "baseline_lap_time_s": result.baseline.lap_time,
+            "lap_schedule": result.schedule,
             "evaluations": len(result.evaluations),
             "success": not interrupted and status not in ("infeasible",),
             "status": status,
@@ -278,7 +280,8 @@ def _springs_into(out, track, car, options, line, optimize_line, step, sets, dra
         )
     )
     typer.echo(
-        f"{trk.name} / {vehicle.name} at {first.weight_front:.0%} front: {found_text}; the car "
+        f"{trk.name} / {vehicle.name} {line.headline}, {first.weight_front:.0%} front: "
+        f"{found_text}; the car "
         f"as it is {result.baseline.lap_time:.3f} s ({len(result.evaluations)} laps) -> {out}"
     )
     for w in result.weights:

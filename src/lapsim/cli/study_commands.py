@@ -19,13 +19,12 @@ from lapsim.cli.options import (
     StepOption,
     StudyLineOption,
     TrackOption,
-    check_line_options,
-    line_option,
     out_option,
     read_number,
+    study_line_option,
 )
 from lapsim.cli.running import Interrupted, stopped_before
-from lapsim.cli.study_run import study_line, study_run, write_study
+from lapsim.cli.study_run import line_summary, study_line, study_run, write_line, write_study
 from lapsim.errors import LapsimError
 
 PARAM_HELP = (
@@ -45,19 +44,14 @@ def sensitivity(
     out: Annotated[
         str,
         out_option(
-            "Folder for sensitivity.csv, evaluations.csv, summary.json and the tornado plot."
+            "Folder for sensitivity.csv, evaluations.csv, line.csv, summary.json and the "
+            "tornado plot."
         ),
     ],
     param: Annotated[
         list[str] | None, typer.Option("--param", "-p", metavar="PATH=STEP", help=PARAM_HELP)
     ] = None,
-    line: Annotated[
-        str | None,
-        line_option(
-            "Line to drive (a line.csv of 'lapsim optimize' or x_m,y_m points); default "
-            "the track's reference line."
-        ),
-    ] = None,
+    line: StudyLineOption = None,
     reoptimize_line: ReoptimizeLineOption = None,
     step_m: StepOption = None,
     set_: SetOption = None,
@@ -73,39 +67,39 @@ def sensitivity(
     if param and len(param) > MAX_PARAMS:
         raise LapsimError(f"--param is given {len(param)} times; at most {MAX_PARAMS}")
     steps = parse_steps(param) if param else None  # None: the default set
-    check_line_options(line, reoptimize_line, "--reoptimize-line")
+    spec = study_line_option(line, reoptimize_line=reoptimize_line)
     check_target(out)
     with figures.started(plots) as drawer:
-        _sensitivity_into(out, track, car, steps, line, reoptimize_line, step, sets, drawer)
+        _sensitivity_into(out, track, car, steps, spec, reoptimize_line, step, sets, drawer)
 
 
-def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, drawer) -> None:
+def _sensitivity_into(out, track, car, steps, spec, reoptimize, step, sets, drawer) -> None:
     from rich.console import Console
 
     from lapsim.cli import outputs
     from lapsim.io.csv_table import write_csv
     from lapsim.studies.sensitivity import sensitivity as study
 
-    with study_run(out, "sensitivity", track, car, sets, step, line) as (
+    with study_run(out, "sensitivity", track, car, sets, step, spec) as (
         folder,
         vehicle,
         trk,
         line_data,
     ):
-        line_arg = outputs.line_for(line_data, line, trk)
         console = Console(stderr=True)
-        with console.status("sensitivity: base lap", spinner="dots") as spinner:
+        with console.status("sensitivity: the line", spinner="dots") as spinner:
+            line = None if spec is None else study_line(trk, vehicle, spec, line_data, spinner)
             result = study(
                 trk,
                 vehicle,
                 steps,
-                line=line_arg,
-                line_label=line,
+                line=line,
                 reoptimize=reoptimize,
                 progress=lambda text: spinner.update(f"sensitivity: {text}"),
             )
         if interrupt.requested():
             raise stopped_before("the table was complete", out)
+        write_line(folder, line, trk)
         write_csv(folder.path / "sensitivity.csv", result.table())
         ev = result.evaluations
         write_csv(
@@ -114,6 +108,8 @@ def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, draw
                 "param": [e["param"] or "(car as it is)" for e in ev],
                 "value": [e["value"] for e in ev],
                 "lap_time_s": [e["lap_time_s"] for e in ev],
+                "own_schedule_lap_time_s": [e["own_schedule_lap_time_s"] for e in ev],
+                "schedule": [e["schedule"] for e in ev],
                 "gear_changes": [e["shifts"] for e in ev],
             },
         )
@@ -128,10 +124,17 @@ def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, draw
             "command": "sensitivity",
             "track": result.track,
             "car": result.vehicle,
-            "line": result.line,
+            **line_summary(line, reoptimize),
             "step_m": float(trk.step),
             "lap_time_s": result.lap_time,
             "baseline_lap_time_s": result.lap_time,
+            "schedule": result.schedule,
+            "own_schedule_lap_time_s": result.own_schedule_lap_time,
+            "schedules_shared": {
+                "laps": result.laps,
+                "rounds": result.rounds,
+                "refused": result.refused,
+            },
             "evaluations": len(ev),
             "sensitivities": [
                 {
@@ -144,6 +147,8 @@ def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, draw
                     "sensitivity_s_per_step": r.sensitivity,
                     "smooth": r.smooth,
                     "note": r.note,
+                    "schedule_minus": r.schedules[0],
+                    "schedule_plus": r.schedules[1],
                 }
                 for r in result.rows
             ],
@@ -152,7 +157,7 @@ def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, draw
             "success": True,
             "status": "complete",
             "message": "; ".join(
-                [f"not smooth (a jump, not a slope): {', '.join(rough)}"] * bool(rough)
+                [f"not smooth (a kink, not a slope): {', '.join(rough)}"] * bool(rough)
                 + [f"not evaluated (see the notes): {', '.join(missing)}"] * bool(missing)
             )
             or "all smooth",
@@ -168,8 +173,8 @@ def _sensitivity_into(out, track, car, steps, line, reoptimize, step, sets, draw
         flag = "" if r.smooth else "  (not smooth)"
         typer.echo(f"{r.param:32s} {r.step:>10s}  {r.sensitivity:+8.3f} s/lap{flag}")
     typer.echo(
-        f"{result.track} / {result.vehicle}: base lap {result.lap_time:.3f} s, "
-        f"{len(ev)} laps -> {out}"
+        f"{result.track} / {result.vehicle} {result.line_headline}: base lap "
+        f"{result.lap_time:.3f} s, {result.laps} laps (gear schedules shared) -> {out}"
     )
 
 
@@ -205,20 +210,20 @@ def setup_shifts(
     sets = outputs.parse_sets(set_ or [])
     if method not in METHODS:
         raise LapsimError(f"--method {method!r}: expected one of {', '.join(METHODS)}")
-    check_line_options(line, optimize_line)
+    spec = study_line_option(line, optimize_line)
     check_target(out)
     with figures.started(plots) as drawer:
-        _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawer)
+        _shifts_into(out, track, car, method, spec, step, sets, drawer)
 
 
-def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawer) -> None:
+def _shifts_into(out, track, car, method, spec, step, sets, drawer) -> None:
     from rich.console import Console
 
     from lapsim.cli import outputs
     from lapsim.io.csv_table import write_csv
     from lapsim.studies.shifts import optimize_shifts
 
-    with study_run(out, "setup shifts", track, car, sets, step, line) as (
+    with study_run(out, "setup shifts", track, car, sets, step, spec) as (
         folder,
         vehicle,
         trk,
@@ -226,13 +231,12 @@ def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawe
     ):
         console = Console(stderr=True)
         with console.status("setup shifts: starting", spinner="dots") as spinner:
-            line_arg, line_name = study_line(trk, vehicle, line, optimize_line, line_data)
+            line = study_line(trk, vehicle, spec, line_data, spinner)
             result = optimize_shifts(
                 trk,
                 vehicle,
                 method=method,
-                line=line_arg,
-                line_label=line,
+                line=line,
                 progress=lambda info: spinner.update(
                     f"setup shifts: {info['method']} search, sweep {info['sweep']}, shift "
                     f"{info['shift']}, lap {info['lap_time']:.3f} s"
@@ -241,14 +245,16 @@ def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawe
             )
         write_csv(folder.path / "shifts.csv", result.table())
         ev = result.evaluations
-        interrupted = write_study(folder, drawer, result, ("plot_shift_gains", "shift_gains.png"))
+        interrupted = write_study(
+            folder, drawer, result, ("plot_shift_gains", "shift_gains.png"), trk
+        )
         status = "interrupted" if interrupted else "complete"
         locations = [s.location for s in result.shifts]
         summary = {
             "command": "setup shifts",
             "track": trk.name,
             "car": vehicle.name,
-            "line": line_name,
+            **line_summary(line),
             "step_m": float(trk.step),
             "optimum": {
                 "shift_points_m": locations,
@@ -275,7 +281,7 @@ def _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawe
         outputs.write_json(folder.path / "summary.json", summary)
         folder.commit(status)
     typer.echo(
-        f"{trk.name} / {vehicle.name}: {result.baseline.lap_time:.3f} s -> "
+        f"{trk.name} / {vehicle.name} {line.headline}: {result.baseline.lap_time:.3f} s -> "
         f"{result.lap.lap_time:.3f} s ({result.time_gained:+.3f} s gained, {result.method} "
         f"search, {len(result.shifts)} shifts, {len(ev)} laps) -> {out}"
     )
@@ -347,23 +353,19 @@ def setup_gearing(
             raise LapsimError(f"--min-top-speed must be a speed > 0, got {min_top_speed!r}")
     if schedule not in SCHEDULES:
         raise LapsimError(f"--schedule {schedule!r}: expected one of {', '.join(SCHEDULES)}")
-    check_line_options(line, optimize_line)
+    spec = study_line_option(line, optimize_line)
     check_target(out)
     with figures.started(plots) as drawer:
-        _gearing_into(
-            out, track, car, ratios, share, top, schedule, line, optimize_line, step, sets, drawer
-        )
+        _gearing_into(out, track, car, ratios, share, top, schedule, spec, step, sets, drawer)
 
 
-def _gearing_into(
-    out, track, car, ratios, share, top, schedule, line, optimize_line, step, sets, drawer
-) -> None:
+def _gearing_into(out, track, car, ratios, share, top, schedule, spec, step, sets, drawer) -> None:
     from rich.console import Console
 
     from lapsim.cli import outputs
     from lapsim.studies.gearing import optimize_gearing
 
-    with study_run(out, "setup gearing", track, car, sets, step, line) as (
+    with study_run(out, "setup gearing", track, car, sets, step, spec) as (
         folder,
         vehicle,
         trk,
@@ -371,7 +373,7 @@ def _gearing_into(
     ):
         console = Console(stderr=True)
         with console.status("setup gearing: starting", spinner="dots") as spinner:
-            line_arg, line_name = study_line(trk, vehicle, line, optimize_line, line_data)
+            line = study_line(trk, vehicle, spec, line_data, spinner)
             result = optimize_gearing(
                 trk,
                 vehicle,
@@ -379,23 +381,25 @@ def _gearing_into(
                 bounds=share,
                 min_top_speed=top,
                 schedule=schedule,
-                line=line_arg,
-                line_label=line,
+                line=line,
                 progress=lambda info: spinner.update(
                     f"setup gearing: {info['evaluations']} laps, best {info['lap_time']:.3f} s"
                 ),
                 stop=interrupt.requested,
             )
         ev = result.evaluations
-        interrupted = write_study(folder, drawer, result, ("plot_gearing", "gearing.png"), True)
+        interrupted = write_study(
+            folder, drawer, result, ("plot_gearing", "gearing.png"), trk, True
+        )
         status = "interrupted" if interrupted else "complete"
         summary = {
             "command": "setup gearing",
             "track": trk.name,
             "car": vehicle.name,
-            "line": line_name,
+            **line_summary(line),
             "step_m": float(trk.step),
             "schedule": schedule,
+            "lap_schedule": result.schedule,
             "optimum": {"final_drive": result.final_drive, "gear_ratios": list(result.gear_ratios)},
             "baseline": {
                 "final_drive": result.baseline_final_drive,
@@ -419,7 +423,8 @@ def _gearing_into(
         folder.commit(status)
     ratios_text = ", ".join(f"{g:.3f}" for g in result.gear_ratios)
     typer.echo(
-        f"{trk.name} / {vehicle.name}: final drive {result.baseline_final_drive:.3f} -> "
+        f"{trk.name} / {vehicle.name} {line.headline}: final drive "
+        f"{result.baseline_final_drive:.3f} -> "
         f"{result.final_drive:.3f}, gears {ratios_text}; {result.baseline.lap_time:.3f} s -> "
         f"{result.lap.lap_time:.3f} s ({len(ev)} laps) -> {out}"
     )

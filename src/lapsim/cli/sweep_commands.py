@@ -20,12 +20,12 @@ from lapsim.cli.options import (
     TrackOption,
     WorkersOption,
     check_engine_options,
-    check_line_options,
     out_option,
     read_number,
+    study_line_option,
 )
 from lapsim.cli.running import Interrupted
-from lapsim.cli.study_run import study_run
+from lapsim.cli.study_run import line_summary, study_line, study_run, write_line
 from lapsim.errors import LapsimError
 
 SWEEP_PARAM_HELP = (
@@ -35,14 +35,14 @@ SWEEP_PARAM_HELP = (
 )
 #: Most --param items.
 MAX_AXES = 20
-#: The figures of each row of sweep.csv after the point and its values.
-ROW_FIGURES = ("lap_time_s", "top_speed_mps", "min_speed_mps", "gear_changes", "status", "message")
 
 
 def sweep(
     track: TrackOption,
     car: CarOption,
-    out: Annotated[str, out_option("Folder for sweep.csv, summary.json, the plot.")],
+    out: Annotated[
+        str, out_option("Folder for sweep.csv, sweep-state.json, line.csv, summary.json, the plot.")
+    ],
     param: Annotated[
         list[str],
         typer.Option("--param", "-p", metavar="PATH=START:STOP:STEP", help=SWEEP_PARAM_HELP),
@@ -87,7 +87,7 @@ def sweep(
     check_engine_options(workers, scheduler)
     axes = [parse_axis(item) for item in param]
     points = plan(axes, samples, seed)
-    check_line_options(line, reoptimize_line, "--reoptimize-line")
+    spec = study_line_option(line, reoptimize_line=reoptimize_line)
     check_target(out)
     with figures.started(plots) as drawer:
         _sweep_into(
@@ -97,7 +97,7 @@ def sweep(
             axes,
             points,
             _Design(samples, seed, workers, scheduler, resume),
-            line,
+            spec,
             reoptimize_line,
             step,
             sets,
@@ -115,22 +115,28 @@ class _Design(NamedTuple):
     resume: bool
 
 
-def _sweep_into(out, track, car, axes, points, design, line, reoptimize, step, sets, drawer):
+def _sweep_into(out, track, car, axes, points, design, spec, reoptimize, step, sets, drawer):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
     from lapsim.cli import outputs
     from lapsim.io.csv_table import write_csv
-    from lapsim.studies.sweep import run_sweep
-    from lapsim.studies.sweep_state import STATE_FILE, StateWriter, plan_record, read_state
+    from lapsim.studies.sweep import ROW_FIGURES, ROW_STATE, run_sweep
+    from lapsim.studies.sweep_state import (
+        STATE_FILE,
+        StateWriter,
+        line_record,
+        plan_record,
+        read_state,
+    )
 
     resume = STATE_FILE if design.resume else None
-    with study_run(out, "sweep", track, car, sets, step, line, resume) as (
+    with study_run(out, "sweep", track, car, sets, step, spec, resume) as (
         folder,
         vehicle,
         trk,
         line_data,
     ):
-        line_arg = outputs.line_for(line_data, line, trk)
+        line = None if spec is None else _line(folder, trk, vehicle, spec, line_data)
         plan = plan_record(
             axes=axes,
             points=points,
@@ -139,35 +145,42 @@ def _sweep_into(out, track, car, axes, points, design, line, reoptimize, step, s
             track=trk,
             vehicle=vehicle,
             line=line,
-            line_points=line_arg,
             reoptimize=reoptimize,
         )
         earlier: dict[int, dict] = {}
+        shared = None
         if design.resume and folder.earlier is None:
             typer.echo(f"--resume: no earlier sweep in {out}; every point runs", err=True)
         elif folder.earlier is not None:
-            columns = ["point", *[a.column for a in axes], *ROW_FIGURES]
-            earlier = read_state(folder.earlier, plan, columns, out)
-        state = StateWriter(folder.path / STATE_FILE, plan, earlier)
+            columns = ["point", *[a.column for a in axes], *ROW_FIGURES, *ROW_STATE]
+            earlier, shared = read_state(folder.earlier, plan, columns, out)
+        state = StateWriter(folder.path / STATE_FILE, plan, earlier, shared, line_record(line))
         state.save()  # the plan (and the rows carried over) before any point runs
+        write_line(folder, line, trk)
         bars = (BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
-        with Progress("sweep", *bars, transient=True) as bar:
-            task = bar.add_task("points", total=len(points))
+        with Progress("{task.description}", *bars, transient=True) as bar:
+            task = bar.add_task("sweep", total=len(points))
+
+            def round_done(progress: dict, rows: dict) -> None:
+                state.shared(progress, rows)
+                bar.update(task, description=f"sharing schedules, round {progress['rounds'] + 1}")
+
             result = run_sweep(
                 trk,
                 vehicle,
                 axes,
                 points,
-                line=line_arg,
-                line_label=line,
+                line=line,
                 reoptimize=reoptimize,
                 workers=design.workers,
                 scheduler=design.scheduler,
                 design="latin hypercube" if design.samples is not None else "grid",
-                progress=lambda done, total: bar.update(task, completed=done),
+                progress=lambda done, total: bar.update(task, completed=done, total=total),
                 stop=interrupt.requested,
                 earlier=earlier,
                 on_row=state.add,
+                shared=shared,
+                on_round=round_done,
             )
         state.save()
         write_csv(folder.path / "sweep.csv", result.table())
@@ -183,7 +196,7 @@ def _sweep_into(out, track, car, axes, points, design, line, reoptimize, step, s
             "command": "sweep",
             "track": trk.name,
             "car": vehicle.name,
-            "line": f"re-optimized by {reoptimize}" if reoptimize else (line or "reference"),
+            **line_summary(line, reoptimize),
             "step_m": float(trk.step),
             "params": [{"param": a.param.path, "column": a.column, "range": a.text} for a in axes],
             "design": result.design,
@@ -192,7 +205,9 @@ def _sweep_into(out, track, car, axes, points, design, line, reoptimize, step, s
             "points_failed": len(failed),
             "optimum": None if best is None else {a.column: best[a.column] for a in axes},
             "lap_time_s": None if best is None else best["lap_time_s"],
+            "schedule": None if best is None else best["schedule"],
             "baseline_lap_time_s": result.baseline_lap_time,
+            "schedules_shared": result.sharing,
             "sensitivities": result.sensitivities(),
             "success": not interrupted and best is not None,
             "status": "interrupted" if interrupted else "complete",
@@ -207,11 +222,18 @@ def _sweep_into(out, track, car, axes, points, design, line, reoptimize, step, s
         folder.commit(summary["status"])
     if best is not None:
         at = ", ".join(f"{a.column} = {best[a.column]:.6g}" for a in axes)
-        typer.echo(f"best: {best['lap_time_s']:.3f} s at {at}")
+        typer.echo(f"best: {best['lap_time_s']:.3f} s at {at} (schedule: {best['schedule']})")
     carried = f", {len(earlier)} of them from the earlier run" if earlier else ""
+    shared_text = ""
+    if result.sharing:
+        shared_text = (
+            f"; schedules shared in {result.sharing['rounds']} rounds, "
+            f"{result.sharing['laps_per_point']:.2f} laps a point"
+        )
     typer.echo(
-        f"{trk.name} / {vehicle.name}: {len(result.done)} of {len(points)} points "
-        f"({len(failed)} failed{carried}), car as it is {result.baseline_lap_time:.3f} s -> {out}"
+        f"{trk.name} / {vehicle.name} {result.line_headline}: {len(result.done)} of "
+        f"{len(points)} points ({len(failed)} failed{carried}){shared_text}, car as it is "
+        f"{result.baseline_lap_time:.3f} s -> {out}"
     )
     if lost:
         raise LapsimError(
@@ -222,6 +244,24 @@ def _sweep_into(out, track, car, axes, points, design, line, reoptimize, step, s
             f"interrupted ({interrupt.reason()}): the {len(result.done)} points run are saved "
             f"in {out}; --resume runs the rest"
         )
+
+
+def _line(folder, trk, vehicle, spec: str, line_data):
+    """The line the sweep drives: the one an earlier sweep in the folder optimized, when it
+    is taken up with ``--resume`` and asked the same (its plan check then says whether it
+    is the same sweep), else :func:`~lapsim.cli.study_run.study_line`."""
+    from lapsim.studies.line import restored
+    from lapsim.studies.sweep_state import earlier_line
+
+    saved = earlier_line(folder.earlier) if folder.earlier is not None else None
+    if (
+        saved is not None
+        and line_data is None
+        and saved.get("name") == spec
+        and len(saved["lambda"]) == len(trk.x)
+    ):
+        return restored(trk, saved)
+    return study_line(trk, vehicle, spec, line_data)
 
 
 __all__ = ["sweep"]

@@ -21,12 +21,12 @@ from lapsim.cli.options import (
     TrackOption,
     WorkersOption,
     check_engine_options,
-    check_line_options,
     out_option,
     read_number,
+    study_line_option,
 )
 from lapsim.cli.running import Interrupted
-from lapsim.cli.study_run import study_line, study_run, write_study
+from lapsim.cli.study_run import line_summary, study_line, study_run, write_study
 from lapsim.errors import LapsimError
 from lapsim.units import from_si
 
@@ -131,7 +131,7 @@ def setup_tire_pressure(
                 f"--guesses {guesses!r}: {from_si(outside[0], 'psi'):.4g} psi is outside "
                 f"--bounds {bounds!r}"
             )
-    check_line_options(line, optimize_line)
+    spec = study_line_option(line, optimize_line)
     check_engine_options(workers, scheduler)
     check_target(out)
     with figures.started(plots) as drawer:
@@ -141,8 +141,7 @@ def setup_tire_pressure(
             car,
             starts,
             limits,
-            line,
-            optimize_line,
+            spec,
             step,
             sets,
             drawer,
@@ -150,14 +149,12 @@ def setup_tire_pressure(
         )
 
 
-def _pressure_into(
-    out, track, car, starts, limits, line, optimize_line, step, sets, drawer, engine
-):
+def _pressure_into(out, track, car, starts, limits, spec, step, sets, drawer, engine):
     from rich.console import Console
 
     from lapsim.cli import outputs
 
-    with study_run(out, "setup tire-pressure", track, car, sets, step, line) as (
+    with study_run(out, "setup tire-pressure", track, car, sets, step, spec) as (
         folder,
         vehicle,
         trk,
@@ -172,17 +169,17 @@ def _pressure_into(
             )
         console = Console(stderr=True)
         with console.status("setup tire-pressure: starting", spinner="dots") as spinner:
-            line_arg, line_name = study_line(trk, vehicle, line, optimize_line, line_data)
+            line = study_line(trk, vehicle, spec, line_data, spinner)
             search = _search_axles if per_axle else _search_one
-            result = search(trk, vehicle, starts, limits, line_arg, line, engine, spinner)
+            result = search(trk, vehicle, starts, limits, line, engine, spinner)
         figure = "plot_axle_pressures" if per_axle else "plot_pressure"
-        interrupted = write_study(folder, drawer, result, (figure, "pressure.png"), True)
+        interrupted = write_study(folder, drawer, result, (figure, "pressure.png"), trk, True)
         status = "interrupted" if interrupted else "complete"
         summary = {
             "command": "setup tire-pressure",
             "track": trk.name,
             "car": vehicle.name,
-            "line": line_name,
+            **line_summary(line),
             "step_m": float(trk.step),
             "per_axle": per_axle,
             **(_axle_summary(result) if per_axle else _one_summary(result)),
@@ -190,6 +187,7 @@ def _pressure_into(
             "lap_time_s": result.lap.lap_time,
             "baseline_lap_time_s": result.baseline.lap_time,
             "time_gained_s": result.time_gained,
+            "lap_schedule": result.schedule,
             "evaluations": len(result.evaluations),
             "success": not interrupted,
             "status": "interrupted" if interrupted else result.status,
@@ -206,7 +204,8 @@ def _pressure_into(
 
         found, own = result.pressure, result.baseline_pressure
     typer.echo(
-        f"{trk.name} / {vehicle.name}: {'flat, no optimum' if found is None else shown(found)}; "
+        f"{trk.name} / {vehicle.name} {line.headline}: "
+        f"{'flat, no optimum' if found is None else shown(found)}; "
         f"{result.baseline.lap_time:.3f} s at {shown(own)} -> {result.lap.lap_time:.3f} s "
         f"({len(result.evaluations)} laps) -> {out}"
     )
@@ -218,7 +217,7 @@ def _pressure_into(
         )
 
 
-def _search_one(trk, vehicle, starts, limits, line_arg, line, engine, spinner):
+def _search_one(trk, vehicle, starts, limits, line, engine, spinner):
     """One pressure for all four tyres (:func:`lapsim.studies.tire_pressure.optimize_pressure`)."""
     from lapsim.studies.tire_pressure import optimize_pressure, psi
 
@@ -227,8 +226,7 @@ def _search_one(trk, vehicle, starts, limits, line_arg, line, engine, spinner):
         vehicle,
         guesses=starts,
         bounds=None if limits is None else (limits[0], limits[1]),
-        line=line_arg,
-        line_label=line,
+        line=line,
         progress=lambda info: spinner.update(
             f"setup tire-pressure: {info['evaluations']} laps, {psi(info['pressure'])} "
             f"{info['lap_time']:.3f} s"
@@ -238,7 +236,7 @@ def _search_one(trk, vehicle, starts, limits, line_arg, line, engine, spinner):
     )
 
 
-def _search_axles(trk, vehicle, starts, limits, line_arg, line, engine, spinner):
+def _search_axles(trk, vehicle, starts, limits, line, engine, spinner):
     """Front and rear pressures (:func:`lapsim.studies.axle_pressures.optimize_axle_pressures`);
     a single guess stands for both axles."""
     from lapsim.studies.axle_pressures import optimize_axle_pressures, pair_text
@@ -249,8 +247,7 @@ def _search_axles(trk, vehicle, starts, limits, line_arg, line, engine, spinner)
         vehicle,
         guesses=pairs,
         bounds=None if limits is None else (limits[0], limits[1]),
-        line=line_arg,
-        line_label=line,
+        line=line,
         progress=lambda info: spinner.update(
             f"setup tire-pressure: {info['evaluations']} laps, {pair_text(info['pressure'])} "
             f"{info['lap_time']:.3f} s"

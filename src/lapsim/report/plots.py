@@ -193,7 +193,16 @@ def plot_pedals(lap: LapResult, ax: Axes | None = None) -> Axes:
     return ax
 
 
-def plot_drive(lap: LapResult) -> Axes:
+def line_words(result) -> str:
+    """What a study's plot title says of its line: ``" on the mincurv line"`` (from the
+    result's ``line_headline`` or its :class:`~lapsim.studies.line.StudyLine`), or ""."""
+    words = getattr(result, "line_headline", "")
+    if not words and getattr(result, "line", None) is not None:
+        words = getattr(result.line, "headline", "")
+    return f" {words}" if words else ""
+
+
+def plot_drive(lap: LapResult, line: str = "") -> Axes:
     """Speed, the bound and the gear (:func:`plot_speed`) over the throttle and brake
     (:func:`plot_pedals`), on one distance axis; returns the speed axes (the pedal axes is
     ``ax.pedal_axis``)."""
@@ -204,6 +213,8 @@ def plot_drive(lap: LapResult) -> Axes:
     )
     fig.subplots_adjust(left=0.065, right=0.945, bottom=0.09, top=0.93, hspace=0.08)
     plot_speed(lap, ax=top)
+    if line:  # the line the lap drove, in the title ("on the mincurv line")
+        top.set_title(f"{lap.track or 'line'} - {lap.vehicle} {line}: {lap.lap_time:.3f} s")
     top.set_xlabel("")
     plot_pedals(lap, ax=bottom)
     top.pedal_axis = bottom
@@ -324,7 +335,8 @@ def plot_tornado(result, ax: Axes | None = None) -> Axes:
     )
     ax.margins(x=0.18)  # room for the value labels at the bar ends
     ax.set_title(
-        f"{result.track} - {result.vehicle}\nlap-time sensitivities, {result.line} line",
+        f"{result.track} - {result.vehicle}\nlap-time sensitivities{line_words(result)}, "
+        "gear schedules shared",
         fontsize=10,
     )
     return ax
@@ -367,8 +379,9 @@ def plot_shift_gains(result, ax: Axes | None = None) -> Axes:
         else ""
     )
     ax.set_title(
-        f"{result.lap.track or 'line'} - {result.lap.vehicle}: {result.baseline.lap_time:.3f} s "
-        f"-> {result.lap.lap_time:.3f} s\n{start}moving single shifts (bars)",
+        f"{result.lap.track or 'line'} - {result.lap.vehicle}{line_words(result)}: "
+        f"{result.baseline.lap_time:.3f} s -> {result.lap.lap_time:.3f} s\n"
+        f"{start}moving single shifts (bars)",
         fontsize=10,
     )
     return ax
@@ -391,8 +404,8 @@ def plot_gearing(result, ax: Axes | None = None) -> Axes:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(
-        f"{result.lap.track or 'line'} - {result.lap.vehicle}: {result.baseline.lap_time:.3f} s "
-        f"-> {result.lap.lap_time:.3f} s",
+        f"{result.lap.track or 'line'} - {result.lap.vehicle}{line_words(result)}: "
+        f"{result.baseline.lap_time:.3f} s -> {result.lap.lap_time:.3f} s",
         fontsize=10,
     )
     return ax
@@ -442,7 +455,7 @@ def plot_pressure(result, ax: Axes | None = None) -> Axes:
     ax.legend(fontsize=8)
     found = "flat" if result.pressure is None else f"{result.pressure / psi:.2f} psi"
     ax.set_title(
-        f"{result.lap.track or 'line'} - {result.lap.vehicle}: {found}, "
+        f"{result.lap.track or 'line'} - {result.lap.vehicle}{line_words(result)}: {found}, "
         f"{result.lap.lap_time:.3f} s",
         fontsize=10,
     )
@@ -505,7 +518,7 @@ def plot_sweep(result, ax: Axes | None = None) -> Axes:
             pan.set_xlabel(a.column)
             pan.grid(alpha=0.3)
         panels[0][0].set_ylabel("lap time [s]")
-        panels[0][0].set_title(f"{len(ok)} points", fontsize=10)
+        panels[0][0].set_title(f"{len(ok)} points{line_words(result)}", fontsize=10)
         return panels[0][0]
     ax = _new_axes(ax, (8.0, 5.5), "small")
     a, b = axes_list
@@ -519,5 +532,5 @@ def plot_sweep(result, ax: Axes | None = None) -> Axes:
         ax.plot([best[a.column]], [best[b.column]], "*", color="C3", ms=14)
     ax.set_xlabel(a.column)
     ax.set_ylabel(b.column)
-    ax.set_title(f"{len(ok)} points", fontsize=10)
+    ax.set_title(f"{len(ok)} points{line_words(result)}", fontsize=10)
     return ax

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from lapsim.report.plots import _new_axes
+from lapsim.report.plots import _new_axes, line_words
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -20,9 +20,10 @@ _M_TO_MM = 1e3
 _WHEELS = ("front left", "front right", "rear left", "rear right")
 
 
-def plot_travel(lap: LapResult, ax: Axes | None = None) -> Axes:
+def plot_travel(lap: LapResult, ax: Axes | None = None, line: str = "") -> Axes:
     """Compression of each wheel from its static ride height against distance, the bump and
-    droop travel available, and in red where the suspension would bottom out."""
+    droop travel available, and in red where the suspension would bottom out; ``line`` what
+    the title says of the line (``"on the mincurv line"``)."""
     travel = lap.suspension
     if travel is None:
         raise ValueError("plot_travel: the lap's car has no [suspension]")
@@ -46,7 +47,8 @@ def plot_travel(lap: LapResult, ax: Axes | None = None) -> Axes:
     front, rear = travel.margins()
     state = "bottoms out" if min(front, rear) < 0.0 else "stays off the bump stops"
     ax.set_title(
-        f"{lap.track or 'line'} - {lap.vehicle}: {state}; least bump travel left "
+        f"{lap.track or 'line'} - {lap.vehicle}{' ' + line if line else ''}: {state}; "
+        "least bump travel left "
         f"{front * _M_TO_MM:.1f} mm front, {rear * _M_TO_MM:.1f} mm rear",
         fontsize=10,
     )
@@ -123,8 +125,8 @@ def plot_springs(result, ax: Axes | None = None) -> Axes:
     ax.legend(fontsize=8, loc="upper right")
     goal = "least stiffness" if result.objective == "stiffness" else "fastest lap"
     ax.set_title(
-        f"{result.lap.track or 'line'} - {result.lap.vehicle}: springs off the bump stops "
-        f"(shaded), {goal} (stars)",
+        f"{result.lap.track or 'line'} - {result.lap.vehicle}{line_words(result)}: springs "
+        f"off the bump stops (shaded), {goal} (stars)",
         fontsize=10,
     )
     return ax
@@ -177,7 +179,7 @@ def plot_axle_pressures(result, ax: Axes | None = None) -> Axes:
 
     found = "flat" if result.pressures is None else pair_text(result.pressures)
     ax.set_title(
-        f"{result.lap.track or 'line'} - {result.lap.vehicle}: {found}, "
+        f"{result.lap.track or 'line'} - {result.lap.vehicle}{line_words(result)}: {found}, "
         f"{result.lap.lap_time:.3f} s",
         fontsize=10,
     )

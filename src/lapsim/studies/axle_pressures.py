@@ -85,6 +85,7 @@ class AxlePressureResult:
     evaluations: list[dict[str, Any]] = field(default_factory=list)
     grid: list[tuple[float, float, float]] = field(default_factory=list)  # (front, rear, time)
     line: StudyLine | None = None  # the line every lap drove
+    schedule: str = "own"  # whose gear schedule ``lap`` is on ("own", the car as it is)
 
     @property
     def time_gained(self) -> float:
@@ -138,9 +139,9 @@ class _Laps:
         """The fastest lap time at ``pair`` and whose schedule it is on."""
         return self.shared.timed(self.car(pair))
 
-    def lap(self, pair: Sequence[float]) -> LapResult:
-        """The fastest whole lap at ``pair``."""
-        return self.shared.lap(self.car(pair))[0]
+    def lap(self, pair: Sequence[float]) -> tuple[LapResult, str]:
+        """The fastest whole lap at ``pair`` and whose schedule it is on."""
+        return self.shared.lap(self.car(pair))
 
 
 @dataclass(frozen=True)
@@ -396,7 +397,7 @@ def _ended(
                 "end apart (see summary.json), the best is taken"
             )
     car = laps.car(pair)
-    lap = laps.lap(pair)
+    lap, won = laps.lap(pair)
     return AxlePressureResult(
         car,
         lap,
@@ -410,4 +411,5 @@ def _ended(
         evaluations,
         grid,
         laps.shared.laps.line,
+        won,
     )

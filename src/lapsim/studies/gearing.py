@@ -69,6 +69,7 @@ class GearingResult:
     baseline_gear_ratios: tuple[float, ...]  # [-] the car's own
     evaluations: list[dict[str, Any]] = field(default_factory=list)
     line: StudyLine | None = None  # the line every lap drove
+    schedule: str = "own"  # whose gear schedule ``lap`` is on ("own", the car as it is)
 
     @property
     def time_gained(self) -> float:
@@ -201,9 +202,9 @@ def optimize_gearing(
             f"no gearing within the bounds ({bounds:.0%}) meets the minimum top speed"
         )
     best = _with_gearing(vehicle, fd, gears)
-    lap = lap_of(best)[0]
+    lap, won = lap_of(best)
     if own_ok and lap.lap_time > baseline.lap_time:  # the car's own was never beaten
-        best, lap, fd, gears = vehicle, baseline, base_fd, base_ratios
+        best, lap, fd, gears, won = vehicle, baseline, base_fd, base_ratios, "own"
     return GearingResult(
         best,
         lap,
@@ -215,6 +216,7 @@ def optimize_gearing(
         tuple(float(g) for g in base_ratios),
         evaluations,
         laps.line,
+        won,
     )
 
 

@@ -169,6 +169,7 @@ class SpringsResult:
     status: str
     message: str
     line: StudyLine | None = None  # the line every lap drove
+    schedule: str = "own"  # whose gear schedule ``lap`` is on ("own", the car as it is)
 
     @functools.cached_property
     def evaluations(self) -> list[dict[str, Any]]:
@@ -404,13 +405,13 @@ def study_springs(
     pick = first.found or first.own
     if pick is not None and pick.ran:
         car = _car(vehicle, pick.weight_front, pick.rate_front, pick.rate_rear)
-        lap = shared.lap(car)[0]
+        lap, won = shared.lap(car)
     else:
-        car, lap = vehicle, baseline
+        car, lap, won = vehicle, baseline, "own"
     overall = "interrupted" if status == "interrupted" else first.status
     message = "; ".join(f"{w.weight_front:.0%} front: {w.message}" for w in studies)
     return SpringsResult(
-        objective, limits, studies, car, lap, baseline, overall, message, shared.laps.line
+        objective, limits, studies, car, lap, baseline, overall, message, shared.laps.line, won
     )
 
 

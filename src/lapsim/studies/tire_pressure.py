@@ -82,6 +82,7 @@ class PressureResult:
     guesses: list[GuessResult] = field(default_factory=list)
     evaluations: list[dict[str, Any]] = field(default_factory=list)
     line: StudyLine | None = None  # the line every lap drove
+    schedule: str = "own"  # whose gear schedule ``lap`` is on ("own", the car as it is)
 
     @property
     def time_gained(self) -> float:
@@ -296,9 +297,9 @@ class _PressureLaps:
         """The fastest lap time at ``p`` and whose schedule it is on."""
         return self.shared.timed(self.car(p))
 
-    def lap(self, p: float) -> LapResult:
-        """The fastest whole lap at ``p``."""
-        return self.shared.lap(self.car(p))[0]
+    def lap(self, p: float) -> tuple[LapResult, str]:
+        """The fastest whole lap at ``p`` and whose schedule it is on."""
+        return self.shared.lap(self.car(p))
 
 
 @dataclass(frozen=True)
@@ -390,7 +391,7 @@ def _ended(vehicle, baseline, laps, known, evaluations, guesses, status) -> Pres
         )
     best = min(known.values(), key=lambda known_lap: known_lap[1])[0]  # [Pa]
     car = laps.car(best)
-    lap = laps.lap(best)
+    lap, won = laps.lap(best)
     message = f"{psi(best)}: {lap.lap_time:.3f} s"
     if min(best - lo, hi - best) <= PRESSURE_TOLERANCE:
         edge = "lower" if best - lo <= PRESSURE_TOLERANCE else "upper"
@@ -422,4 +423,5 @@ def _ended(vehicle, baseline, laps, known, evaluations, guesses, status) -> Pres
         guesses=list(guesses),
         evaluations=evaluations,
         line=laps.shared.laps.line,
+        schedule=won,
     )
