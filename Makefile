@@ -46,9 +46,13 @@ install: $(VENV)/.installed
 
 dev: $(VENV)/.dev-installed
 
+# the lap on the track's centre line, then on the car's minimum-curvature racing line: the
+# two lap times, each with its line, on the two headlines
 demo: install
 	$(BIN)/lapsim simulate --track $(DEMO_TRACK) --car $(DEMO_CAR) --out results/demo
-	@echo "results written to results/demo/ (lap.csv, corners.csv, drivability.csv, summary.json, track_speed.png, speed.png, travel.png)"
+	$(BIN)/lapsim optimize --track $(DEMO_TRACK) --car $(DEMO_CAR) --method mincurv --out results/demo-mincurv
+	@echo "results written to results/demo/ (the centre line: lap.csv, corners.csv, drivability.csv, summary.json, track_speed.png, speed.png, travel.png)"
+	@echo "and to results/demo-mincurv/ (the minimum-curvature line: line.csv, lap.csv, corners.csv, drivability.csv, summary.json, track_line.png, speed.png, convergence.png)"
 
 test: dev
 	$(BIN)/python -m pytest -m "not slow" -q
