@@ -1,19 +1,25 @@
-"""Benchmark: a 100-point design sweep on a 5 km circuit, on one thread, on two, and on a
-local Dask cluster.
+"""Benchmark: a 1000-point design sweep on Monza with the STI, on a fixed line, schedules shared.
 
-Run with ``python benchmarks/bench_sweep.py``. Prints figures; asserts nothing. A 10 x 10 grid
-(tyre pressure 17-35 psi x mass 1450-1720 kg) on Monza (5.8 km) with the STI and the track's
-reference line, with 1 and 2 worker threads, beside the time of one lap in the same run (the
-ratios are what to compare across machines). Then the same sweep through a Dask cluster that
-the script starts on loopback (``dask scheduler`` and ``dask worker --nworkers 2 --nthreads
-1``, the venv's commands), its workers warmed first (lapsim imported, kernels loaded), and its
-overhead per point against the local 2-thread run (from its second sweep: the first also
-includes the workers' first Monza lap). Target (issue 10): under 5 s on 2 local
-cores.
+Run with ``python benchmarks/bench_sweep.py [--dask]``. Prints figures; asserts nothing.
+
+A 40 x 25 grid (tyre pressure 16.5-36 psi x mass 1450-1690 kg) on Monza (5.8 km at 2 m) with
+the STI on its minimum-curvature line (optimized once before the clock starts, as ``lapsim
+sweep`` does; its time is printed apart), the gear schedules shared between neighbours as
+``lapsim sweep`` shares them (:mod:`lapsim.studies.sweep_rounds`), on 1 and 2 local threads.
+Beside it, in the same run: one lap's time (the whole lap simulation, and the kernel alone on
+a given schedule, as the sharing rounds drive it), the laps each point took, and what the
+sweep costs beyond its laps (building and validating each point's car, the engine, the
+rounds' bookkeeping), per point; then the total projected for a lap of 1.5 ms (the kernel's
+target) with these laps per point and this overhead. Target (issue 18): under 10 s on 2 cores.
+
+``--dask`` adds the issue-10 comparison: a 10 x 10 grid through a Dask cluster that the script
+starts on loopback (``dask scheduler`` and ``dask worker --nworkers 2 --nthreads 1``, the
+venv's commands, warmed first), against the same grid on 2 local threads.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import signal
 import subprocess
@@ -22,13 +28,117 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.simulate.lap import simulate_lap
+from lapsim.studies.engine import run_tasks
+from lapsim.studies.line import study_line
+from lapsim.studies.parameters import with_values
+from lapsim.studies.schedules import drive
 from lapsim.studies.sweep import parse_axis, plan, run_sweep
 
 CAR = "subaru-wrx-sti-2010"
-AXES = ("tire.pressure=17psi:35psi:2psi", "mass=1450kg:1720kg:30kg")
+AXES = ("tire.pressure=16.5psi:36psi:0.5psi", "mass=1450kg:1690kg:10kg")  # 40 x 25
+DASK_AXES = ("tire.pressure=17psi:35psi:2psi", "mass=1450kg:1720kg:30kg")  # 10 x 10
+#: The kernel's target lap time on Monza at this step, for the projection. [s]
+TARGET_LAP = 1.5e-3
+
+
+def _best_of(fn, repeats: int = 5, number: int = 5) -> float:
+    """The least mean time of ``number`` calls over ``repeats`` tries. [s]"""
+    best = float("inf")
+    for _ in range(repeats):
+        started = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - started) / number)
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dask", action="store_true", help="also the Dask comparison")
+    args = parser.parse_args()
+    car = load_vehicle(CAR)
+    monza = load_track("Monza")
+    started = time.perf_counter()
+    line = study_line(monza, car)  # the mincurv line of the car as it is
+    line_time = time.perf_counter() - started
+    axes = [parse_axis(a) for a in AXES]
+    points = plan(axes)
+    lap = simulate_lap(line.path, car)  # compiled and warm
+    gears = np.array(lap.gear, dtype=np.int8)
+    t_lap = _best_of(lambda: simulate_lap(line.path, car))
+    t_drive = _best_of(lambda: drive(line.path, car, gears))
+    params = [a.param for a in axes]
+    t_car = _best_of(lambda: with_values(car, list(zip(params, points[7], strict=True))), 3, 50)
+    t_engine = _best_of(lambda: run_tasks(lambda i: i, 1000, workers=2), 3, 1) / 1000
+    print(
+        f"Monza / {car.name} on the mincurv line ({line_time:.2f} s to optimize, once): "
+        f"{len(points)} points; one lap {t_lap * 1e3:.2f} ms (kernel alone on a schedule "
+        f"{t_drive * 1e3:.2f} ms); a point's car {t_car * 1e3:.2f} ms; the engine "
+        f"{t_engine * 1e3:.3f} ms a task (best of 3-5 repeats each)"
+    )
+    for workers in (1, 2):
+        started = time.perf_counter()
+        result = run_sweep(monza, car, axes, points, line=line, workers=workers)
+        took = time.perf_counter() - started
+        s = result.sharing
+        ok = len(result.done) - len(result.failed)
+        own_laps, shared_laps = ok + 1, s["laps"]  # the baseline's lap too
+        laps_time = own_laps * t_lap + shared_laps * t_drive
+        overhead = (took * workers - laps_time) / len(points)  # [s] a point, summed over threads
+        print(
+            f"  {workers} thread{'s' * (workers > 1)}: {took:.2f} s; {s['laps_per_point']:.2f} "
+            f"laps a point ({own_laps} own, {shared_laps} shared, {s['rounds']} rounds, "
+            f"{s['points_on_other_schedules']} points on another's schedule, {s['refused']} "
+            f"refused); laps {laps_time:.2f} s of one thread's time, the rest "
+            f"{overhead * 1e3:+.2f} ms a point"
+        )
+        if workers == 2:
+            per_point = s["laps_per_point"] * TARGET_LAP / workers + max(t_car, 0.0)
+            projected = len(points) * per_point
+            print(
+                f"  projected with a {TARGET_LAP * 1e3:.1f} ms lap on 2 threads: "
+                f"{projected:.2f} s ({s['laps_per_point']:.2f} laps a point on 2 cores, and "
+                f"each point's car built under the GIL, {t_car * 1e3:.2f} ms); best "
+                f"{result.best()['lap_time_s']:.3f} s"
+            )
+    if args.dask:
+        _dask(monza, car, line, t_lap)
+
+
+def _dask(monza, car, line, t_lap: float) -> None:
+    axes = [parse_axis(a) for a in DASK_AXES]
+    points = plan(axes)
+    took, results = {}, {}
+    started = time.perf_counter()
+    results["2"] = run_sweep(monza, car, axes, points, line=line, workers=2)
+    took["2"] = time.perf_counter() - started
+    with tempfile.TemporaryDirectory(prefix="bench-sweep-dask-") as tmp:
+        address, procs = _cluster(Path(tmp))
+        try:  # the first run sends the task (track, line and car) to the workers
+            for name in ("dask first", "dask"):
+                started = time.perf_counter()
+                results[name] = run_sweep(monza, car, axes, points, line=line, scheduler=address)
+                took[name] = time.perf_counter() - started
+        finally:
+            _stop(procs)
+    for name, label in {"2": "2 threads", "dask first": "Dask 1st", "dask": "Dask 2nd"}.items():
+        t = took[name]
+        print(
+            f"  {len(points)} points, {label:10s}: {t:.2f} s = {t / t_lap:.0f} laps' time "
+            f"({t / len(points) * 1e3:.1f} ms a point)"
+        )
+    extra = (took["dask"] - took["2"]) / len(points)
+    same = results["dask"].table() == results["2"].table()
+    print(
+        f"  Dask overhead: {extra * 1e3:+.1f} ms a point against 2 local threads "
+        f"({took['dask'] / took['2']:.2f} x their time); table "
+        f"{'equal to' if same else 'DIFFERENT from'} the local one"
+    )
 
 
 def _warm() -> None:
@@ -84,50 +194,6 @@ def _stop(procs: list[subprocess.Popen]) -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-
-
-def main() -> None:
-    car = load_vehicle(CAR)
-    monza = load_track("Monza")
-    axes = [parse_axis(a) for a in AXES]
-    points = plan(axes)
-    simulate_lap(monza, car)  # compiled and warm
-    started = time.perf_counter()
-    for _ in range(5):
-        simulate_lap(monza, car)
-    lap = (time.perf_counter() - started) / 5
-    print(f"Monza / {car.name}: {len(points)} points, one lap {lap * 1e3:.1f} ms")
-    took: dict[str, float] = {}
-    results = {}
-    for workers in (1, 2):
-        started = time.perf_counter()
-        result = run_sweep(monza, car, axes, points, workers=workers)
-        took[f"{workers}"] = time.perf_counter() - started
-        results[f"{workers}"] = result
-    with tempfile.TemporaryDirectory(prefix="bench-sweep-dask-") as tmp:
-        address, procs = _cluster(Path(tmp))
-        try:  # the first run sends the task (track and car) to the workers; the second reuses
-            for name in ("dask first", "dask"):  # nothing of the first but warm processes
-                started = time.perf_counter()
-                results[name] = run_sweep(monza, car, axes, points, scheduler=address)
-                took[name] = time.perf_counter() - started
-        finally:
-            _stop(procs)
-    labels = {"1": "1 thread", "2": "2 threads", "dask first": "Dask 1st", "dask": "Dask 2nd"}
-    for name, label in labels.items():
-        t, result = took[name], results[name]
-        best = result.best()
-        print(
-            f"  {label:10s}: {t:.2f} s = {t / lap:.0f} laps' time ({t / len(points) * 1e3:.1f} "
-            f"ms a point); best {best['lap_time_s']:.3f} s, {len(result.failed)} failed"
-        )
-    extra = (took["dask"] - took["2"]) / len(points)
-    same = results["dask"].table() == results["2"].table()
-    print(
-        f"  Dask overhead: {extra * 1e3:+.1f} ms a point against 2 local threads "
-        f"({took['dask'] / took['2']:.2f} x their time; {extra / lap:+.2f} laps a point); "
-        f"table {'equal to' if same else 'DIFFERENT from'} the local one"
-    )
 
 
 if __name__ == "__main__":
