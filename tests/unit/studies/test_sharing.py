@@ -179,20 +179,19 @@ SHIFTING = [("Norisring", "subaru-wrx-sti-2010"), ("fsg", "fsae")]
 @pytest.fixture(scope="module", params=SHIFTING, ids=lambda p: f"{p[0]}-{p[1]}")
 def shared_table(request):
     track, car = request.param
+    return improvements_table(track, car, mincurv_line(track, car))
+
+
+def improvements_table(track: str, car: str, line):
+    """The sensitivity table of every improvement that changes the car (a relative step of
+    a zero value, the shift time of a car with one gear, changes nothing)."""
     vehicle = load_vehicle(car)
     steps = [
-        (p, s)
+        f"{p}={s}"
         for p, s in IMPROVEMENTS
         if not (parameter(p).parse_step(s).relative and parameter(p).value(vehicle) == 0.0)
     ]
-    result = sensitivity(
-        load_track(track),
-        vehicle,
-        parse_steps([f"{p}={s}" for p, s in steps]),
-        line=mincurv_line(track, car),
-        skip_invalid=True,
-    )
-    return result
+    return sensitivity(load_track(track), vehicle, parse_steps(steps), line=line, skip_invalid=True)
 
 
 def test_in_a_sensitivity_table_no_improvement_is_slower(shared_table):
@@ -246,19 +245,7 @@ def test_in_a_sweep_no_improvement_is_slower_than_its_neighbour(path, step):
     ],
 )
 def test_no_improvement_is_slower_on_the_circuits_of_the_issue(track, car, line):
-    vehicle = load_vehicle(car)
-    steps = [
-        (p, s)
-        for p, s in IMPROVEMENTS
-        if not (parameter(p).parse_step(s).relative and parameter(p).value(vehicle) == 0.0)
-    ]
-    result = sensitivity(
-        load_track(track),
-        vehicle,
-        parse_steps([f"{p}={s}" for p, s in steps]),
-        line=line,
-        skip_invalid=True,
-    )
+    result = improvements_table(track, car, line)
     for row in result.rows:
         if not math.isnan(row.sensitivity):
             assert row.lap_time_plus <= result.lap_time + NOISE, row
