@@ -4,8 +4,10 @@ distribution; the per-axle tyre-pressure search's time.
 Run with ``python benchmarks/bench_springs.py``. Prints figures; asserts nothing. The time of
 ``study_springs`` on Monza with the STI (an 11 x 11 grid and five guesses per weight
 distribution, ``--workers`` threads) and of ``optimize_axle_pressures`` (a 7 x 7 grid, then
-the searches), each beside the time of one lap in the same run: their ratio, in laps, is what
-to compare across machines.
+the searches), on the car's minimum-curvature line (the studies' default, optimized once
+beforehand), each lap the fastest on its own gear schedule and the car as it is's, each
+beside the time of one lap in the same run: their ratio, in laps, is what to compare across
+machines.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.simulate.lap import simulate_lap
 from lapsim.studies.axle_pressures import optimize_axle_pressures, pair_text
+from lapsim.studies.line import study_line
 from lapsim.studies.springs import rate, study_springs
 
 CAR = "subaru-wrx-sti-2010"
@@ -35,13 +38,22 @@ def main() -> None:
     args = parser.parse_args()
     car = load_vehicle(CAR)
     track = load_track(args.track)
-    simulate_lap(track, car)  # compiled and warm
-    lap = min(timed(lambda: simulate_lap(track, car))[1] for _ in range(5))
-    print(f"{args.track} / {car.name}: one lap {lap * 1e3:.1f} ms")
+    line, took = timed(lambda: study_line(track, car))
+    simulate_lap(line.path, car)  # compiled and warm
+    lap = min(timed(lambda: simulate_lap(line.path, car))[1] for _ in range(5))
+    print(
+        f"{args.track} / {car.name} on the mincurv line ({took:.2f} s to optimize, once): "
+        f"one lap {lap * 1e3:.1f} ms"
+    )
     for objective in ("stiffness", "lap-time"):
         result, took = timed(
             lambda objective=objective: study_springs(
-                track, car, weights=[0.65, 0.60, 0.55], objective=objective, workers=args.workers
+                track,
+                car,
+                weights=[0.65, 0.60, 0.55],
+                objective=objective,
+                workers=args.workers,
+                line=line,
             )
         )
         laps = len(result.evaluations)
@@ -55,7 +67,9 @@ def main() -> None:
             found += "" if f is None else f", {f.lap_time:.3f} s"
             print(f"  {w.weight_front:.0%} front: {w.status}: {found}; own {w.own.lap_time:.3f} s")
     per_axle = load_vehicle(CAR, ["tire.pressure_rear=32psi"])
-    result, took = timed(lambda: optimize_axle_pressures(track, per_axle, workers=args.workers))
+    result, took = timed(
+        lambda: optimize_axle_pressures(track, per_axle, workers=args.workers, line=line)
+    )
     print(
         f"setup tire-pressure, per axle: {took:.2f} s for {len(result.evaluations)} laps "
         f"({took / lap:.0f} one-lap times): {result.status}, "
