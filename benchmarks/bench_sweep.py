@@ -2,7 +2,7 @@
 
 Run with ``python benchmarks/bench_sweep.py [--dask]``. Prints figures; asserts nothing.
 
-A 40 x 25 grid (tyre pressure 16.5-36 psi x mass 1450-1690 kg) on Monza (5.8 km at 2 m) with
+A 40 x 25 grid (tyre pressure 17-34.55 psi x mass 1450-1690 kg) on Monza (5.8 km at 2 m) with
 the STI on its minimum-curvature line (optimized once before the clock starts, as ``lapsim
 sweep`` does; its time is printed apart), the gear schedules shared between neighbours as
 ``lapsim sweep`` shares them (:mod:`lapsim.studies.sweep_rounds`), on 1 and 2 local threads.
@@ -40,7 +40,7 @@ from lapsim.studies.schedules import drive
 from lapsim.studies.sweep import parse_axis, plan, run_sweep
 
 CAR = "subaru-wrx-sti-2010"
-AXES = ("tire.pressure=16.5psi:36psi:0.5psi", "mass=1450kg:1690kg:10kg")  # 40 x 25
+AXES = ("tire.pressure=17psi:34.55psi:0.45psi", "mass=1450kg:1690kg:10kg")  # 40 x 25
 DASK_AXES = ("tire.pressure=17psi:35psi:2psi", "mass=1450kg:1720kg:30kg")  # 10 x 10
 #: The kernel's target lap time on Monza at this step, for the projection. [s]
 TARGET_LAP = 1.5e-3

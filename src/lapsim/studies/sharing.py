@@ -70,9 +70,9 @@ class Found(NamedTuple):
     refused: int
 
 
-def try_origins(laps, car, work: Work, schedules: Sequence[Schedule | None], best: float) -> Found:
-    """Drive ``car`` on the schedules of ``work.origins`` (in order); the first strictly
-    fastest below ``best`` [s] wins."""
+def try_origins(laps, car, work: Work, schedules, best: float) -> Found:
+    """Drive ``car`` on the schedules of ``work.origins`` (in order; ``schedules[k]`` is car
+    ``k``'s); the first strictly fastest below ``best`` [s] wins."""
     origin, found, refused = -1, None, 0
     for k in work.origins:
         schedule = schedules[k]

@@ -17,6 +17,7 @@ its lap. A sweep can be resumed: the rows of the points already run are handed b
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 from collections.abc import Callable, Mapping, Sequence
@@ -38,6 +39,9 @@ if TYPE_CHECKING:
 MAX_POINTS = 100_000
 #: Most values along one axis of a grid.
 MAX_AXIS_VALUES = 10_000
+#: Most points' cars a sweep keeps for its rounds of schedule sharing (about 15 kB each):
+#: more are built again when a round needs them.
+CARS_KEPT = 4096
 
 _RANGE = re.compile(r"^([^:]+):([^:]+):([^:]+)$")
 
@@ -249,11 +253,16 @@ class PointTask:
         self.__dict__.update(state)
 
     def car(self, index: int) -> Vehicle:
-        """The car of point ``index`` (validated; an invalid one raises ConfigError)."""
+        """The car of point ``index`` (validated; an invalid one raises ConfigError), kept
+        for the rounds (at most :data:`CARS_KEPT`, the oldest dropped first)."""
         car = self.cars.get(index)
         if car is None:
             changes = list(zip([a.param for a in self.axes], self.points[index], strict=True))
             car = with_values(self.vehicle, changes)
+            if len(self.cars) >= CARS_KEPT:
+                # another thread may drop the same one: then that is done already
+                with contextlib.suppress(KeyError, RuntimeError, StopIteration):
+                    del self.cars[next(iter(self.cars))]
             self.cars[index] = car
         return car
 

@@ -12,7 +12,7 @@ up (:func:`record`, :func:`restore`).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -35,7 +35,7 @@ class ShareTask:
 
     point: PointTask
     work: tuple[Work, ...]
-    schedules: tuple[Schedule | None, ...]
+    schedules: Mapping[int, Schedule]  # the schedules the work names, by the car they are of
     best: tuple[float, ...]  # [s] each work item's car's best lap so far
 
     def __call__(self, k: int) -> Found:
@@ -133,9 +133,13 @@ def share_rounds(
     while work := state.work():
         if stop is not None and stop():
             return "interrupted", "", record(state, False)
-        job = ShareTask(
-            task, tuple(work), tuple(state.schedules), tuple(state.best(w.node) for w in work)
-        )
+        needed: dict[int, Schedule] = {}
+        for w in work:
+            for k in w.origins:
+                schedule = state.schedules[k]
+                assert schedule is not None  # a car without a lap has no neighbours
+                needed[k] = schedule
+        job = ShareTask(task, tuple(work), needed, tuple(state.best(w.node) for w in work))
         try:
             found, status = run_tasks(
                 job, len(work), workers=workers, scheduler=scheduler, progress=progress, stop=stop

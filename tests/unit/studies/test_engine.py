@@ -81,7 +81,7 @@ def test_a_sweep_task_with_its_track_line_and_car_pickles_and_runs_the_same():
     rows = [task(i) for i in range(9)]
     assert [copy(i) for i in range(9)] == rows
     assert all(r["status"] == "ok" for r in rows)
-    schedules = tuple(_schedule(task, r) for r in rows)
+    schedules = {k: _schedule(task, r) for k, r in enumerate(rows) if k != 4}
     work = (Work(4, (0, 1, 2, 3, 5, 6, 7, 8)),)
     share = ShareTask(task, work, schedules, (rows[4]["lap_time_s"],))
     assert cloudpickle.loads(cloudpickle.dumps(share))(0) == share(0)
