@@ -13,6 +13,12 @@ fails (an invalid car, a lap that stalls, a worker that died under it) is a row 
 message and does not stop the others. Every point gives its lap time and the key figures of
 its lap. A sweep can be resumed: the rows of the points already run are handed back
 (``earlier``) and only the others run.
+
+Every point drives one line, by default the minimum-curvature line of the car as it is
+(:mod:`lapsim.studies.line`), and once every point has its lap on its own gear schedule, the
+schedules are shared between neighbouring points in rounds until no lap improves
+(:mod:`lapsim.studies.sweep_rounds`): a point's lap is the fastest it was driven, and its row
+says on whose schedule.
 """
 
 from __future__ import annotations
