@@ -143,3 +143,12 @@ def test_smoothness_flags_kinks_and_names_a_change_of_gear_changes(times, shifts
     ok, note = sens._smoothness(*times, shifts)
     assert ok is smooth
     assert word in note
+
+
+def test_a_line_optimized_for_each_car_is_named_and_shared_with_its_schedule():
+    track, car = load_track("fsg"), load_vehicle("fsae")
+    result = sens.sensitivity(track, car, sens.parse_steps(["mass=-5kg"]), reoptimize="mincurv")
+    assert result.line == "re-optimized by mincurv" and result.study_line is None
+    (row,) = result.rows
+    assert row.lap_time_plus <= result.lap_time <= row.lap_time_minus  # lighter is faster
+    assert result.evaluations[0]["schedule"] in ("own", "mass 275 kg")

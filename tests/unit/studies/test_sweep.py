@@ -147,3 +147,25 @@ def test_a_grid_value_is_exactly_the_value_its_number_gives():
     car = load_vehicle("subaru-wrx-sti-2010")
     (row,) = run_sweep(track, car, [axis], plan([axis])[5:6], workers=1).done  # 6000 rpm
     assert row["status"] == "ok", row["message"]
+
+
+def test_with_a_line_for_each_point_a_schedule_is_shared_with_its_line():
+    track, car = load_track("fsg"), load_vehicle("fsae")
+    axis = parse_axis("mass=270kg:290kg:10kg")
+    result = run_sweep(track, car, [axis], plan([axis]), reoptimize="mincurv", workers=2)
+    assert result.status == "complete" and result.line == "re-optimized by mincurv"
+    assert result.line_headline == "on lines re-optimized by mincurv for each car"
+    for row in result.done:
+        assert row["status"] == "ok" and len(row["lambda"]) == len(track.x)
+        assert row["lap_time_s"] <= row["own_schedule_lap_time_s"]
+    times = [r["lap_time_s"] for r in result.done]
+    assert times == sorted(times)  # lighter is faster
+
+
+def test_the_sharing_can_be_left_out():
+    track, car = load_track("fsg"), load_vehicle("fsae")
+    axis = parse_axis("mass=270kg:290kg:10kg")
+    result = run_sweep(track, car, [axis], plan([axis]), line="centerline", schedules="own")
+    assert result.sharing == {} and all(r["schedule"] == "own" for r in result.done)
+    with pytest.raises(ConfigError, match="schedules 'best'"):
+        run_sweep(track, car, [axis], plan([axis]), schedules="best")
