@@ -166,8 +166,13 @@ class Laps:
             result = optimize_line(self.where, car, self.reoptimize, margin=self.margin)
             return result.lap, Schedule.of(result.lap, origin, result.path, result.lam)
         from lapsim.simulate.lap import simulate_lap
+        from lapsim.track.track import Track
 
         assert self.line is not None
+        if isinstance(self.where, Track):  # the car must fit between the boundaries, as
+            from lapsim.track.clearance import lateral_limits  # simulate_lap checks it
+
+            lateral_limits(self.where, car, margin=0.0)
         lap = simulate_lap(self.line.path, car, name=self.name)
         return lap, Schedule.of(lap, origin)
 

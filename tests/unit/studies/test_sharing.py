@@ -250,3 +250,16 @@ def test_no_improvement_is_slower_on_the_circuits_of_the_issue(track, car, line)
         if not math.isnan(row.sensitivity):
             assert row.lap_time_plus <= result.lap_time + NOISE, row
             assert result.lap_time <= row.lap_time_minus + NOISE, row
+
+
+def test_a_car_too_wide_for_the_track_is_refused_on_the_study_line_too():
+    from lapsim.errors import TrackError
+
+    track, car = load_track("small_track"), load_vehicle("fsae")
+    wide = load_vehicle("fsae", overrides=["chassis.width=3.5m"])
+    laps = course(track, car, "centerline")
+    with pytest.raises(TrackError) as caught:
+        laps.own(wide, "wide")
+    with pytest.raises(TrackError) as direct:
+        simulate_lap(track, wide)
+    assert str(caught.value) == str(direct.value)
