@@ -280,7 +280,7 @@ def test_a_sweep_interrupted_while_sharing_schedules_resumes_to_the_straight_run
         )
     assert code == 130, err
     state = json.loads((out / "sweep-state.json").read_text())
-    assert straight[1]["schedules_shared"]["rounds"] == 2  # so it stopped half-way
+    assert straight[1]["schedules_shared"]["rounds"] >= 2  # so it stopped half-way
     assert len(state["rows"]) == 20 and state["sharing"]["rounds"] == 1
     assert not state["sharing"]["complete"]
     assert all(r["gears"] for r in state["rows"] if r["status"] == "ok")

@@ -279,11 +279,13 @@ def share(laps, cars, schedules, drives, neighbours, mode) -> Sharing:
     from lapsim.studies.sharing import try_origins
 
     state = Sharing(schedules, drives, neighbours, mode="faster" if mode == OWN else mode)
-    while work := state.work():
+    while state.pending:
+        done = state.next_round()
         found = [
-            try_origins(laps, cars[w.node], w, state.schedules, state.best(w.node)) for w in work
+            try_origins(laps, cars[w.node], w, state.schedules, state.best(w.node))
+            for w in done.work
         ]
-        state.apply(work, found)
+        state.apply(done, found)
     return state
 
 

@@ -2,26 +2,31 @@
 
 The cars of a study are the nodes of a graph whose edges join the cars compared with each
 other (:func:`grid_neighbours`, :func:`nearest_neighbours`, or a sensitivity table's rows).
-Each car starts on its own lap (its own schedule, :mod:`lapsim.studies.schedules`). In each
-round every car is driven on the schedules that won, in the round before, at the neighbours
-whose winner changed then (all of them in the first round) and that lap faster than it,
-unless it has driven that schedule already or it is the same as one it has; a schedule that
-is strictly faster becomes the car's winner. The rounds end when no lap improved.
+Each car starts on its own lap (its own schedule, :mod:`lapsim.studies.schedules`), and every
+car is *pending*: its winning schedule is still to be handed on. In each round the fastest
+pending cars (:data:`BATCH_SHARE` of them, at least :data:`MIN_BATCH`) hand their winners on:
+each of their neighbours that laps slower is driven on it, unless it has driven that schedule
+already or it is its own winner, and a strictly faster lap makes that schedule the
+neighbour's winner (and the neighbour pending). The rounds end when no car is pending.
 
-Then, of two neighbours, the slower has been driven on the faster's final winning schedule.
-If the slower were the more capable car it would lap that schedule no slower than the faster
-car does (the lap on a fixed schedule is monotone in capability): so the more capable of two
-neighbours is never the slower (to the lap simulation's rounding, 1 ms). A faster car need
-not be driven on a slower neighbour's schedule for this, and is not: measured on 2-axis
-grids of 100 and 1025 points (Monza and Norisring, the STI, ``benchmarks/bench_sweep.py``),
-that keeps a sweep to about 3.5 laps a point where driving every neighbour's winner
-(``mode="all"``) takes 11 to 17 laps a point (its waves of ever better schedules cross the
-grid one step a round), for laps faster by 12 to 24 ms on average.
+Then, of two neighbours, the slower has been driven on the faster's final winning schedule
+(it was handed on when it last changed, and a car's lap only ever gets faster). If the slower
+were the more capable car it would lap that schedule no slower than the faster car does (the
+lap on a fixed schedule is monotone in capability): so the more capable of two neighbours is
+never the slower (to the lap simulation's rounding, 1 ms). A faster car need not be driven on
+a slower neighbour's schedule for this, and is not (``mode="all"`` does it, for the library).
 
-A round is Jacobi-like: its work is fixed by the round before, so its outcome does not depend
-on the order in which its laps end (threads, a Dask cluster), and a study stopped between two
-rounds continues from the winners and the changes of the last whole round to the same end.
-A winning schedule is always some car's own: the winners are kept as the index of that car.
+Handing on the fastest cars' winners first is a label-correcting search, as in a shortest-path
+problem: a good schedule spreads before the poorer ones it would replace, so that few cars
+are driven on a schedule that a better one then replaces. Measured on a 40 x 25 grid on Monza
+(the STI, tyre pressure x mass, ``benchmarks/bench_sweep.py``): 2.8 laps a point, where
+handing on every pending car's winner each round takes 6.5 (and ``mode="all"`` more still),
+for the same laps to 0.1 ms on average.
+
+A round's work is fixed by the state before it, so its outcome does not depend on the order in
+which its laps end (threads, a Dask cluster), and a study stopped between two rounds continues
+from the winners and the pending cars of the last whole round to the same end. A winning
+schedule is always some car's own: the winners are kept as the index of that car.
 """
 
 from __future__ import annotations
@@ -34,8 +39,12 @@ import numpy as np
 
 from lapsim.studies.schedules import Drive, Schedule
 
-#: Rounds at most (each round improves at least one lap, so they end well before this).
-MAX_ROUNDS = 200
+#: The share of the pending cars, the fastest first, that hand their winners on in a round
+#: (see the module's text: measured on a 1000-point Monza grid, 2.8 laps a point; all of them
+#: at once, 6.5).
+BATCH_SHARE = 0.05
+#: ... and at least this many.
+MIN_BATCH = 8
 #: Which neighbours' schedules a car is driven on (:class:`Sharing`'s ``mode``): those of the
 #: neighbours that lap faster than it (the default), or of every neighbour.
 FASTER, ALL = "faster", "all"
@@ -57,6 +66,14 @@ class Work(NamedTuple):
 
     node: int
     origins: tuple[int, ...]
+
+
+class Round(NamedTuple):
+    """One round: the cars whose winning schedules it hands on (``batch``), and the work
+    that makes for their neighbours."""
+
+    batch: tuple[int, ...]
+    work: list[Work]
 
 
 class Found(NamedTuple):
@@ -87,7 +104,7 @@ def try_origins(laps, car, work: Work, schedules, best: float) -> Found:
 
 class Sharing:
     """The state of the rounds: each car's winning schedule (the index of the car whose own
-    it is) and lap, and which changed in the last round.
+    it is) and lap, and the cars whose winner is still to be handed on (``pending``).
 
     Parameters
     ----------
@@ -99,8 +116,8 @@ class Sharing:
         The cars each car is compared with (made symmetric here).
     winners : sequence of int, optional
         Each car's winner so far (default: its own), for a study taken up again.
-    changed : collection of int, optional
-        The cars whose winner changed in the last round (default: all, as before round 1).
+    pending : collection of int, optional
+        The cars whose winner is still to be handed on (default: all, as before round 1).
     rounds : int
         Rounds run so far.
     mode : {"faster", "all"}
@@ -114,7 +131,7 @@ class Sharing:
         drives: Sequence[Drive | None],
         neighbours: Sequence[Sequence[int]],
         winners: Sequence[int] | None = None,
-        changed: Sequence[int] | None = None,
+        pending: Sequence[int] | None = None,
         rounds: int = 0,
         mode: str = FASTER,
     ):
@@ -138,41 +155,39 @@ class Sharing:
         self.winners = [i if self.alive[i] else -1 for i in range(n)]
         if winners is not None:
             self.winners = [int(w) if self.alive[i] else -1 for i, w in enumerate(winners)]
-        self.changed = set(range(n) if changed is None else (int(i) for i in changed))
+        every = range(n) if pending is None else (int(i) for i in pending)
+        self.pending = {i for i in every if self.alive[i]}
         self.rounds = rounds
         self.tried: list[set[int]] = [{self.canon[i]} if self.alive[i] else set() for i in range(n)]
         self.laps = 0  # laps run by the rounds (the own laps not counted)
         self.refused = 0
 
-    def work(self) -> list[Work]:
-        """The next round's work: per car, the new winners of its neighbours it has not
-        driven (none when the rounds are over)."""
-        if self.rounds >= MAX_ROUNDS:
-            return []
-        out = []
-        for i, near in enumerate(self.neighbours):
-            if not self.alive[i]:
-                continue
-            mine = self.canon[self.winners[i]]
-            mine_time = self.best(i)
-            origins = sorted(
-                {
-                    self.canon[self.winners[j]]
-                    for j in near
-                    if j in self.changed and (self.mode == ALL or self.best(j) < mine_time)
-                }
-                - self.tried[i]
-                - {mine}
-            )
+    def next_round(self) -> Round:
+        """The next round (none left when :attr:`pending` is empty): the fastest share
+        :data:`BATCH_SHARE` of the pending cars (at least :data:`MIN_BATCH`) hand their
+        winners on; a neighbour is driven on each (if it laps slower, with ``"faster"``)
+        unless it has driven it already or it is its own winner."""
+        order = sorted(self.pending, key=lambda i: (self.best(i), i))
+        batch = order[: max(MIN_BATCH, math.ceil(BATCH_SHARE * len(order)))]
+        wanted: dict[int, set[int]] = {}
+        for j in batch:
+            schedule, t_j = self.canon[self.winners[j]], self.best(j)
+            for i in self.neighbours[j]:
+                if self.mode == ALL or t_j < self.best(i):
+                    wanted.setdefault(i, set()).add(schedule)
+        work = []
+        for i in sorted(wanted):
+            origins = wanted[i] - self.tried[i] - {self.canon[self.winners[i]]}
             if origins:
-                out.append(Work(i, tuple(origins)))
-        return out
+                work.append(Work(i, tuple(sorted(origins))))
+        return Round(tuple(batch), work)
 
-    def apply(self, work: Sequence[Work], found: Sequence[Found]) -> list[int]:
-        """Take in a whole round's results; returns the cars whose winner changed."""
+    def apply(self, done: Round, found: Sequence[Found]) -> list[int]:
+        """Take in a whole round's results; returns the cars whose winner changed (they are
+        pending now, the batch no longer)."""
         by_node = {f.node: f for f in found}
         changed = []
-        for w in work:
+        for w in done.work:
             f = by_node[w.node]
             self.tried[w.node].update(w.origins)
             self.laps += f.laps
@@ -181,7 +196,8 @@ class Sharing:
                 self.winners[w.node] = f.origin
                 self.drives[w.node] = f.drive
                 changed.append(w.node)
-        self.changed = set(changed)
+        self.pending.difference_update(done.batch)
+        self.pending.update(changed)
         self.rounds += 1
         return changed
 
@@ -243,9 +259,9 @@ __all__ = [
     "ALL",
     "CHOICES",
     "FASTER",
-    "MAX_ROUNDS",
     "MODES",
     "Found",
+    "Round",
     "Sharing",
     "Work",
     "check_mode",

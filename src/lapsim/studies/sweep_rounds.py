@@ -80,12 +80,12 @@ def _winner(index: int, row: dict[str, Any] | None) -> int:
     return int(str(row["schedule"]).split()[-1]) - 1
 
 
-def record(state: Sharing, complete: bool) -> dict[str, Any]:
+def record(state: Sharing) -> dict[str, Any]:
     """The rounds' progress, as a sweep's state keeps it."""
     return {
         "rounds": state.rounds,
-        "changed": sorted(state.changed),
-        "complete": complete,
+        "pending": sorted(state.pending),
+        "complete": not state.pending,
         "laps": state.laps,
         "refused": state.refused,
     }
@@ -98,14 +98,12 @@ def restore(task: PointTask, rows, graph, saved: dict[str, Any] | None, mode: st
         [_drive(r) for r in rows],
         graph,
         winners=[_winner(i, r) for i, r in enumerate(rows)],
-        changed=None if saved is None else saved["changed"],
+        pending=None if saved is None else saved["pending"],
         rounds=0 if saved is None else int(saved["rounds"]),
         mode=mode,
     )
     if saved is not None:
         state.laps, state.refused = int(saved["laps"]), int(saved["refused"])
-        if saved.get("complete"):
-            state.changed = set()
     return state
 
 
@@ -130,25 +128,35 @@ def share_rounds(
     from lapsim.studies.engine import EngineError, run_tasks
 
     state = restore(task, rows, graph, saved, mode)
-    while work := state.work():
+    while state.pending:
         if stop is not None and stop():
-            return "interrupted", "", record(state, False)
-        needed: dict[int, Schedule] = {}
-        for w in work:
-            for k in w.origins:
-                schedule = state.schedules[k]
-                assert schedule is not None  # a car without a lap has no neighbours
-                needed[k] = schedule
-        job = ShareTask(task, tuple(work), needed, tuple(state.best(w.node) for w in work))
-        try:
-            found, status = run_tasks(
-                job, len(work), workers=workers, scheduler=scheduler, progress=progress, stop=stop
-            )
-        except EngineError as exc:
-            return "interrupted", str(exc), record(state, False)
-        if status != "complete":
-            return "interrupted", "", record(state, False)
-        changed = state.apply(work, [f for f in found if f is not None])
+            return "interrupted", "", record(state)
+        done = state.next_round()
+        if done.work:
+            needed: dict[int, Schedule] = {}
+            for w in done.work:
+                for k in w.origins:
+                    schedule = state.schedules[k]
+                    assert schedule is not None  # a car without a lap has no neighbours
+                    needed[k] = schedule
+            best = tuple(state.best(w.node) for w in done.work)
+            job = ShareTask(task, tuple(done.work), needed, best)
+            try:
+                found, status = run_tasks(
+                    job,
+                    len(done.work),
+                    workers=workers,
+                    scheduler=scheduler,
+                    progress=progress,
+                    stop=stop,
+                )
+            except EngineError as exc:
+                return "interrupted", str(exc), record(state)
+            if status != "complete":
+                return "interrupted", "", record(state)
+        else:
+            found = []
+        changed = state.apply(done, [f for f in found if f is not None])
         updated: dict[int, dict[str, Any]] = {}
         for node in changed:
             row = rows[node]
@@ -162,9 +170,9 @@ def share_rounds(
                 gear_changes=d.gear_changes,
             )
             updated[node] = row
-        if on_round is not None:
-            on_round(record(state, not state.work()), updated)
-    return "complete", "", record(state, True)
+        if on_round is not None and done.work:
+            on_round(record(state), updated)
+    return "complete", "", record(state)
 
 
 __all__ = ["NEAREST_PER_AXIS", "ShareTask", "neighbours", "record", "restore", "share_rounds"]

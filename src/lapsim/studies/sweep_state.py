@@ -230,7 +230,7 @@ def read_state(path: Path, plan: dict[str, Any], columns: Sequence[str], shown: 
     sharing = data.get("sharing")
     if sharing is not None and not (
         isinstance(sharing, dict)
-        and {"rounds", "changed", "complete", "laps", "refused"} <= set(sharing)
+        and {"rounds", "pending", "complete", "laps", "refused"} <= set(sharing)
     ):
         raise LapsimError(f"--resume: {shown}/{STATE_FILE} is damaged (its sharing rounds)")
     return Earlier(rows, sharing)

@@ -123,11 +123,12 @@ def _run(laps: _TableLaps, neighbours, mode: str) -> sharing.Sharing:
     state = sharing.Sharing(
         schedules, [Drive(laps.times[k][k], 0.0, 0.0, 0) for k in range(n)], neighbours, mode=mode
     )
-    while work := state.work():
-        state.apply(
-            work,
-            [sharing.try_origins(laps, w.node, w, schedules, state.best(w.node)) for w in work],
-        )
+    while state.pending:
+        done = state.next_round()
+        found = [
+            sharing.try_origins(laps, w.node, w, schedules, state.best(w.node)) for w in done.work
+        ]
+        state.apply(done, found)
     return state
 
 
