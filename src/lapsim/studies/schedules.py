@@ -366,7 +366,7 @@ def encode(gears: np.ndarray) -> list[list[int]]:
     if g.size == 0:
         return []
     starts = np.concatenate([[0], np.flatnonzero(np.diff(g)) + 1])
-    return [[int(i), int(g[i])] for i in starts]
+    return np.column_stack([starts, g[starts]]).astype(int).tolist()
 
 
 def decode(runs: list[list[int]], n: int) -> np.ndarray:
