@@ -8,9 +8,11 @@ sweep`` does; its time is printed apart), the gear schedules shared between neig
 ``lapsim sweep`` shares them (:mod:`lapsim.studies.sweep_rounds`), on 1 and 2 local threads.
 Beside it, in the same run: one lap's time (the whole lap simulation, and the kernel alone on
 a given schedule, as the sharing rounds drive it), the laps each point took, and what the
-sweep costs beyond its laps (building and validating each point's car, the engine, the
-rounds' bookkeeping), per point; then the total projected for a lap of 1.5 ms (the kernel's
-target) with these laps per point and this overhead. Target (issue 18): under 10 s on 2 cores.
+sweep costs beyond its laps (building and validating each point's car, each own lap's result
+table, the engine, the rounds' bookkeeping), per point; then the total projected for a lap of
+1.5 ms (the kernel's target) with these laps per point and this cost. The times are CPU times
+of the process where they are compared (other jobs on a shared machine are not counted), and
+wall-clock for the sweeps as run. Target (issue 18): under 10 s on 2 cores.
 
 ``--dask`` adds the issue-10 comparison: a 10 x 10 grid through a Dask cluster that the script
 starts on loopback (``dask scheduler`` and ``dask worker --nworkers 2 --nthreads 1``, the
@@ -46,14 +48,15 @@ DASK_AXES = ("tire.pressure=17psi:35psi:2psi", "mass=1450kg:1720kg:30kg")  # 10 
 TARGET_LAP = 1.5e-3
 
 
-def _best_of(fn, repeats: int = 5, number: int = 5) -> float:
-    """The least mean time of ``number`` calls over ``repeats`` tries. [s]"""
+def _best_of(fn, repeats: int = 5, number: int = 5, clock=time.process_time) -> float:
+    """The least mean time of ``number`` calls over ``repeats`` tries, by ``clock`` (the
+    process's CPU time by default: what other jobs on the machine take is not counted). [s]"""
     best = float("inf")
     for _ in range(repeats):
-        started = time.perf_counter()
+        started = clock()
         for _ in range(number):
             fn()
-        best = min(best, (time.perf_counter() - started) / number)
+        best = min(best, (clock() - started) / number)
     return best
 
 
@@ -77,35 +80,37 @@ def main() -> None:
     t_engine = _best_of(lambda: run_tasks(lambda i: i, 1000, workers=2), 3, 1) / 1000
     print(
         f"Monza / {car.name} on the mincurv line ({line_time:.2f} s to optimize, once): "
-        f"{len(points)} points; one lap {t_lap * 1e3:.2f} ms (kernel alone on a schedule "
-        f"{t_drive * 1e3:.2f} ms); a point's car {t_car * 1e3:.2f} ms; the engine "
-        f"{t_engine * 1e3:.3f} ms a task (best of 3-5 repeats each)"
+        f"{len(points)} points; CPU time of one lap {t_lap * 1e3:.2f} ms (the kernel alone on "
+        f"a schedule {t_drive * 1e3:.2f} ms), of a point's car {t_car * 1e3:.2f} ms, of the "
+        f"engine {t_engine * 1e3:.3f} ms a task (best of 3-5 repeats each)"
     )
     for workers in (1, 2):
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.process_time()
         result = run_sweep(monza, car, axes, points, line=line, workers=workers)
-        took = time.perf_counter() - started
+        took, cpu = time.perf_counter() - started, time.process_time() - cpu
         s = result.sharing
         ok = len(result.done) - len(result.failed)
         own_laps, shared_laps = ok + 1, s["laps"]  # the baseline's lap too
         laps_time = own_laps * t_lap + shared_laps * t_drive
-        overhead = (took * workers - laps_time) / len(points)  # [s] a point, summed over threads
+        overhead = (cpu - laps_time) / len(points)
         print(
-            f"  {workers} thread{'s' * (workers > 1)}: {took:.2f} s; {s['laps_per_point']:.2f} "
-            f"laps a point ({own_laps} own, {shared_laps} shared, {s['rounds']} rounds, "
-            f"{s['points_on_other_schedules']} points on another's schedule, {s['refused']} "
-            f"refused); laps {laps_time:.2f} s of one thread's time, the rest "
+            f"  {workers} thread{'s' * (workers > 1)}: {took:.2f} s ({cpu:.2f} s of CPU); "
+            f"{s['laps_per_point']:.2f} laps a point ({own_laps} own, {shared_laps} shared, "
+            f"{s['rounds']} rounds, {s['points_on_other_schedules']} points on another's "
+            f"schedule, {s['refused']} refused); the laps {laps_time:.2f} s of CPU, the rest "
             f"{overhead * 1e3:+.2f} ms a point"
         )
-        if workers == 2:
-            per_point = s["laps_per_point"] * TARGET_LAP / workers + max(t_car, 0.0)
-            projected = len(points) * per_point
-            print(
-                f"  projected with a {TARGET_LAP * 1e3:.1f} ms lap on 2 threads: "
-                f"{projected:.2f} s ({s['laps_per_point']:.2f} laps a point on 2 cores, and "
-                f"each point's car built under the GIL, {t_car * 1e3:.2f} ms); best "
-                f"{result.best()['lap_time_s']:.3f} s"
-            )
+        if workers == 1:
+            rest = overhead
+    kernel_share = t_drive / t_lap
+    per_point = s["laps_per_point"] * TARGET_LAP / 2 + rest
+    print(
+        f"  projected with a {TARGET_LAP * 1e3:.1f} ms lap (kernel {kernel_share:.0%} of "
+        f"today's lap) on 2 idle cores: {len(points) * per_point:.2f} s = {len(points)} x "
+        f"({s['laps_per_point']:.2f} laps x {TARGET_LAP * 1e3:.1f} ms / 2 cores + "
+        f"{rest * 1e3:.2f} ms a point beyond the laps, counted as if it ran on one core); best "
+        f"{result.best()['lap_time_s']:.3f} s"
+    )
     if args.dask:
         _dask(monza, car, line, t_lap)
 
