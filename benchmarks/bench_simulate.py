@@ -1,42 +1,107 @@
-"""Benchmark: simulate_lap on Monza at 1 m and 5 m steps, and what the first call costs.
+"""Benchmark: one lap of Monza at 1 m for every bundled car, against a bare compiled point mass.
 
-Run with ``make bench``. Prints figures; asserts nothing. Times are the best of several
-repeats (the machines are noisy); each is also given as a ratio to a baseline measured in the
-same run: a plain-Python point-mass speed profile (friction circle, no powertrain) on the same
-path, which is what a straightforward Python lap simulator does per point.
+Run with ``make bench`` (or ``python benchmarks/bench_simulate.py [--versus SRC ...]``).
+Prints figures; asserts nothing. The machines are noisy, so every figure is the best of
+several repeats, and each lap is timed alternately with a baseline measured in the same run:
+a bare compiled point-mass profile of the same points (friction circle, one acceleration
+limit, no powertrain; :func:`point_mass_profile`, compiled with numba), and its ratio to the
+baseline is the figure that carries over between machines. The target (issue 18): every
+bundled car's ``simulate_lap`` within 5x the baseline, with gears, shifts, lags, load transfer
+and suspension travel.
+
+``--versus SRC`` runs the same measurement with ``PYTHONPATH=SRC`` (the ``src`` folder of
+another checkout, e.g. an earlier commit: ``git worktree add /tmp/old <commit>``) in a
+subprocess, after this checkout's, and prints both; the older checkouts' laps take
+``lapsim.simulate_lap(track, car)`` as well.
+
+Also printed: the time to pack a car (:func:`lapsim.vehicle.params.pack_vehicle`, which
+builds its limit envelope since issue 18; paid once per car, ``simulate_lap`` caches it per
+car object), and what the first call costs in a fresh process.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
+import os
 import subprocess
 import sys
 import time
-import timeit
+
+CARS = ("subaru-wrx-sti-2010", "fsae", "formula", "tum-research-car")
 
 
-def plain_python_profile(curvature, seg, mu=1.2, g=9.80665, a_max=9.0, v_cap=80.0):
-    """Textbook quasi-steady-state point-mass profile in pure Python (baseline only)."""
-    n = len(curvature)
-    bound = [min(v_cap, math.sqrt(mu * g / abs(k))) if abs(k) > 1e-9 else v_cap for k in curvature]
-    back = bound[:]
+def point_mass_profile(curvature, seg, mu, g, a_max, v_cap):
+    """A bare quasi-steady point-mass lap (baseline only): the bound sqrt(mu g / |kappa|), a
+    braking pass and a driving pass on the friction circle, one acceleration limit. [s]"""
+    n = curvature.shape[0]
+    bound = curvature.copy()
+    for i in range(n):
+        k = abs(curvature[i])
+        bound[i] = min(v_cap, math.sqrt(mu * g / k)) if k > 1e-9 else v_cap
+    back = bound.copy()
     for i in range(n - 2, -1, -1):
         v = back[i + 1]
-        ay = v * v * abs(curvature[i + 1])
-        e = max(0.0, 1 - (ay / (mu * g)) ** 2) ** 0.5
-        back[i] = min(back[i], math.sqrt(v * v + 2 * e * mu * g * seg[i]))
+        r = v * v * abs(curvature[i + 1]) / (mu * g)
+        e = math.sqrt(max(0.0, 1.0 - r * r))
+        back[i] = min(back[i], math.sqrt(v * v + 2.0 * e * mu * g * seg[i]))
     v = back[0]
     t = 0.0
     for i in range(n - 1):
-        ay = v * v * abs(curvature[i])
-        e = max(0.0, 1 - (ay / (mu * g)) ** 2) ** 0.5
-        vn = min(math.sqrt(v * v + 2 * min(e * mu * g, a_max) * seg[i]), back[i + 1])
-        t += 2 * seg[i] / (v + vn)
-        v = vn
+        r = v * v * abs(curvature[i]) / (mu * g)
+        e = math.sqrt(max(0.0, 1.0 - r * r))
+        v_next = min(math.sqrt(v * v + 2.0 * min(e * mu * g, a_max) * seg[i]), back[i + 1])
+        t += 2.0 * seg[i] / (v + v_next)
+        v = v_next
     return t
 
 
-def first_call_cost() -> None:
+def _best(f, number: int, repeat: int) -> float:
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            f()
+        best = min(best, (time.perf_counter() - t0) / number)
+    return best
+
+
+def measure(rounds: int) -> dict:
+    """Each car's lap, kernel and envelope times and their ratios to the baseline."""
+    import numpy as np
+    from numba import njit
+
+    import lapsim
+    from lapsim.vehicle.params import pack_vehicle
+
+    baseline = njit(point_mass_profile)
+    track = lapsim.load_track("Monza", step=1.0)
+    path = track.centerline
+    curvature = np.ascontiguousarray(path.curvature, dtype=float)
+    seg = np.ascontiguousarray(path.segment_length, dtype=float)
+    baseline(curvature, seg, 1.2, 9.80665, 9.0, 80.0)
+    out: dict = {"points": int(len(curvature)), "cars": {}}
+    for name in CARS:
+        car = lapsim.load_vehicle(name)
+        lap = lapsim.simulate_lap(track, car)  # compiles and caches the packed car
+        base, laps = [], []
+        for _ in range(rounds):  # interleaved: the machine's load hits both alike
+            base.append(_best(lambda: baseline(curvature, seg, 1.2, 9.80665, 9.0, 80.0), 30, 3))
+            laps.append(_best(lambda car=car: lapsim.simulate_lap(track, car), 5, 3))
+        ratio = min(lap_ / base_ for lap_, base_ in zip(laps, base, strict=True))
+        figures = {
+            "lap_time_s": float(lap.lap_time),
+            "simulate_lap_ms": 1e3 * min(laps),
+            "baseline_ms": 1e3 * min(base),
+            "ratio": ratio,
+        }
+        figures["pack_ms"] = 1e3 * _best(lambda car=car: pack_vehicle(car), 3, 3)
+        out["cars"][name] = figures
+    return out
+
+
+def first_call_cost(env=None) -> str:
     code = (
         "import time; t0 = time.perf_counter(); import lapsim; t1 = time.perf_counter();"
         "tr = lapsim.load_track('Monza', step=1.0);"
@@ -44,63 +109,50 @@ def first_call_cost() -> None:
         "t2 = time.perf_counter(); lap = lapsim.simulate_lap(tr, car); t3 = time.perf_counter();"
         "print(f'{t1-t0:.3f} {t2-t1:.3f} {t3-t2:.3f}')"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    imp, load, first = (float(v) for v in out.stdout.split())
-    print(
-        f"first call in a fresh process: import lapsim {imp * 1e3:.0f} ms, load Monza@1m + car "
-        f"{load * 1e3:.0f} ms, first simulate_lap {first * 1e3:.0f} ms "
-        "(numba cache warm; the very first run after install also compiles)"
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env
     )
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "lapsim", "--version"], capture_output=True, check=True)
-    print(f"`lapsim --version` process: {(time.perf_counter() - t0) * 1e3:.0f} ms")
+    imp, load, first = (float(v) for v in run.stdout.split())
+    return (
+        f"first call in a fresh process: import lapsim {imp * 1e3:.0f} ms, load Monza@1m + car "
+        f"{load * 1e3:.0f} ms, first simulate_lap {first * 1e3:.0f} ms (numba cache warm)"
+    )
+
+
+def _print(label: str, result: dict) -> None:
+    print(f"{label}: Monza at 1 m, {result['points']} points")
+    for name, f in result["cars"].items():
+        pack = f" | pack_vehicle {f['pack_ms']:.2f} ms"
+        print(
+            f"  {name:22s} lap {f['lap_time_s']:8.3f} s | simulate_lap {f['simulate_lap_ms']:7.3f}"
+            f" ms | baseline {f['baseline_ms']:.3f} ms | {f['ratio']:5.1f}x the baseline{pack}"
+        )
+    worst = max(f["ratio"] for f in result["cars"].values())
+    print(f"  worst {worst:.1f}x the baseline (target: 5x)")
 
 
 def main() -> None:
-    import numpy as np
-
-    import lapsim
-    from lapsim.simulate import kernel
-    from lapsim.simulate.lap import packed
-
-    car = lapsim.load_vehicle("subaru-wrx-sti-2010")
-    first_call_cost()
-    for step in (1.0, 5.0):
-        track = lapsim.load_track("Monza", step=step)
-        path = track.centerline
-        lapsim.simulate_lap(track, car)  # warm-up
-        reps = 50 if step == 1.0 else 200
-        best = (
-            min(
-                timeit.repeat(
-                    lambda track=track: lapsim.simulate_lap(track, car), number=reps, repeat=5
-                )
-            )
-            / reps
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--versus", action="append", default=[], metavar="SRC")
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    result = measure(args.rounds)
+    if args.json:
+        print(json.dumps(result))
+        return
+    _print("this checkout", result)
+    print(first_call_cost())
+    for src in args.versus:
+        env = dict(os.environ, PYTHONPATH=src)
+        run = subprocess.run(
+            [sys.executable, __file__, "--json", "--rounds", str(args.rounds)],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=True,
         )
-        pv = packed(car)
-        seg = np.ascontiguousarray(path.segment_length)
-        args = (pv, np.ascontiguousarray(path.curvature), seg, True, np.zeros(0, dtype=np.int64))
-        kbest = (
-            min(timeit.repeat(lambda args=args: kernel.simulate(*args), number=reps, repeat=5))
-            / reps
-        )
-        curv, segl = path.curvature.tolist(), seg.tolist()
-        base = (
-            min(
-                timeit.repeat(lambda c=curv, s=segl: plain_python_profile(c, s), number=3, repeat=3)
-            )
-            / 3
-        )
-        n = len(path.x)
-        lap = lapsim.simulate_lap(track, car)
-        print(
-            f"Monza @ {step:g} m ({n} points, lap {lap.lap_time:.3f} s, {lap.passes} forward "
-            f"pass(es)): simulate_lap {best * 1e3:.3f} ms ({best / n * 1e9:.0f} ns/point), "
-            f"kernel alone {kbest * 1e3:.3f} ms; plain-Python point-mass baseline "
-            f"{base * 1e3:.1f} ms ({base / n * 1e6:.2f} us/point) -> {base / best:.0f}x faster "
-            "with the full powertrain model"
-        )
+        _print(src, json.loads(run.stdout.splitlines()[-1]))
 
 
 if __name__ == "__main__":

@@ -91,9 +91,9 @@ class PointMass:
     @classmethod
     def from_vehicle(cls, vehicle) -> PointMass:
         """The point-mass model of a :class:`~lapsim.vehicle.config.Vehicle`."""
-        p, t = pack_vehicle(vehicle)
-        speed, force = drive_force_envelope(p, t, ENVELOPE_STEP)
-        return cls(p, t, speed, force)
+        pv = pack_vehicle(vehicle)
+        speed, force = drive_force_envelope(pv.params, pv.table, ENVELOPE_STEP)
+        return cls(pv.params, pv.tables, speed, force)
 
     # --- the interface the transcription (lapsim.optimize.ocp_nlp) reads ------------------------
     name: ClassVar[str] = "point_mass"
@@ -215,7 +215,7 @@ class PointMass:
 
     def cornering_resistance(self, v, ay, gfac=(1.0, 1.0)):
         """Drag, rolling resistance and slip drag in a steady corner, as
-        :func:`lapsim.simulate.limits.cornering_resistance` computes it (the slip angles from a
+        :func:`lapsim.vehicle.limits.cornering_resistance` computes it (the slip angles from a
         smooth spline of the same table). [N]"""
         p = self.params
         res = resistance(p, v)
@@ -241,7 +241,7 @@ class PointMass:
 def grip_constraints(pm: PointMass, v, ay, fd, fb, gfac, res) -> list:
     """The friction ellipse of each wheel, ``<= 0`` when the tyres can give the forces. [-]
 
-    The lap simulation's limits (:mod:`lapsim.simulate.limits`) as smooth constraints: the
+    The lap simulation's limits (:mod:`lapsim.vehicle.limits`) as smooth constraints: the
     wheel loads (:func:`~lapsim.vehicle.loads.wheel_loads`) with the load transfer of the
     acceleration ``(fd + fb - R) / m`` (``res`` the resistance R, see
     :meth:`PointMass.cornering_resistance`) and of ``ay``; each axle's lateral use, its share of

@@ -8,25 +8,37 @@ import math
 import numpy as np
 
 from lapsim._jit import njit
-from lapsim.simulate.limits import brake_capacity, cornering_resistance, speed_grip
+from lapsim.vehicle.envelope import bound_at, brake_force_in, envelope_cell, resistance_in
 
 
 @njit(cache=True, nogil=True)
-def braking_reach(p, t, speed, curvature, ds):
+def braking_reach(p, tab, speed, curvature, ds):
     """Highest speed at the start of a segment of length ``ds`` from which braking at the
-    limit (brake force and resistance, both at ``speed``) ends it at ``speed``. [m s^-1]"""
-    gfac = speed_grip(t, speed)
-    res = cornering_resistance(p, t, speed, curvature, gfac)
-    decel = (brake_capacity(p, speed, curvature, gfac, res) + res) / p.mass
+    limit (brake force and resistance, both at ``speed``, from the car's limit envelope) ends
+    it at ``speed``. [m s^-1]"""
+    cell = envelope_cell(p, tab, speed, speed * speed * abs(curvature))
+    decel = (brake_force_in(p, tab, cell) + resistance_in(p, tab, speed, cell)) / p.mass
     return math.sqrt(speed * speed + 2.0 * decel * ds)
 
 
 @njit(cache=True, nogil=True)
-def backward_pass(p, t, curvature, seg, bound, closed):
+def speed_bound(p, tab, curvature):
+    """Vehicle-dynamics speed bound at every point of a path, capped at the top speed
+    (:func:`lapsim.vehicle.envelope.bound_at`). [m s^-1]"""
+    n = curvature.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = bound_at(p, tab, abs(curvature[i]))
+    return out
+
+
+@njit(cache=True, nogil=True)
+def backward_pass(p, tab, curvature, seg, bound, closed):
     """Fastest speed at each point from which every later bound can still be met. [m s^-1]
 
     From the slowest point (a closed lap) or the end (an open course) backwards; segment i is
-    braked on the curvature of point i, as the driving pass drives it.
+    braked on the curvature of point i, as the driving pass drives it. Where the bound is no
+    higher than the speed after the segment, the bound holds (braking only adds speed).
     """
     n = bound.shape[0]
     out = bound.copy()
@@ -34,8 +46,10 @@ def backward_pass(p, t, curvature, seg, bound, closed):
     j = start
     for _ in range(n - 1):
         i = j - 1 if j > 0 else n - 1
-        reach = braking_reach(p, t, out[j], curvature[i], seg[i])
-        if reach < out[i]:
-            out[i] = reach
+        v = out[j]
+        if out[i] > v:
+            reach = braking_reach(p, tab, v, curvature[i], seg[i])
+            if reach < out[i]:
+                out[i] = reach
         j = i
     return out

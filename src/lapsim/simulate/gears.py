@@ -10,7 +10,7 @@ arrives in the next gear a few points later. Shift time, the throttle lag after 
 limit and idle are
 all in the steps themselves, so the lap time decides where to shift, not a rule of thumb. A
 driver constraint stays: no shift reverses the previous one sooner than
-:data:`lapsim.simulate.driving.GEAR_HOLD_TIME` after it began (no 3-2-3 within a second).
+:data:`lapsim.simulate.gear_rules.GEAR_HOLD_TIME` after it began (no 3-2-3 within a second).
 
 The least-time state at the end gives, back through the cells, the target gear at every
 point; :func:`lapsim.simulate.driving.forward_lap` then drives the lap along it (the lap
@@ -29,8 +29,11 @@ from __future__ import annotations
 import numpy as np
 
 from lapsim._jit import njit
-from lapsim.simulate.driving import GEAR_HOLD_TIME, LIMIT_BRAKING, LIMIT_CORNERING, drive_step
-from lapsim.vehicle.powertrain import REV_LIMIT_TOL, engine_speed_from_road_speed, gear_force
+from lapsim.simulate.codes import Limit
+from lapsim.simulate.driving import drive_step
+from lapsim.simulate.gear_rules import can_shift_down, can_shift_up, may_shift
+from lapsim.vehicle.powertrain import below_idle, engine_speed_from_road_speed, gear_force
+from lapsim.vehicle.table import gear_ratio
 
 # the fields of a cell's state (see optimal_schedule)
 _SPEED, _TORQUE, _TIME, _SINCE, _LAST_DIR, _DT_PREV = range(6)
@@ -75,7 +78,7 @@ def _same(cells, q, g, a, b):
 
 
 @njit(cache=True, nogil=True)
-def _shift(p, t, curvature, seg, back, n, start, steps, q, gear, state, target, out):
+def _shift(p, tab, curvature, seg, back, n, start, steps, q, gear, state, target, out):
     """Drive the shift from cell ``q`` in ``gear`` to ``target``, no drive torque, until its
     time is over; fills ``out`` with the state after it and returns the cell it ends at
     (``-1`` if it would run past the end of the pass)."""
@@ -92,7 +95,7 @@ def _shift(p, t, curvature, seg, back, n, start, steps, q, gear, state, target, 
         i = (start + k) % n
         j = (i + 1) % n
         st = drive_step(
-            p, t, v, torque, dt_prev, curvature[i], seg[i], back[j], target, remaining, 1.0, 0.0
+            p, tab, v, torque, dt_prev, curvature[i], seg[i], back[j], target, remaining, 1.0, 0.0
         )
         if v + st.speed <= 1e-9:
             return -1  # stalled
@@ -114,7 +117,7 @@ def _shift(p, t, curvature, seg, back, n, start, steps, q, gear, state, target, 
 
 
 @njit(cache=True, nogil=True)
-def optimal_schedule(p, t, curvature, seg, back, closed, start, speed, gear, torque, dt_prev):
+def optimal_schedule(p, tab, curvature, seg, back, closed, start, speed, gear, torque, dt_prev):
     """The target gear at every point for the least lap time from the given start.
 
     The pass starts at point ``start`` with ``speed`` [m/s], ``gear`` (0 = first), delivered
@@ -124,7 +127,7 @@ def optimal_schedule(p, t, curvature, seg, back, closed, start, speed, gear, tor
     """
     n = curvature.shape[0]
     steps = n if closed else n - 1
-    n_gears = t.ratios.shape[0]
+    n_gears = p.layout.n_gears
     cells = np.zeros((steps + 1, n_gears, LABELS, _WIDTH))
     count = np.zeros((steps + 1, n_gears), dtype=np.int64)
     back_from = np.full((steps + 1, n_gears, LABELS, 3), -1, dtype=np.int64)
@@ -148,7 +151,7 @@ def optimal_schedule(p, t, curvature, seg, back, closed, start, speed, gear, tor
                 v = s[_SPEED]
                 st = drive_step(
                     p,
-                    t,
+                    tab,
                     v,
                     s[_TORQUE],
                     s[_DT_PREV],
@@ -160,18 +163,14 @@ def optimal_schedule(p, t, curvature, seg, back, closed, start, speed, gear, tor
                     1.0,
                     0.0,
                 )
-                w = engine_speed_from_road_speed(v, t.ratios[g], radius)
-                below_idle = g > 0 and w < p.idle
-                last_dir = s[_LAST_DIR]
+                w = engine_speed_from_road_speed(v, gear_ratio(p, tab, g), radius)
+                idle_low = below_idle(p, w, g)
+                last_dir = int(s[_LAST_DIR])
                 since = s[_SINCE]
-                up_ok = last_dir >= 0.0 or since >= GEAR_HOLD_TIME
-                down_ok = last_dir <= 0.0 or since >= GEAR_HOLD_TIME
-                can_down = False
-                if g > 0 and down_ok:
-                    w_down = engine_speed_from_road_speed(v, t.ratios[g - 1], radius)
-                    can_down = w_down < p.rev_limit * (1.0 - REV_LIMIT_TOL)
+                up_ok = may_shift(last_dir, since, 1)
+                can_down = may_shift(last_dir, since, -1) and can_shift_down(p, tab, v, g)
                 # stay: always, except below idle when a down-shift is possible
-                if v + st.speed > 1e-9 and not (below_idle and can_down):
+                if v + st.speed > 1e-9 and not (idle_low and can_down):
                     cand[_SPEED] = st.speed
                     cand[_TORQUE] = st.torque
                     cand[_TIME] = s[_TIME] + st.dt
@@ -179,24 +178,20 @@ def optimal_schedule(p, t, curvature, seg, back, closed, start, speed, gear, tor
                     cand[_LAST_DIR] = last_dir
                     cand[_DT_PREV] = st.dt if st.dt > 0.0 else s[_DT_PREV]
                     _offer(cells, count, back_from, q + 1, g, cand, q, g, label)
-                slowing = st.limit == LIMIT_BRAKING
+                slowing = st.limit == Limit.BRAKING
                 # up: while driving, into a gear above idle
-                if g + 1 < n_gears and up_ok and not slowing:
-                    w_up = engine_speed_from_road_speed(v, t.ratios[g + 1], radius)
-                    if w_up >= p.idle:
-                        k = _shift(
-                            p, t, curvature, seg, back, n, start, steps, q, g, s, g + 1, after
-                        )
-                        if k >= 0:
-                            _offer(cells, count, back_from, k, g + 1, after, q, g, label)
+                if up_ok and not slowing and can_shift_up(p, tab, v, g):
+                    k = _shift(p, tab, curvature, seg, back, n, start, steps, q, g, s, g + 1, after)
+                    if k >= 0:
+                        _offer(cells, count, back_from, k, g + 1, after, q, g, label)
                 # down: braking, cornering at the limit, or more force in the lower gear
                 if can_down and (
                     slowing
-                    or st.limit == LIMIT_CORNERING
-                    or below_idle
-                    or gear_force(p, t, v, g - 1) > gear_force(p, t, v, g)
+                    or st.limit == Limit.CORNERING
+                    or idle_low
+                    or gear_force(p, tab, v, g - 1) > gear_force(p, tab, v, g)
                 ):
-                    k = _shift(p, t, curvature, seg, back, n, start, steps, q, g, s, g - 1, after)
+                    k = _shift(p, tab, curvature, seg, back, n, start, steps, q, g, s, g - 1, after)
                     if k >= 0:
                         _offer(cells, count, back_from, k, g - 1, after, q, g, label)
     # the least time at the end, then back through the cells

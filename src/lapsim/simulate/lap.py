@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from itertools import pairwise
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -160,7 +161,8 @@ def simulate_lap(
     if path.x.shape[0] < 3:
         raise SimulationError(f"a path needs at least 3 points, got {path.x.shape[0]}")
     sectors = _check_sectors(sectors, int(path.x.shape[0]))
-    from lapsim.simulate import driving, kernel
+    from lapsim.simulate import kernel
+    from lapsim.simulate.codes import Status
 
     curvature, seg = kernel_arrays(path)
     schedule = _schedule(gears, vehicle, int(path.x.shape[0]), name)
@@ -176,13 +178,13 @@ def simulate_lap(
         out = human.simulate_drivable(
             packed(vehicle), curvature, seg, closed, schedule, limits, cap
         )
-    if out.status == driving.STATUS_STALLED:
-        i = int(np.argmax(out.trace.dt == 0.0))
+    if out.status == Status.STALLED:
+        i = int(np.argmax(out.trace["dt"] == 0.0))
         raise SimulationError(
             f"the car cannot move at s = {path.distance[i]:.1f} m of {name or 'the path'}: no "
             "drive force at standstill (check the torque curve, launch speed and first gear)"
         )
-    if out.status == driving.STATUS_NOT_PERIODIC:
+    if out.status == Status.NOT_PERIODIC:
         warnings.warn(
             f"flying lap of {name or 'the path'}: the speed at the start still changed after "
             f"{out.passes} laps; the lap time may be off slightly",
@@ -235,16 +237,14 @@ def _build_result(path, vehicle, name, sectors, out, seg) -> LapResult:
     from lapsim.simulate import kernel
     from lapsim.simulate.result import LapResult
 
-    tr = out.trace
-    speed, dt = tr.speed, tr.dt
+    cols = kernel.lap_columns(out.trace, seg, bool(path.closed))
+    speed, time = cols.speed, cols.time
     n = speed.shape[0]
-    time, accel_long = kernel.time_and_accel(speed, dt, seg, bool(path.closed))
-    lap_time = float(dt.sum())
+    lap_time = float(cols.lap_time)
     length = float(path.length)
-    distance = np.asarray(path.distance, dtype=float)
+    distance = path.distance
     # sector boundaries: time at equal shares of the length (the lap ends at ``length``)
-    marks = np.empty(sectors + 1)
-    marks[0] = 0.0
+    marks = [0.0] * (sectors + 1)
     marks[-1] = lap_time
     if sectors > 1:
         at = np.linspace(0.0, length, sectors + 1)[1:-1]
@@ -252,33 +252,33 @@ def _build_result(path, vehicle, name, sectors, out, seg) -> LapResult:
         nxt_d = np.where(k + 1 < n, distance[np.minimum(k + 1, n - 1)], length)
         nxt_t = np.where(k + 1 < n, time[np.minimum(k + 1, n - 1)], lap_time)
         frac = (at - distance[k]) / np.maximum(nxt_d - distance[k], 1e-12)
-        marks[1:-1] = time[k] + frac * (nxt_t - time[k])
-    curvature = np.asarray(path.curvature, dtype=float)
+        marks[1:-1] = (time[k] + frac * (nxt_t - time[k])).tolist()
+    curvature = path.curvature
     travel = None
     if vehicle.suspension is not None:
         from lapsim.vehicle.params import GRAVITY
         from lapsim.vehicle.suspension import lap_travel
 
-        travel = lap_travel(vehicle, speed, accel_long, speed * speed * curvature, GRAVITY)
+        travel = lap_travel(vehicle, speed, cols.accel_long, speed * speed * curvature, GRAVITY)
     return LapResult(
         distance=distance,
         time=time,
-        x=np.asarray(path.x, dtype=float),
-        y=np.asarray(path.y, dtype=float),
+        x=path.x,
+        y=path.y,
         curvature=curvature,
         speed=speed,
         speed_bound=out.bound,
-        accel_long=accel_long,
-        gear=tr.gear + 1,
-        engine_speed=tr.engine_speed,
-        throttle=tr.throttle,
-        brake=tr.brake,
-        limit=tr.limit,
-        shift=tr.shift_dir,
-        shift_elapsed=tr.shift_elapsed,
-        engine_torque=tr.torque,
+        accel_long=cols.accel_long,
+        gear=cols.gear,
+        engine_speed=cols.engine_speed,
+        throttle=cols.throttle,
+        brake=cols.brake,
+        limit=cols.limit,
+        shift=cols.shift,
+        shift_elapsed=cols.shift_elapsed,
+        engine_torque=cols.torque,
         lap_time=lap_time,
-        sector_times=tuple(float(t) for t in np.diff(marks)),
+        sector_times=tuple(b - a for a, b in pairwise(marks)),
         length=length,
         closed=bool(path.closed),
         wheelbase=float(vehicle.chassis.wheelbase),

@@ -10,6 +10,7 @@ import numpy as np
 
 from lapsim.io.atomic import atomic_path
 from lapsim.io.csv_table import write_csv
+from lapsim.simulate.codes import LIMIT_LABELS
 
 if TYPE_CHECKING:
     import os
@@ -19,7 +20,7 @@ if TYPE_CHECKING:
     from lapsim.vehicle.suspension import Travel
 
 #: Names of the limit codes of :attr:`LapResult.limit`, by code.
-LIMIT_NAMES = ("cornering", "traction", "power", "rev limit", "braking", "shift", "driver")
+LIMIT_NAMES = tuple(LIMIT_LABELS[code] for code in sorted(LIMIT_LABELS))
 
 _RAD_S_TO_RPM = 60.0 / (2.0 * math.pi)
 

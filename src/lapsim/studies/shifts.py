@@ -342,27 +342,27 @@ def _lap_time(path: Path, vehicle: Vehicle, schedule: np.ndarray) -> float:
     out = kernel.simulate(
         packed(vehicle), curvature, seg, bool(path.closed), np.ascontiguousarray(schedule - 1)
     )
-    return float(np.sum(out.trace.dt))
+    return float(np.sum(out.trace["dt"]))
 
 
 def global_schedule(where: Any, vehicle: Vehicle, *, line: Any = None, line_label=None):
     """The gear schedule (1 = first, one per point) of the dynamic programme of
     :mod:`lapsim.simulate.gears`, from the same start as the lap simulation."""
-    from lapsim.simulate import braking, driving, gears, limits
+    from lapsim.simulate import braking, driving, gears
     from lapsim.simulate.lap import kernel_arrays, packed
 
     path = _path_of(where, line, line_label)
     car = packed(vehicle)
-    p, t = car.params, car.tables
+    p, tab = car.params, car.table
     curvature, seg = kernel_arrays(path)
     closed = bool(path.closed)
-    bound = limits.speed_bound(p, t, curvature)
-    back = braking.backward_pass(p, t, curvature, seg, bound, closed)
+    bound = braking.speed_bound(p, tab, curvature)
+    back = braking.backward_pass(p, tab, curvature, seg, bound, closed)
     start = int(np.argmin(back)) if closed else 0
-    state = driving.start_state(p, t, back[start] if closed else 0.0)
+    state = driving.start_state(p, tab, back[start] if closed else 0.0)
     schedule, _ = gears.optimal_schedule(
         p,
-        t,
+        tab,
         curvature,
         seg,
         back,

@@ -3,7 +3,7 @@
 A fixed share ``bias`` of the brake force goes to the front axle, the rest to the rear, and
 each axle's share is split equally between its two wheels (one hydraulic circuit per axle, no
 per-wheel modulation): in a corner the inner wheel, with less load, locks first. The lap
-simulation (:mod:`lapsim.simulate.limits`) and the optimal control both read these shares.
+simulation (:mod:`lapsim.vehicle.limits`) and the optimal control both read these shares.
 
 References
 ----------

@@ -1,11 +1,12 @@
 """The vehicle as one typed, immutable record of SI numbers: what the physics functions read.
 
 :func:`pack_vehicle` copies a validated :class:`~lapsim.vehicle.config.Vehicle` into a
-:class:`PackedVehicle`: a :class:`VehicleParams` (NamedTuple of floats and the driven axle as
-an int), the argument of every function in :mod:`lapsim.vehicle`, and a
-:class:`VehicleTables` (the gear ratios, torque curve and grip factor as arrays). The lap
-simulation's compiled kernel takes both. Defaults are resolved by the vehicle config, never
-here.
+:class:`PackedVehicle`: a :class:`VehicleParams` (NamedTuple of floats, the driven axle as an
+int, and the :class:`~lapsim.vehicle.table.TableLayout` of its tables), the argument of every
+function in :mod:`lapsim.vehicle`, and its flat table (gear ratios, torque curve, grip factors,
+slip angles and the limit envelope of :mod:`lapsim.vehicle.envelope`, in one array: see
+:mod:`lapsim.vehicle.table` for why one). The lap simulation's compiled kernel takes both.
+Defaults are resolved by the vehicle config, never here.
 """
 
 from __future__ import annotations
@@ -14,17 +15,15 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from lapsim.vehicle.powertrain import DRIVEN_ALL, DRIVEN_FRONT, DRIVEN_REAR
 from lapsim.vehicle.suspension import lateral_transfer_gradients
+from lapsim.vehicle.table import TableLayout
 
 if TYPE_CHECKING:
     from lapsim.vehicle.config import Vehicle
 
 GRAVITY = 9.80665  # [m s^-2], standard gravity
 
-#: Codes of the driven axle in :attr:`VehicleParams.driven`.
-DRIVEN_FRONT = 0
-DRIVEN_REAR = 1
-DRIVEN_ALL = 2
 _DRIVEN = {"front": DRIVEN_FRONT, "rear": DRIVEN_REAR, "all": DRIVEN_ALL}
 
 #: Speed grid on which the tyre grip response surface is sampled. [m s^-1]
@@ -72,10 +71,13 @@ class VehicleParams(NamedTuple):
     brake_force: float  # largest force of the brake system [N]
     brake_front: float  # front share of the brake force [-]
     speed_cap: float  # top speed: the rev limit in top gear [m s^-1]
+    layout: TableLayout  # where each table lies in the car's flat table
 
 
 class VehicleTables(NamedTuple):
-    """The tables of a car: gears, torque curve, grip factor against speed (all SI)."""
+    """The tables of a car as arrays (views into its flat table): gears, torque curve, grip
+    factor against speed (all SI). For Python callers (the optimal control, plots); the
+    compiled kernel reads the flat table."""
 
     ratios: np.ndarray  # overall ratio of each gear [-]
     curve_speed: np.ndarray  # full-load torque table: engine speeds [rad s^-1]
@@ -89,15 +91,25 @@ class VehicleTables(NamedTuple):
 
 
 class PackedVehicle(NamedTuple):
-    """A car for the lap simulation's kernel: its numbers and its tables.
-
-    They are two records because numba passes a record that holds arrays with reference
-    counting at every call: the physics functions, called millions of times a lap, take the
-    numbers only, and the few that read a table are given the arrays they read.
-    """
+    """A car for the lap simulation's kernel: its numbers and its flat table
+    (:mod:`lapsim.vehicle.table`)."""
 
     params: VehicleParams
-    tables: VehicleTables
+    table: np.ndarray
+
+    @property
+    def tables(self) -> VehicleTables:
+        """The tables as arrays (views into :attr:`table`)."""
+        lay, tab = self.params.layout, self.table
+        return VehicleTables(
+            ratios=tab[lay.ratios : lay.ratios + lay.n_gears],
+            curve_speed=tab[lay.curve_speed : lay.curve_speed + lay.n_curve],
+            curve_torque=tab[lay.curve_torque : lay.curve_torque + lay.n_curve],
+            grip_speed=lay.grip_step * np.arange(lay.n_grip),
+            grip_value=tab[lay.grip_front : lay.grip_front + lay.n_grip],
+            grip_value_rear=tab[lay.grip_rear : lay.grip_rear + lay.n_grip],
+            slip_angle=tab[lay.slip : lay.slip + lay.n_slip],
+        )
 
 
 def _array(values) -> np.ndarray:
@@ -105,13 +117,69 @@ def _array(values) -> np.ndarray:
 
 
 def pack_vehicle(vehicle: Vehicle) -> PackedVehicle:
-    """The :class:`PackedVehicle` of a validated vehicle (resolved defaults, SI)."""
+    """The :class:`PackedVehicle` of a validated vehicle (resolved defaults, SI), with its
+    limit envelope (:mod:`lapsim.vehicle.envelope`) built."""
+    from lapsim.vehicle.envelope import build
+    from lapsim.vehicle.powertrain import force_crossings
+    from lapsim.vehicle.table import curve_index
+
     ch, aero, tire = vehicle.chassis, vehicle.aero, vehicle.tire
     eng, tr, br = vehicle.engine, vehicle.transmission, vehicle.brakes
     turbo = eng.turbo
     speed_cap = vehicle.top_speed
     transfer_front, transfer_rear = lateral_transfer_gradients(vehicle, GRAVITY)
     grip_speed = np.arange(0.0, speed_cap + 2 * GRIP_SPEED_STEP, GRIP_SPEED_STEP)
+    ratios = _array(vehicle.overall_ratios)
+    curve_speed = _array(eng.torque_curve.speed)
+    curve_torque = _array(eng.torque_curve.torque)
+    slip = _array(_slip_angles(vehicle))
+    index_step, index = curve_index(curve_speed)
+    parts = [
+        ratios,
+        curve_speed,
+        curve_torque,
+        _array(tire.grip_factor(grip_speed)),
+        _array(tire.grip_factor(grip_speed, rear=True)),
+        slip,
+        _array(index),
+        np.zeros(len(ratios)),  # the gears' force crossings, filled in below
+        np.zeros(len(ratios)),
+    ]
+    starts = np.concatenate([[0], np.cumsum([len(a) for a in parts])]).astype(int).tolist()
+    layout = TableLayout(
+        n_gears=len(ratios),
+        ratios=starts[0],
+        n_curve=len(curve_speed),
+        curve_speed=starts[1],
+        curve_torque=starts[2],
+        n_curve_index=len(index),
+        curve_index_step=index_step,
+        curve_index=starts[6],
+        up_from=starts[7],
+        down_below=starts[8],
+        grip_step=GRIP_SPEED_STEP,
+        n_grip=len(grip_speed),
+        grip_front=starts[3],
+        grip_rear=starts[4],
+        n_slip=len(slip),
+        slip=starts[5],
+        has_slip=bool(slip[-1] > 0.0),
+        bound_x0=0.0,
+        bound_dx=0.0,
+        n_bound=0,
+        bound_speed=-1,
+        bound_slope=-1,
+        bound_kappa_cap=0.0,
+        env_step=0.0,
+        n_env_speed=0,
+        n_env_ellipse=0,
+        accel_lat_max=-1,
+        brake_front=-1,
+        brake_rear=-1,
+        drive_front=-1,
+        drive_rear=-1,
+        resistance=-1,
+    )
     params = VehicleParams(
         mass=float(vehicle.mass),
         gravity=GRAVITY,
@@ -149,17 +217,15 @@ def pack_vehicle(vehicle: Vehicle) -> PackedVehicle:
         brake_force=float(vehicle.brake_force_max),
         brake_front=float(br.bias_front),
         speed_cap=float(speed_cap),
+        layout=layout,
     )
-    tables = VehicleTables(
-        ratios=_array(vehicle.overall_ratios),
-        curve_speed=_array(eng.torque_curve.speed),
-        curve_torque=_array(eng.torque_curve.torque),
-        grip_speed=_array(grip_speed),
-        grip_value=_array(tire.grip_factor(grip_speed)),
-        grip_value_rear=_array(tire.grip_factor(grip_speed, rear=True)),
-        slip_angle=_array(_slip_angles(vehicle)),
-    )
-    return PackedVehicle(params, tables)
+    table = np.concatenate(parts)
+    up, down = force_crossings(params, table)
+    table[layout.up_from : layout.up_from + len(ratios)] = up
+    table[layout.down_below : layout.down_below + len(ratios)] = down
+    fields, envelope = build(params, table)
+    params = params._replace(layout=layout._replace(**fields))
+    return PackedVehicle(params, np.ascontiguousarray(np.concatenate([table, envelope])))
 
 
 def _slip_angles(vehicle: Vehicle) -> np.ndarray:

@@ -15,8 +15,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from lapsim._jit import register_jitable
-from lapsim.vehicle.params import DRIVEN_FRONT, DRIVEN_REAR
+from lapsim._jit import njit, register_jitable
+from lapsim.vehicle.table import full_load_torque, gear_ratio, sorted_at
+
+#: Codes of the driven axle in :attr:`lapsim.vehicle.params.VehicleParams.driven`.
+DRIVEN_FRONT = 0
+DRIVEN_REAR = 1
+DRIVEN_ALL = 2
 
 #: An engine speed this close below the rev limit counts as at it. [-]
 REV_LIMIT_TOL = 1e-9
@@ -47,6 +52,16 @@ def engine_speed_from_road_speed(speed, overall_ratio, wheel_radius):
 
 
 @register_jitable
+def road_speed_from_engine_speed(engine_speed, overall_ratio, wheel_radius):
+    """Road speed with the clutch closed at an engine speed, ``w r / i``. [m s^-1]
+
+    >>> round(road_speed_from_engine_speed(1000.0, 10.0, 0.3), 6)
+    30.0
+    """
+    return engine_speed * wheel_radius / overall_ratio
+
+
+@register_jitable
 def engine_torque(engine_speed, curve_speed, curve_torque):
     """Full-load engine torque, linearly interpolated in the torque table (0 outside it).
 
@@ -63,23 +78,16 @@ def engine_torque(engine_speed, curve_speed, curve_torque):
     -------
     float
         Torque. [N m]
+
+    The compiled kernel reads the same table from the car's flat table
+    (:func:`lapsim.vehicle.table.full_load_torque`), by the same interpolation.
+
+    >>> import numpy as np
+    >>> engine_torque(150.0, np.array([100.0, 200.0]), np.array([10.0, 20.0]))
+    15.0
     """
     n = curve_speed.shape[0]
-    if engine_speed < curve_speed[0] or engine_speed > curve_speed[n - 1]:
-        return 0.0
-    lo = 0
-    hi = n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if curve_speed[mid] <= engine_speed:
-            lo = mid
-        else:
-            hi = mid
-    span = curve_speed[hi] - curve_speed[lo]
-    if span <= 0.0:
-        return curve_torque[lo]
-    frac = (engine_speed - curve_speed[lo]) / span
-    return curve_torque[lo] + frac * (curve_torque[hi] - curve_torque[lo])
+    return sorted_at(np.concatenate((curve_speed, curve_torque)), 0, n, n, engine_speed, 0.0)
 
 
 @register_jitable
@@ -109,23 +117,72 @@ def wheel_force(engine_torque_value, overall_ratio, efficiency, wheel_radius):
 
 
 @register_jitable
-def gear_force(p, t, speed, gear):
+def clutch_slip(p, engine_speed, gear):
+    """The engine speed with the clutch slipping in first gear (``gear`` 0): at least the
+    launch speed there; the clutch-closed ``engine_speed`` in every other gear. [rad s^-1]"""
+    if gear == 0 and engine_speed < p.launch:
+        return p.launch
+    return engine_speed
+
+
+@register_jitable
+def engine_speed_in_gear(p, tab, speed, gear):
+    """Engine speed at a road speed in ``gear`` (0 = first), with :func:`clutch_slip`.
+    [rad s^-1]
+
+    ``p`` and ``tab`` are the car's :class:`~lapsim.vehicle.params.VehicleParams` and flat
+    table (:mod:`lapsim.vehicle.table`).
+    """
+    w = engine_speed_from_road_speed(speed, gear_ratio(p, tab, gear), p.wheel_radius)
+    return clutch_slip(p, w, gear)
+
+
+@register_jitable
+def rev_limit_speed(p, tab, gear):
+    """Road speed at the rev limit in ``gear`` (0 = first). [m s^-1]"""
+    return road_speed_from_engine_speed(p.rev_limit, gear_ratio(p, tab, gear), p.wheel_radius)
+
+
+@register_jitable
+def at_rev_limit(p, engine_speed):
+    """Whether the engine is at the rev limit (within :data:`REV_LIMIT_TOL` below it)."""
+    return engine_speed >= p.rev_limit * (1.0 - REV_LIMIT_TOL)
+
+
+@register_jitable
+def past_rev_limit(p, engine_speed):
+    """Whether an engine speed is above the rev limit by more than :data:`REV_LIMIT_TOL`."""
+    return engine_speed > p.rev_limit * (1.0 + REV_LIMIT_TOL)
+
+
+@register_jitable
+def below_idle(p, engine_speed, gear):
+    """Whether the engine would turn below idle in ``gear`` (never in first, whose clutch
+    slips)."""
+    return gear > 0 and engine_speed < p.idle
+
+
+@register_jitable
+def limiter_torque(p, tab, engine_speed):
+    """Full-load torque at an engine speed, the engine held at the rev limit once it reaches
+    it (the limiter keeps it there: the lap simulation caps the road speed). [N m]"""
+    return full_load_torque(p, tab, min(engine_speed, p.rev_limit))
+
+
+@register_jitable
+def gear_force(p, tab, speed, gear):
     """Full-load drive force in ``gear`` (0 = first) at a road speed. [N]
 
     The engine turns at the road speed through the gear, held at the launch speed in first
     gear (clutch slip); no force at or above the rev limit, or below idle in the other gears.
-    ``p`` and ``t`` are the car's :class:`~lapsim.vehicle.params.VehicleParams` and
-    :class:`~lapsim.vehicle.params.VehicleTables`.
+    ``p`` and ``tab`` are the car's :class:`~lapsim.vehicle.params.VehicleParams` and flat
+    table (:mod:`lapsim.vehicle.table`).
     """
-    ratio = t.ratios[gear]
+    ratio = gear_ratio(p, tab, gear)
     w = engine_speed_from_road_speed(speed, ratio, p.wheel_radius)
-    if w >= p.rev_limit * (1.0 - REV_LIMIT_TOL):
+    if at_rev_limit(p, w) or below_idle(p, w, gear):
         return 0.0
-    if gear == 0:
-        w = max(w, p.launch)
-    elif w < p.idle:
-        return 0.0
-    torque = engine_torque(w, t.curve_speed, t.curve_torque)
+    torque = full_load_torque(p, tab, clutch_slip(p, w, gear))
     return wheel_force(torque, ratio, p.efficiency, p.wheel_radius)
 
 
@@ -144,16 +201,17 @@ def drive_wheel_shares(p):
     return 0.5 * p.weight_front, 0.5 * (1.0 - p.weight_front)
 
 
-def drive_force_envelope(p, t, step: float = 0.25) -> tuple[np.ndarray, np.ndarray]:
+def drive_force_envelope(p, tab, step: float = 0.25) -> tuple[np.ndarray, np.ndarray]:
     """Full-load drive force in the best gear against road speed, 0 to the top speed.
 
     In each gear the force of :func:`gear_force`, with the engine held at the rev limit once it
-    reaches it (as the lap simulation drives there); the upper envelope over the gears, the
-    force of a powertrain that shifts without losing time.
+    reaches it (as the lap simulation drives there, :func:`limiter_torque`); the upper envelope
+    over the gears, the force of a powertrain that shifts without losing time.
 
     Parameters
     ----------
-    p, t : VehicleParams, VehicleTables
+    p, tab : VehicleParams, ndarray
+        The car's numbers and flat table (:func:`lapsim.vehicle.params.pack_vehicle`).
     step : float
         Sampling step. [m s^-1]
 
@@ -167,13 +225,82 @@ def drive_force_envelope(p, t, step: float = 0.25) -> tuple[np.ndarray, np.ndarr
     force = np.zeros_like(speed)
     for i, v in enumerate(speed):
         best = 0.0
-        for g, ratio in enumerate(t.ratios):
+        for g in range(p.layout.n_gears):
+            ratio = gear_ratio(p, tab, g)
             w = engine_speed_from_road_speed(v, ratio, p.wheel_radius)
-            if w > p.rev_limit * (1.0 + REV_LIMIT_TOL) or (g > 0 and w < p.idle):
+            if past_rev_limit(p, w) or below_idle(p, w, g):
                 continue
-            if g == 0:
-                w = max(w, p.launch)
-            torque = engine_torque(min(w, p.rev_limit), t.curve_speed, t.curve_torque)
+            torque = limiter_torque(p, tab, clutch_slip(p, w, g))
             best = max(best, wheel_force(torque, ratio, p.efficiency, p.wheel_radius))
         force[i] = best
     return speed, force
+
+
+@njit(cache=True, nogil=True)
+def _pieces(p, tab, gear, other):
+    """The road speeds at which the full-load drive force of ``gear`` or of ``other`` (0 =
+    first) has a breakpoint: every point of the torque curve, idle, the rev limit and the
+    launch speed through either gear, and 0 and the top speed; sorted. [m s^-1]"""
+    lay = p.layout
+    n = lay.n_curve
+    out = np.empty(2 * (n + 3) + 2)
+    k = 0
+    for g in (gear, other):
+        to_road = p.wheel_radius / gear_ratio(p, tab, g)
+        for i in range(n):
+            out[k] = tab[lay.curve_speed + i] * to_road
+            k += 1
+        out[k] = p.idle * to_road
+        out[k + 1] = p.rev_limit * to_road
+        out[k + 2] = p.launch * to_road
+        k += 3
+    out[k] = 0.0
+    out[k + 1] = p.speed_cap
+    return np.unique(np.minimum(np.maximum(out, 0.0), p.speed_cap))
+
+
+@njit(cache=True, nogil=True)
+def _more_force(p, tab, gear, other, first):
+    """The least (``first``) or the most road speed at which ``other`` gives more full-load
+    drive force than ``gear``; inf (-inf) if none. Both forces are linear in the road speed
+    between the breakpoints of :func:`_pieces`, so their difference is too: it is checked at
+    each breakpoint and just inside both ends of each piece, and the answer is the end of the
+    first (last) piece where it is positive anywhere: a bound, never past the true speed."""
+    speeds = _pieces(p, tab, gear, other)
+    found = np.inf if first else -np.inf
+    for i in range(speeds.shape[0]):
+        a = speeds[i]
+        here = gear_force(p, tab, a, other) > gear_force(p, tab, a, gear)
+        inside = False
+        if i + 1 < speeds.shape[0]:
+            b = speeds[i + 1]
+            d = 1e-9 * (b - a)
+            for v in (a + d, b - d):
+                if gear_force(p, tab, v, other) > gear_force(p, tab, v, gear):
+                    inside = True
+        if first:
+            if here or inside:
+                return a
+        else:
+            if here:
+                found = a
+            if inside:
+                found = speeds[i + 1]
+    return found
+
+
+@njit(cache=True, nogil=True)
+def force_crossings(p, tab):
+    """For every gear, the least road speed at which the next gear up gives more full-load
+    drive force (inf in top gear), and the most road speed at which the next gear down does
+    (-inf in first): the driver model evaluates the forces only between them
+    (:func:`lapsim.simulate.driving.gear_wanted`). ``(up_from, down_below)``. [m s^-1]"""
+    n = p.layout.n_gears
+    up = np.full(n, np.inf)
+    down = np.full(n, -np.inf)
+    for g in range(n):
+        if g + 1 < n:
+            up[g] = _more_force(p, tab, g, g + 1, True)
+        if g > 0:
+            down[g] = _more_force(p, tab, g, g - 1, False)
+    return up, down

@@ -46,6 +46,8 @@ from typing import TYPE_CHECKING, Annotated, NamedTuple
 import numpy as np
 from pydantic import model_validator
 
+from lapsim._jit import njit
+from lapsim.vehicle.aero import downforce
 from lapsim.vehicle.quantity import _LENGTH_HINTS, QuantityField, _fail, _Model, _num
 
 if TYPE_CHECKING:
@@ -244,21 +246,58 @@ class Travel(NamedTuple):
         )
 
 
+@njit(cache=True, nogil=True)
+def _wheel_travel(
+    speed,
+    accel_long,
+    accel_lat,
+    lift,
+    balance,
+    pitch_per_accel,
+    rate_f,
+    rate_r,
+    gradient,
+    track_f,
+    track_r,
+):
+    """Roll angle and the four wheels' compression at each point (see :func:`lap_travel`):
+    heave from the downforce ``lift v^2`` shared by ``balance`` and from the pitch moment
+    ``pitch_per_accel a_x`` over each axle's wheel rate, plus or minus half the track times
+    the roll angle ``gradient a_y``."""
+    n = speed.shape[0]
+    roll = np.empty(n)
+    wheels = np.empty((4, n))
+    for i in range(n):
+        down = lift * speed[i] * speed[i]
+        pitch = pitch_per_accel * accel_long[i]
+        heave_f = 0.5 * (down * balance - pitch) / rate_f
+        heave_r = 0.5 * (down * (1.0 - balance) + pitch) / rate_r
+        phi = gradient * accel_lat[i]
+        roll[i] = phi
+        wheels[0, i] = heave_f - 0.5 * track_f * phi
+        wheels[1, i] = heave_f + 0.5 * track_f * phi
+        wheels[2, i] = heave_r - 0.5 * track_r * phi
+        wheels[3, i] = heave_r + 0.5 * track_r * phi
+    return roll, wheels
+
+
 def lap_travel(vehicle: Vehicle, speed, accel_long, accel_lat, gravity: float) -> Travel:
     """Body roll and the travel of each wheel at each point of a lap (arrays [SI])."""
-    from lapsim.vehicle.aero import downforce
-
     s = vehicle.suspension
     assert s is not None
     model = roll_model(vehicle, gravity)
     ch, aero, m = vehicle.chassis, vehicle.aero, vehicle.mass
-    speed = np.asarray(speed, dtype=float)
-    lift = downforce(speed, aero.lift_area, aero.air_density)
-    pitch = m * np.asarray(accel_long, dtype=float) * ch.cg_height / ch.wheelbase
-    heave_f = 0.5 * (lift * aero.balance_front - pitch) / model.wheel_rate_front
-    heave_r = 0.5 * (lift * (1.0 - aero.balance_front) + pitch) / model.wheel_rate_rear
-    roll = model.gradient * np.asarray(accel_lat, dtype=float)
-    side_f = 0.5 * ch.track_front * roll
-    side_r = 0.5 * ch.track_rear * roll
-    wheels = np.vstack([heave_f - side_f, heave_f + side_f, heave_r - side_r, heave_r + side_r])
+    roll, wheels = _wheel_travel(
+        np.ascontiguousarray(speed, dtype=float),
+        np.ascontiguousarray(accel_long, dtype=float),
+        np.ascontiguousarray(accel_lat, dtype=float),
+        downforce(1.0, aero.lift_area, aero.air_density),
+        aero.balance_front,
+        m * ch.cg_height / ch.wheelbase,
+        model.wheel_rate_front,
+        model.wheel_rate_rear,
+        model.gradient,
+        ch.track_front,
+        ch.track_rear,
+    )
     return Travel(roll, wheels, float(s.bump_travel), float(s.static_travel))

@@ -194,11 +194,16 @@ def test_the_compiled_hot_path_releases_the_gil():
     # must be compiled nogil (and stay cached)
     from numba.core.registry import CPUDispatcher
 
-    from lapsim.simulate import adjoint, braking, driving, kernel, limits
+    from lapsim.simulate import adjoint, braking, driving, kernel
+    from lapsim.vehicle import envelope, limits
 
-    # the lap simulation (the physics of lapsim.vehicle is compiled into these); its adjoint
-    # and the spline of the gates
-    for modules, least in (((kernel, limits, braking, driving), 20), ((adjoint, gg), 6)):
+    # the lap simulation (the physics of lapsim.vehicle is compiled into these), the exact
+    # limits and their envelope; the adjoint and the spline of the gates
+    for modules, least in (
+        ((kernel, braking, driving), 15),
+        ((limits, envelope), 12),
+        ((adjoint, gg), 6),
+    ):
         jitted = [
             f
             for module in modules

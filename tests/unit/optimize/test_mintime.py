@@ -18,11 +18,12 @@ from lapsim.optimize import ocp_models as om
 from lapsim.optimize.api import optimize_line
 from lapsim.optimize.common import lambda_limits, lambda_to_offset, lateral_limits
 from lapsim.optimize.mintime import LIMIT_BUFFER
-from lapsim.simulate import driving, limits
+from lapsim.simulate import driving
 from lapsim.track.track import Track
-from lapsim.vehicle import loads
+from lapsim.vehicle import limits, loads
 from lapsim.vehicle.params import pack_vehicle
 from lapsim.vehicle.powertrain import drive_force_envelope, gear_force
+from lapsim.vehicle.table import speed_grip
 from lapsim.vehicle.tire import magic_formula, magic_formula_slip, tire_grip
 from tests.conftest import GRAVITY, point_mass_car
 
@@ -66,13 +67,13 @@ def test_point_mass_grip_constraints_bind_at_the_kernels_limits(name, overrides)
     # control's wheel constraints become active (the same lapsim.vehicle functions, solved by
     # the kernel, stated as constraints by the optimal control)
     pm = om.PointMass.from_vehicle(load_vehicle(name, overrides))
-    p, t = pm.params, pm.tables
+    p, t = pack_vehicle(load_vehicle(name, overrides))
     for v, kappa in [(8.0, 0.05), (25.0, 0.01), (45.0, -0.004), (60.0, 0.0015), (30.0, 0.0)]:
         if v >= pm.speed_cap:
             continue
         ay = v * v * kappa
-        gfac = limits.speed_grip(t, v)
-        res = limits.cornering_resistance(p, t, v, kappa, gfac)
+        gfac = speed_grip(p, t, v)
+        res = limits.cornering_resistance(p, t, v, abs(ay), gfac)
         assert _numeric(lambda s, a, g=gfac: pm.cornering_resistance(s, a, g), v, ay)[0] == (
             pytest.approx(res, rel=2e-3)
         )  # the slip angles: a spline of the kernel's table
@@ -84,8 +85,8 @@ def test_point_mass_grip_constraints_bind_at_the_kernels_limits(name, overrides)
                 )
             )
 
-        brake = limits.brake_capacity(p, v, kappa, gfac, res)
-        traction = limits.traction_capacity(p, v, kappa, gfac, res)
+        brake = limits.brake_capacity(p, v, abs(ay), gfac, res)
+        traction = limits.traction_capacity(p, v, abs(ay), gfac, res)
         if brake > 1.0:
             assert worst(0.0, -brake * (1 - 1e-6)) <= 0.0
             if brake < pm.brake_force * (1 - 1e-9):  # else the variable's bound limits it
@@ -106,16 +107,16 @@ def test_point_mass_cornering_limit_is_the_kernels_speed_bound(name, overrides):
     from lapsim.vehicle.loads import lateral_force_split, wheel_loads
 
     pm = om.PointMass.from_vehicle(load_vehicle(name, overrides))
-    p, t = pm.params, pm.tables
+    p, t = pack_vehicle(load_vehicle(name, overrides))
     for radius in (15.0, 60.0, 250.0):
-        v = float(limits.speed_bound(p, t, np.array([1.0 / radius]))[0])
+        v = float(limits.speed_bound_at(p, t, 1.0 / radius, -1.0))
         if v >= pm.speed_cap * (1 - 1e-9):
             continue
-        gfac = limits.speed_grip(t, v)
+        gfac = speed_grip(p, t, v)
 
         def coasting(speed, gfac=gfac, radius=radius):
-            res = limits.cornering_resistance(p, t, speed, 1.0 / radius, gfac)
             ay = speed * speed / radius
+            res = limits.cornering_resistance(p, t, speed, ay, gfac)
             lat = om.wheel_grip(p, wheel_loads(p, speed, -res / p.mass, ay), gfac)
             need_f, need_r = lateral_force_split(p, p.mass * ay)
             usage = max(need_f / (lat[0] + lat[1]), need_r / (lat[2] + lat[3]))
@@ -148,8 +149,9 @@ def test_grip_factor_against_speed_follows_the_kernels(overrides):
     car = load_vehicle("subaru-wrx-sti-2010", overrides)
     pm = om.PointMass.from_vehicle(car)
     assert not pm.constant_grip
+    pv = pack_vehicle(car)
     for v in (5.0, 22.25, 40.0, 61.5):
-        expected = limits.speed_grip(pm.tables, v)
+        expected = speed_grip(pv.params, pv.table, v)
         assert _numeric(pm.grip_factor, v) == pytest.approx(expected, rel=1e-4)
         assert expected[0] == pytest.approx(car.tire.grip_factor(v), rel=1e-3)
         assert expected[1] == pytest.approx(car.tire.grip_factor(v, rear=True), rel=1e-3)

@@ -7,8 +7,8 @@ import math
 
 import pytest
 
-from lapsim.simulate import limits
 from lapsim.simulate.lap import packed, simulate_lap
+from lapsim.vehicle.table import speed_grip
 from tests.conftest import GRAVITY, circle_path, point_mass_car
 
 # a grip surface linear in pressure about 200 kPa: f = 1 + 0.5 (p - 200 kPa) / 200 kPa
@@ -35,8 +35,8 @@ def test_the_axle_with_less_grip_sets_the_cornering_speed(front, rear):
     lap = simulate_lap(circle_path(radius), car)
     expected = math.sqrt(1.2 * GRAVITY * radius * min(_factor(front), _factor(rear)))
     assert lap.speed == pytest.approx(expected, rel=1e-7)
-    t = packed(car).tables
-    assert limits.speed_grip(t, 20.0) == pytest.approx((_factor(front), _factor(rear)))
+    pv = packed(car)
+    assert speed_grip(pv.params, pv.table, 20.0) == pytest.approx((_factor(front), _factor(rear)))
 
 
 def test_one_pressure_for_all_four_is_the_same_as_no_rear_pressure():

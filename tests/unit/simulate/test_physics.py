@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from lapsim.simulate import braking, limits
+from lapsim.simulate import braking
 from lapsim.simulate.lap import packed, simulate_lap
 from lapsim.track.path import Path
+from lapsim.vehicle import limits
 from tests.conftest import GRAVITY, circle_path, point_mass_car, straight_path
 
 
@@ -85,7 +86,7 @@ def test_braking_distance_at_constant_deceleration():
     seg[-1] = 0.0
     bound = np.full(n, 1e3)
     bound[-1] = 0.0
-    back = braking.backward_pass(pv.params, pv.tables, curvature, seg, bound, False)
+    back = braking.backward_pass(pv.params, pv.table, curvature, seg, bound, False)
     distance_to_stop = length - np.arange(n) * step
     expected = np.sqrt(2 * a * distance_to_stop)
     assert back == pytest.approx(expected, rel=1e-9, abs=1e-9)
@@ -116,7 +117,7 @@ def test_longitudinal_friction_can_have_a_load_sensitivity_of_its_own():
     decel = {}
     for name, car in (("own", own), ("shared", shared)):
         pv = packed(car)
-        back = braking.backward_pass(pv.params, pv.tables, curvature, seg, bound, False)
+        back = braking.backward_pass(pv.params, pv.table, curvature, seg, bound, False)
         decel[name] = back[0] ** 2 / (2 * step * (n - 1))
     assert decel["own"] == pytest.approx(mu * GRAVITY, rel=1e-9)
     # shared: each wheel's friction at its own load, with the load transfer of braking:
@@ -259,7 +260,7 @@ def test_with_an_open_differential_the_inner_wheel_spins_first():
         return math.sqrt(1 - usage**2) * mu * inner - 0.5 * force
 
     expected = brentq(slack, 0.0, 2e4, xtol=1e-10)
-    got = limits.traction_capacity(p, v, 1.0 / radius, (1.0, 1.0), 0.0)
+    got = limits.traction_capacity(p, v, v * v / radius, (1.0, 1.0), 0.0)
     assert got == pytest.approx(expected, rel=1e-9)
     # the same on a straight: both wheels alike, the whole axle
     assert limits.traction_capacity(p, v, 0.0, (1.0, 1.0), 0.0) == pytest.approx(
@@ -325,7 +326,9 @@ def test_friction_ellipse_leaves_no_braking_at_the_cornering_limit():
     p = packed(car).params
     radius = 50.0
     v = math.sqrt(1.2 * GRAVITY * radius)
-    assert limits.brake_capacity(p, v, 1 / radius, (1.0, 1.0), 0.0) == pytest.approx(0.0, abs=1e-6)
+    assert limits.brake_capacity(p, v, v * v / radius, (1.0, 1.0), 0.0) == pytest.approx(
+        0.0, abs=1e-6
+    )
     # part way: braking moves load to the front, so the rear axle's lateral use grows with the
     # brake force F; with 50 % bias each rear wheel takes F / 4 and the inner one locks first:
     # F / 4 = e mu (Fz_r / 2 - F h / (2 L) - m ay h / (2 t)), e = sqrt(1 - u^2),
@@ -341,13 +344,13 @@ def test_friction_ellipse_leaves_no_braking_at_the_cornering_limit():
         return math.sqrt(max(1 - usage**2, 0.0)) * mu * inner - 0.25 * force
 
     expected = brentq(slack, 0.0, 8000.0, xtol=1e-10)
-    part = limits.brake_capacity(p, speed, 1 / radius, (1.0, 1.0), 0.0)
+    part = limits.brake_capacity(p, speed, speed * speed / radius, (1.0, 1.0), 0.0)
     assert part == pytest.approx(expected, rel=1e-9)
     # ideal bias for that deceleration: the brakes' own 8 kN limit holds
     ideal = packed(point_mass_car("brakes.bias_front=0.7", "tire.mu_long=3.0")).params
-    assert limits.brake_capacity(ideal, speed, 1 / radius, (1.0, 1.0), 0.0) == pytest.approx(
-        8000.0, rel=1e-12
-    )
+    assert limits.brake_capacity(
+        ideal, speed, speed * speed / radius, (1.0, 1.0), 0.0
+    ) == pytest.approx(8000.0, rel=1e-12)
 
 
 def test_slip_drag_is_the_lateral_force_times_the_slip_angle():
@@ -373,11 +376,11 @@ def test_slip_drag_is_the_lateral_force_times_the_slip_angle():
             for need, margin in zip(needs, margins, strict=True)
         ]
         expected = resistance(p, speed) + needs[0] * slip[0] + needs[1] * slip[1]
-        got = limits.cornering_resistance(p, t, speed, 1.0 / radius, (1.0, 1.0))
+        got = limits.cornering_resistance(p, t, speed, ay, (1.0, 1.0))
         assert got == pytest.approx(expected, rel=2e-3)  # the slip angles: a 257-point table
         assert got > resistance(p, speed) * 1.05
     # no Magic Formula: no slip model, no slip drag
     formula = packed(load_vehicle("formula"))
-    assert limits.cornering_resistance(formula.params, formula.tables, 30.0, 0.02, (1.0, 1.0)) == (
+    assert limits.cornering_resistance(formula.params, formula.table, 30.0, 18.0, (1.0, 1.0)) == (
         resistance(formula.params, 30.0)
     )

@@ -110,7 +110,7 @@ def test_the_dynamic_programme_beats_the_driver_model_on_fsg(fsg):
     gears = study.global_schedule(trk, car)
     assert gears.shape == (len(trk.x),) and gears.min() >= 1
     assert simulate_lap(trk, car, gears=gears).lap_time == pytest.approx(23.324, abs=0.02)
-    assert simulate_lap(trk, car).lap_time == pytest.approx(23.482, abs=0.005)
+    assert simulate_lap(trk, car).lap_time == pytest.approx(23.494, abs=0.005)
 
 
 def test_bad_search_settings_are_errors(fsg):

@@ -152,4 +152,4 @@ class _Problem:
         geom = line_geometry(self.spline, lam)
         out = simulate_geometry(self.pv, geom)
         distance = np.concatenate([[0.0], np.cumsum(geom.segment_length)[:-1]])
-        return out.trace.dt, out.trace.gear, out.trace.shift_dir, distance
+        return out.trace["dt"], out.trace["gear"], out.trace["shift_dir"], distance

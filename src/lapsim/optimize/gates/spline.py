@@ -11,7 +11,7 @@ from scipy import sparse
 
 from lapsim._jit import njit
 from lapsim.simulate.adjoint import lap_time_sensitivities, sampled_lap_time
-from lapsim.simulate.driving import STATUS_STALLED
+from lapsim.simulate.codes import Status
 
 #: Entries of the spline's influence matrix ``Z`` below this share of their column's largest
 #: are dropped (they decay by 0.27 per knot, so about 16 knots each side are kept). [-]
@@ -365,7 +365,7 @@ def lap_time_gradient(spline: GateSpline, pv, lam):
     """
     geom = line_geometry(spline, lam)
     lap, info = lap_time_sensitivities(pv, geom)
-    if info.status == STATUS_STALLED:
+    if info.status == Status.STALLED:
         return lap, np.zeros(spline.size), info
     grad = geometry_adjoint(spline, geom, info.g_kappa, info.g_seg)
     return lap, grad, info
