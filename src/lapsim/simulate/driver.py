@@ -405,7 +405,7 @@ def simulate_drivable(car, curvature, seg, closed, schedule, lim, cap):
     back = backward_pass(p, tab, curvature, seg, bound, closed)
     lead = brake_lead(p, tab, curvature, seg, back, closed, lim.brake_apply_rate)
     trace = new_trace(n)
-    start, state = first_state(p, tab, back, closed, schedule)
+    start, state = first_state(p, tab, curvature, seg, back, closed, schedule)
     pedals = Pedals(0.0, 0.0, 1e9, 0.0, _FREE)
     passes = 0
     status = Status.OK

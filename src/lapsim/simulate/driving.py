@@ -200,31 +200,6 @@ def drive_step(
         coast = 1.0 if dt_coast <= shift_left else shift_left / dt_coast
     shifting = coast >= 1.0
     drive = 1.0 - coast
-    f_traction = drive_force_in(p, tab, cell)
-    lagging = (not shifting) and t_del < t_target and lags(p)
-    dt_est = dt_prev
-    v_next = 0.0
-    f_engine = 0.0
-    t_avail = 0.0
-    for _it in range(2 if lagging else 1):
-        if shifting:
-            t_avail = 0.0
-        elif lagging:
-            t_avail = t_del + (t_target - t_del) * torque_build_up(p, dt_est * drive, w)
-        else:
-            t_avail = t_target
-        f_engine = wheel_force(t_avail, ratio, p.efficiency, radius)
-        f_drive = min(f_engine, f_traction)
-        v2 = v * v + 2.0 * ds * (drive * f_drive - res) / mass
-        v_next = math.sqrt(v2) if v2 > 0.0 else 0.0
-        if v + v_next > 1e-9:
-            dt_est = 2.0 * ds / (v + v_next)
-    if coast > 0.0:
-        limit = Limit.SHIFT
-    elif f_traction < f_engine:
-        limit = Limit.TRACTION
-    else:
-        limit = Limit.POWER
     v_cap = v_back_next
     rev_binds = False
     if not shifting:
@@ -232,15 +207,48 @@ def drive_step(
         if v_rev <= v_cap:
             v_cap = v_rev
             rev_binds = True
-    if v_next >= v_cap:
+    v2 = v * v - 2.0 * ds * res / mass
+    if not rev_binds and v2 >= v_cap * v_cap:
+        # coasting already reaches the cap: whatever the drive force, the step ends on it
         v_next = v_cap
         f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
-        if rev_binds:
-            limit = Limit.REV
-        else:
-            limit = Limit.BRAKING if f_req < -force_tol else Limit.CORNERING
+        limit = Limit.BRAKING if f_req < -force_tol else Limit.CORNERING
+        t_avail = 0.0
     else:
-        f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
+        f_traction = drive_force_in(p, tab, cell)
+        lagging = (not shifting) and t_del < t_target and lags(p)
+        dt_est = dt_prev
+        v_next = 0.0
+        f_engine = 0.0
+        t_avail = 0.0
+        for _it in range(2 if lagging else 1):
+            if shifting:
+                t_avail = 0.0
+            elif lagging:
+                t_avail = t_del + (t_target - t_del) * torque_build_up(p, dt_est * drive, w)
+            else:
+                t_avail = t_target
+            f_engine = wheel_force(t_avail, ratio, p.efficiency, radius)
+            f_drive = min(f_engine, f_traction)
+            v2 = v * v + 2.0 * ds * (drive * f_drive - res) / mass
+            v_next = math.sqrt(v2) if v2 > 0.0 else 0.0
+            if v + v_next > 1e-9:
+                dt_est = 2.0 * ds / (v + v_next)
+        if coast > 0.0:
+            limit = Limit.SHIFT
+        elif f_traction < f_engine:
+            limit = Limit.TRACTION
+        else:
+            limit = Limit.POWER
+        if v_next >= v_cap:
+            v_next = v_cap
+            f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
+            if rev_binds:
+                limit = Limit.REV
+            else:
+                limit = Limit.BRAKING if f_req < -force_tol else Limit.CORNERING
+        else:
+            f_req = mass * (v_next * v_next - v * v) / (2.0 * ds) + res
     held = False
     if brake_min > 0.0 and f_req > -brake_min * p.brake_force:
         # the driver's foot is still on the brake (or already on it): at least brake_min,
@@ -412,17 +420,79 @@ def record_step(trace, i, s, st, shifting):
 
 
 @njit(cache=True, nogil=True)
-def first_state(p, tab, back, closed, schedule):
-    """Where a pass starts and the state there: a closed lap at its slowest point of the
-    braking profile in the gear the schedule (if any) asks, an open one from standstill.
-    Returns ``(start, state)``."""
+def first_state(p, tab, curvature, seg, back, closed, schedule):
+    """Where a pass starts and the state there: an open course from standstill; a closed lap
+    at its slowest point of the braking profile, in the state the car arrives there in.
+    Returns ``(start, state)``.
+
+    A flying lap repeats its passes until the state at the start repeats, so any first state
+    gives the same lap; the closer it is, the sooner. So the car drives up to the start first
+    (:func:`_approach`): through the braking zone that ends there, and before it for the hold
+    time and a second more, from the best gear with the full-load torque; it usually arrives
+    in the flying lap's state, and one pass is enough.
+    """
     if not closed:
         return 0, start_state(p, tab, 0.0)
     start = int(np.argmin(back))
-    state = start_state(p, tab, back[start])
-    if schedule.shape[0] > 0 and schedule[start] != state.gear:
-        state = start_state_in(p, tab, back[start], schedule[start])
-    return start, state
+    return start, _approach(p, tab, curvature, seg, back, start, schedule)
+
+
+@njit(cache=True, nogil=True)
+def _approach(p, tab, curvature, seg, back, start, schedule):
+    """The state in which the car reaches point ``start`` of a closed lap, driven from the
+    beginning of the braking zone that ends there and ``GEAR_HOLD_TIME`` plus a second before
+    it (at most a lap), where it is put in its best gear with the full-load torque."""
+    n = back.shape[0]
+    k = start
+    covered = 0.0
+    for _ in range(n - 1):  # back through the braking zone
+        prev = k - 1 if k > 0 else n - 1
+        if back[prev] <= back[k]:
+            break
+        covered += seg[prev]
+        k = prev
+    before = (GEAR_HOLD_TIME + 1.0) * back[k]
+    ahead = 0.0
+    for _ in range(n - 1):
+        if ahead >= before or covered + ahead >= 0.9 * np.sum(seg):
+            break
+        prev = k - 1 if k > 0 else n - 1
+        ahead += seg[prev]
+        k = prev
+    s = start_state(p, tab, back[k])
+    if schedule.shape[0] > 0 and schedule[k] != s.gear:
+        s = start_state_in(p, tab, back[k], schedule[k])
+    scheduled = schedule.shape[0] > 0
+    i = k
+    for _ in range(n):
+        if i == start:
+            return s
+        j = i + 1 if i + 1 < n else 0
+        if s.shift_remaining <= 0.0:
+            if scheduled:
+                s = begin_shift(p, s, schedule[i])
+            else:
+                s = choose_gear(p, tab, s, back, seg, j, True)
+        shifting = s.shift_remaining > 0.0
+        st = drive_step(
+            p,
+            tab,
+            s.speed,
+            s.torque,
+            s.dt_prev,
+            curvature[i],
+            seg[i],
+            back[j],
+            s.gear,
+            s.shift_remaining if shifting else 0.0,
+            1.0,
+            0.0,
+        )
+        if s.speed + st.speed <= 1e-9:
+            break  # stalled on the way: the lap itself will say so
+        s = advance(s, st, shifting)
+        i = j
+    return start_state(p, tab, back[start])
 
 
 @njit(cache=True, nogil=True)
@@ -442,20 +512,32 @@ def finish_open(p, tab, trace, state):
 
 
 @njit(cache=True, nogil=True)
-def _log_state(log, i, s, since_clipped):
+def shift_memory(s):
+    """What the state remembers of the last shift for the gear rules: ``(time since it began,
+    clipped at the hold time; its direction, 0 once the hold time has passed)``: states that
+    agree in it allow the same shifts (:func:`lapsim.simulate.gear_rules.may_shift`)."""
+    if s.since_shift >= GEAR_HOLD_TIME:
+        return GEAR_HOLD_TIME, 0
+    return s.since_shift, s.last_dir
+
+
+@njit(cache=True, nogil=True)
+def _log_state(log, i, s):
+    since, last_dir = shift_memory(s)
     row = log[i]
     row.speed = s.speed
     row.gear = s.gear
     row.torque = s.torque
     row.shift_remaining = s.shift_remaining
     row.shift_dir = s.shift_dir
-    row.since_shift = since_clipped
-    row.last_dir = s.last_dir
+    row.since_shift = since
+    row.last_dir = last_dir
     row.dt_prev = s.dt_prev
 
 
 @njit(cache=True, nogil=True)
-def _same_as_logged(log, i, s, since_clipped):
+def _same_as_logged(log, i, s):
+    since, last_dir = shift_memory(s)
     row = log[i]
     return (
         abs(row.speed - s.speed) <= 1e-12 * max(s.speed, 1.0)
@@ -463,8 +545,8 @@ def _same_as_logged(log, i, s, since_clipped):
         and abs(row.torque - s.torque) <= 1e-9 * max(abs(s.torque), 1.0)
         and abs(max(row.shift_remaining, 0.0) - max(s.shift_remaining, 0.0)) <= 1e-12
         and row.shift_dir == s.shift_dir
-        and abs(row.since_shift - since_clipped) <= 1e-12
-        and row.last_dir == s.last_dir
+        and abs(row.since_shift - since) <= 1e-12
+        and row.last_dir == last_dir
         and abs(row.dt_prev - s.dt_prev) <= 1e-12 * s.dt_prev
     )
 
@@ -490,10 +572,9 @@ def forward_lap(p, tab, curvature, seg, back, closed, start, s, trace, log, comp
     i = start
     for _ in range(steps):
         j = i + 1 if i + 1 < n else 0
-        since_clipped = min(s.since_shift, GEAR_HOLD_TIME)
-        if compare and _same_as_logged(log, i, s, since_clipped):
+        if compare and _same_as_logged(log, i, s):
             return s, status, True
-        _log_state(log, i, s, since_clipped)
+        _log_state(log, i, s)
         if s.shift_remaining <= 0.0:
             if scheduled:
                 s = begin_shift(p, s, schedule[i])
@@ -529,11 +610,12 @@ def same_state(a, b):
     """Whether two powertrain states at the start line lead to the same lap."""
     if abs(a.speed - b.speed) > 1e-9 * max(a.speed, 1.0):
         return False
-    if a.gear != b.gear or a.shift_dir != b.shift_dir or a.last_dir != b.last_dir:
+    since_a, dir_a = shift_memory(a)
+    since_b, dir_b = shift_memory(b)
+    if a.gear != b.gear or a.shift_dir != b.shift_dir or dir_a != dir_b:
         return False
     if abs(a.torque - b.torque) > 1e-6 * max(abs(a.torque), 1.0):
         return False
     if abs(max(a.shift_remaining, 0.0) - max(b.shift_remaining, 0.0)) > 1e-9:
         return False
-    # the time since the last shift matters only until the hold time has passed
-    return abs(min(a.since_shift, GEAR_HOLD_TIME) - min(b.since_shift, GEAR_HOLD_TIME)) <= 1e-9
+    return abs(since_a - since_b) <= 1e-9

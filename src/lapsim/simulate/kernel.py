@@ -144,7 +144,7 @@ def simulate(car, curvature, seg, closed, schedule):
     bound = speed_bound(p, tab, curvature)
     back = backward_pass(p, tab, curvature, seg, bound, closed)
     trace = new_trace(n)
-    start, state = first_state(p, tab, back, closed, schedule)
+    start, state = first_state(p, tab, curvature, seg, back, closed, schedule)
     passes = 0
     status = Status.OK
     log = np.zeros(n, dtype=STATE_DTYPE)

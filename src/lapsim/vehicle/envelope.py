@@ -34,7 +34,7 @@ The errors against the exact model are checked for every bundled car
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -181,12 +181,12 @@ def _build_forces(p, tab, n_speed, n_ellipse, step):
     return a_lim, brake_f, brake_r, drive_f, drive_r, res
 
 
-def build(p, tab) -> tuple[dict[str, float | int], np.ndarray]:
+def build(p, tab) -> tuple[dict[str, Any], np.ndarray]:
     """The envelope of the car ``(p, tab)``: the layout fields it fills in
     (:class:`~lapsim.vehicle.table.TableLayout`, indices counted from the end of ``tab``) and
     its tables, to be appended to ``tab``."""
     parts: list[np.ndarray] = []
-    fields: dict[str, float | int] = {}
+    fields: dict[str, Any] = {}
     at = int(tab.shape[0])
 
     def put(name: str, values: np.ndarray) -> None:

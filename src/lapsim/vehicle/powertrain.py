@@ -83,7 +83,7 @@ def engine_torque(engine_speed, curve_speed, curve_torque):
     (:func:`lapsim.vehicle.table.full_load_torque`), by the same interpolation.
 
     >>> import numpy as np
-    >>> engine_torque(150.0, np.array([100.0, 200.0]), np.array([10.0, 20.0]))
+    >>> float(engine_torque(150.0, np.array([100.0, 200.0]), np.array([10.0, 20.0])))
     15.0
     """
     n = curve_speed.shape[0]
