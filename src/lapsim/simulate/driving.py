@@ -452,9 +452,10 @@ def _approach(p, tab, curvature, seg, back, start, schedule):
         covered += seg[prev]
         k = prev
     before = (GEAR_HOLD_TIME + 1.0) * back[k]
+    most = 0.9 * np.sum(seg) - covered
     ahead = 0.0
     for _ in range(n - 1):
-        if ahead >= before or covered + ahead >= 0.9 * np.sum(seg):
+        if ahead >= before or ahead >= most:
             break
         prev = k - 1 if k > 0 else n - 1
         ahead += seg[prev]

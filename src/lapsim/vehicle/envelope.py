@@ -224,7 +224,7 @@ def build(p, tab) -> tuple[dict[str, Any], np.ndarray]:
 # --- reading ----------------------------------------------------------------------------------
 
 
-@register_jitable
+@register_jitable(inline="always")
 def _hermite(tab, at_v, at_s, n, x0, dx, x):
     """The bound table's cubic Hermite interpolant at ``x`` and its slope d/dx."""
     pos = (x - x0) / dx
@@ -250,7 +250,7 @@ def _hermite(tab, at_v, at_s, n, x0, dx, x):
     return value, slope / dx
 
 
-@register_jitable
+@register_jitable(inline="always")
 def bound_at(p, tab, curvature_abs):
     """The vehicle-dynamics speed bound on a curvature (magnitude), capped at the top speed:
     the highest speed at which the car can coast through it. [m s^-1]"""
@@ -289,7 +289,7 @@ def bound_slope_at(p, tab, curvature):
     return sign * slope_x * (-0.5 * x * x * x)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def envelope_cell(p, tab, speed, accel_lat):
     """The cell of the envelope's grid that holds (``speed``, ``accel_lat``), the lateral
     acceleration's magnitude; a point beyond the lateral limit is read at it."""
@@ -313,7 +313,7 @@ def envelope_cell(p, tab, speed, accel_lat):
     return EnvelopeCell(k, m, wv, pos - m)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def _across(tab, q, w):
     """A row of an envelope table at ``w`` in the cell whose first node's value is at ``q``:
     the cubic Hermite polynomial of the two nodes' values and slopes (values and slopes
@@ -328,7 +328,7 @@ def _across(tab, q, w):
     )
 
 
-@register_jitable
+@register_jitable(inline="always")
 def envelope_value(p, tab, start, cell):
     """The value of the envelope table at ``start`` in a :class:`EnvelopeCell`: linear in
     v^2 between its two speeds, a cubic across the ellipse (:func:`_across`)."""
@@ -352,7 +352,7 @@ def _with_slopes(values: np.ndarray, n_ellipse: int) -> np.ndarray:
     return np.stack([rows, slope], axis=-1).reshape(-1)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def resistance_in(p, tab, speed, cell):
     """The cornering resistance at ``speed`` in a cell: drag and rolling resistance in closed
     form, and the tyres' slip drag from the table for a car with a slip model. [N]"""
@@ -361,7 +361,7 @@ def resistance_in(p, tab, speed, cell):
     return resistance(p, speed)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def brake_force_in(p, tab, cell):
     """The largest brake force in a cell (:func:`lapsim.vehicle.limits.brake_capacity`): the
     smaller of the axles' limits, each tabulated alone (the min of two smooth tables keeps
@@ -373,7 +373,7 @@ def brake_force_in(p, tab, cell):
     return min(max(min(front, rear), 0.0), p.brake_force)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def drive_force_in(p, tab, cell):
     """The largest drive force in a cell (:func:`lapsim.vehicle.limits.traction_capacity`):
     the smaller of the driven axles' limits. [N]"""

@@ -116,7 +116,7 @@ def wheel_force(engine_torque_value, overall_ratio, efficiency, wheel_radius):
     return engine_torque_value * overall_ratio * efficiency / wheel_radius
 
 
-@register_jitable
+@register_jitable(inline="always")
 def clutch_slip(p, engine_speed, gear):
     """The engine speed with the clutch slipping in first gear (``gear`` 0): at least the
     launch speed there; the clutch-closed ``engine_speed`` in every other gear. [rad s^-1]"""
@@ -125,7 +125,7 @@ def clutch_slip(p, engine_speed, gear):
     return engine_speed
 
 
-@register_jitable
+@register_jitable(inline="always")
 def engine_speed_in_gear(p, tab, speed, gear):
     """Engine speed at a road speed in ``gear`` (0 = first), with :func:`clutch_slip`.
     [rad s^-1]
@@ -137,7 +137,7 @@ def engine_speed_in_gear(p, tab, speed, gear):
     return clutch_slip(p, w, gear)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def rev_limit_speed(p, tab, gear):
     """Road speed at the rev limit in ``gear`` (0 = first). [m s^-1]"""
     return road_speed_from_engine_speed(p.rev_limit, gear_ratio(p, tab, gear), p.wheel_radius)
@@ -162,14 +162,14 @@ def below_idle(p, engine_speed, gear):
     return gear > 0 and engine_speed < p.idle
 
 
-@register_jitable
+@register_jitable(inline="always")
 def limiter_torque(p, tab, engine_speed):
     """Full-load torque at an engine speed, the engine held at the rev limit once it reaches
     it (the limiter keeps it there: the lap simulation caps the road speed). [N m]"""
     return full_load_torque(p, tab, min(engine_speed, p.rev_limit))
 
 
-@register_jitable
+@register_jitable(inline="always")
 def gear_force(p, tab, speed, gear):
     """Full-load drive force in ``gear`` (0 = first) at a road speed. [N]
 

@@ -66,7 +66,7 @@ class Turbo(_Model):
         return self
 
 
-@register_jitable
+@register_jitable(inline="always")
 def boost_time_constant(p, engine_speed):
     """The boost build-up time constant ``tau_b(w)`` at an engine speed (0 without a turbo).
 
@@ -87,7 +87,7 @@ def boost_time_constant(p, engine_speed):
     return p.boost_tau + (p.boost_tau_idle - p.boost_tau) * below
 
 
-@register_jitable
+@register_jitable(inline="always")
 def _decay(dt, tau):
     """``exp(-dt / tau)``: the share of a first-order lag's gap left after ``dt``."""
     if tau <= 0.0:
@@ -95,7 +95,7 @@ def _decay(dt, tau):
     return math.exp(-dt / tau)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def torque_build_up(p, dt, engine_speed):
     """Share of the gap to the full-load torque that the engine closes in ``dt`` seconds at
     ``engine_speed`` [rad/s] with the throttle floored (1 = at once). [-]
@@ -117,7 +117,7 @@ def torque_build_up(p, dt, engine_speed):
     return 1.0 - (1.0 - b) * lag - b * boost_lag
 
 
-@register_jitable
+@register_jitable(inline="always")
 def lags(p):
     """Whether the delivered torque lags the throttle at all (a time constant > 0)."""
     if p.throttle_tau > 0.0:

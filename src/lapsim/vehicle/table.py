@@ -61,7 +61,7 @@ class TableLayout(NamedTuple):
     resistance: int  # cornering resistance at each (speed, ellipse factor); -1: closed form [N]
 
 
-@register_jitable
+@register_jitable(inline="always")
 def uniform_at(tab, start, count, step, x):
     """Linear interpolation in ``count`` values of ``tab`` from ``start``, sampled at 0, step,
     2 step, ...; beyond the ends the end values hold."""
@@ -96,13 +96,13 @@ def sorted_at(tab, xs, ys, count, x, outside):
     return tab[ys + lo] + frac * (tab[ys + hi] - tab[ys + lo])
 
 
-@register_jitable
+@register_jitable(inline="always")
 def gear_ratio(p, tab, gear):
     """Overall ratio of ``gear`` (0 = first): gear ratio times primary and final drive. [-]"""
     return tab[p.layout.ratios + gear]
 
 
-@register_jitable
+@register_jitable(inline="always")
 def full_load_torque(p, tab, engine_speed):
     """Full-load engine torque at ``engine_speed`` from the car's torque curve (0 outside
     it), as :func:`lapsim.vehicle.powertrain.engine_torque` gives it (the same segment and
@@ -148,7 +148,7 @@ def curve_index(speeds) -> tuple[float, list[int]]:
     return step, [int(s) for s in segment]
 
 
-@register_jitable
+@register_jitable(inline="always")
 def speed_grip(p, tab, speed):
     """Grip factors of the front and of the rear tyres at ``speed`` (the pressure/speed
     response surface at each axle's pressure): ``(front, rear)``. [-]"""
