@@ -12,8 +12,13 @@ holds it instead (under ``lapsim/<install>``). Folders of older keys that lapsim
 are removed when a new one is made. (numba has one cache folder setting for the process:
 numba code of other packages run in the same process caches there too.)
 
-Every lapsim module with compiled code imports ``njit`` and ``register_jitable`` from here,
-so the cache folder is set before the first function is decorated.
+Every lapsim module with compiled code imports ``njit`` and ``register_jitable`` from here.
+Importing this module does not import numba: numba is loaded, and the cache folder set, when
+the first function is compiled-decorated (:func:`njit`, which a kernel module calls when it
+is imported). A formula decorated with :func:`register_jitable` stays the plain Python
+function it is (numba's decorator returns it unchanged too) and is registered with numba when
+numba is loaded, or at once if it is loaded already; so a caller of the formulas in plain
+Python (loading a car, ``lapsim cars``) never imports numba.
 """
 
 from __future__ import annotations
@@ -21,16 +26,16 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import sys
 import tempfile
+import threading
+from collections.abc import Callable
 from pathlib import Path
-
-from numba import njit
-from numba.core import config
-from numba.extending import register_jitable
+from typing import Any
 
 from lapsim._paths import writable
 
-__all__ = ["COMPILED", "cache_dir", "njit", "register_jitable", "source_key"]
+__all__ = ["COMPILED", "cache_dir", "loaded", "njit", "register_jitable", "source_key"]
 
 _PACKAGE = Path(__file__).resolve().parent
 #: The package folders whose modules are compiled (or are called by compiled code).
@@ -81,7 +86,8 @@ def _prune(folder: Path) -> None:
             shutil.rmtree(old, ignore_errors=True)
 
 
-def _configure() -> None:
+def _configure(config: Any) -> None:
+    """Point numba's ``config`` at this version's cache folder (made if need be)."""
     folder = cache_dir()
     if folder is None:
         return
@@ -91,7 +97,59 @@ def _configure() -> None:
         except OSError:
             return
         _prune(folder)
-    config.CACHE_DIR = str(folder)  # type: ignore[attr-defined]
+    config.CACHE_DIR = str(folder)
 
 
-_configure()
+_lock = threading.Lock()
+_numba: Any = None  # numba, once loaded
+_deferred: list[tuple[Callable[..., Any], dict[str, Any]]] = []  # formulas to register
+
+
+def _register(fn: Callable[..., Any], options: dict[str, Any]) -> None:
+    from numba.extending import register_jitable as register
+
+    register(**dict(options))(fn) if options else register(fn)
+
+
+def _load() -> Any:
+    """numba, loaded with lapsim's cache folder set and every deferred formula registered."""
+    global _numba
+    with _lock:
+        if _numba is None:
+            import numba
+            from numba.core import config
+
+            _configure(config)
+            for fn, options in _deferred:
+                _register(fn, options)
+            _deferred.clear()
+            _numba = numba
+        return _numba
+
+
+def loaded() -> bool:
+    """Whether numba has been loaded for lapsim in this process."""
+    return _numba is not None
+
+
+def njit(*args: Any, **options: Any) -> Any:
+    """``numba.njit``, with numba loaded first (see the module's text): ``@njit`` or
+    ``@njit(cache=True, ...)``."""
+    return _load().njit(*args, **options)
+
+
+def register_jitable(*args: Any, **options: Any) -> Any:
+    """``numba.extending.register_jitable``, deferred until numba is loaded: ``@register_jitable``
+    or ``@register_jitable(inline="always", ...)``. Returns the function itself."""
+
+    def defer(fn: Callable[..., Any]) -> Callable[..., Any]:
+        with _lock:
+            if _numba is None and "numba" not in sys.modules:
+                _deferred.append((fn, options))
+                return fn
+        _register(fn, options)  # numba is loaded: by lapsim, or by its caller's own kernels
+        return fn
+
+    if options or not args:
+        return defer
+    return defer(args[0])

@@ -72,6 +72,7 @@ _FAST: dict[str, dict[str, float]] = {
     "s": {"s": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0},
     "m/s^2": {"m/s^2": 1.0, "g0": _G0, "gee": _G0},
     "N/m": {"N/m": 1.0, "N/mm": 1e3, "kN/m": 1e3, "lbf/in": _LBF / _INCH},
+    "N*m/rad": {"N*m/rad": 1.0, "N*m/deg": 180.0 / math.pi},
     "1": {"%": 1e-2, "percent": 1e-2},
 }
 
@@ -94,6 +95,7 @@ _EXPECT = {
     "s": "a time such as '0.1 s' or '100 ms'",
     "m/s^2": "an acceleration such as '9.8 m/s^2' or '1.2 g0'",
     "N/m": "a stiffness such as '38500 N/m', '38.5 N/mm' or '220 lbf/in'",
+    "N*m/rad": "a roll stiffness such as '440 N*m/deg' or '25000 N*m/rad'",
     "1": "a plain number such as '0.49' or '49 %'",
 }
 

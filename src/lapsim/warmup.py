@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lapsim import __version__
-from lapsim._paths import writable
+from lapsim._paths import cache_file, module_stamps, user_cache_dir, writable
 
 #: The racing-line runs of a warm-up: method, tiny options (if the method no longer takes
 #: them, it runs with its defaults). ``gates`` runs twice, with few and with many design gates:
@@ -90,22 +90,11 @@ class WarmupReport:
 # -- where the marker lives and what it is keyed on ---------------------------------------------
 
 
-def _user_cache_dir() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-
-
 def marker_path(package_dir: Path = _PACKAGE_DIR) -> Path | None:
     """The marker file, where numba keeps the package's cache: under ``NUMBA_CACHE_DIR`` if
     set, else in the package's ``__pycache__`` if writable, else in the user's cache folder;
     None if none of them can be written (then nothing is recorded)."""
-    tag = hashlib.sha1(str(package_dir).encode()).hexdigest()[:12]
-    user = os.environ.get("NUMBA_CACHE_DIR")
-    candidates = [Path(user) / f"lapsim-warmup-{tag}.json"] if user else []
-    candidates += [
-        package_dir / "__pycache__" / MARKER_NAME,
-        _user_cache_dir() / "lapsim" / f"warmup-{tag}.json",
-    ]
-    return next((c for c in candidates if writable(c.parent)), None)
+    return cache_file("warmup", package_dir)
 
 
 def _numba_stamp() -> str:
@@ -129,12 +118,7 @@ def fingerprint(package_dir: Path = _PACKAGE_DIR) -> str:
         f"{k}={os.environ.get(k, '')}"
         for k in ("NUMBA_CACHE_DIR", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_OPT")
     ]
-    for root, dirs, files in os.walk(package_dir):
-        dirs[:] = sorted(d for d in dirs if d not in ("__pycache__", "data"))
-        for name in sorted(f for f in files if f.endswith(".py")):
-            st = os.stat(os.path.join(root, name))
-            rel = os.path.relpath(os.path.join(root, name), package_dir)
-            parts.append(f"{rel}:{st.st_size}:{st.st_mtime_ns}")
+    parts += module_stamps(package_dir)
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
 
@@ -231,7 +215,7 @@ def ensure_cache_location() -> None:
     on the first compiled module."""
     if os.environ.get("NUMBA_CACHE_DIR") or writable(_PACKAGE_DIR / "__pycache__"):
         return
-    if writable(_user_cache_dir() / "numba"):
+    if writable(user_cache_dir() / "numba"):
         return
     fallback = (
         Path(tempfile.gettempdir()) / f"lapsim-numba-cache-{os.getuid()}"

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from lapsim import warmup
+from lapsim import _paths, warmup
 from lapsim.optimize.methods import METHOD_NAMES
 
 
@@ -97,10 +97,10 @@ def test_the_marker_lives_where_numba_caches(package, clean_env, tmp_path):
 def test_a_read_only_package_puts_the_marker_in_the_user_cache(package, clean_env, tmp_path):
     read_only = package / "__pycache__"
     clean_env.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    clean_env.setattr(warmup, "writable", lambda d: not str(d).startswith(str(read_only)))
+    clean_env.setattr(_paths, "writable", lambda d: not str(d).startswith(str(read_only)))
     path = warmup.marker_path(package)
     assert path is not None and path.parent == tmp_path / "xdg" / "lapsim"
-    clean_env.setattr(warmup, "writable", lambda d: False)
+    clean_env.setattr(_paths, "writable", lambda d: False)
     assert warmup.marker_path(package) is None
 
 

@@ -27,7 +27,7 @@ from lapsim.cli.options import (
     read_number,
     step_option,
 )
-from lapsim.cli.running import Interrupted, argv, compiled_first, stopped_before
+from lapsim.cli.running import Interrupted, argv, check_run, compiled_first, stopped_before
 from lapsim.errors import LapsimError
 
 #: Most sectors of ``simulate --sectors`` (the lap simulation's own limit).
@@ -80,15 +80,14 @@ def simulate(
 ) -> None:
     """Simulate the fastest lap along a line and write its speed, gear and pedal profile."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
 
     step = read_number("--step-m", step_m, "m")
     n_sectors = read_count("--sectors", sectors, MAX_SECTORS)
     sets = outputs.parse_sets(set_ or [])
+    check_run(out, track, car)
     from lapsim.simulate.drivability import parse_limits
 
     limits = parse_limits(driver or [])
-    check_target(out)
     with figures.started(plots) as drawer:
         _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits, drivable)
 
@@ -101,13 +100,14 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
     compiled_first(out)
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
-    from lapsim.simulate.lap import simulate_lap
 
     with RunFolder(out, command="simulate", argv=argv()) as folder:
         line_data = outputs.read_line_file(line)
         vehicle = load_vehicle(car, overrides=sets)
         trk = load_track(track, step=step)
         line_arg = outputs.line_for(line_data, line, trk)
+        from lapsim.simulate.lap import simulate_lap  # the kernel: numba, after the inputs
+
         lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line)
         perfect = lap
         if drivable and not interrupt.requested():
@@ -205,7 +205,7 @@ def optimize(
 ) -> None:
     """Find the fastest line (or compare every method with --method all)."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import RunFolder, check_target
+    from lapsim.io.run_folder import RunFolder
     from lapsim.optimize.methods import METHOD_NAMES, build_options
 
     step = read_number("--step-m", step_m, "m")
@@ -221,7 +221,7 @@ def optimize(
     # checked once, before any work: an unknown key or a bad value is a usage error
     options = build_options(method, keywords, where="--option") if keywords else None
     sets = outputs.parse_sets(set_ or [])
-    check_target(out)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
         compiled_first(out)
         with RunFolder(out, command="optimize", argv=argv()) as folder:
@@ -245,12 +245,15 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     from lapsim.cli import outputs
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
-    from lapsim.optimize.api import optimize_line
-    from lapsim.optimize.result import LineStatus
     from lapsim.track.clearance import lateral_limits
 
     vehicle = load_vehicle(car, overrides=sets)
     trk = load_track(track, step=step_m)
+    from lapsim.optimize.api import (
+        optimize_line,
+    )  # the methods (and their kernels), after the inputs
+    from lapsim.optimize.result import LineStatus
+
     lateral_limits(trk, vehicle, margin_m)  # a car that does not fit fails here, for any method
     if interrupt.requested():
         raise stopped_before("the optimization started", out)
@@ -294,19 +297,19 @@ def tracks() -> None:
     from rich.markup import escape
     from rich.table import Table
 
-    from lapsim.io.track_catalog import list_tracks
+    from lapsim.cli import listings
 
     table = Table(title="bundled tracks")
     for col in ("name", "kind", "layout", "length [m]", "width [m]", "source"):
         table.add_column(escape(col), justify="right" if "[m]" in col else "left")
-    for info in list_tracks():
+    for info in listings.tracks():
         table.add_row(
-            info.name,
-            info.kind,
-            "closed" if info.closed else "open",
-            f"{info.length_m:.0f}",
-            f"{info.width_min_m:.1f}-{info.width_max_m:.1f}",
-            escape(info.source),
+            info["name"],
+            info["kind"],
+            "closed" if info["closed"] else "open",
+            f"{info['length_m']:.0f}",
+            f"{info['width_min_m']:.1f}-{info['width_max_m']:.1f}",
+            escape(info["source"]),
         )
     Console(width=160).print(table)
 
@@ -331,13 +334,16 @@ def cars(
     ] = None,
 ) -> None:
     """List the bundled cars, or print one car with every key and unit (--show)."""
+    from lapsim.cli import listings
     from lapsim.cli.outputs import parse_sets
-    from lapsim.io.vehicle_files import dump_vehicle_toml, list_vehicles, load_vehicle
 
     if show is not None:
-        typer.echo(
-            dump_vehicle_toml(load_vehicle(show, overrides=parse_sets(set_ or []))), nl=False
-        )
+        shown = None if set_ else listings.car_file(show)
+        if shown is None:
+            from lapsim.io.vehicle_files import dump_vehicle_toml, load_vehicle
+
+            shown = dump_vehicle_toml(load_vehicle(show, overrides=parse_sets(set_ or [])))
+        typer.echo(shown, nl=False)
         return
     if set_:
         raise LapsimError("--set applies to the car given with --show")
@@ -348,9 +354,12 @@ def cars(
     table = Table(title="bundled cars")
     for col in ("name", "mass [kg]", "peak power [kW]", "description"):
         table.add_column(escape(col), justify="right" if "[" in col else "left")
-    for info in list_vehicles():
+    for info in listings.cars():
         table.add_row(
-            info.name, f"{info.mass:.0f}", f"{info.power_peak / 1000:.0f}", escape(info.description)
+            info["name"],
+            f"{info['mass']:.0f}",
+            f"{info['power_peak'] / 1000:.0f}",
+            escape(info["description"]),
         )
     Console(width=160).print(table)
 

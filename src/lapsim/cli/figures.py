@@ -95,6 +95,7 @@ class _Worker:
             start_new_session=True,
         )
         self.jobs: list[tuple[Any, ...]] = []  # sent, not yet answered
+        self.used = False  # a figure was sent to it
 
     def submit(self, job: tuple[Any, ...], data: bytes) -> bool:
         try:
@@ -103,6 +104,7 @@ class _Worker:
         except OSError:  # the worker is gone
             return False
         self.jobs.append(job)
+        self.used = True
         return True
 
     def answers(self) -> Iterator[tuple[tuple[Any, ...], BaseException | bool | None]]:
@@ -120,6 +122,8 @@ class _Worker:
                 self.process.stdin.close()
         except OSError:
             pass
+        if not self.used:  # nothing to draw (a command that failed): no need to wait for its
+            self.process.kill()  # start-up (importing matplotlib); it has written nothing
         try:
             self.process.wait(timeout=CLOSE_TIMEOUT)
         except subprocess.TimeoutExpired:

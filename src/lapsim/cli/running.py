@@ -34,3 +34,16 @@ def compiled_first(out: str) -> None:
     report = ensure_warm(notify=lambda text: typer.echo(text, err=True))
     if report is not None and report.interrupted:
         raise stopped_before("the kernels were compiled", out)
+
+
+def check_run(out: str, track: str, car: str) -> None:
+    """What a command checks before any work, after its options: an unknown ``--track`` or
+    ``--car`` name or a missing file (nothing is parsed yet, so this is quick), and the
+    ``--out`` folder (:func:`lapsim.io.run_folder.check_target`)."""
+    from lapsim.io.run_folder import check_target
+    from lapsim.io.track_catalog import check_track
+    from lapsim.io.vehicle_files import check_vehicle
+
+    check_track(track)
+    check_vehicle(car)
+    check_target(out)

@@ -25,7 +25,7 @@ from lapsim.cli.options import (
     out_option,
     read_number,
 )
-from lapsim.cli.running import Interrupted
+from lapsim.cli.running import Interrupted, check_run
 from lapsim.cli.study_run import study_line, study_run, write_study
 from lapsim.errors import LapsimError
 from lapsim.units import from_si, to_si
@@ -139,7 +139,6 @@ def setup_springs(
 ) -> None:
     """Front and rear spring rates that keep the suspension off the bump stops."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
     from lapsim.studies.springs import OBJECTIVES
 
     step = read_number("--step-m", step_m, "m")
@@ -159,7 +158,7 @@ def setup_springs(
         "scheduler": scheduler,
     }
     check_line_options(line, optimize_line)
-    check_target(out)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
         _springs_into(out, track, car, options, line, optimize_line, step, sets, drawer)
 

@@ -24,7 +24,7 @@ from lapsim.cli.options import (
     out_option,
     read_number,
 )
-from lapsim.cli.running import Interrupted, stopped_before
+from lapsim.cli.running import Interrupted, check_run, stopped_before
 from lapsim.cli.study_run import study_line, study_run, write_study
 from lapsim.errors import LapsimError
 
@@ -65,7 +65,6 @@ def sensitivity(
 ) -> None:
     """What one step of each car parameter is worth in lap time (central differences)."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
     from lapsim.studies.sensitivity import parse_steps
 
     step = read_number("--step-m", step_m, "m")
@@ -74,7 +73,7 @@ def sensitivity(
         raise LapsimError(f"--param is given {len(param)} times; at most {MAX_PARAMS}")
     steps = parse_steps(param) if param else None  # None: the default set
     check_line_options(line, reoptimize_line, "--reoptimize-line")
-    check_target(out)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
         _sensitivity_into(out, track, car, steps, line, reoptimize_line, step, sets, drawer)
 
@@ -198,7 +197,6 @@ def setup_shifts(
 ) -> None:
     """Shift points for the least lap time: where to shift, and what each shift is worth."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
     from lapsim.studies.shifts import METHODS
 
     step = read_number("--step-m", step_m, "m")
@@ -206,7 +204,7 @@ def setup_shifts(
     if method not in METHODS:
         raise LapsimError(f"--method {method!r}: expected one of {', '.join(METHODS)}")
     check_line_options(line, optimize_line)
-    check_target(out)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
         _shifts_into(out, track, car, method, line, optimize_line, step, sets, drawer)
 
@@ -324,7 +322,6 @@ def setup_gearing(
 ) -> None:
     """Final drive (and, with --ratios, every gear ratio) for the least lap time."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
     from lapsim.studies.gearing import SCHEDULES
     from lapsim.units import to_si
 
@@ -348,7 +345,7 @@ def setup_gearing(
     if schedule not in SCHEDULES:
         raise LapsimError(f"--schedule {schedule!r}: expected one of {', '.join(SCHEDULES)}")
     check_line_options(line, optimize_line)
-    check_target(out)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
         _gearing_into(
             out, track, car, ratios, share, top, schedule, line, optimize_line, step, sets, drawer

@@ -24,7 +24,7 @@ from lapsim.cli.options import (
     out_option,
     read_number,
 )
-from lapsim.cli.running import Interrupted
+from lapsim.cli.running import Interrupted, check_run
 from lapsim.cli.study_run import study_run
 from lapsim.errors import LapsimError
 
@@ -77,7 +77,6 @@ def sweep(
 ) -> None:
     """The lap over a grid or a Latin hypercube of car parameters."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
     from lapsim.studies.sweep import parse_axis, plan
 
     step = read_number("--step-m", step_m, "m")
@@ -88,7 +87,7 @@ def sweep(
     axes = [parse_axis(item) for item in param]
     points = plan(axes, samples, seed)
     check_line_options(line, reoptimize_line, "--reoptimize-line")
-    check_target(out)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
         _sweep_into(
             out,

@@ -25,7 +25,7 @@ from lapsim.cli.options import (
     out_option,
     read_number,
 )
-from lapsim.cli.running import Interrupted
+from lapsim.cli.running import Interrupted, check_run
 from lapsim.cli.study_run import study_line, study_run, write_study
 from lapsim.errors import LapsimError
 from lapsim.units import from_si
@@ -116,7 +116,6 @@ def setup_tire_pressure(
 ) -> None:
     """Tyre pressure for the least lap time: a sweep, then a bounded search from each guess."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
 
     step = read_number("--step-m", step_m, "m")
     sets = outputs.parse_sets(set_ or [])
@@ -133,7 +132,7 @@ def setup_tire_pressure(
             )
     check_line_options(line, optimize_line)
     check_engine_options(workers, scheduler)
-    check_target(out)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
         _pressure_into(
             out,

@@ -14,12 +14,12 @@ import os
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path as FilePath
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from lapsim.errors import TrackError
-from lapsim.io.track_files import read_boundary_points_csv, read_centerline_csv, read_text
-from lapsim.track.track import Track
+
+if TYPE_CHECKING:  # the readers import NumPy: the catalogue itself is quick to import
+    from lapsim.track.track import Track
 
 _RACETRACK = "TUMFTM/racetrack-database @ e59595d (2021-09-18), tracks/{}.csv; LGPL-3.0"
 _GRTO = (
@@ -197,12 +197,16 @@ def _read(path, reader: str, *, step, closed, name=None, source=None, kind=None)
         from lapsim.io.cones import read_cone_track
 
         return read_cone_track(path, step=step, closed=closed, name=name, source=source)
+    from lapsim.io.track_files import read_boundary_points_csv, read_centerline_csv
+
     read = read_boundary_points_csv if reader == "boundary" else read_centerline_csv
     return read(path, step=step, closed=closed, name=name, source=source, kind=kind)
 
 
 def reader_for(path: str | os.PathLike) -> str:
     """Which reader a file needs: ``"cones"``, ``"boundary"`` or ``"centerline"``."""
+    from lapsim.io.track_files import read_text
+
     if FilePath(path).suffix.lower() in (".yaml", ".yml"):
         return "cones"
     _, text = read_text(path)
@@ -228,17 +232,24 @@ def load_track(
     closed : bool, optional
         Override the closed/open decision.
     """
-    if isinstance(name_or_path, str) and name_or_path.lower() in _CATALOG:
-        e = _CATALOG[name_or_path.lower()]
+    found = _find(name_or_path)
+    if isinstance(found, _Entry):
         return _read(
-            data_path(e.path),
-            e.reader,
+            data_path(found.path),
+            found.reader,
             step=step,
-            closed=e.closed if closed is None else closed,
-            name=e.name,
-            source=e.source,
-            kind=e.kind,
+            closed=found.closed if closed is None else closed,
+            name=found.name,
+            source=found.source,
+            kind=found.kind,
         )
+    return _read(found, reader_for(found), step=step, closed=closed)
+
+
+def _find(name_or_path: str | os.PathLike) -> _Entry | FilePath:
+    """The bundled track of a name (case-insensitive), or the path of an existing file."""
+    if isinstance(name_or_path, str) and name_or_path.lower() in _CATALOG:
+        return _CATALOG[name_or_path.lower()]
     path = FilePath(name_or_path)
     if not path.exists():
         text = str(name_or_path)
@@ -249,11 +260,19 @@ def load_track(
             f"unknown track {shown}: neither a bundled track nor a file; "
             f"available: {', '.join(track_names())}"
         )
-    return _read(path, reader_for(path), step=step, closed=closed)
+    return path
+
+
+def check_track(name_or_path: str | os.PathLike) -> None:
+    """Raise the :class:`TrackError` of :func:`load_track` for an unknown name or a missing
+    file, without reading anything: a command checks its ``--track`` before any work."""
+    _find(name_or_path)
 
 
 def list_tracks() -> list[TrackInfo]:
     """Summaries of every bundled track, loaded at its default step (computed on demand)."""
+    import numpy as np
+
     infos = []
     for e in _CATALOG.values():
         track = load_track(e.name)

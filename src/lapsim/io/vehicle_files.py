@@ -26,17 +26,32 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
-
-from pydantic import BaseModel, ValidationError
+from typing import TYPE_CHECKING, Any
 
 from lapsim.errors import ConfigError
 from lapsim.io.text import MAX_TOML_BYTES, read_text_file
-from lapsim.io.vehicle_dump import dump_vehicle_toml
 from lapsim.units import describe_dimension
-from lapsim.vehicle.config import Vehicle
 
-__all__ = ["VehicleInfo", "dump_vehicle_toml", "list_vehicles", "load_vehicle", "preset_names"]
+if TYPE_CHECKING:  # imported where used: finding a file (or not) stays quick
+    from pydantic import BaseModel, ValidationError
+
+    from lapsim.vehicle.config import Vehicle
+
+__all__ = [
+    "VehicleInfo",
+    "check_vehicle",
+    "dump_vehicle_toml",
+    "list_vehicles",
+    "load_vehicle",
+    "preset_names",
+]
+
+
+def dump_vehicle_toml(vehicle: Vehicle) -> str:
+    """The car's full resolved file (:func:`lapsim.io.vehicle_dump.dump_vehicle_toml`)."""
+    from lapsim.io.vehicle_dump import dump_vehicle_toml as dump
+
+    return dump(vehicle)
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,15 +106,33 @@ def preset_names() -> list[str]:
     return sorted(_presets())
 
 
+def _looks_like_path(text: str) -> bool:
+    return "/" in text or "\\" in text or text.lower().endswith(".toml")
+
+
+def preset_name(name_or_path: str | Path) -> str | None:
+    """The bundled preset that ``name_or_path`` names (case-insensitive, not a path), or None.
+
+    >>> preset_name(" FSAE "), preset_name("fsae.toml")
+    ('fsae', None)
+    """
+    if isinstance(name_or_path, Path):
+        return None
+    text = str(name_or_path).strip()
+    if _looks_like_path(text) or text.lower() not in _presets():
+        return None
+    return text.lower()
+
+
 def _read_source(name_or_path: str | Path) -> tuple[str, str]:
     """Return (text, label) of a preset or a file."""
+    preset = preset_name(name_or_path)
+    if preset is not None:
+        entry = _presets()[preset]
+        return entry.read_text(encoding="utf-8"), entry.name
     if not isinstance(name_or_path, Path):
         text = str(name_or_path).strip()
-        preset = _presets().get(text.lower())
-        looks_like_path = "/" in text or "\\" in text or text.lower().endswith(".toml")
-        if preset is not None and not looks_like_path:
-            return preset.read_text(encoding="utf-8"), preset.name
-        if not looks_like_path and not Path(text).is_file():
+        if not _looks_like_path(text) and not Path(text).is_file():
             raise ConfigError(
                 f"unknown vehicle {text!r}: neither a file nor a bundled preset "
                 f"({', '.join(preset_names())})"
@@ -168,6 +201,8 @@ def _parse_toml(text: str, label: str) -> dict[str, Any]:
 
 def _models_in(annotation: Any) -> list[type[BaseModel]]:
     """The pydantic models a field annotation can hold (through Annotated, Optional, unions)."""
+    from pydantic import BaseModel
+
     origin = typing.get_origin(annotation)
     if origin is typing.Annotated:
         return _models_in(typing.get_args(annotation)[0])
@@ -205,6 +240,8 @@ def _pick(models: list[type[BaseModel]], tag: Any) -> list[type[BaseModel]]:
 
 def _walk(loc: Sequence[Any]) -> tuple[str, list[type[BaseModel]], Any]:
     """Dotted key of an error location, the models at its end and the last FieldInfo."""
+    from lapsim.vehicle.config import Vehicle
+
     models: list[type[BaseModel]] = [Vehicle]
     text, info = "", None
     for part in loc:
@@ -390,6 +427,8 @@ def _override_value(text: str, key: str = "") -> Any:
 
 
 def _apply_override(raw: dict[str, Any], path: str, value: Any) -> None:
+    from lapsim.vehicle.config import Vehicle
+
     parts = path.split(".")
     models: list[type[BaseModel]] = [Vehicle]
     node = raw
@@ -448,6 +487,10 @@ def load_vehicle(
         (listing the valid keys), an unknown override key, or any invalid value (naming the
         file, the dotted key, the value and what was expected; several joined with "; ").
     """
+    from pydantic import ValidationError
+
+    from lapsim.vehicle.config import Vehicle
+
     text, label = _read_source(name_or_path)
     raw = _parse_toml(text, label)
     overridden: dict[str, str] = {}
@@ -458,6 +501,13 @@ def load_vehicle(
         return Vehicle.model_validate(raw)
     except ValidationError as exc:
         raise _config_error(exc, label, overridden) from None
+
+
+def check_vehicle(name_or_path: str | Path) -> None:
+    """Raise the :class:`ConfigError` of :func:`load_vehicle` for an unknown preset, a missing
+    file or one that cannot be read as text, without validating it: a command checks its
+    ``--car`` before any work."""
+    _read_source(name_or_path)
 
 
 def list_vehicles() -> list[VehicleInfo]:
