@@ -1,8 +1,9 @@
 """lapsim: lap-time simulation and racing-line optimization.
 
 The public facade is small and imports lazily, so that ``import lapsim`` (and the command line)
-stays quick to start. The first use of :func:`simulate_lap` or :func:`optimize_line` after a
-plain ``pip install`` compiles the numba kernels of every method once (:mod:`lapsim.warmup`):
+stays quick to start; importing it compiles nothing. A call compiles only what it runs, on its
+first use after an install (numba keeps the machine code in its cache, :mod:`lapsim._jit`);
+``lapsim warmup`` compiles every method's kernels ahead (:mod:`lapsim.warmup`):
 
 >>> import lapsim
 >>> track = lapsim.load_track("Monza")
@@ -36,19 +37,12 @@ _LAZY = {
 
 __all__ = ["__version__", *_LAZY]
 
-#: The names whose first use compiles the kernels if nothing has yet (see lapsim.warmup).
-_COMPILED = ("simulate_lap", "optimize_line")
-
 
 def __getattr__(name: str) -> Any:
     try:
         module, attr = _LAZY[name]
     except KeyError:
         raise AttributeError(f"module 'lapsim' has no attribute {name!r}") from None
-    if name in _COMPILED:
-        from lapsim.warmup import ensure_warm
-
-        ensure_warm()
     value = getattr(import_module(module), attr)
     globals()[name] = value
     return value

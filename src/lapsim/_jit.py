@@ -35,7 +35,16 @@ from typing import Any
 
 from lapsim._paths import writable
 
-__all__ = ["COMPILED", "cache_dir", "loaded", "njit", "register_jitable", "source_key"]
+__all__ = [
+    "COMPILED",
+    "cache_dir",
+    "load",
+    "loaded",
+    "njit",
+    "on_first_compile",
+    "register_jitable",
+    "source_key",
+]
 
 _PACKAGE = Path(__file__).resolve().parent
 #: The package folders whose modules are compiled (or are called by compiled code).
@@ -103,6 +112,7 @@ def _configure(config: Any) -> None:
 _lock = threading.Lock()
 _numba: Any = None  # numba, once loaded
 _deferred: list[tuple[Callable[..., Any], dict[str, Any]]] = []  # formulas to register
+_on_compile: list[Callable[[], None]] = []  # said once, when numba first compiles
 
 
 def _register(fn: Callable[..., Any], options: dict[str, Any]) -> None:
@@ -111,8 +121,8 @@ def _register(fn: Callable[..., Any], options: dict[str, Any]) -> None:
     register(**dict(options))(fn) if options else register(fn)
 
 
-def _load() -> Any:
-    """numba, loaded with lapsim's cache folder set and every deferred formula registered."""
+def load() -> Any:
+    """numba, loaded (once) with lapsim's cache folder set and every deferred formula registered."""
     global _numba
     with _lock:
         if _numba is None:
@@ -123,8 +133,34 @@ def _load() -> Any:
             for fn, options in _deferred:
                 _register(fn, options)
             _deferred.clear()
+            _listen_for_compiles()
             _numba = numba
         return _numba
+
+
+def _listen_for_compiles() -> None:
+    """Call the :func:`on_first_compile` callbacks when numba starts compiling (its
+    ``numba:compile`` event, which a load from the cache does not raise)."""
+    from numba.core import event
+
+    class FirstCompile(event.Listener):
+        def on_start(self, ev: Any) -> None:
+            callbacks = list(_on_compile)
+            _on_compile.clear()
+            for callback in callbacks:
+                callback()
+
+        def on_end(self, ev: Any) -> None:
+            pass
+
+    event.register("numba:compile", FirstCompile())
+
+
+def on_first_compile(callback: Callable[[], None]) -> None:
+    """Call ``callback()`` once, when numba next starts compiling a function in this process
+    (a kernel loaded from the cache is not compiled): the command line says then that a first
+    run compiles. Imports nothing."""
+    _on_compile.append(callback)
 
 
 def loaded() -> bool:
@@ -135,7 +171,7 @@ def loaded() -> bool:
 def njit(*args: Any, **options: Any) -> Any:
     """``numba.njit``, with numba loaded first (see the module's text): ``@njit`` or
     ``@njit(cache=True, ...)``."""
-    return _load().njit(*args, **options)
+    return load().njit(*args, **options)
 
 
 def register_jitable(*args: Any, **options: Any) -> Any:

@@ -1,14 +1,15 @@
-"""The warm-up's bookkeeping: when the cache counts as cold, where the marker goes, when the
-first use warms up by itself. Nothing here compiles: the warm-up itself is replaced by a stub.
+"""The warm-up's bookkeeping: when the cache counts as cold, where the marker goes, what the
+command says; importing lapsim compiles nothing. Nothing here compiles: the warm-up itself is
+replaced by a stub (the slow test at the end runs a whole warm-up from an empty cache).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 import time
-import types
 from pathlib import Path
 
 import pytest
@@ -31,17 +32,21 @@ def package(tmp_path) -> Path:
 
 @pytest.fixture
 def clean_env(monkeypatch):
-    for name in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT", warmup.ENV_SWITCH, "XDG_CACHE_HOME"):
+    for name in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT", "XDG_CACHE_HOME"):
         monkeypatch.delenv(name, raising=False)
     return monkeypatch
 
 
-def report(seconds: float = 3.0, *, interrupted: bool = False, error: str = ""):
-    return warmup.WarmupReport((warmup.Step("simulate", seconds, error),), seconds, interrupted)
+def report(seconds: float = 3.0, *, interrupted: bool = False, error: str = "", files=()):
+    steps = (warmup.Step("simulate", seconds, error),)
+    return warmup.WarmupReport(steps, seconds, interrupted, tuple(files))
 
 
 def test_every_method_is_warmed_up():
     assert set(warmup.METHODS) == set(METHOD_NAMES)
+    names = [case.name for case in warmup.CASES]
+    assert len(names) == len(set(names))
+    assert {name.split()[0] for name in names} >= set(METHOD_NAMES) | {"simulate"}
 
 
 def test_fingerprint_follows_the_modules_but_not_the_data(package, clean_env):
@@ -68,11 +73,11 @@ def test_cold_until_a_marker_with_the_same_key_and_its_cache_files(tmp_path):
     marker = tmp_path / "cache" / warmup.MARKER_NAME
     index = tmp_path / "cache" / "kernel.simulate-704.py311.nbi"
     assert not warmup.is_warm(marker, "key-1")  # no marker
-    warmup.write_marker(marker, "key-1", report(), [], 3.0)
+    warmup.write_marker(marker, "key-1", report(), 3.0)
     assert warmup.is_warm(marker, "key-1")
     assert not warmup.is_warm(marker, "key-2")  # another version, another module stamp
     index.write_bytes(b"index")
-    warmup.write_marker(marker, "key-1", report(), [str(index)], 3.0)
+    warmup.write_marker(marker, "key-1", report(files=[str(index)]), 3.0)
     assert warmup.is_warm(marker, "key-1")
     index.unlink()  # the numba cache was deleted: cold again
     assert not warmup.is_warm(marker, "key-1")
@@ -104,47 +109,20 @@ def test_a_read_only_package_puts_the_marker_in_the_user_cache(package, clean_en
     assert warmup.marker_path(package) is None
 
 
-def test_no_writable_cache_at_all_points_numba_at_a_temporary_folder(clean_env):
-    config = types.SimpleNamespace(CACHE_DIR="")  # numba's config, if numba is imported
-    clean_env.setitem(sys.modules, "numba.core.config", config)
-    clean_env.setenv("NUMBA_CACHE_DIR", "")  # restored after the test
-    clean_env.setattr(warmup, "writable", lambda d: False)
-    warmup.ensure_cache_location()
-    assert "lapsim-numba-cache" in os.environ["NUMBA_CACHE_DIR"]
-    assert os.environ["NUMBA_CACHE_DIR"] == config.CACHE_DIR
-
-
-def test_first_use_warms_up_by_itself_only_in_an_installed_copy(package, clean_env):
-    assert warmup.auto_enabled(package)  # site/lapsim: an installed copy
-    (package.parent / "pyproject.toml").write_text("")  # a source checkout (flat layout)
-    assert warmup.in_source_checkout(package)
-    assert not warmup.auto_enabled(package)
-    clean_env.setenv(warmup.ENV_SWITCH, "1")
-    assert warmup.auto_enabled(package)
-    clean_env.setenv(warmup.ENV_SWITCH, "0")
-    (package.parent / "pyproject.toml").unlink()
-    assert not warmup.auto_enabled(package)
-    clean_env.delenv(warmup.ENV_SWITCH)
-    clean_env.setenv("NUMBA_DISABLE_JIT", "1")
-    assert not warmup.auto_enabled(package)
-
-
-def test_the_repository_itself_is_a_source_checkout():
-    assert warmup.in_source_checkout()
-
-
 @pytest.fixture
 def stubbed(clean_env, tmp_path):
-    """ensure_warm with the warm-up replaced by a stub that counts its calls."""
+    """The command's bookkeeping with the warm-up replaced by a stub that counts its calls
+    (and the listings of tracks and cars by one that does nothing)."""
+    from lapsim.cli import listings
+
     calls = []
     marker = tmp_path / "cache" / warmup.MARKER_NAME
-    clean_env.setattr(warmup, "auto_enabled", lambda package_dir=None: True)
     clean_env.setattr(warmup, "marker_path", lambda package_dir=None: marker)
     clean_env.setattr(warmup, "fingerprint", lambda package_dir=None: "key-1")
-    clean_env.setattr(warmup, "cache_index_files", lambda: [])
+    clean_env.setattr(listings, "build", lambda: None)
 
-    def fake_warm_up(methods=None):
-        calls.append(methods)
+    def fake_warm_up(cases=None, workers=None):
+        calls.append(cases)
         return report(12.5)
 
     clean_env.setattr(warmup, "warm_up", fake_warm_up)
@@ -154,31 +132,28 @@ def stubbed(clean_env, tmp_path):
 def test_a_cold_cache_is_warmed_up_once_with_one_line_said(stubbed):
     calls, marker = stubbed
     said: list[str] = []
-    first = warmup.ensure_warm(notify=said.append)
-    assert first is not None and len(calls) == 1
-    assert said == [warmup.message(warmup.DEFAULT_SECONDS)]
-    assert said[0].startswith("compiling lapsim's kernels once (about ")
+    first, path = warmup.run(notify=said.append)
+    assert first is not None and len(calls) == 1 and path == marker
+    assert said == [warmup.message(warmup.MEASURED_SECONDS)]
+    assert said[0].startswith("compiling lapsim's kernels once (about 30 s on ")
     assert json.loads(marker.read_text())["key"] == "key-1"
-    assert warmup.ensure_warm(notify=said.append) is None  # warm now: nothing more
+    assert warmup.run(notify=said.append) == (None, marker)  # warm now: nothing more
     assert len(calls) == 1 and len(said) == 1
 
 
 def test_an_interrupted_warm_up_is_not_recorded(stubbed, monkeypatch):
     _, marker = stubbed
-    monkeypatch.setattr(warmup, "warm_up", lambda methods=None: report(interrupted=True))
-    result = warmup.ensure_warm(notify=lambda text: None)
+    monkeypatch.setattr(warmup, "warm_up", lambda: report(interrupted=True))
+    result, _ = warmup.run()
     assert result is not None and result.interrupted
     assert not marker.exists()
 
 
-def test_no_warm_up_when_switched_off_or_nowhere_to_record_it(stubbed, monkeypatch):
+def test_nowhere_to_record_it_warms_up_every_time(stubbed, monkeypatch):
     calls, _ = stubbed
-    monkeypatch.setattr(warmup, "auto_enabled", lambda package_dir=None: False)
-    assert warmup.ensure_warm(notify=lambda text: None) is None
-    monkeypatch.setattr(warmup, "auto_enabled", lambda package_dir=None: True)
     monkeypatch.setattr(warmup, "marker_path", lambda package_dir=None: None)
-    assert warmup.ensure_warm(notify=lambda text: None) is None
-    assert calls == []
+    assert warmup.run()[1] is None and warmup.run()[1] is None
+    assert len(calls) == 2
 
 
 def test_the_announced_time_is_the_last_compile_measured(stubbed, tmp_path, monkeypatch):
@@ -186,15 +161,15 @@ def test_the_announced_time_is_the_last_compile_measured(stubbed, tmp_path, monk
     index = tmp_path / "cache" / "kernel.simulate-704.py311.nbi"
     index.parent.mkdir(parents=True)
     index.write_bytes(b"index")
-    monkeypatch.setattr(warmup, "cache_index_files", lambda: [str(index)])
+    monkeypatch.setattr(warmup, "warm_up", lambda: report(12.5, files=[str(index)]))
     warmup.run(force=True)  # the index is written "now": the run compiled
     assert warmup.estimate_seconds(marker) == 12.5
     old = time.time() - 3600
     os.utime(index, (old, old))  # nothing compiled in the next run: keep the estimate
-    monkeypatch.setattr(warmup, "warm_up", lambda methods=None: report(1.0))
+    monkeypatch.setattr(warmup, "warm_up", lambda: report(1.0, files=[str(index)]))
     warmup.run(force=True)
     assert warmup.estimate_seconds(marker) == 12.5
-    assert warmup.estimate_seconds(tmp_path / "missing.json") == warmup.DEFAULT_SECONDS
+    assert warmup.estimate_seconds(tmp_path / "missing.json") == warmup.MEASURED_SECONDS
 
 
 def test_the_command_reports_a_warm_cache_without_compiling(stubbed, monkeypatch, capsys):
@@ -214,12 +189,96 @@ def test_the_command_reports_a_warm_cache_without_compiling(stubbed, monkeypatch
 def test_a_failed_step_makes_the_command_fail(stubbed, monkeypatch, capsys):
     from lapsim.cli import main
 
-    monkeypatch.setattr(
-        warmup, "warm_up", lambda methods=None: report(error="RuntimeError: broken")
-    )
+    monkeypatch.setattr(warmup, "warm_up", lambda: report(error="RuntimeError: broken"))
     monkeypatch.setattr("sys.argv", ["lapsim", "warmup", "--force"])
     with pytest.raises(SystemExit) as exc:
         main()
     assert exc.value.code == 1
     err = capsys.readouterr().err
     assert "warm-up of simulate failed: RuntimeError: broken" in err
+
+
+def test_importing_lapsim_and_its_facade_compiles_nothing():
+    """``import lapsim``, ``lapsim.simulate_lap`` and a car load no numba (it is loaded when a
+    kernel module is, and numba compiles a kernel only when it is called)."""
+    probe = (
+        "import sys, lapsim\n"
+        "f = lapsim.simulate_lap, lapsim.optimize_line, lapsim.load_vehicle('fsae')\n"
+        "print('numba' in sys.modules)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True)
+    assert res.returncode == 0 and res.stdout.split() == ["False"], res.stderr
+
+
+def test_the_cases_run_in_worker_processes_in_their_order():
+    """Two worker processes, each handed the next case when it is free; every step comes
+    back, in the order of CASES, with the cache index files of what they ran."""
+    report = warmup.warm_up(cases=("centerline", "shortest"), workers=2)
+    assert [s.name for s in report.steps] == ["shortest", "centerline"]
+    assert report.failed == () and not report.interrupted
+    assert report.index_files and all(os.path.exists(p) for p in report.index_files)
+    with pytest.raises(ValueError, match="bogus"):
+        warmup.warm_up(cases=("bogus",))
+
+
+#: After a warm-up, other inputs than its own (cones, an open course, a turbocharged car
+#: with suspension) through every case's public call; prints what numba compiled in each.
+REAL_RUNS = """
+import json
+from lapsim import _jit
+from numba.core import event
+
+compiled = []
+
+
+class Compiles(event.Listener):
+    def on_start(self, ev):
+        d = ev.data["dispatcher"]
+        compiled.append(f"{d.py_func.__module__}.{d.py_func.__name__}{ev.data['args']}")
+
+    def on_end(self, ev):
+        pass
+
+
+_jit.load()
+event.register("numba:compile", Compiles())
+import lapsim
+from lapsim.simulate.drivability import DriverLimits
+from lapsim.studies.shifts import optimize_shifts
+
+fsg, skidpad = both = lapsim.load_track("fsg"), lapsim.load_track("skidpad")
+sti, fsae = lapsim.load_vehicle("subaru-wrx-sti-2010"), lapsim.load_vehicle("fsae")
+runs = {
+    "simulate": lambda: [lapsim.simulate_lap(t, sti) for t in both],
+    "drivable": lambda: [lapsim.simulate_lap(t, sti, driver=DriverLimits()) for t in both],
+    "shifts": lambda: [optimize_shifts(t, sti, max_sweeps=1) for t in both],
+    "gates": lambda: lapsim.optimize_line(fsg, fsae, "gates", max_iter=2),
+    "mintime": lambda: lapsim.optimize_line(fsg, fsae, "mintime", max_iter=3),
+    "mincurv": lambda: lapsim.optimize_line(fsg, fsae, "mincurv"),
+    "shortest": lambda: lapsim.optimize_line(fsg, fsae, "shortest"),
+    "centerline": lambda: lapsim.optimize_line(fsg, sti, "centerline"),
+}
+found = {}
+for name, run in runs.items():
+    run()
+    found[name] = list(compiled)
+    compiled.clear()
+print("COMPILED " + json.dumps(found))
+"""
+
+
+@pytest.mark.slow
+def test_after_a_warm_up_from_an_empty_cache_no_first_run_compiles(tmp_path):
+    """``lapsim warmup`` from an empty cache, then in a fresh process the first run of every
+    method and study on other inputs: numba compiles nothing (each kernel is loaded from the
+    cache with the specialization the warm-up compiled). No time is measured here."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    warm = subprocess.run(
+        [sys.executable, "-m", "lapsim", "warmup"], capture_output=True, text=True, env=env
+    )
+    assert warm.returncode == 0, warm.stderr
+    res = subprocess.run([sys.executable, "-c", REAL_RUNS], capture_output=True, text=True, env=env)
+    assert res.returncode == 0, res.stderr
+    found = json.loads(res.stdout.rsplit("COMPILED ", 1)[1])
+    assert set(found) >= set(METHOD_NAMES) | {"simulate", "drivable", "shifts"}
+    assert {name: names for name, names in found.items() if names} == {}

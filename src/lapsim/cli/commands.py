@@ -27,7 +27,7 @@ from lapsim.cli.options import (
     read_number,
     step_option,
 )
-from lapsim.cli.running import Interrupted, argv, check_run, compiled_first, stopped_before
+from lapsim.cli.running import Interrupted, argv, check_run, say_when_compiling, stopped_before
 from lapsim.errors import LapsimError
 
 #: Most sectors of ``simulate --sectors`` (the lap simulation's own limit).
@@ -97,7 +97,7 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
     from lapsim.cli import outputs
     from lapsim.io.run_folder import RunFolder
 
-    compiled_first(out)
+    say_when_compiling()
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
 
@@ -223,7 +223,7 @@ def optimize(
     sets = outputs.parse_sets(set_ or [])
     check_run(out, track, car)
     with figures.started(plots) as drawer:
-        compiled_first(out)
+        say_when_compiling()
         with RunFolder(out, command="optimize", argv=argv()) as folder:
             status = _optimize_into(
                 folder.path, track, car, methods, step, margin, sets, options, drawer, out
@@ -370,19 +370,22 @@ def warmup(
     ] = False,
 ) -> int:
     """Compile the kernels of the lap simulation and of every method once (numba caches them),
-    so that the first run of each is as quick as the next."""
+    so that the first run of each is as quick as the next; and keep the listings of 'lapsim
+    tracks' and 'lapsim cars'."""
     from lapsim import warmup as warm
+    from lapsim.cli import listings
 
     report, path = warm.run(force=force, notify=lambda text: typer.echo(text, err=True))
     where = f"recorded in {path}" if path else "nowhere writable to record it"
-    if report is None:
-        typer.echo(f"lapsim's kernels are compiled already ({where}); --force compiles again")
-        return 0
-    if report.interrupted:
+    if report is not None and report.interrupted:
         raise Interrupted(
             f"interrupted ({interrupt.reason()}) while compiling: nothing "
             "recorded; run 'lapsim warmup' again"
         )
+    listings.build()
+    if report is None:
+        typer.echo(f"lapsim's kernels are compiled already ({where}); --force compiles again")
+        return 0
     for step in report.failed:
         typer.echo(f"warm-up of {step.name} failed: {step.error}", err=True)
     done = ", ".join(s.name for s in report.steps if not s.error)

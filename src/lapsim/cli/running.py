@@ -1,5 +1,5 @@
-"""What every command that does work shares: how it stops, what it records of its command
-line, and the compile-on-first-use step before a kernel runs."""
+"""What every command that does work shares: its checks before any work, how it stops, what
+it records of its command line, and what it says when its first run compiles."""
 
 from __future__ import annotations
 
@@ -26,14 +26,19 @@ def stopped_before(what: str, out: str) -> Interrupted:
     )
 
 
-def compiled_first(out: str) -> None:
-    """Compile every method's kernels first if nothing has (a plain ``pip install``), saying
-    so on stderr; see :mod:`lapsim.warmup`."""
-    from lapsim.warmup import ensure_warm
+#: Said on stderr when a command's first run compiles its kernels.
+COMPILING = (
+    "compiling the kernels this command runs (once, on the first run after an install or an "
+    "upgrade; 'lapsim warmup' compiles every method's at once)..."
+)
 
-    report = ensure_warm(notify=lambda text: typer.echo(text, err=True))
-    if report is not None and report.interrupted:
-        raise stopped_before("the kernels were compiled", out)
+
+def say_when_compiling() -> None:
+    """Say :data:`COMPILING` on stderr if numba compiles during this command (a first run),
+    when it starts to (nothing is said when the kernels load from numba's cache)."""
+    from lapsim._jit import on_first_compile
+
+    on_first_compile(lambda: typer.echo(COMPILING, err=True))
 
 
 def check_run(out: str, track: str, car: str) -> None:

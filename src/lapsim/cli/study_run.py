@@ -8,7 +8,7 @@ from contextlib import contextmanager
 from typing import Any
 
 from lapsim import interrupt
-from lapsim.cli.running import argv, compiled_first
+from lapsim.cli.running import argv, say_when_compiling
 
 
 @contextmanager
@@ -22,7 +22,7 @@ def study_run(out, command, track, car, sets, step, line, resume: str | None = N
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
 
-    compiled_first(out)
+    say_when_compiling()
     with RunFolder(out, command=command, argv=argv(), resume=resume) as folder:
         line_data = outputs.read_line_file(line)
         vehicle = load_vehicle(car, overrides=sets)

@@ -194,9 +194,13 @@ def simulate_lap(
 
 def kernel_arrays(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """The kernel's inputs of a path: curvature per point [1/m] and the length of the segment
-    from each point to the next [m] (an open path's last entry 0)."""
-    curvature = np.ascontiguousarray(path.curvature, dtype=float)
-    seg = np.ascontiguousarray(path.segment_length, dtype=float)
+    from each point to the next [m] (an open path's last entry 0).
+
+    Copies, so always writable: numba compiles a kernel once per argument type, and a
+    read-only array (a Path's own) is another type than the writable ones of every other
+    caller (an open path's segments, the gates method's lines)."""
+    curvature = np.array(path.curvature, dtype=float)
+    seg = np.array(path.segment_length, dtype=float)
     if not path.closed:
         seg = np.append(seg, 0.0)
     return curvature, seg
