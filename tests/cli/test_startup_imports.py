@@ -51,6 +51,9 @@ def imported(*args: str) -> set[str]:
 
 #: What a command that runs no kernel never imports.
 KERNEL_PACKAGES = {"numba", "llvmlite", "scipy", "matplotlib", "casadi"}
+#: What ``--help`` and the kept listings need none of either (typer's check of the options
+#: goes without pydantic: lapsim.cli.coercion).
+NUMERICAL_PACKAGES = KERNEL_PACKAGES | {"numpy", "pandas", "pydantic", "pint"}
 
 
 def test_version_imports_no_numerical_package():
@@ -107,7 +110,7 @@ def _help_commands() -> list[tuple[str, ...]]:
 def test_help_of_every_command_imports_no_kernel_package(command):
     code, modules, err = run_probe(*command, "--help")
     assert code == 0, err
-    assert modules & KERNEL_PACKAGES == set()
+    assert modules & NUMERICAL_PACKAGES == set()
 
 
 @pytest.mark.parametrize("args", [("tracks",), ("cars",), ("cars", "--show", "fsae")], ids=" ".join)
@@ -118,7 +121,7 @@ def test_listings_import_no_kernel_package(tmp_path, args):
     first = run_probe(*args, env=env)
     code, modules, err = run_probe(*args, env=env)
     assert code == first[0] == 0, err
-    assert modules & (KERNEL_PACKAGES | {"numpy", "pint"}) == set()
+    assert modules & NUMERICAL_PACKAGES == set()
 
 
 #: Usage errors and bad inputs, each with a bit of its one-line message; run in a folder
@@ -139,6 +142,10 @@ USAGE_ERRORS = [
     (("optimize", "--track", "Monza", "--car", "car.toml", "--out", "o"), "mass must be"),
     (("sensitivity", "--track", "Monza", "--car", "fsae", "--out", "o", "-p", "x"), "PATH=STEP"),
     (("sweep", "--track", "Monza", "--car", "fsae", "--out", "o", "-p", "mass=1"), "START:STOP"),
+    (
+        ("sweep", "-t", "Monza", "-c", "fsae", "-o", "o", "-p", "mass=1", "--workers", "x"),
+        "integer",
+    ),
     (("setup", "shifts", "-t", "Monza", "-c", "fsae", "-o", "o", "--method", "x"), "'x'"),
     (("setup", "gearing", "-t", "Monza", "-c", "fsae", "-o", "o", "--bounds", "2"), "--bounds"),
     (("setup", "springs", "-t", "Monza", "-c", "fsae", "-o", "o", "--grid", "1"), "--grid 1"),

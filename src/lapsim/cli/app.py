@@ -15,7 +15,16 @@ from typing import Annotated, Any
 import typer
 
 from lapsim import __version__
-from lapsim.cli import commands, spring_commands, study_commands, sweep_commands, tire_commands
+from lapsim.cli import (
+    coercion,
+    commands,
+    spring_commands,
+    study_commands,
+    sweep_commands,
+    tire_commands,
+)
+
+coercion.install()  # text options and flags checked without pydantic
 
 app = typer.Typer(
     add_completion=False,
