@@ -101,9 +101,10 @@ def test_simulate_with_plots_draws_in_a_worker_and_imports_no_casadi(tmp_path):
 
 
 def _help_commands() -> list[tuple[str, ...]]:
-    from lapsim.cli.app import COMMANDS
+    from lapsim.cli.app import COMMANDS, GROUPS
 
-    return [(), *(((group, name) if group else (name,)) for group, name, _ in COMMANDS), ("setup",)]
+    commands = [(group, name) if group else (name,) for group, name, _ in COMMANDS]
+    return [(), *commands, *((group,) for group in GROUPS)]
 
 
 @pytest.mark.parametrize("command", _help_commands(), ids=lambda c: " ".join(c) or "lapsim")

@@ -173,7 +173,8 @@ def test_control_characters_never_reach_the_terminal(tmp_path):
 
 def test_every_command_is_registered_once_in_the_app():
     """Commands are registered in lapsim.cli.app and nowhere else: every public function of the
-    command modules is one row of COMMANDS, and the command line has exactly those commands."""
+    command modules is one row of COMMANDS, and the command line has exactly those commands;
+    a command line that names one builds that one only."""
     from typer.main import get_command
 
     from lapsim.cli import app
@@ -184,9 +185,13 @@ def test_every_command_is_registered_once_in_the_app():
         for module in (import_module(f"lapsim.cli.{m}") for m in modules)
         for name in module.__all__
     }
-    functions = [function for _, _, function in app.COMMANDS]
+    functions = [app.function(target) for _, _, target in app.COMMANDS]
     assert len(functions) == len(set(functions)) and set(functions) == public
-    root = get_command(app.app)
-    names = {("", n) for n in root.commands if n != "setup"}
-    names |= {("setup", n) for n in root.commands["setup"].commands}
+    root = get_command(app.build())
+    names = {("", n) for n in root.commands if n not in app.GROUPS}
+    names |= {(g, n) for g in app.GROUPS for n in root.commands[g].commands}
     assert names == {(group, name) for group, name, _ in app.COMMANDS}
+    one = get_command(app.build(["--debug", "setup", "springs", "-t", "fsg"]))
+    assert list(one.commands) == ["setup"] and list(one.commands["setup"].commands) == ["springs"]
+    assert list(get_command(app.build(["tracks"])).commands) == ["tracks"]
+    assert set(get_command(app.build(["bogus"])).commands) == set(root.commands)

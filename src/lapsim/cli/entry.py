@@ -86,12 +86,12 @@ def main(*, process: bool = False) -> None:
 
 
 def _run() -> int:
-    from lapsim.cli.app import app
+    from lapsim.cli.app import build
     from lapsim.cli.running import Interrupted
     from lapsim.errors import LapsimError
 
     try:
-        result = app(standalone_mode=False, prog_name="lapsim")
+        result = build(sys.argv[1:])(standalone_mode=False, prog_name="lapsim")
     except LapsimError as exc:
         _say(f"error: {exc}")
         return 2
