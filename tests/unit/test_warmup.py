@@ -282,3 +282,24 @@ def test_after_a_warm_up_from_an_empty_cache_no_first_run_compiles(tmp_path):
     found = json.loads(res.stdout.rsplit("COMPILED ", 1)[1])
     assert set(found) >= set(METHOD_NAMES) | {"simulate", "drivable", "shifts"}
     assert {name: names for name, names in found.items() if names} == {}
+
+
+def test_a_first_run_says_once_on_a_terminal_when_numba_compiles(monkeypatch, capsys):
+    """The command line's notice comes with the first compilation of the process (here of a
+    function made for the test, so that it is not in the cache), once; not into a pipe."""
+    from lapsim import _jit
+    from lapsim.cli import running
+
+    running.say_when_compiling()  # stderr is no terminal: nothing registered
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    running.say_when_compiling()
+    said: list[str] = []
+    _jit.on_first_compile(lambda: said.append("compiled"))
+
+    @_jit.njit
+    def plus_one(x):
+        return x + 1
+
+    assert plus_one(1) == 2 and plus_one(2.5) == 3.5  # two compilations
+    assert said == ["compiled"]
+    assert capsys.readouterr().err.splitlines() == [running.COMPILING]

@@ -68,10 +68,13 @@ def _root(
 
 
 def _named(argv: Sequence[str]) -> tuple[str, str] | None:
-    """The (group, name) of :data:`COMMANDS` that ``argv`` runs, or None (no command, an
-    unknown one, a group alone). The root options take no values, so the first word that is
-    not an option is the command (or its group)."""
+    """The (group, name) of :data:`COMMANDS` that ``argv`` runs, ``("", "")`` for
+    ``--version`` before any command (no command is needed), or None (no command, an unknown
+    one, a group alone). The root options take no values, so the first word that is not an
+    option is the command (or its group)."""
     words = [a for a in argv if not a.startswith("-")]
+    if "--version" in argv[: argv.index(words[0]) if words else len(argv)]:
+        return "", ""
     known = {(group, name) for group, name, _ in COMMANDS}
     if words and ("", words[0]) in known:
         return "", words[0]

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -125,6 +127,23 @@ def write_json(path: Path, data: dict[str, Any] | list[Any]) -> None:
     path.write_text(json.dumps(data, indent=2, default=float) + "\n", encoding="utf-8")
 
 
+@contextmanager
+def drawing(figures: Figures | None) -> Iterator[Callable[..., None]]:
+    """``draw(figure, path, *args)`` for the block (nothing without ``figures``), and every
+    figure written when it ends, even when it raises (so nothing is drawn into a run folder
+    after it was given up)."""
+    if figures is None:
+        yield lambda *args: None
+        return
+    try:
+        yield figures.draw
+    except BaseException:
+        with suppress(Exception):
+            figures.wait()
+        raise
+    figures.wait()
+
+
 def write_simulation(
     folder: Path,
     lap: LapResult,
@@ -137,18 +156,17 @@ def write_simulation(
     and the plots of a simulated lap (drawn by ``figures``, none if ``None``); returns its
     summary (not yet written)."""
     folder.mkdir(parents=True, exist_ok=True)
-    lap.to_csv(folder / "lap.csv")
-    write_corners(folder / "corners.csv", lap)
-    summary = lap.summary()
-    summary["drivability"] = write_drivability(folder / "drivability.csv", lap, driver)
-    summary["step_m"] = float(track.step)
-    summary["line"] = str(line) if line is not None else "centerline"
-    if figures is not None:
-        figures.draw("plot_track_speed", folder / "track_speed.png", lap, track)
-        figures.draw("plot_drive", folder / "speed.png", lap)
+    with drawing(figures) as draw:  # first: a worker draws them while the tables are written
+        draw("plot_track_speed", folder / "track_speed.png", lap, track)
+        draw("plot_drive", folder / "speed.png", lap)
         if lap.suspension is not None:
-            figures.draw("plot_travel", folder / "travel.png", lap)
-        figures.wait()
+            draw("plot_travel", folder / "travel.png", lap)
+        lap.to_csv(folder / "lap.csv")
+        write_corners(folder / "corners.csv", lap)
+        summary = lap.summary()
+        summary["drivability"] = write_drivability(folder / "drivability.csv", lap, driver)
+        summary["step_m"] = float(track.step)
+        summary["line"] = str(line) if line is not None else "centerline"
     return summary
 
 
@@ -171,21 +189,20 @@ def write_line_run(
     import numpy as np
 
     folder.mkdir(parents=True, exist_ok=True)
-    result.line_to_csv(folder / "line.csv", track)
-    result.lap.to_csv(folder / "lap.csv")
-    write_corners(folder / "corners.csv", result.lap)
-    summary = result.summary()
-    drivable = write_drivability(folder / "drivability.csv", result.lap, None)
-    summary.update({k: v for k, v in result.lap.summary().items() if k not in summary})
-    summary["step_m"] = float(track.step)
-    summary["lambda_min"] = float(np.min(result.lam))
-    summary["lambda_max"] = float(np.max(result.lam))
-    summary["drivability"] = drivable
-    if figures is not None:
-        figures.draw("plot_line", folder / "track_line.png", result, track)
-        figures.draw("plot_drive", folder / "speed.png", result.lap)
-        figures.draw("plot_convergence", folder / "convergence.png", result)
-        figures.wait()
+    with drawing(figures) as draw:  # first: a worker draws them while the tables are written
+        draw("plot_line", folder / "track_line.png", result, track)
+        draw("plot_drive", folder / "speed.png", result.lap)
+        draw("plot_convergence", folder / "convergence.png", result)
+        result.line_to_csv(folder / "line.csv", track)
+        result.lap.to_csv(folder / "lap.csv")
+        write_corners(folder / "corners.csv", result.lap)
+        summary = result.summary()
+        drivable = write_drivability(folder / "drivability.csv", result.lap, None)
+        summary.update({k: v for k, v in result.lap.summary().items() if k not in summary})
+        summary["step_m"] = float(track.step)
+        summary["lambda_min"] = float(np.min(result.lam))
+        summary["lambda_max"] = float(np.max(result.lam))
+        summary["drivability"] = drivable
     return summary
 
 

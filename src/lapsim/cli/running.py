@@ -34,11 +34,13 @@ COMPILING = (
 
 
 def say_when_compiling() -> None:
-    """Say :data:`COMPILING` on stderr if numba compiles during this command (a first run),
-    when it starts to (nothing is said when the kernels load from numba's cache)."""
+    """Say :data:`COMPILING` on a terminal's stderr if numba compiles during this command (a
+    first run), when it starts to; nothing is said when the kernels load from numba's cache,
+    nor into a pipe or a file (a script's or a test's stderr stays the command's own)."""
     from lapsim._jit import on_first_compile
 
-    on_first_compile(lambda: typer.echo(COMPILING, err=True))
+    if sys.stderr.isatty():
+        on_first_compile(lambda: typer.echo(COMPILING, err=True))
 
 
 def check_run(out: str, track: str, car: str) -> None:

@@ -57,17 +57,17 @@ def write_study(folder, drawer, result, figure: tuple[str, str], car: bool = Fal
     from lapsim.cli import outputs
 
     ev = result.evaluations
-    if ev:
-        write_rows(folder.path / "evaluations.csv", ev)
-    result.lap.to_csv(folder.path / "lap.csv")
-    outputs.write_corners(folder.path / "corners.csv", result.lap)
-    if car:
-        from lapsim.io.vehicle_files import dump_vehicle_toml
-
-        (folder.path / "car.toml").write_text(dump_vehicle_toml(result.vehicle), encoding="utf-8")
-    if drawer is not None:
+    with outputs.drawing(drawer) as draw:  # drawn by a worker while the tables are written
         if ev:
-            drawer.draw(figure[0], folder.path / figure[1], result)
-        drawer.draw("plot_drive", folder.path / "speed.png", result.lap)
-        drawer.wait()
+            draw(figure[0], folder.path / figure[1], result)
+        draw("plot_drive", folder.path / "speed.png", result.lap)
+        if ev:
+            write_rows(folder.path / "evaluations.csv", ev)
+        result.lap.to_csv(folder.path / "lap.csv")
+        outputs.write_corners(folder.path / "corners.csv", result.lap)
+        if car:
+            from lapsim.io.vehicle_files import dump_vehicle_toml
+
+            text = dump_vehicle_toml(result.vehicle)
+            (folder.path / "car.toml").write_text(text, encoding="utf-8")
     return result.status == "interrupted" or interrupt.requested()
