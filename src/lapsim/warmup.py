@@ -15,15 +15,20 @@ twice as fast. numba writes its cache index by reading it, adding an entry and w
 back; two processes saving entries of one function at once could lose one, so the workers
 hold a file lock across each save (:func:`_lock_cache_saves`; where that is not possible the
 cases run one after another in this process). ``make install`` and ``make demo`` run the
-warm-up; it took :data:`MEASURED_SECONDS` on the machine of :data:`MEASURED_ON` from an empty
-cache (``benchmarks/bench_startup.py --first-use`` measures it).
+warm-up. From an empty cache on the project's 2-core machine, with other work keeping both
+cores busy (load average 7 to 10), it took 76 and 93 s, against 171 and 178 s for the
+one-process warm-up it replaced run alternately in the same stretch (measured at 54 s on the
+idle machine, issue 18): about half a minute on two idle cores (:data:`MEASURED_SECONDS`);
+``benchmarks/bench_startup.py --first-use`` measures it.
 
 Whether it has run is kept in a small marker file next to the cache, keyed on the lapsim
 version, the Python and numba installs and the size and modification time of every module of
 the package; it also lists the cache index files numba wrote, so a deleted cache is noticed.
 
 To warm up a new compiled path, add a :class:`Case` to :data:`CASES` (a function of the
-loaded :class:`Inputs`, calling the public API as a user's run would).
+loaded :class:`Inputs`, calling the public API as a user's run would), and a run of it on
+other inputs to ``REAL_RUNS`` in ``tests/unit/test_warmup.py``, whose slow test checks that
+after a warm-up from an empty cache no first run compiles anything.
 
 >>> isinstance(fingerprint(), str)
 True
@@ -120,9 +125,10 @@ METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
 TRACK, OPEN_TRACK, CAR = "oval", "acceleration", "fsae"
 #: Worker processes of a warm-up: the cores, at most 2 (more compete for the shared kernels).
 WORKERS = max(1, min(2, os.cpu_count() or 1))
-#: The measured warm-up from an empty cache, and where it was measured. [s]
+#: A warm-up from an empty cache on two idle cores: 54 s for the one-process warm-up measured
+#: on the idle machine, times 0.44 to 0.53, what the parallel one took of it in the same
+#: stretch on the loaded machine (see the module's text); said until one has run here. [s]
 MEASURED_SECONDS = 30.0
-MEASURED_ON = "2 cores, otherwise idle (issue 18)"
 MARKER_NAME = "lapsim-warmup.json"
 
 _PACKAGE_DIR = Path(__file__).resolve().parent

@@ -45,13 +45,19 @@ def imported_modules(path: Path, name: str | None = None) -> set[str]:
         if isinstance(node, ast.Import):
             found.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
-                base = ".".join([*anchor, base] if base else anchor)
+            base = imported_from(node, package)
             found.add(base)
             found.update(f"{base}.{alias.name}" for alias in node.names)
     return found
+
+
+def imported_from(node: ast.ImportFrom, package: str) -> str:
+    """The absolute name of the module of ``from ... import`` in ``package``."""
+    base = node.module or ""
+    if node.level:
+        anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+        base = ".".join([*anchor, base] if base else anchor)
+    return base
 
 
 def violations(folder: str, forbidden: tuple[str, ...], exempt: tuple[str, ...]) -> set:
@@ -136,10 +142,7 @@ def import_time_edges(source: str, name: str, is_package: bool, modules: set[str
         if isinstance(node, ast.Import):
             edges.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
-                base = ".".join([*anchor, base] if base else anchor)
+            base = imported_from(node, package)
             for alias in node.names:
                 sub = f"{base}.{alias.name}"
                 edges.add(sub if sub in modules else base)
