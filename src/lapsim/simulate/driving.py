@@ -578,9 +578,16 @@ def forward_lap(p, tab, curvature, seg, back, closed, start, s, trace, log, comp
         _log_state(log, i, s)
         if s.shift_remaining <= 0.0:
             if scheduled:
-                s = begin_shift(p, s, schedule[i])
+                target = schedule[i]
             else:
-                s = choose_gear(p, tab, s, back, seg, j, closed)
+                # the driver model's gear (choose_gear, written out: the loop's arrays stay
+                # local, and the look-ahead runs only for an up-shift)
+                target, up = gear_wanted(p, tab, s)
+                if up and braking_ahead(
+                    back, seg, j, s.speed, UPSHIFT_LOOKAHEAD * s.speed * p.shift_time, closed
+                ):
+                    target = s.gear
+            s = begin_shift(p, s, target)
         shifting = s.shift_remaining > 0.0
         st = drive_step(
             p,

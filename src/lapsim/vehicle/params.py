@@ -120,7 +120,7 @@ def pack_vehicle(vehicle: Vehicle) -> PackedVehicle:
     """The :class:`PackedVehicle` of a validated vehicle (resolved defaults, SI), with its
     limit envelope (:mod:`lapsim.vehicle.envelope`) built."""
     from lapsim.vehicle.envelope import build
-    from lapsim.vehicle.powertrain import force_crossings
+    from lapsim.vehicle.shift_speeds import force_crossings
     from lapsim.vehicle.table import curve_index
 
     ch, aero, tire = vehicle.chassis, vehicle.aero, vehicle.tire

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lapsim._jit import njit, register_jitable
+from lapsim._jit import register_jitable
 from lapsim.vehicle.table import full_load_torque, gear_ratio, sorted_at
 
 #: Codes of the driven axle in :attr:`lapsim.vehicle.params.VehicleParams.driven`.
@@ -234,73 +234,3 @@ def drive_force_envelope(p, tab, step: float = 0.25) -> tuple[np.ndarray, np.nda
             best = max(best, wheel_force(torque, ratio, p.efficiency, p.wheel_radius))
         force[i] = best
     return speed, force
-
-
-@njit(cache=True, nogil=True)
-def _pieces(p, tab, gear, other):
-    """The road speeds at which the full-load drive force of ``gear`` or of ``other`` (0 =
-    first) has a breakpoint: every point of the torque curve, idle, the rev limit and the
-    launch speed through either gear, and 0 and the top speed; sorted. [m s^-1]"""
-    lay = p.layout
-    n = lay.n_curve
-    out = np.empty(2 * (n + 3) + 2)
-    k = 0
-    for g in (gear, other):
-        to_road = p.wheel_radius / gear_ratio(p, tab, g)
-        for i in range(n):
-            out[k] = tab[lay.curve_speed + i] * to_road
-            k += 1
-        out[k] = p.idle * to_road
-        out[k + 1] = p.rev_limit * to_road
-        out[k + 2] = p.launch * to_road
-        k += 3
-    out[k] = 0.0
-    out[k + 1] = p.speed_cap
-    return np.unique(np.minimum(np.maximum(out, 0.0), p.speed_cap))
-
-
-@njit(cache=True, nogil=True)
-def _more_force(p, tab, gear, other, first):
-    """The least (``first``) or the most road speed at which ``other`` gives more full-load
-    drive force than ``gear``; inf (-inf) if none. Both forces are linear in the road speed
-    between the breakpoints of :func:`_pieces`, so their difference is too: it is checked at
-    each breakpoint and just inside both ends of each piece, and the answer is the end of the
-    first (last) piece where it is positive anywhere: a bound, never past the true speed."""
-    speeds = _pieces(p, tab, gear, other)
-    found = np.inf if first else -np.inf
-    for i in range(speeds.shape[0]):
-        a = speeds[i]
-        here = gear_force(p, tab, a, other) > gear_force(p, tab, a, gear)
-        inside = False
-        if i + 1 < speeds.shape[0]:
-            b = speeds[i + 1]
-            d = 1e-9 * (b - a)
-            for v in (a + d, b - d):
-                if gear_force(p, tab, v, other) > gear_force(p, tab, v, gear):
-                    inside = True
-        if first:
-            if here or inside:
-                return a
-        else:
-            if here:
-                found = a
-            if inside:
-                found = speeds[i + 1]
-    return found
-
-
-@njit(cache=True, nogil=True)
-def force_crossings(p, tab):
-    """For every gear, the least road speed at which the next gear up gives more full-load
-    drive force (inf in top gear), and the most road speed at which the next gear down does
-    (-inf in first): the driver model evaluates the forces only between them
-    (:func:`lapsim.simulate.driving.gear_wanted`). ``(up_from, down_below)``. [m s^-1]"""
-    n = p.layout.n_gears
-    up = np.full(n, np.inf)
-    down = np.full(n, -np.inf)
-    for g in range(n):
-        if g + 1 < n:
-            up[g] = _more_force(p, tab, g, g + 1, True)
-        if g > 0:
-            down[g] = _more_force(p, tab, g, g - 1, False)
-    return up, down

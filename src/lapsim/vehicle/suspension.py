@@ -46,8 +46,6 @@ from typing import TYPE_CHECKING, Annotated, NamedTuple
 import numpy as np
 from pydantic import model_validator
 
-from lapsim._jit import njit
-from lapsim.vehicle.aero import downforce
 from lapsim.vehicle.quantity import _LENGTH_HINTS, QuantityField, _fail, _Model, _num
 
 if TYPE_CHECKING:
@@ -246,48 +244,16 @@ class Travel(NamedTuple):
         )
 
 
-@njit(cache=True, nogil=True)
-def _wheel_travel(
-    speed,
-    accel_long,
-    accel_lat,
-    lift,
-    balance,
-    pitch_per_accel,
-    rate_f,
-    rate_r,
-    gradient,
-    track_f,
-    track_r,
-):
-    """Roll angle and the four wheels' compression at each point (see :func:`lap_travel`):
-    heave from the downforce ``lift v^2`` shared by ``balance`` and from the pitch moment
-    ``pitch_per_accel a_x`` over each axle's wheel rate, plus or minus half the track times
-    the roll angle ``gradient a_y``."""
-    n = speed.shape[0]
-    roll = np.empty(n)
-    wheels = np.empty((4, n))
-    for i in range(n):
-        down = lift * speed[i] * speed[i]
-        pitch = pitch_per_accel * accel_long[i]
-        heave_f = 0.5 * (down * balance - pitch) / rate_f
-        heave_r = 0.5 * (down * (1.0 - balance) + pitch) / rate_r
-        phi = gradient * accel_lat[i]
-        roll[i] = phi
-        wheels[0, i] = heave_f - 0.5 * track_f * phi
-        wheels[1, i] = heave_f + 0.5 * track_f * phi
-        wheels[2, i] = heave_r - 0.5 * track_r * phi
-        wheels[3, i] = heave_r + 0.5 * track_r * phi
-    return roll, wheels
-
-
 def lap_travel(vehicle: Vehicle, speed, accel_long, accel_lat, gravity: float) -> Travel:
     """Body roll and the travel of each wheel at each point of a lap (arrays [SI])."""
+    from lapsim.vehicle.aero import downforce
+    from lapsim.vehicle.travel import wheel_travel
+
     s = vehicle.suspension
     assert s is not None
     model = roll_model(vehicle, gravity)
     ch, aero, m = vehicle.chassis, vehicle.aero, vehicle.mass
-    roll, wheels = _wheel_travel(
+    roll, wheels = wheel_travel(
         np.ascontiguousarray(speed, dtype=float),
         np.ascontiguousarray(accel_long, dtype=float),
         np.ascontiguousarray(accel_lat, dtype=float),

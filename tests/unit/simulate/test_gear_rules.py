@@ -9,7 +9,8 @@ from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.simulate.gear_rules import GEAR_HOLD_TIME, SHIFT_GAP, may_shift
 from lapsim.simulate.lap import packed, simulate_lap
-from lapsim.vehicle.powertrain import force_crossings, gear_force
+from lapsim.vehicle.powertrain import gear_force
+from lapsim.vehicle.shift_speeds import force_crossings
 from tests.conftest import straight_path
 
 
