@@ -373,7 +373,7 @@ def begin_shift(p, s, target):
     )
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def choose_gear(p, tab, s, back, seg, j, closed):
     """The state for the next step with the driver model's gear (:func:`gear_wanted`): an
     up-shift only if the car keeps accelerating for a while after it (no braking within
@@ -384,6 +384,34 @@ def choose_gear(p, tab, s, back, seg, j, closed):
     ):
         target = s.gear
     return begin_shift(p, s, target)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def drive_point(p, tab, curvature, seg, back, closed, schedule, i, j, s):
+    """Drive the segment from point ``i`` to ``j`` from state ``s``: the gear for it (the
+    ``schedule``'s, or the driver model's, :func:`choose_gear`) unless a shift is in progress,
+    then the step. Returns ``(state with the gear chosen, step, shifting)``."""
+    if s.shift_remaining <= 0.0:
+        if schedule.shape[0] > 0:
+            s = begin_shift(p, s, schedule[i])
+        else:
+            s = choose_gear(p, tab, s, back, seg, j, closed)
+    shifting = s.shift_remaining > 0.0
+    st = drive_step(
+        p,
+        tab,
+        s.speed,
+        s.torque,
+        s.dt_prev,
+        curvature[i],
+        seg[i],
+        back[j],
+        s.gear,
+        s.shift_remaining if shifting else 0.0,
+        1.0,
+        0.0,
+    )
+    return s, st, shifting
 
 
 @njit(cache=True, nogil=True)
@@ -463,32 +491,12 @@ def _approach(p, tab, curvature, seg, back, start, schedule):
     s = start_state(p, tab, back[k])
     if schedule.shape[0] > 0 and schedule[k] != s.gear:
         s = start_state_in(p, tab, back[k], schedule[k])
-    scheduled = schedule.shape[0] > 0
     i = k
     for _ in range(n):
         if i == start:
             return s
         j = i + 1 if i + 1 < n else 0
-        if s.shift_remaining <= 0.0:
-            if scheduled:
-                s = begin_shift(p, s, schedule[i])
-            else:
-                s = choose_gear(p, tab, s, back, seg, j, True)
-        shifting = s.shift_remaining > 0.0
-        st = drive_step(
-            p,
-            tab,
-            s.speed,
-            s.torque,
-            s.dt_prev,
-            curvature[i],
-            seg[i],
-            back[j],
-            s.gear,
-            s.shift_remaining if shifting else 0.0,
-            1.0,
-            0.0,
-        )
+        s, st, shifting = drive_point(p, tab, curvature, seg, back, True, schedule, i, j, s)
         if s.speed + st.speed <= 1e-9:
             break  # stalled on the way: the lap itself will say so
         s = advance(s, st, shifting)
@@ -569,40 +577,13 @@ def forward_lap(p, tab, curvature, seg, back, closed, start, s, trace, log, comp
     n = back.shape[0]
     status = Status.OK
     steps = n if closed else n - 1
-    scheduled = schedule.shape[0] > 0
     i = start
     for _ in range(steps):
         j = i + 1 if i + 1 < n else 0
         if compare and _same_as_logged(log, i, s):
             return s, status, True
         _log_state(log, i, s)
-        if s.shift_remaining <= 0.0:
-            if scheduled:
-                target = schedule[i]
-            else:
-                # the driver model's gear (choose_gear, written out: the loop's arrays stay
-                # local, and the look-ahead runs only for an up-shift)
-                target, up = gear_wanted(p, tab, s)
-                if up and braking_ahead(
-                    back, seg, j, s.speed, UPSHIFT_LOOKAHEAD * s.speed * p.shift_time, closed
-                ):
-                    target = s.gear
-            s = begin_shift(p, s, target)
-        shifting = s.shift_remaining > 0.0
-        st = drive_step(
-            p,
-            tab,
-            s.speed,
-            s.torque,
-            s.dt_prev,
-            curvature[i],
-            seg[i],
-            back[j],
-            s.gear,
-            s.shift_remaining if shifting else 0.0,
-            1.0,
-            0.0,
-        )
+        s, st, shifting = drive_point(p, tab, curvature, seg, back, closed, schedule, i, j, s)
         if s.speed + st.speed <= 1e-9:
             status = Status.STALLED
         record_step(trace, i, s, st, shifting)
