@@ -5,7 +5,8 @@ For every bundled circuit and course (or those named) and every bundled car, the
 the car as it is against six improvements of it: rev limit +100 rpm, power +1 %, mass -1 %,
 shift time -10 %, friction +1 %, drag area -1 %. Prints each case that is slower by more than
 1 ms, and the count. ``--schedule driver`` drives the laps in the driver model's gears (the
-lap simulation's), ``optimal`` on the shift study's dynamic-programme schedule. Asserts
+lap simulation's), ``optimal`` on each car's own least-time schedule (``simulate_lap(...,
+gears="optimal")``, the exact dynamic programme of :mod:`lapsim.simulate.gears`). Asserts
 nothing: this is the measurement behind the property, not the test of it. (On a fixed schedule
 the property holds: ``tests/regression/test_monotone_fixed_schedule.py``.)
 """
@@ -20,16 +21,13 @@ from lapsim.io.track_catalog import load_track, track_names
 from lapsim.io.vehicle_files import load_vehicle
 from lapsim.simulate.lap import simulate_lap
 from lapsim.studies.parameters import IMPROVEMENTS, parameter, with_value
-from lapsim.studies.shifts import global_schedule
 
 CARS = ("subaru-wrx-sti-2010", "fsae", "formula", "tum-research-car")
 NOISE = 1e-3  # [s]
 
 
 def lap_time(track, car, schedule: str) -> float:
-    if schedule == "optimal":
-        return simulate_lap(track, car, gears=global_schedule(track, car)).lap_time
-    return simulate_lap(track, car).lap_time
+    return simulate_lap(track, car, gears=schedule).lap_time
 
 
 def main() -> None:

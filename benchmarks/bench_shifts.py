@@ -1,46 +1,75 @@
-"""Benchmark: the shift-point study on Monza with the STI (issue 9 target: under 10 s).
+"""Benchmark: the least-time gear schedule and the shift-point study.
 
-Run with ``python benchmarks/bench_shifts.py``. Prints, for each search (the report's local
-search from the driver model's gears, and the same from the dynamic programme's schedule),
-the lap time found, the laps simulated and the wall time, beside the time of one lap
-simulation in the same run (the ratio is what compares across machines). Asserts nothing.
+Run with ``python benchmarks/bench_shifts.py [--study] [TRACK:CAR ...]`` (default Monza with
+the STI at the default 2 m step, Norisring with the STI, fsg with the FSAE car). Prints, for
+each, the lap on the driver model's gears and on the programme's least-time schedule, the
+programme's wall time (best of three) beside one lap simulation's (best of five, same run) and
+their ratio, which is what compares across machines (issue 18's targets: Monza/STI under
+0.5 s, fsg under 0.1 s). ``--study`` also runs ``setup shifts`` (local, and both searches).
+Asserts nothing.
 """
 
 from __future__ import annotations
 
+import argparse
 import time
 
 from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
+from lapsim.simulate.gears import least_time_schedule
 from lapsim.simulate.lap import simulate_lap
-from lapsim.studies.shifts import global_schedule, optimize_shifts
+from lapsim.studies.shifts import optimize_shifts
+
+CASES = ("Monza:subaru-wrx-sti-2010", "Norisring:subaru-wrx-sti-2010", "fsg:fsae")
+
+
+def best_of(repeats: int, run) -> float:
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - started)
+    return min(times)
 
 
 def main() -> None:
-    car = load_vehicle("subaru-wrx-sti-2010")
-    for name in ("Monza", "Norisring", "fsg"):
-        track = load_track(name)
-        vehicle = car if name != "fsg" else load_vehicle("fsae")
-        optimize_shifts(track, vehicle, max_sweeps=1)  # compiled and warm
-        started = time.perf_counter()
-        lap = simulate_lap(track, vehicle)
-        one = time.perf_counter() - started
-        started = time.perf_counter()
-        global_schedule(track, vehicle)
-        dp = time.perf_counter() - started
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--study", action="store_true", help="also run setup shifts")
+    parser.add_argument("cases", nargs="*", metavar="TRACK:CAR")
+    args = parser.parse_args()
+    for case in args.cases or CASES:
+        name, car_name = case.split(":")
+        track, car = load_track(name), load_vehicle(car_name)
+        plan = least_time_schedule(track.centerline, car)  # compiled and warm
+        driver = simulate_lap(track, car)
+        one = best_of(5, lambda: simulate_lap(track, car))  # noqa: B023
+        dp = best_of(3, lambda: least_time_schedule(track.centerline, car))  # noqa: B023
+        lap = simulate_lap(track, car, gears=plan.gears)
         print(
-            f"{name} / {vehicle.name}: driver model {lap.lap_time:.3f} s, "
-            f"one lap {one * 1e3:.1f} ms"
+            f"{name} / {car.name}: {len(track.x)} points; driver model {driver.lap_time:.3f} s "
+            f"({_shifts(driver.gear)} shifts), optimal {lap.lap_time:.3f} s "
+            f"({lap.lap_time - driver.lap_time:+.3f} s, {_shifts(plan.gears)} shifts; "
+            f"programme {plan.time:.6f} s, bound {plan.bound:.6f} s, "
+            f"{'certified' if plan.certified else 'not certified'}, {plan.rounds} rounds)"
         )
-        print(f"  dynamic programme alone: {dp:.2f} s ({dp / one:.0f} laps' time)")
-        for method in ("local", "both"):
-            started = time.perf_counter()
-            r = optimize_shifts(track, vehicle, method=method)
-            wall = time.perf_counter() - started
-            print(
-                f"  {method:5s}: {r.lap.lap_time:.3f} s ({r.time_gained:+.3f} s, {r.method} "
-                f"search won, {len(r.shifts)} shifts, {len(r.evaluations)} laps) in {wall:.2f} s"
-            )
+        print(
+            f"  one lap {one * 1e3:.2f} ms; programme {dp:.3f} s = {dp / one:.0f} laps' time; "
+            f"states per point {plan.widths.mean():.0f} mean, {plan.widths.max()} most"
+        )
+        if args.study:
+            for method in ("local", "both"):
+                started = time.perf_counter()
+                r = optimize_shifts(track, car, method=method)
+                wall = time.perf_counter() - started
+                print(
+                    f"  setup shifts {method:5s}: {r.lap.lap_time:.3f} s ({r.time_gained:+.3f} s, "
+                    f"{r.method} won, from {r.seed_lap_time:.3f} s, {len(r.shifts)} shifts, "
+                    f"{len(r.evaluations)} laps) in {wall:.2f} s"
+                )
+
+
+def _shifts(gears) -> int:
+    return int((gears[1:] != gears[:-1]).sum())
 
 
 if __name__ == "__main__":

@@ -65,6 +65,20 @@ TrackOption = Annotated[str, typer.Option("--track", "-t", metavar="NAME|FILE", 
 CarOption = Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help=CAR_HELP)]
 SetOption = Annotated[list[str] | None, typer.Option("--set", metavar="KEY=VALUE", help=SET_HELP)]
 PlotsOption = Annotated[bool, typer.Option("--plots/--no-plots", help=PLOTS_HELP)]
+GEARS_HELP = (
+    "Gear schedule: driver (the driver model's choice as it drives) or optimal (the least-time "
+    "schedule of the exact dynamic programme; with --driver, the driver's shift interval)."
+)
+GearsOption = Annotated[str, typer.Option("--gears", metavar="driver|optimal", help=GEARS_HELP)]
+
+
+def _gears(value: str) -> str:
+    """The ``--gears`` value, checked before any work."""
+    from lapsim.simulate.gears import SCHEDULES
+
+    if value not in SCHEDULES:
+        raise LapsimError(f"--gears {value!r}: expected one of {', '.join(SCHEDULES)}")
+    return value
 
 
 #: A plain decimal number: digits, an optional point and exponent (no "1_000", no hex).
@@ -168,6 +182,7 @@ def simulate(
             "driver's lap in summary.json.",
         ),
     ] = False,
+    gears: GearsOption = "driver",
 ) -> None:
     """Simulate the fastest lap along a line and write its speed, gear and pedal profile."""
     from lapsim.cli import figures, outputs
@@ -179,12 +194,17 @@ def simulate(
     from lapsim.simulate.drivability import parse_limits
 
     limits = parse_limits(driver or [])
+    schedule = _gears(gears)
     check_target(out)
     with figures.started(plots) as drawer:
-        _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits, drivable)
+        _simulate_into(
+            out, track, car, line, step, sets, n_sectors, drawer, limits, drivable, schedule
+        )
 
 
-def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits, drivable) -> None:
+def _simulate_into(
+    out, track, car, line, step, sets, n_sectors, drawer, limits, drivable, gears
+) -> None:
     """The body of :func:`simulate`, with its figures drawn by ``drawer``."""
     from lapsim.cli import outputs
     from lapsim.io.run_folder import RunFolder
@@ -199,15 +219,24 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
         vehicle = load_vehicle(car, overrides=sets)
         trk = load_track(track, step=step)
         line_arg = outputs.line_for(line_data, line, trk)
-        lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line)
+        lap = simulate_lap(
+            trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line, gears=gears
+        )
         perfect = lap
         if drivable and not interrupt.requested():
             lap = simulate_lap(
-                trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line, driver=limits
+                trk,
+                vehicle,
+                line=line_arg,
+                sectors=n_sectors,
+                line_label=line,
+                driver=limits,
+                gears=gears,
             )
         if interrupt.requested():
             raise _stopped_before("the lap was simulated", out)
         summary = outputs.write_simulation(folder.path, lap, trk, line, drawer, limits)
+        summary["gears"] = gears
         if drivable:
             summary["drivable"] = outputs.drivable_summary(lap, perfect)
         status = "interrupted" if interrupt.requested() else "complete"
@@ -216,7 +245,8 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
         folder.commit(status)
     s = summary
     typer.echo(
-        f"{s['track']} / {s['car']}: lap {s['lap_time_s']:.3f} s over {s['length_m']:.0f} m, "
+        f"{s['track']} / {s['car']}: lap {s['lap_time_s']:.3f} s ({gears} gears) over "
+        f"{s['length_m']:.0f} m, "
         f"top {s['speed_max_mps'] * 3.6:.1f} km/h, min {s['speed_min_mps'] * 3.6:.1f} km/h, "
         f"sectors {', '.join(f'{t:.2f}' for t in s['sector_times_s'])} s -> {out}"
     )
@@ -301,6 +331,7 @@ def optimize(
         list[str] | None, typer.Option("--option", metavar="KEY=VALUE", help=_method_help())
     ] = None,
     plots: PlotsOption = True,
+    gears: GearsOption = "driver",
 ) -> None:
     """Find the fastest line (or compare every method with --method all)."""
     from lapsim.cli import figures, outputs
@@ -320,13 +351,15 @@ def optimize(
     # checked once, before any work: an unknown key or a bad value is a usage error
     options = build_options(method, keywords, where="--option") if keywords else None
     sets = outputs.parse_sets(set_ or [])
+    schedule = _gears(gears)
     check_target(out)
     with figures.started(plots) as drawer:
         _compiled_first(out)
         with RunFolder(out, command="optimize", argv=_argv()) as folder:
             status = _optimize_into(
-                folder.path, track, car, methods, step, margin, sets, options, drawer, out
-            )
+                folder.path, track, car, methods, step, margin, sets, options, drawer, out,
+                schedule,
+            )  # fmt: skip
             folder.commit(status)
     if status == "interrupted":
         raise Interrupted(
@@ -335,10 +368,13 @@ def optimize(
         )
 
 
-def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options, draw, out) -> str:
+def _optimize_into(
+    folder, track, car, methods, step_m, margin_m, sets, options, draw, out, gears="driver"
+) -> str:
     """The body of :func:`optimize`: load, run the methods, write into ``folder`` (figures
     drawn by ``draw``, none if ``None``); returns the run's status ("complete" or
-    "interrupted")."""
+    "interrupted"). With ``gears`` "optimal" each method's line is driven on its
+    least-time gear schedule."""
     from rich.console import Console
 
     from lapsim.cli import outputs
@@ -365,8 +401,11 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
                 progress=outputs.progress_to(spinner, name),
                 options=options,
             )
+        if gears != "driver":
+            result = _on_gears(result, trk, vehicle, gears)
         sub = folder / name if len(methods) > 1 else folder
         summary = outputs.write_line_run(sub, result, trk, draw)
+        summary["gears"] = gears
         if result.status == LineStatus.INTERRUPTED or interrupt.requested():
             status = "interrupted"
             if summary["status"] != "interrupted":  # the stop came after the method had ended
@@ -377,7 +416,7 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
         flag = "" if result.success else f" [{result.status}: {result.message}]"
         shown = f"{out}/{name}" if len(methods) > 1 else out
         typer.echo(
-            f"{trk.name} / {vehicle.name} / {name}: lap {result.lap_time:.3f} s, "
+            f"{trk.name} / {vehicle.name} / {name}: lap {result.lap_time:.3f} s ({gears} gears), "
             f"{result.iterations} iterations, {result.solve_time:.2f} s{flag} -> {shown}"
         )
         if status == "interrupted":  # the best line is saved; the remaining methods are skipped
@@ -385,6 +424,16 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     if len(methods) > 1:
         outputs.write_comparison(rows, folder)
     return status
+
+
+def _on_gears(result, trk, vehicle, gears):
+    """``result`` with its line's lap driven on the ``gears`` schedule."""
+    import dataclasses
+
+    from lapsim.simulate.lap import simulate_lap
+
+    lap = simulate_lap(result.path, vehicle, gears=gears, name=trk.name)
+    return dataclasses.replace(result, lap=lap)
 
 
 @app.command()

@@ -1,225 +1,743 @@
-"""A gear schedule for a lap by dynamic programming: the global search of ``setup shifts``.
+"""The least-time gear schedule of a lap: an exact dynamic programme over the kernel's steps.
 
-A dynamic programme over (point, gear), forward from the start of the driving pass. Each
-cell keeps two states of the car arriving at that point in that gear, not shifting: the
-fastest (the earliest on a tie) and the earliest (the fastest on a tie). From each state the
-car either stays in its gear for one segment (one
-:func:`lapsim.simulate.driving.drive_step`) or starts a shift up or down, which runs
-without drive torque for the shift time (the step it ends in drives for the rest) and
-arrives in the next gear a few points later. Shift time, the throttle lag after it, the rev
-limit and idle are
-all in the steps themselves, so the lap time decides where to shift, not a rule of thumb. A
-driver constraint stays: no shift reverses the previous one sooner than
-:data:`lapsim.simulate.driving.GEAR_HOLD_TIME` after it began (no 3-2-3 within a second).
+Forward over the points of the driving pass, each point holds, per gear, the Pareto front of
+the states of the car arriving there not shifting: (time, speed, delivered torque, previous
+step's time, time since the last shift and its direction). From each state the car either
+stays in gear for one segment or begins a shift up or down one gear, which runs without drive
+torque for the shift time (the step in which it ends drives in the new gear for the rest) and
+arrives in the new gear some points later. Every step is the kernel's own
+:func:`lapsim.simulate.driving.drive_step`, taken exactly as
+:func:`lapsim.simulate.driving.forward_lap` takes it on a schedule, so the schedule's lap in
+the lap simulation is the programme's lap, to the last bit.
 
-The least-time state at the end gives, back through the cells, the target gear at every
-point; :func:`lapsim.simulate.driving.forward_lap` then drives the lap along it (the lap
-time is the simulated lap's, not the programme's). Two states per cell are a heuristic, not
-an exact optimum: a state that is neither the fastest nor the earliest can be the better
-one, so the schedule is a global starting point that :mod:`lapsim.studies.shifts` refines.
+A state is dropped only when another at the same point and gear is no later, no slower, has
+no less delivered torque, no longer previous step (the throttle lag's first estimate: a
+shorter one builds more torque) and no tighter shift constraint; the argument, where it holds
+and what it leaves open: ``docs/methods/shift-points.md``.
 
-Which shifts are tried: an up-shift from every state that is driving (not braking) and whose
-next gear is above idle; a down-shift from every state whose lower gear is below the rev
-limit and which is braking, cornering at the limit or has more drive force in the lower
-gear. Its figures: ``docs/methods/shift-points.md``.
+The decisions are the ones a driver's schedule can ask for (:func:`lapsim.simulate.driving.
+follow_schedule`), with the driver's rules: no shift reverses the previous one sooner than
+:data:`lapsim.simulate.driving.GEAR_HOLD_TIME` after it began, a shift begins at least
+``interval`` after the previous one (a human driver's ``shift_interval``), no down-shift into
+a gear above the rev limit, no up-shift into a gear below idle.
+
+A flying lap starts where the kernel starts it, at the slowest point of the braking profile,
+where the car arrives braking. The programme runs from there once for every gear the car can
+be in at that speed, each lap bound to arrive in the gear it began in, and again from the
+state it arrives in until that state repeats (:data:`MAX_ROUNDS`); the fastest of these
+periodic laps is the answer, the lap the lap simulation converges to on its schedule.
 """
 
 from __future__ import annotations
 
+import math
+from typing import TYPE_CHECKING, NamedTuple
+
 import numpy as np
 
 from lapsim._jit import njit
-from lapsim.simulate.driving import GEAR_HOLD_TIME, LIMIT_BRAKING, LIMIT_CORNERING, drive_step
-from lapsim.vehicle.powertrain import REV_LIMIT_TOL, engine_speed_from_road_speed, gear_force
+from lapsim.simulate.driving import (
+    GEAR_HOLD_TIME,
+    DriveState,
+    drive_step,
+    same_state,
+    start_state,
+)
+from lapsim.vehicle.powertrain import REV_LIMIT_TOL, engine_speed_from_road_speed
+from lapsim.vehicle.response import lags
 
-# the fields of a cell's state (see optimal_schedule)
-_SPEED, _TORQUE, _TIME, _SINCE, _LAST_DIR, _DT_PREV = range(6)
-_WIDTH = 6
-#: States kept per (point, gear): the fastest and the earliest.
-LABELS = 2
+if TYPE_CHECKING:
+    from lapsim.simulate.drivability import DriverLimits
+    from lapsim.track.path import Path
+    from lapsim.vehicle.config import Vehicle
+
+#: Programmes at most for a flying lap's start state to repeat.
+MAX_ROUNDS = 6
+#: Delivered torques and previous steps' times this close (relative) count as equal when one
+#: state is compared with another: differences of rounding, which change the lap by far less
+#: than a nanosecond. [-]
+ROUNDING = 1e-6
+_NO_SHIFTS = np.zeros(0, dtype=np.int64)
+#: States a front holds before it grows (it grows as needed: nothing is capped).
+_FRONT_START = 16
+
+
+class Rules(NamedTuple):
+    """A driver's rules for the schedule (0: none)."""
+
+    hold: float  # no shift reverses the last sooner than this after it began [s]
+    interval: float  # no shift begins sooner than this after the last began [s]
+
+
+class Labels(NamedTuple):
+    """Every state the programme kept, one entry a state (see :func:`_programme`)."""
+
+    time: np.ndarray  # since the start of the pass [s]
+    speed: np.ndarray  # [m s^-1]
+    torque: np.ndarray  # delivered engine torque [N m]
+    dt_prev: np.ndarray  # previous step's time [s]
+    since: np.ndarray  # time since the last shift began [s]
+    last_dir: np.ndarray  # direction of the last shift: +1, -1, 0 none
+    gear: np.ndarray  # 0 = first
+    point: np.ndarray  # step of the pass it arrives at (0 = the pass's first point)
+    parent: np.ndarray  # the state it came from (-1: the first)
+    shift_left: np.ndarray  # a pass that ends in a shift: its time still to run [s]
+    shift_elapsed: np.ndarray  # ... and its time run [s]
+    held: np.ndarray  # a driver's rule forbids a shift it could begin (see _held)
+
+
+class Plan(NamedTuple):
+    """What :func:`_programme` finds from one start state."""
+
+    schedule: np.ndarray  # gear to be in (or shift to) at each point, 0 = first
+    time: float  # the pass's time on it [s] (inf: every way stalls)
+    begin: DriveState  # the state the pass starts in
+    end: DriveState  # the state at the end of the pass
+    shift_clock: np.ndarray  # when each shift of the pass begins [s]
+    shift_dir: np.ndarray  # and its direction (+1 up, -1 down)
+    kept: int  # states kept
+    widths: np.ndarray  # states at each step of the pass, all gears
+
+
+class GearPlan(NamedTuple):
+    """The least-time schedule of a lap (:func:`least_time_schedule`)."""
+
+    gears: np.ndarray  # one gear per point, 1 = first
+    time: float  # the lap time on it [s]
+    rounds: int  # programmes run (a flying lap: until its start state repeats)
+    periodic: bool  # the last programme's end state is its start state (always, open)
+    certified: bool  # no schedule, the driver's rules or not, is faster
+    bound: float  # the least time without the driver's rules: no schedule is faster [s]
+    kept: int  # states kept by the last programme
+    widths: np.ndarray  # its states at each step of the pass, all gears
 
 
 @njit(cache=True, nogil=True)
-def _offer(cells, count, back_from, q, g, state, q0, g0, l0):
-    """Offer a state to cell (q, g): label 0 keeps the fastest (the earliest on a tie),
-    label 1 the earliest (the fastest on a tie). The first state offered takes both."""
-    speed = state[_SPEED]
-    time = state[_TIME]
-    first = count[q, g] == 0
-    for label in range(LABELS):
-        if not first:
-            cur = cells[q, g, label]
-            faster = speed > cur[_SPEED] * (1.0 + 1e-12)
-            as_fast = speed >= cur[_SPEED] * (1.0 - 1e-12)
-            earlier = time < cur[_TIME] - 1e-12
-            as_early = time <= cur[_TIME] + 1e-12
-            if label == 0:
-                better = faster or (as_fast and earlier)
-            else:
-                better = earlier or (as_early and faster)
-            if not better:
-                continue
-        cells[q, g, label, :] = state
-        back_from[q, g, label, 0] = q0
-        back_from[q, g, label, 1] = g0
-        back_from[q, g, label, 2] = l0
-    count[q, g] = LABELS
+def _new_labels(cap):
+    return Labels(
+        np.empty(cap),
+        np.empty(cap),
+        np.empty(cap),
+        np.empty(cap),
+        np.empty(cap),
+        np.empty(cap, dtype=np.int64),
+        np.empty(cap, dtype=np.int64),
+        np.empty(cap, dtype=np.int64),
+        np.empty(cap, dtype=np.int64),
+        np.empty(cap),
+        np.empty(cap),
+        np.zeros(cap, dtype=np.bool_),
+    )
+
+
+@njit(cache=True, nogil=True)
+def _grown(lab, used):
+    new = _new_labels(2 * lab.time.shape[0])
+    new.time[:used] = lab.time[:used]
+    new.speed[:used] = lab.speed[:used]
+    new.torque[:used] = lab.torque[:used]
+    new.dt_prev[:used] = lab.dt_prev[:used]
+    new.since[:used] = lab.since[:used]
+    new.last_dir[:used] = lab.last_dir[:used]
+    new.gear[:used] = lab.gear[:used]
+    new.point[:used] = lab.point[:used]
+    new.parent[:used] = lab.parent[:used]
+    new.shift_left[:used] = lab.shift_left[:used]
+    new.shift_elapsed[:used] = lab.shift_elapsed[:used]
+    new.held[:used] = lab.held[:used]
+    return new
+
+
+@njit(cache=True, nogil=True)
+def _append(lab, used, time, speed, torque, dt_prev, since, last_dir, gear, point, parent):
+    """``lab`` (grown if full) with a state added at ``used``."""
+    if used == lab.time.shape[0]:
+        lab = _grown(lab, used)
+    lab.time[used] = time
+    lab.speed[used] = speed
+    lab.torque[used] = torque
+    lab.dt_prev[used] = dt_prev
+    lab.since[used] = since
+    lab.last_dir[used] = last_dir
+    lab.gear[used] = gear
+    lab.point[used] = point
+    lab.parent[used] = parent
+    lab.shift_left[used] = 0.0
+    lab.shift_elapsed[used] = 0.0
+    lab.held[used] = False
+    return lab
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _same(cells, q, g, a, b):
-    differ = 0
-    for f in range(_WIDTH):
-        differ += cells[q, g, a, f] != cells[q, g, b, f]
-    return differ == 0
+def _no_worse(lab, a, time, speed, torque, dt_prev, last_dir, held, lagging):
+    """Whether state ``a`` is at least as good as the one given: no later, no slower, no
+    less torque and no longer previous step (where the torque lags; within
+    :data:`ROUNDING`), and no driver's rule that forbids it a shift the other may begin
+    (see :func:`_held`; which of two held states is freed first is not compared)."""
+    if lab.time[a] > time or lab.speed[a] < speed:
+        return False
+    if lagging and (
+        lab.torque[a] < torque * (1.0 - ROUNDING) or lab.dt_prev[a] > dt_prev * (1.0 + ROUNDING)
+    ):
+        return False
+    return not lab.held[a] or (held and lab.last_dir[a] == last_dir)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _held(p, t, speed, gear, since, last_dir, rules):
+    """Whether a driver's rule (:class:`Rules`) forbids a shift the car could otherwise
+    begin here: any shift sooner than the interval after the last, or the reversal of a
+    shift younger than the hold time."""
+    if since < rules.interval:
+        return True
+    if since >= rules.hold or last_dir == 0:
+        return False
+    if last_dir > 0:
+        return may_downshift(p, t, speed, gear)
+    return may_upshift(p, t, speed, gear)
 
 
 @njit(cache=True, nogil=True)
-def _shift(p, t, curvature, seg, back, n, start, steps, q, gear, state, target, out):
-    """Drive the shift from cell ``q`` in ``gear`` to ``target``, no drive torque, until its
-    time is over; fills ``out`` with the state after it and returns the cell it ends at
-    (``-1`` if it would run past the end of the pass)."""
-    v = state[_SPEED]
-    torque = state[_TORQUE]
-    dt_prev = state[_DT_PREV]
-    time = state[_TIME]
-    since = 0.0
-    remaining = p.shift_time
-    k = q
-    while remaining > 0.0:
-        if k >= steps:
-            return -1
-        i = (start + k) % n
+def _offer(
+    p,
+    t,
+    front,
+    count,
+    r,
+    g,
+    lab,
+    used,
+    time,
+    speed,
+    torque,
+    dt_prev,
+    since,
+    last_dir,
+    point,
+    parent,
+    lagging,
+    rules,
+):
+    """Offer a state to the front of slot ``r`` and gear ``g``: kept unless a state there is
+    no worse, and then every state it is no worse than is dropped. Returns ``(front, lab,
+    used, index)`` with ``index`` -1 if it was not kept."""
+    held = _held(p, t, speed, g, since, last_dir, rules)
+    m = count[r, g]
+    for k in range(m):
+        if _no_worse(lab, front[r, g, k], time, speed, torque, dt_prev, last_dir, held, lagging):
+            return front, lab, used, -1
+    lab = _append(lab, used, time, speed, torque, dt_prev, since, last_dir, g, point, parent)
+    lab.held[used] = held
+    idx = used
+    used += 1
+    k = 0
+    while k < m:
+        b = front[r, g, k]
+        if _no_worse(
+            lab,
+            idx,
+            lab.time[b],
+            lab.speed[b],
+            lab.torque[b],
+            lab.dt_prev[b],
+            lab.last_dir[b],
+            lab.held[b],
+            lagging,
+        ):
+            m -= 1
+            front[r, g, k] = front[r, g, m]
+        else:
+            k += 1
+    if m == front.shape[2]:
+        wider = np.empty((front.shape[0], front.shape[1], 2 * m), dtype=np.int64)
+        wider[:, :, :m] = front
+        front = wider
+    front[r, g, m] = idx
+    count[r, g] = m + 1
+    return front, lab, used, idx
+
+
+@njit(cache=True, nogil=True, inline="always")
+def may_upshift(p, t, speed, gear):
+    """Whether a driver may shift up from ``gear`` at ``speed``: a next gear, the engine at
+    or above idle in it."""
+    if gear + 1 >= t.ratios.shape[0]:
+        return False
+    return engine_speed_from_road_speed(speed, t.ratios[gear + 1], p.wheel_radius) >= p.idle
+
+
+@njit(cache=True, nogil=True, inline="always")
+def may_downshift(p, t, speed, gear):
+    """Whether a driver may shift down from ``gear`` at ``speed``: a lower gear, the engine
+    below the rev limit in it."""
+    if gear == 0:
+        return False
+    w = engine_speed_from_road_speed(speed, t.ratios[gear - 1], p.wheel_radius)
+    return w < p.rev_limit * (1.0 - REV_LIMIT_TOL)
+
+
+@njit(cache=True, nogil=True)
+def _ring_size(p, curvature, seg, back, speed, steps):
+    """Points a shift can span at most, plus room: the fronts kept ahead of the pass."""
+    v_max = max(np.max(back), speed)
+    ds_min = np.inf
+    for k in range(seg.shape[0]):
+        if 0.0 < seg[k] < ds_min:
+            ds_min = seg[k]
+    span = 1 if ds_min == np.inf else int(math.ceil(v_max * p.shift_time / ds_min))
+    return min(span + 3, steps + 2)
+
+
+class ShiftEnd(NamedTuple):
+    """The state of a car in a shift (and after it, once ``remaining`` <= 0)."""
+
+    speed: float  # [m s^-1]
+    torque: float  # delivered engine torque, kept through the shift [N m]
+    dt_prev: float  # previous step's time [s]
+    time: float  # since the start of the pass [s]
+    since: float  # since the shift began [s]
+    remaining: float  # of the shift's time [s]
+    elapsed: float  # of the shift's time [s]
+    point: int  # step of the pass it is at
+    stalled: bool  # the car stopped on the way
+
+
+@njit(cache=True, nogil=True)
+def _shift_run(p, t, curvature, seg, back, start, steps, s, target, shared_only, fresh):
+    """Drive the shift in state ``s`` into gear ``target`` (0 = first) as
+    :func:`lapsim.simulate.driving.forward_lap` does, until its time has run (or the pass
+    ends; ``fresh``: it has not begun, so a shift of no time still takes its one step). With
+    ``shared_only``, also where the steps still coast the whole segment (no drive
+    in either gear: the same steps for a shift up and down). Returns ``(shared, end)``."""
+    n = curvature.shape[0]
+    shared = s
+    while s.point < steps and (fresh or s.remaining > 0.0):
+        fresh = False
+        i = (start + s.point) % n
         j = (i + 1) % n
+        rem = s.remaining if s.remaining > 0.0 else 0.0
         st = drive_step(
-            p, t, v, torque, dt_prev, curvature[i], seg[i], back[j], target, remaining, 1.0, 0.0
+            p,
+            t,
+            s.speed,
+            s.torque,
+            s.dt_prev,
+            curvature[i],
+            seg[i],
+            back[j],
+            target,
+            rem,
+            1.0,
+            0.0,
         )
-        if v + st.speed <= 1e-9:
-            return -1  # stalled
-        time += st.dt
-        since += st.dt
-        remaining -= st.dt
-        v = st.speed
-        torque = st.torque
-        if st.dt > 0.0:
-            dt_prev = st.dt
-        k += 1
-    out[_SPEED] = v
-    out[_TORQUE] = torque
-    out[_TIME] = time
-    out[_SINCE] = since
-    out[_LAST_DIR] = 1.0 if target > gear else -1.0
-    out[_DT_PREV] = dt_prev
-    return k
+        if s.speed + st.speed <= 1e-9:
+            return shared, ShiftEnd(0.0, 0.0, 0.0, np.inf, 0.0, 0.0, 0.0, s.point, True)
+        # a step no longer than the shift's time left coasts the whole segment (the driven
+        # share is found from the coast's time, which is no longer than the step's)
+        whole = st.dt <= rem
+        s = ShiftEnd(
+            st.speed,
+            st.torque,
+            st.dt if st.dt > 0.0 else s.dt_prev,
+            s.time + st.dt,
+            s.since + st.dt,
+            s.remaining - st.dt if rem > 0.0 else s.remaining,
+            s.elapsed + st.dt if rem > 0.0 else s.elapsed,
+            s.point + 1,
+            False,
+        )
+        if shared_only and whole:
+            shared = s
+        else:
+            shared_only = False
+    return shared, s
 
 
 @njit(cache=True, nogil=True)
-def optimal_schedule(p, t, curvature, seg, back, closed, start, speed, gear, torque, dt_prev):
-    """The target gear at every point for the least lap time from the given start.
-
-    The pass starts at point ``start`` with ``speed`` [m/s], ``gear`` (0 = first), delivered
-    ``torque`` [N m] and the previous step's time ``dt_prev`` [s], not shifting; ``back`` is
-    the braking pass's profile. Returns ``(schedule, time)``: the gear to be in (or to shift
-    to) at each point, and the driving pass's time along it [s] (``inf`` if every way stalls).
-    """
+def _programme(p, t, curvature, seg, back, closed, start, s0, rules, end_gear):
+    """The least-time schedule of one pass from point ``start`` in state ``s0`` (a
+    :class:`~lapsim.simulate.driving.DriveState`; it may be in the middle of a shift), with
+    the driver's :class:`Rules`, ending in ``end_gear`` (or a shift into it; -1: any gear).
+    Returns a :class:`Plan`."""
     n = curvature.shape[0]
     steps = n if closed else n - 1
     n_gears = t.ratios.shape[0]
-    cells = np.zeros((steps + 1, n_gears, LABELS, _WIDTH))
-    count = np.zeros((steps + 1, n_gears), dtype=np.int64)
-    back_from = np.full((steps + 1, n_gears, LABELS, 3), -1, dtype=np.int64)
-    first = np.zeros(_WIDTH)
-    first[_SPEED] = speed
-    first[_TORQUE] = torque
-    first[_SINCE] = 1e9
-    first[_DT_PREV] = dt_prev
-    _offer(cells, count, back_from, 0, gear, first, -1, -1, -1)
-    cand = np.zeros(_WIDTH)
-    after = np.zeros(_WIDTH)
-    radius = p.wheel_radius
-    for q in range(steps):
+    lagging = lags(p)
+    ring = _ring_size(p, curvature, seg, back, s0.speed, steps)
+    front = np.empty((ring, n_gears, _FRONT_START), dtype=np.int64)
+    count = np.zeros((ring, n_gears), dtype=np.int64)
+    lab = _new_labels(4096)
+    used = 0
+    best = -1
+    best_time = np.inf
+    widths = np.zeros(steps, dtype=np.int64)
+    # the first state: the pass's start, or where the shift it starts in ends
+    v, tq, dtp, time, since = s0.speed, s0.torque, s0.dt_prev, 0.0, s0.since_shift
+    rem = s0.shift_remaining if s0.shift_remaining > 0.0 else 0.0
+    elapsed = s0.shift_elapsed
+    q = 0
+    stalled = False
+    while rem > 0.0 and q < steps:
+        i = (start + q) % n
+        j = (i + 1) % n
+        st = drive_step(p, t, v, tq, dtp, curvature[i], seg[i], back[j], s0.gear, rem, 1.0, 0.0)
+        if v + st.speed <= 1e-9:
+            stalled = True
+            break
+        rem -= st.dt
+        elapsed += st.dt
+        time += st.dt
+        since += st.dt
+        v, tq = st.speed, st.torque
+        if st.dt > 0.0:
+            dtp = st.dt
+        q += 1
+    if stalled:
+        return Plan(
+            np.full(n, s0.gear, dtype=np.int64),
+            np.inf,
+            s0,
+            s0,
+            np.zeros(0),
+            _NO_SHIFTS,
+            0,
+            widths,
+        )
+    lab = _append(lab, used, time, v, tq, dtp, since, s0.last_dir, s0.gear, q, -1)
+    used = 1
+    if q >= steps and end_gear in (-1, s0.gear):
+        best, best_time = 0, time
+        lab.shift_left[0] = max(rem, 0.0)
+        lab.shift_elapsed[0] = elapsed
+    else:
+        front[q % ring, s0.gear, 0] = 0
+        count[q % ring, s0.gear] = 1
+    first = q
+    for q in range(first, steps):
+        r = q % ring
         i = (start + q) % n
         j = (i + 1) % n
         for g in range(n_gears):
-            for label in range(count[q, g]):
-                if label == 1 and _same(cells, q, g, 0, 1):
+            widths[q] += count[r, g]
+        for g in range(n_gears):
+            k_label = 0
+            while k_label < count[r, g]:
+                a = front[r, g, k_label]
+                k_label += 1
+                v = lab.speed[a]
+                tq = lab.torque[a]
+                dtp = lab.dt_prev[a]
+                time = lab.time[a]
+                since = lab.since[a]
+                last = lab.last_dir[a]
+                # stay in gear for one segment
+                st = drive_step(p, t, v, tq, dtp, curvature[i], seg[i], back[j], g, 0.0, 1.0, 0.0)
+                if v + st.speed > 1e-9:
+                    dt_next = st.dt if st.dt > 0.0 else dtp
+                    if q + 1 == steps:
+                        if time + st.dt < best_time and end_gear in (-1, g):
+                            lab = _append(
+                                lab,
+                                used,
+                                time + st.dt,
+                                st.speed,
+                                st.torque,
+                                dt_next,
+                                since + st.dt,
+                                last,
+                                g,
+                                steps,
+                                a,
+                            )
+                            best, best_time = used, time + st.dt
+                            used += 1
+                    else:
+                        front, lab, used, _ = _offer(
+                            p,
+                            t,
+                            front,
+                            count,
+                            (q + 1) % ring,
+                            g,
+                            lab,
+                            used,
+                            time + st.dt,
+                            st.speed,
+                            st.torque,
+                            dt_next,
+                            since + st.dt,
+                            last,
+                            q + 1,
+                            a,
+                            lagging,
+                            rules,
+                        )
+                if since < rules.interval:
                     continue
-                s = cells[q, g, label]
-                v = s[_SPEED]
-                st = drive_step(
+                up = may_upshift(p, t, v, g) and not (last < 0 and since < rules.hold)
+                down = may_downshift(p, t, v, g) and not (last > 0 and since < rules.hold)
+                if not (up or down):
+                    continue
+                # the shift as forward_lap drives it; the steps without any drive are the
+                # same for both directions, so they are driven once
+                begin = ShiftEnd(v, tq, dtp, time, 0.0, p.shift_time, 0.0, q, False)
+                shared, ends = _shift_run(
                     p,
                     t,
-                    v,
-                    s[_TORQUE],
-                    s[_DT_PREV],
-                    curvature[i],
-                    seg[i],
-                    back[j],
-                    g,
-                    0.0,
-                    1.0,
-                    0.0,
+                    curvature,
+                    seg,
+                    back,
+                    start,
+                    steps,
+                    begin,
+                    g + 1 if up else g - 1,
+                    up and down,
+                    True,
                 )
-                w = engine_speed_from_road_speed(v, t.ratios[g], radius)
-                below_idle = g > 0 and w < p.idle
-                last_dir = s[_LAST_DIR]
-                since = s[_SINCE]
-                up_ok = last_dir >= 0.0 or since >= GEAR_HOLD_TIME
-                down_ok = last_dir <= 0.0 or since >= GEAR_HOLD_TIME
-                can_down = False
-                if g > 0 and down_ok:
-                    w_down = engine_speed_from_road_speed(v, t.ratios[g - 1], radius)
-                    can_down = w_down < p.rev_limit * (1.0 - REV_LIMIT_TOL)
-                # stay: always, except below idle when a down-shift is possible
-                if v + st.speed > 1e-9 and not (below_idle and can_down):
-                    cand[_SPEED] = st.speed
-                    cand[_TORQUE] = st.torque
-                    cand[_TIME] = s[_TIME] + st.dt
-                    cand[_SINCE] = since + st.dt
-                    cand[_LAST_DIR] = last_dir
-                    cand[_DT_PREV] = st.dt if st.dt > 0.0 else s[_DT_PREV]
-                    _offer(cells, count, back_from, q + 1, g, cand, q, g, label)
-                slowing = st.limit == LIMIT_BRAKING
-                # up: while driving, into a gear above idle
-                if g + 1 < n_gears and up_ok and not slowing:
-                    w_up = engine_speed_from_road_speed(v, t.ratios[g + 1], radius)
-                    if w_up >= p.idle:
-                        k = _shift(
-                            p, t, curvature, seg, back, n, start, steps, q, g, s, g + 1, after
+                for direction in (1, -1):
+                    if (direction > 0 and not up) or (direction < 0 and not down):
+                        continue
+                    if direction < 0 and up:
+                        _, ends = _shift_run(
+                            p,
+                            t,
+                            curvature,
+                            seg,
+                            back,
+                            start,
+                            steps,
+                            shared,
+                            g - 1,
+                            False,
+                            shared.point == q,
                         )
-                        if k >= 0:
-                            _offer(cells, count, back_from, k, g + 1, after, q, g, label)
-                # down: braking, cornering at the limit, or more force in the lower gear
-                if can_down and (
-                    slowing
-                    or st.limit == LIMIT_CORNERING
-                    or below_idle
-                    or gear_force(p, t, v, g - 1) > gear_force(p, t, v, g)
-                ):
-                    k = _shift(p, t, curvature, seg, back, n, start, steps, q, g, s, g - 1, after)
-                    if k >= 0:
-                        _offer(cells, count, back_from, k, g - 1, after, q, g, label)
-    # the least time at the end, then back through the cells
-    best_g = -1
-    best_l = -1
-    best_time = np.inf
-    for g in range(n_gears):
-        for label in range(count[steps, g]):
-            if cells[steps, g, label, _TIME] < best_time:
-                best_time = cells[steps, g, label, _TIME]
-                best_g = g
-                best_l = label
-    schedule = np.full(n, gear, dtype=np.int64)
-    if best_g < 0:
-        return schedule, np.inf
-    q = steps
-    g = best_g
-    label = best_l
-    while q > 0:
-        q0 = back_from[q, g, label, 0]
-        g0 = back_from[q, g, label, 1]
-        l0 = back_from[q, g, label, 2]
-        for k in range(q0, q):
-            schedule[(start + k) % n] = g  # the gear to be in, or the shift's target
-        q, g, label = q0, g0, l0
-    return schedule, best_time
+                    if ends.stalled:
+                        continue
+                    target = g + direction
+                    if ends.point >= steps:
+                        if ends.time < best_time and end_gear in (-1, target):
+                            lab = _append(
+                                lab,
+                                used,
+                                ends.time,
+                                ends.speed,
+                                ends.torque,
+                                ends.dt_prev,
+                                ends.since,
+                                direction,
+                                target,
+                                steps,
+                                a,
+                            )
+                            lab.shift_left[used] = max(ends.remaining, 0.0)
+                            lab.shift_elapsed[used] = ends.elapsed
+                            best, best_time = used, ends.time
+                            used += 1
+                    else:
+                        front, lab, used, _ = _offer(
+                            p,
+                            t,
+                            front,
+                            count,
+                            ends.point % ring,
+                            target,
+                            lab,
+                            used,
+                            ends.time,
+                            ends.speed,
+                            ends.torque,
+                            ends.dt_prev,
+                            ends.since,
+                            direction,
+                            ends.point,
+                            a,
+                            lagging,
+                            rules,
+                        )
+            count[r, g] = 0
+    schedule = np.full(n, s0.gear, dtype=np.int64)
+    if best < 0:
+        return Plan(schedule, np.inf, s0, s0, np.zeros(0), _NO_SHIFTS, used, widths)
+    c = best
+    clock = []
+    dirs = []
+    while c >= 0:
+        par = lab.parent[c]
+        q0 = lab.point[par] if par >= 0 else 0
+        for k in range(q0, lab.point[c]):
+            schedule[(start + k) % n] = lab.gear[c]
+        if par >= 0 and lab.gear[par] != lab.gear[c]:
+            clock.append(lab.time[par])
+            dirs.append(lab.gear[c] - lab.gear[par])
+        c = par
+    shift_clock = np.array(clock[::-1]) if len(clock) > 0 else np.zeros(0)
+    shift_dir = np.array(dirs[::-1]) if len(dirs) > 0 else _NO_SHIFTS
+    if not closed:
+        schedule[n - 1] = schedule[n - 2]
+    left = lab.shift_left[best]
+    end = DriveState(
+        lab.speed[best],
+        lab.gear[best],
+        lab.torque[best],
+        left,
+        lab.last_dir[best] if left > 0.0 else 0,
+        lab.shift_elapsed[best] if left > 0.0 else 0.0,
+        lab.since[best],
+        lab.last_dir[best],
+        lab.dt_prev[best],
+    )
+    return Plan(schedule, best_time, s0, end, shift_clock, shift_dir, used, widths)
+
+
+@njit(cache=True, nogil=True)
+def _repeats(a, b, rules):
+    """Whether a pass that starts in ``a`` and ends in ``b`` is periodic: the same dynamics
+    (and, where the driver's rules are kept, the same last shift for them)."""
+    if abs(a.dt_prev - b.dt_prev) > 1e-12 * max(a.dt_prev, 1e-9):
+        return False
+    if rules.hold > 0.0 or rules.interval > 0.0:
+        return same_state(a, b)
+    return same_state(
+        DriveState(a.speed, a.gear, a.torque, a.shift_remaining, a.shift_dir, 0.0, 0.0, 0, 0.0),
+        DriveState(b.speed, b.gear, b.torque, b.shift_remaining, b.shift_dir, 0.0, 0.0, 0, 0.0),
+    )
+
+
+@njit(cache=True, nogil=True)
+def _in_gear(p, t, curvature, seg, back, start, s0, rules):
+    """The least-time flying lap that starts at ``start`` in state ``s0`` and arrives there
+    in the same gear, repeated from the state it arrives in until that repeats. Returns
+    ``(plan, rounds, periodic)``."""
+    plan = _programme(p, t, curvature, seg, back, True, start, s0, rules, s0.gear)
+    rounds = 1
+    while rounds < MAX_ROUNDS and plan.time < np.inf:
+        if _repeats(s0, plan.end, rules):
+            return plan, rounds, True
+        s0 = plan.end
+        plan = _programme(p, t, curvature, seg, back, True, start, s0, rules, s0.gear)
+        rounds += 1
+    return plan, rounds, False
+
+
+@njit(cache=True, nogil=True)
+def flying_lap_plan(p, t, curvature, seg, back, closed, rules):
+    """The least-time schedule (0 = first) of a pass on the braking profile ``back`` with
+    the driver's ``rules``: an open course from standstill; a closed lap from its slowest
+    point, as the kernel starts it, in every gear the car can be in there, each lap arriving
+    in the gear it began in (periodic), the fastest of them. Returns ``(plan, rounds,
+    periodic)``."""
+    if not closed:
+        s0 = start_state(p, t, 0.0)
+        return _programme(p, t, curvature, seg, back, closed, 0, s0, rules, -1), 1, True
+    n = curvature.shape[0]
+    start = int(np.argmin(back))
+    before = start - 1 if start > 0 else n - 1
+    # the car arrives at the slowest point braking on the profile: no torque, the profile's
+    # last step (the next rounds start from the state the lap arrives in)
+    dt_in = 2.0 * seg[before] / (back[before] + back[start])
+    v = back[start]
+    best, rounds, periodic = _in_gear(
+        p,
+        t,
+        curvature,
+        seg,
+        back,
+        start,
+        DriveState(v, 0, 0.0, 0.0, 0, 0.0, 1e9, 0, dt_in),
+        rules,
+    )
+    for g in range(1, t.ratios.shape[0]):
+        w = engine_speed_from_road_speed(v, t.ratios[g], p.wheel_radius)
+        if w < p.idle or w >= p.rev_limit * (1.0 - REV_LIMIT_TOL):
+            continue
+        s0 = DriveState(v, g, 0.0, 0.0, 0, 0.0, 1e9, 0, dt_in)
+        plan, more, ok = _in_gear(p, t, curvature, seg, back, start, s0, rules)
+        rounds += more
+        if plan.time < best.time:
+            best, periodic = plan, ok
+    return best, rounds, periodic
+
+
+def least_time_schedule(
+    path: Path, vehicle: Vehicle, driver: DriverLimits | None = None
+) -> GearPlan:
+    """The least-time gear schedule of ``vehicle`` on ``path`` (see the module text).
+
+    The programme runs first without the driver's rules: its least time is a bound no
+    schedule beats, and if its schedule keeps the rules anyway it is the answer
+    (``certified``). Otherwise it runs again with the rules.
+
+    With ``driver``, the programme drives the profile the driver's steering rate allows and
+    begins no shift sooner than ``driver.shift_interval`` after the previous one; its
+    pedal rates are not in the programme (the lap on the schedule, with them, is
+    :func:`lapsim.simulate.driver.simulate_drivable`'s: see ``docs/methods/shift-points.md``).
+    """
+    from lapsim.simulate.braking import backward_pass
+    from lapsim.simulate.lap import kernel_arrays, packed
+    from lapsim.simulate.limits import speed_bound
+
+    car = packed(vehicle)
+    p, t = car.params, car.tables
+    curvature, seg = kernel_arrays(path)
+    closed = bool(path.closed)
+    bound = speed_bound(p, t, curvature)
+    rules = Rules(GEAR_HOLD_TIME, 0.0)
+    if driver is not None:
+        from lapsim.simulate.driver import steering_cap
+
+        cap = steering_cap(
+            curvature, seg, float(vehicle.chassis.wheelbase), driver.steering_rate, closed
+        )
+        bound = np.minimum(bound, cap)
+        rules = Rules(GEAR_HOLD_TIME, float(driver.shift_interval))
+    back = backward_pass(p, t, curvature, seg, bound, closed)
+    free, rounds, periodic = flying_lap_plan(p, t, curvature, seg, back, closed, Rules(0.0, 0.0))
+    plan, certified = free, keeps_rules(free, rules, closed)
+    if not certified:
+        plan, more, periodic = flying_lap_plan(p, t, curvature, seg, back, closed, rules)
+        rounds += more
+        certified = plan.time <= free.time
+    return GearPlan(
+        plan.schedule + 1,
+        float(plan.time),
+        int(rounds),
+        bool(periodic),
+        bool(certified),
+        float(free.time),
+        plan.kept,
+        plan.widths,
+    )
+
+
+def keeps_rules(plan: Plan, rules: Rules, closed: bool) -> bool:
+    """Whether the shifts of ``plan`` keep ``rules``; on a flying lap (``closed``), periodic,
+    its last shift counts before its first too."""
+    clock = [float(c) for c in plan.shift_clock]
+    dirs = [int(d) for d in plan.shift_dir]
+    if closed and clock:
+        clock.insert(0, clock[-1] - plan.time)
+        dirs.insert(0, dirs[-1])
+    for k in range(1, len(clock)):
+        gap = clock[k] - clock[k - 1]
+        if gap < rules.interval or (dirs[k] != dirs[k - 1] and gap < rules.hold):
+            return False
+    return True
+
+
+#: The schedules :func:`named_schedule` knows: the driver model's gears, the programme's.
+SCHEDULES = ("driver", "optimal")
+
+
+def named_schedule(
+    name: str, path: Path, vehicle: Vehicle, driver: DriverLimits | None = None
+) -> np.ndarray | None:
+    """The gears (1 = first, one per point) that ``name`` stands for on ``path``: None for
+    ``"driver"`` (the driver model chooses as it drives), the least-time schedule for
+    ``"optimal"``."""
+    from lapsim.errors import SimulationError
+
+    if name == "driver":
+        return None
+    if name == "optimal":
+        return least_time_schedule(path, vehicle, driver).gears
+    raise SimulationError(f"gears must be one of {', '.join(SCHEDULES)} or an array, got {name!r}")

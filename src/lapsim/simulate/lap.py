@@ -125,11 +125,14 @@ def simulate_lap(
     line_label : str, optional
         What to call ``line`` in error messages, e.g. the file it was read from (the command
         line passes ``--line``); default "<track>: line".
-    gears : array of int, optional
-        The gear to be in at each point of the line (1 = first): a shift towards it begins
-        where it differs from the gear engaged, one gear at a time, and takes the car's shift
-        time (:mod:`lapsim.studies.shifts` moves the shift points). Default: the driver's own
-        choice at each point (:func:`lapsim.simulate.driving.choose_gear`).
+    gears : "driver", "optimal" or array of int, optional
+        ``"driver"`` (default; also None): the driver model's own choice at each point
+        (:func:`lapsim.simulate.driving.choose_gear`). ``"optimal"``: the least-time schedule
+        of the exact dynamic programme (:func:`lapsim.simulate.gears.least_time_schedule`,
+        with ``driver``'s shift interval and steering rate when given). An array: the gear to
+        be in at each point of the line (1 = first): a shift towards it begins where it
+        differs from the gear engaged, one gear at a time, and takes the car's shift time
+        (:mod:`lapsim.studies.shifts` moves the shift points).
     driver : DriverLimits, optional
         Drive the lap as a human with these limits can (:mod:`lapsim.simulate.driver`: the
         steering rate, pedal rates, pedal change and time between shifts); default: the
@@ -163,6 +166,10 @@ def simulate_lap(
     from lapsim.simulate import driving, kernel
 
     curvature, seg = kernel_arrays(path)
+    if isinstance(gears, str):
+        from lapsim.simulate.gears import named_schedule
+
+        gears = named_schedule(gears, path, vehicle, driver)
     schedule = _schedule(gears, vehicle, int(path.x.shape[0]), name)
     if driver is None:
         out = kernel.simulate(packed(vehicle), curvature, seg, bool(path.closed), schedule)

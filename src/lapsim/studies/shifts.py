@@ -110,9 +110,11 @@ def optimize_shifts(
     """The shift points for the least lap time.
 
     ``method``: ``"local"``, the report's search from the driver model's gears (see the
-    module's text); ``"global"``, the same search from the schedule of the dynamic programme
-    (:func:`global_schedule`); ``"both"`` (default) runs the two and keeps the faster, so the
-    answer is never worse than the local search. ``ShiftResult.candidates`` has the lap time
+    module's text); ``"global"``, the same search from the least-time schedule of the exact
+    dynamic programme (:func:`global_schedule`), which it can improve only where that
+    schedule had to keep the driver's hold rule (the search does not check it);
+    ``"both"`` (default) runs the two and keeps the faster, so the answer is never worse than
+    the local search. ``ShiftResult.candidates`` has the lap time
     of each.
     """
     from lapsim.errors import SimulationError
@@ -346,31 +348,9 @@ def _lap_time(path: Path, vehicle: Vehicle, schedule: np.ndarray) -> float:
 
 
 def global_schedule(where: Any, vehicle: Vehicle, *, line: Any = None, line_label=None):
-    """The gear schedule (1 = first, one per point) of the dynamic programme of
-    :mod:`lapsim.simulate.gears`, from the same start as the lap simulation."""
-    from lapsim.simulate import braking, driving, gears, limits
-    from lapsim.simulate.lap import kernel_arrays, packed
+    """The least-time gear schedule (1 = first, one per point) of the exact dynamic programme
+    (:func:`lapsim.simulate.gears.least_time_schedule`), from the same start as the lap
+    simulation."""
+    from lapsim.simulate.gears import least_time_schedule
 
-    path = _path_of(where, line, line_label)
-    car = packed(vehicle)
-    p, t = car.params, car.tables
-    curvature, seg = kernel_arrays(path)
-    closed = bool(path.closed)
-    bound = limits.speed_bound(p, t, curvature)
-    back = braking.backward_pass(p, t, curvature, seg, bound, closed)
-    start = int(np.argmin(back)) if closed else 0
-    state = driving.start_state(p, t, back[start] if closed else 0.0)
-    schedule, _ = gears.optimal_schedule(
-        p,
-        t,
-        curvature,
-        seg,
-        back,
-        closed,
-        start,
-        state.speed,
-        state.gear,
-        state.torque,
-        state.dt_prev,
-    )
-    return schedule + 1
+    return least_time_schedule(_path_of(where, line, line_label), vehicle).gears
