@@ -106,8 +106,8 @@ class GearPlan(NamedTuple):
     time: float  # the lap time on it [s]
     rounds: int  # programmes run (a flying lap: until its start state repeats)
     periodic: bool  # the last programme's end state is its start state (always, open)
-    certified: bool  # no schedule, the driver's rules or not, is faster
-    bound: float  # the least time without the driver's rules: no schedule is faster [s]
+    certified: bool  # no schedule, the driver's rules or not, is faster (with certify)
+    bound: float  # the least time without the driver's rules (with certify; else nan) [s]
     kept: int  # states kept by the last programme
     widths: np.ndarray  # its states at each step of the pass, all gears
 
@@ -354,11 +354,12 @@ def _shift_run(p, t, curvature, seg, back, start, steps, s, target, shared_only,
 
 
 @njit(cache=True, nogil=True)
-def _programme(p, t, curvature, seg, back, closed, start, s0, rules, end_gear):
+def _programme(p, t, curvature, seg, back, closed, start, s0, rules, end_gear, any_gear):
     """The least-time schedule of one pass from point ``start`` in state ``s0`` (a
     :class:`~lapsim.simulate.driving.DriveState`; it may be in the middle of a shift), with
     the driver's :class:`Rules`, ending in ``end_gear`` (or a shift into it; -1: any gear).
-    Returns a :class:`Plan`."""
+    With ``any_gear`` (``s0`` not shifting) the pass may start in any gear the car can be in
+    at ``s0``'s speed, ``s0`` otherwise. Returns a :class:`Plan`."""
     n = curvature.shape[0]
     steps = n if closed else n - 1
     n_gears = t.ratios.shape[0]
@@ -412,6 +413,19 @@ def _programme(p, t, curvature, seg, back, closed, start, s0, rules, end_gear):
     else:
         front[q % ring, s0.gear, 0] = 0
         count[q % ring, s0.gear] = 1
+        if any_gear and q == 0:
+            for g in range(n_gears):
+                w = engine_speed_from_road_speed(v, t.ratios[g], p.wheel_radius)
+                if (
+                    g == s0.gear
+                    or (g > 0 and w < p.idle)
+                    or w >= p.rev_limit * (1.0 - REV_LIMIT_TOL)
+                ):
+                    continue
+                lab = _append(lab, used, time, v, tq, dtp, since, s0.last_dir, g, 0, -1)
+                front[0, g, 0] = used
+                count[0, g] = 1
+                used += 1
     first = q
     for q in range(first, steps):
         r = q % ring
@@ -561,7 +575,9 @@ def _programme(p, t, curvature, seg, back, closed, start, s0, rules, end_gear):
     c = best
     clock = []
     dirs = []
+    root = best
     while c >= 0:
+        root = c
         par = lab.parent[c]
         q0 = lab.point[par] if par >= 0 else 0
         for k in range(q0, lab.point[c]):
@@ -586,17 +602,25 @@ def _programme(p, t, curvature, seg, back, closed, start, s0, rules, end_gear):
         lab.last_dir[best],
         lab.dt_prev[best],
     )
-    return Plan(schedule, best_time, s0, end, shift_clock, shift_dir, used, widths)
+    begin = DriveState(
+        s0.speed,
+        lab.gear[root] if lab.point[root] == 0 else s0.gear,
+        s0.torque,
+        s0.shift_remaining,
+        s0.shift_dir,
+        s0.shift_elapsed,
+        s0.since_shift,
+        s0.last_dir,
+        s0.dt_prev,
+    )
+    return Plan(schedule, best_time, begin, end, shift_clock, shift_dir, used, widths)
 
 
 @njit(cache=True, nogil=True)
-def _repeats(a, b, rules):
-    """Whether a pass that starts in ``a`` and ends in ``b`` is periodic: the same dynamics
-    (and, where the driver's rules are kept, the same last shift for them)."""
+def _repeats(a, b):
+    """Whether a pass that starts in ``a`` and ends in ``b`` drives the same lap again."""
     if abs(a.dt_prev - b.dt_prev) > 1e-12 * max(a.dt_prev, 1e-9):
         return False
-    if rules.hold > 0.0 or rules.interval > 0.0:
-        return same_state(a, b)
     return same_state(
         DriveState(a.speed, a.gear, a.torque, a.shift_remaining, a.shift_dir, 0.0, 0.0, 0, 0.0),
         DriveState(b.speed, b.gear, b.torque, b.shift_remaining, b.shift_dir, 0.0, 0.0, 0, 0.0),
@@ -604,17 +628,34 @@ def _repeats(a, b, rules):
 
 
 @njit(cache=True, nogil=True)
+def _keeps(plan, rules, closed):
+    """Whether the shifts of ``plan`` keep ``rules``; on a flying lap (``closed``), periodic,
+    its last shift counts before its first too."""
+    m = plan.shift_clock.shape[0]
+    if m == 0:
+        return True
+    k0 = -1 if closed else 0
+    for k in range(k0 + 1, m):
+        prev = k - 1 if k > 0 else m - 1
+        gap = plan.shift_clock[k] - plan.shift_clock[prev] + (plan.time if k == 0 else 0.0)
+        reverses = plan.shift_dir[k] != plan.shift_dir[prev]
+        if gap < rules.interval or (reverses and gap < rules.hold):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
 def _in_gear(p, t, curvature, seg, back, start, s0, rules):
     """The least-time flying lap that starts at ``start`` in state ``s0`` and arrives there
     in the same gear, repeated from the state it arrives in until that repeats. Returns
     ``(plan, rounds, periodic)``."""
-    plan = _programme(p, t, curvature, seg, back, True, start, s0, rules, s0.gear)
+    plan = _programme(p, t, curvature, seg, back, True, start, s0, rules, s0.gear, False)
     rounds = 1
     while rounds < MAX_ROUNDS and plan.time < np.inf:
-        if _repeats(s0, plan.end, rules):
+        if _repeats(s0, plan.end) and _keeps(plan, rules, True):
             return plan, rounds, True
         s0 = plan.end
-        plan = _programme(p, t, curvature, seg, back, True, start, s0, rules, s0.gear)
+        plan = _programme(p, t, curvature, seg, back, True, start, s0, rules, s0.gear, False)
         rounds += 1
     return plan, rounds, False
 
@@ -623,12 +664,11 @@ def _in_gear(p, t, curvature, seg, back, start, s0, rules):
 def flying_lap_plan(p, t, curvature, seg, back, closed, rules):
     """The least-time schedule (0 = first) of a pass on the braking profile ``back`` with
     the driver's ``rules``: an open course from standstill; a closed lap from its slowest
-    point, as the kernel starts it, in every gear the car can be in there, each lap arriving
-    in the gear it began in (periodic), the fastest of them. Returns ``(plan, rounds,
-    periodic)``."""
+    point, as the kernel starts it, arriving there as it began (periodic). Returns ``(plan,
+    rounds, periodic)``."""
     if not closed:
         s0 = start_state(p, t, 0.0)
-        return _programme(p, t, curvature, seg, back, closed, 0, s0, rules, -1), 1, True
+        return _programme(p, t, curvature, seg, back, closed, 0, s0, rules, -1, False), 1, True
     n = curvature.shape[0]
     start = int(np.argmin(back))
     before = start - 1 if start > 0 else n - 1
@@ -636,22 +676,18 @@ def flying_lap_plan(p, t, curvature, seg, back, closed, rules):
     # last step (the next rounds start from the state the lap arrives in)
     dt_in = 2.0 * seg[before] / (back[before] + back[start])
     v = back[start]
-    best, rounds, periodic = _in_gear(
-        p,
-        t,
-        curvature,
-        seg,
-        back,
-        start,
-        DriveState(v, 0, 0.0, 0.0, 0, 0.0, 1e9, 0, dt_in),
-        rules,
-    )
-    for g in range(1, t.ratios.shape[0]):
-        w = engine_speed_from_road_speed(v, t.ratios[g], p.wheel_radius)
-        if w < p.idle or w >= p.rev_limit * (1.0 - REV_LIMIT_TOL):
-            continue
-        s0 = DriveState(v, g, 0.0, 0.0, 0, 0.0, 1e9, 0, dt_in)
-        plan, more, ok = _in_gear(p, t, curvature, seg, back, start, s0, rules)
+    s0 = DriveState(v, 0, 0.0, 0.0, 0, 0.0, 1e9, 0, dt_in)
+    # every gear at once, and the lap may end in any: no periodic lap is faster than this one,
+    # and if it ends in the gear it began in, arriving as it began, it is periodic itself
+    free = _programme(p, t, curvature, seg, back, True, start, s0, rules, -1, True)
+    if free.time == np.inf or (_repeats(free.begin, free.end) and _keeps(free, rules, True)):
+        return free, 1, free.time < np.inf
+    # else: the lap bound to arrive in the gear it began in, for both of those gears
+    best, rounds, periodic = _in_gear(p, t, curvature, seg, back, start, free.begin, rules)
+    rounds += 1
+    if free.end.gear != free.begin.gear:
+        s1 = DriveState(v, free.end.gear, 0.0, 0.0, 0, 0.0, 1e9, 0, dt_in)
+        plan, more, ok = _in_gear(p, t, curvature, seg, back, start, s1, rules)
         rounds += more
         if plan.time < best.time:
             best, periodic = plan, ok
@@ -659,18 +695,17 @@ def flying_lap_plan(p, t, curvature, seg, back, closed, rules):
 
 
 def least_time_schedule(
-    path: Path, vehicle: Vehicle, driver: DriverLimits | None = None
+    path: Path, vehicle: Vehicle, driver: DriverLimits | None = None, *, certify: bool = False
 ) -> GearPlan:
     """The least-time gear schedule of ``vehicle`` on ``path`` (see the module text).
-
-    The programme runs first without the driver's rules: its least time is a bound no
-    schedule beats, and if its schedule keeps the rules anyway it is the answer
-    (``certified``). Otherwise it runs again with the rules.
 
     With ``driver``, the programme drives the profile the driver's steering rate allows and
     begins no shift sooner than ``driver.shift_interval`` after the previous one; its
     pedal rates are not in the programme (the lap on the schedule, with them, is
     :func:`lapsim.simulate.driver.simulate_drivable`'s: see ``docs/methods/shift-points.md``).
+    With ``certify``, the programme also runs without the driver's rules: that least time
+    (``bound``) no schedule beats, and the schedule found is the least time for certain
+    (``certified``) where it is no slower.
     """
     from lapsim.simulate.braking import backward_pass
     from lapsim.simulate.lap import kernel_arrays, packed
@@ -691,19 +726,20 @@ def least_time_schedule(
         bound = np.minimum(bound, cap)
         rules = Rules(GEAR_HOLD_TIME, float(driver.shift_interval))
     back = backward_pass(p, t, curvature, seg, bound, closed)
-    free, rounds, periodic = flying_lap_plan(p, t, curvature, seg, back, closed, Rules(0.0, 0.0))
-    plan, certified = free, keeps_rules(free, rules, closed)
-    if not certified:
-        plan, more, periodic = flying_lap_plan(p, t, curvature, seg, back, closed, rules)
+    plan, rounds, periodic = flying_lap_plan(p, t, curvature, seg, back, closed, rules)
+    least, certified = math.nan, False
+    if certify:
+        free, more, _ = flying_lap_plan(p, t, curvature, seg, back, closed, Rules(0.0, 0.0))
         rounds += more
-        certified = plan.time <= free.time
+        least = float(free.time)
+        certified = bool(plan.time <= free.time)
     return GearPlan(
         plan.schedule + 1,
         float(plan.time),
         int(rounds),
         bool(periodic),
-        bool(certified),
-        float(free.time),
+        certified,
+        least,
         plan.kept,
         plan.widths,
     )
@@ -712,16 +748,7 @@ def least_time_schedule(
 def keeps_rules(plan: Plan, rules: Rules, closed: bool) -> bool:
     """Whether the shifts of ``plan`` keep ``rules``; on a flying lap (``closed``), periodic,
     its last shift counts before its first too."""
-    clock = [float(c) for c in plan.shift_clock]
-    dirs = [int(d) for d in plan.shift_dir]
-    if closed and clock:
-        clock.insert(0, clock[-1] - plan.time)
-        dirs.insert(0, dirs[-1])
-    for k in range(1, len(clock)):
-        gap = clock[k] - clock[k - 1]
-        if gap < rules.interval or (dirs[k] != dirs[k - 1] and gap < rules.hold):
-            return False
-    return True
+    return bool(_keeps(plan, rules, closed))
 
 
 #: The schedules :func:`named_schedule` knows: the driver model's gears, the programme's.

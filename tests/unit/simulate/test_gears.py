@@ -105,7 +105,7 @@ def test_the_programme_finds_the_least_time_of_every_schedule_on_a_short_course(
     curvature = [0.0] * 9 + [0.08] * 3 + [0.0] * 4
     path, car = _course(curvature, 2.5), _car()
     least, schedule, leaves = brute_force(path, car)
-    plan = gears.least_time_schedule(path, car)
+    plan = gears.least_time_schedule(path, car, certify=True)
     assert leaves > 50  # the tree has real choices in it
     assert plan.time == pytest.approx(least, rel=0.0, abs=1e-9)
     assert plan.bound == pytest.approx(brute_force(path, car, hold=0.0)[0], rel=0.0, abs=1e-9)
@@ -142,7 +142,7 @@ def test_the_programme_equals_brute_force_on_random_short_courses(
     )
     least, _, _ = brute_force(path, car, interval=interval)
     driver = None if interval == 0.0 else DriverLimits(shift_interval=interval, steering_rate=1e9)
-    plan = gears.least_time_schedule(path, car, driver)
+    plan = gears.least_time_schedule(path, car, driver, certify=True)
     # without the driver's rules the programme is exact; with them, exact where its schedule
     # keeps them anyway (certified), and never below the least time that keeps them
     assert plan.bound == pytest.approx(brute_force(path, car, hold=0.0)[0], rel=0.0, abs=1e-9)
