@@ -239,3 +239,18 @@ def test_simulate_drivable_writes_the_lap_a_human_can_drive(monkeypatch, capsys,
     lap = pd.read_csv(out / "lap.csv")
     assert lap["time_s"].iloc[-1] < summary["lap_time_s"]
     assert "drivable lap: +" in stdout and "0 place(s) still beyond the limits" in stdout
+
+
+def test_simulate_on_the_optimal_gears_says_so(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "g"
+    args = ("simulate", "--track", "acceleration", "--car", "fsae", "--no-plots")
+    code, stdout, err = run_inprocess(
+        monkeypatch, capsys, *args, "--gears", "optimal", "-o", str(out)
+    )
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    lap = simulate_lap(load_track("acceleration"), load_vehicle("fsae"), gears="optimal")
+    assert summary["gears"] == "optimal"
+    assert summary["lap_time_s"] == pytest.approx(lap.lap_time, rel=0.0, abs=1e-12)
+    assert "(optimal gears)" in stdout
+    assert pd.read_csv(out / "lap.csv")["gear"].tolist() == lap.gear.tolist()

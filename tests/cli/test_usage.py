@@ -99,6 +99,10 @@ def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
         ),
         (("optimize", "--track", "fsg", "--car", "fsae", "--out", ""), "--out is empty"),
         (("cars", "--set", "mass=3kg"), "--set applies to the car given with --show"),
+        (
+            ("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--gears", "fastest"),
+            "--gears 'fastest': expected one of driver, optimal",
+        ),
     ],
 )
 def test_a_usage_error_is_one_line_and_exit_2(tmp_path, args, needle):

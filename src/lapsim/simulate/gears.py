@@ -43,7 +43,7 @@ from lapsim.simulate.driving import (
     same_state,
     start_state,
 )
-from lapsim.vehicle.powertrain import REV_LIMIT_TOL, engine_speed_from_road_speed
+from lapsim.vehicle.powertrain import REV_LIMIT_TOL, engine_speed_from_road_speed, engine_torque
 from lapsim.vehicle.response import lags
 
 if TYPE_CHECKING:
@@ -58,6 +58,9 @@ MAX_ROUNDS = 6
 #: than a nanosecond. [-]
 ROUNDING = 1e-6
 _NO_SHIFTS = np.zeros(0, dtype=np.int64)
+#: A delivered torque within this share of the full-load torque counts as built up: two
+#: such states are compared on time and speed alone. [-]
+SETTLED = 1e-3
 #: States a front holds before it grows (it grows as needed: nothing is capped).
 _FRONT_START = 16
 
@@ -84,6 +87,7 @@ class Labels(NamedTuple):
     shift_left: np.ndarray  # a pass that ends in a shift: its time still to run [s]
     shift_elapsed: np.ndarray  # ... and its time run [s]
     held: np.ndarray  # a driver's rule forbids a shift it could begin (see _held)
+    settled: np.ndarray  # its delivered torque is the full-load torque (within SETTLED)
 
 
 class Plan(NamedTuple):
@@ -127,6 +131,7 @@ def _new_labels(cap):
         np.empty(cap),
         np.empty(cap),
         np.zeros(cap, dtype=np.bool_),
+        np.zeros(cap, dtype=np.bool_),
     )
 
 
@@ -145,6 +150,7 @@ def _grown(lab, used):
     new.shift_left[:used] = lab.shift_left[:used]
     new.shift_elapsed[:used] = lab.shift_elapsed[:used]
     new.held[:used] = lab.held[:used]
+    new.settled[:used] = lab.settled[:used]
     return new
 
 
@@ -165,19 +171,25 @@ def _append(lab, used, time, speed, torque, dt_prev, since, last_dir, gear, poin
     lab.shift_left[used] = 0.0
     lab.shift_elapsed[used] = 0.0
     lab.held[used] = False
+    lab.settled[used] = False
     return lab
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _no_worse(lab, a, time, speed, torque, dt_prev, last_dir, held, lagging):
+def _no_worse(lab, a, time, speed, torque, dt_prev, last_dir, held, settled, lagging):
     """Whether state ``a`` is at least as good as the one given: no later, no slower, no
-    less torque and no longer previous step (where the torque lags; within
-    :data:`ROUNDING`), and no driver's rule that forbids it a shift the other may begin
-    (see :func:`_held`; which of two held states is freed first is not compared)."""
+    less torque and no longer previous step (where the torque lags, unless both have their
+    full torque within :data:`SETTLED`; within :data:`ROUNDING`), and no driver's rule that
+    forbids it a shift the other may begin (see :func:`_held`; which of two held states is
+    freed first is not compared)."""
     if lab.time[a] > time or lab.speed[a] < speed:
         return False
-    if lagging and (
-        lab.torque[a] < torque * (1.0 - ROUNDING) or lab.dt_prev[a] > dt_prev * (1.0 + ROUNDING)
+    if (
+        lagging
+        and not (settled and lab.settled[a])
+        and (
+            lab.torque[a] < torque * (1.0 - ROUNDING) or lab.dt_prev[a] > dt_prev * (1.0 + ROUNDING)
+        )
     ):
         return False
     return not lab.held[a] or (held and lab.last_dir[a] == last_dir)
@@ -222,12 +234,16 @@ def _offer(
     no worse, and then every state it is no worse than is dropped. Returns ``(front, lab,
     used, index)`` with ``index`` -1 if it was not kept."""
     held = _held(p, t, speed, g, since, last_dir, rules)
+    settled = torque >= full_torque(p, t, speed, g) * (1.0 - SETTLED)
     m = count[r, g]
     for k in range(m):
-        if _no_worse(lab, front[r, g, k], time, speed, torque, dt_prev, last_dir, held, lagging):
+        if _no_worse(
+            lab, front[r, g, k], time, speed, torque, dt_prev, last_dir, held, settled, lagging
+        ):
             return front, lab, used, -1
     lab = _append(lab, used, time, speed, torque, dt_prev, since, last_dir, g, point, parent)
     lab.held[used] = held
+    lab.settled[used] = settled
     idx = used
     used += 1
     k = 0
@@ -242,6 +258,7 @@ def _offer(
             lab.dt_prev[b],
             lab.last_dir[b],
             lab.held[b],
+            lab.settled[b],
             lagging,
         ):
             m -= 1
@@ -255,6 +272,16 @@ def _offer(
     front[r, g, m] = idx
     count[r, g] = m + 1
     return front, lab, used, idx
+
+
+@njit(cache=True, nogil=True, inline="always")
+def full_torque(p, t, speed, gear):
+    """The engine's full-load torque at ``speed`` in ``gear`` (0 = first: clutch slip up to
+    the launch speed), held at the rev limit: what the torque lag builds up to. [N m]"""
+    w = engine_speed_from_road_speed(speed, t.ratios[gear], p.wheel_radius)
+    if gear == 0:
+        w = max(w, p.launch)
+    return engine_torque(min(w, p.rev_limit), t.curve_speed, t.curve_torque)
 
 
 @njit(cache=True, nogil=True, inline="always")

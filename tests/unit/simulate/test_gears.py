@@ -150,7 +150,8 @@ def test_the_programme_equals_brute_force_on_random_short_courses(
 
 
 @pytest.mark.parametrize(
-    ("track", "car"), [("fsg", "fsae"), ("acceleration", "fsae"), ("oval", "subaru-wrx-sti-2010")]
+    ("track", "car"),
+    [("small_track", "fsae"), ("acceleration", "fsae"), ("oval", "subaru-wrx-sti-2010")],
 )
 def test_the_lap_on_the_optimal_gears_is_the_programmes_and_no_slower_than_the_drivers(track, car):
     trk, vehicle = load_track(track), load_vehicle(car)
@@ -171,7 +172,7 @@ def test_the_lap_on_the_optimal_gears_is_the_programmes_and_no_slower_than_the_d
 
 
 def test_a_driver_shifts_no_sooner_than_their_shift_interval():
-    trk, vehicle = load_track("fsg"), load_vehicle("fsae")
+    trk, vehicle = load_track("small_track"), load_vehicle("fsae")
     limits = DriverLimits(shift_interval=0.6)
     plan = gears.least_time_schedule(trk.centerline, vehicle, limits)
     lap = simulate_lap(trk, vehicle, gears=plan.gears, driver=limits)
@@ -181,6 +182,6 @@ def test_a_driver_shifts_no_sooner_than_their_shift_interval():
 
 
 def test_an_unknown_schedule_name_is_an_error_that_lists_the_names():
-    trk, vehicle = load_track("fsg"), load_vehicle("fsae")
+    trk, vehicle = load_track("small_track"), load_vehicle("fsae")
     with pytest.raises(SimulationError, match="driver, optimal"):
         simulate_lap(trk, vehicle, gears="fastest")
