@@ -778,7 +778,8 @@ def keeps_rules(plan: Plan, rules: Rules, closed: bool) -> bool:
     return bool(_keeps(plan, rules, closed))
 
 
-#: The schedules :func:`named_schedule` knows: the driver model's gears, the programme's.
+#: The schedules :func:`named_schedule` knows: the driver model's gears, the programme's
+#: (the command line's ``--gears``: lapsim.cli.options.GEAR_SCHEDULES).
 SCHEDULES = ("driver", "optimal")
 
 
