@@ -243,13 +243,14 @@ def test_simulate_drivable_writes_the_lap_a_human_can_drive(monkeypatch, capsys,
 
 def test_simulate_on_the_optimal_gears_says_so(monkeypatch, capsys, tmp_path):
     out = tmp_path / "g"
-    args = ("simulate", "--track", "acceleration", "--car", "fsae", "--no-plots")
+    args = ("simulate", "--track", "acceleration", "--car", "fsae", "--step-m", "2", "--no-plots")
     code, stdout, err = run_inprocess(
         monkeypatch, capsys, *args, "--gears", "optimal", "-o", str(out)
     )
     assert code == 0, err
     summary = json.loads((out / "summary.json").read_text())
-    lap = simulate_lap(load_track("acceleration"), load_vehicle("fsae"), gears="optimal")
+    trk = load_track("acceleration", step=2.0)
+    lap = simulate_lap(trk, load_vehicle("fsae"), gears="optimal")
     assert summary["gears"] == "optimal"
     assert summary["lap_time_s"] == pytest.approx(lap.lap_time, rel=0.0, abs=1e-12)
     assert "(optimal gears)" in stdout

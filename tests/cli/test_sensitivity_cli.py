@@ -95,6 +95,7 @@ def test_bad_input_is_one_line_and_exit_2(monkeypatch, capsys, tmp_path, args, w
     assert not out.exists()
 
 
+@pytest.mark.slow  # the exact programme on fsg: about a minute of CPU
 def test_setup_shifts_writes_one_whole_study(monkeypatch, capsys, tmp_path):
     out = tmp_path / "shifts"
     code, stdout, err = run_inprocess(

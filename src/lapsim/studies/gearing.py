@@ -15,8 +15,9 @@ Every candidate respects: the bounds (a factor of the car's own value each way),
 strictly falling from first to top by at least :data:`MIN_RATIO_GAP`, and, with
 ``min_top_speed``, the road speed at the rev limit in top gear. The rev limit itself is always
 respected (the lap simulation holds the engine at it). The lap of each candidate is driven on
-the shift study's schedule (:func:`lapsim.studies.shifts.global_schedule`, ``schedule=
-"optimal"``, the default; about eight laps' time per candidate), or in the driver model's
+the two-label heuristic schedule (:func:`lapsim.studies.shifts.heuristic_schedule`,
+``schedule="optimal"``, the default; about eight laps' time per candidate; the exact
+programme of ``setup shifts`` is too slow per candidate yet), or in the driver model's
 gears (``"driver"``). The driver model's gears reward a gearing for needing fewer of its
 poorly placed shifts: on Monza with the STI they ask for a final drive 28 % shorter, worth
 1.4 s, where on the optimal schedule the same change is worth 0.09 s.
@@ -126,9 +127,9 @@ def optimize_gearing(
 
     def lap_of(car: Vehicle) -> LapResult:
         if schedule == "optimal":
-            from lapsim.studies.shifts import global_schedule
+            from lapsim.studies.shifts import heuristic_schedule
 
-            gears = global_schedule(where, car, line=line, line_label=line_label)
+            gears = heuristic_schedule(where, car, line=line, line_label=line_label)
             return simulate_lap(where, car, line=line, line_label=line_label, gears=gears)
         return simulate_lap(where, car, line=line, line_label=line_label)
 

@@ -354,3 +354,35 @@ def global_schedule(where: Any, vehicle: Vehicle, *, line: Any = None, line_labe
     from lapsim.simulate.gears import least_time_schedule
 
     return least_time_schedule(_path_of(where, line, line_label), vehicle).gears
+
+
+def heuristic_schedule(where: Any, vehicle: Vehicle, *, line: Any = None, line_label=None):
+    """A quick gear schedule (1 = first, one per point): the two-label heuristic programme of
+    :mod:`lapsim.simulate.two_label`, from the same start as the lap simulation (the gearing
+    study's per-candidate schedule)."""
+    from lapsim.simulate import braking, driving, limits, two_label
+    from lapsim.simulate.lap import kernel_arrays, packed
+
+    path = _path_of(where, line, line_label)
+    car = packed(vehicle)
+    p, t = car.params, car.tables
+    curvature, seg = kernel_arrays(path)
+    closed = bool(path.closed)
+    bound = limits.speed_bound(p, t, curvature)
+    back = braking.backward_pass(p, t, curvature, seg, bound, closed)
+    start = int(np.argmin(back)) if closed else 0
+    state = driving.start_state(p, t, back[start] if closed else 0.0)
+    schedule, _ = two_label.optimal_schedule(
+        p,
+        t,
+        curvature,
+        seg,
+        back,
+        closed,
+        start,
+        state.speed,
+        state.gear,
+        state.torque,
+        state.dt_prev,
+    )
+    return schedule + 1

@@ -150,11 +150,18 @@ def test_the_programme_equals_brute_force_on_random_short_courses(
 
 
 @pytest.mark.parametrize(
-    ("track", "car"),
-    [("small_track", "fsae"), ("acceleration", "fsae"), ("oval", "subaru-wrx-sti-2010")],
+    ("track", "car", "step"),
+    [
+        ("small_track", "fsae", 1.0),
+        ("acceleration", "fsae", 2.0),
+        pytest.param("oval", "subaru-wrx-sti-2010", None, marks=pytest.mark.slow),
+        pytest.param("fsg", "fsae", None, marks=pytest.mark.slow),
+    ],
 )
-def test_the_lap_on_the_optimal_gears_is_the_programmes_and_no_slower_than_the_drivers(track, car):
-    trk, vehicle = load_track(track), load_vehicle(car)
+def test_the_lap_on_the_optimal_gears_is_the_programmes_and_no_slower_than_the_drivers(
+    track, car, step
+):
+    trk, vehicle = load_track(track, step=step), load_vehicle(car)
     plan = gears.least_time_schedule(trk.centerline, vehicle)
     lap = simulate_lap(trk, vehicle, gears="optimal")
     assert plan.periodic
@@ -172,7 +179,7 @@ def test_the_lap_on_the_optimal_gears_is_the_programmes_and_no_slower_than_the_d
 
 
 def test_a_driver_shifts_no_sooner_than_their_shift_interval():
-    trk, vehicle = load_track("small_track"), load_vehicle("fsae")
+    trk, vehicle = load_track("small_track", step=1.0), load_vehicle("fsae")
     limits = DriverLimits(shift_interval=0.6)
     plan = gears.least_time_schedule(trk.centerline, vehicle, limits)
     lap = simulate_lap(trk, vehicle, gears=plan.gears, driver=limits)
@@ -185,3 +192,9 @@ def test_an_unknown_schedule_name_is_an_error_that_lists_the_names():
     trk, vehicle = load_track("small_track"), load_vehicle("fsae")
     with pytest.raises(SimulationError, match="driver, optimal"):
         simulate_lap(trk, vehicle, gears="fastest")
+
+
+def test_the_command_line_knows_the_same_schedules():
+    from lapsim.cli.options import GEAR_SCHEDULES
+
+    assert GEAR_SCHEDULES == gears.SCHEDULES

@@ -52,6 +52,7 @@ def test_a_bad_schedule_is_an_error_that_says_what_is_wrong(fsg, gears, word):
         simulate_lap(trk, car, gears=gears(len(trk.x)))
 
 
+@pytest.mark.slow  # the exact programme on fsg: about a minute of CPU
 def test_the_search_is_never_slower_and_its_lap_is_the_schedule_driven(fsg, fsg_result):
     trk, car = fsg
     r = fsg_result
@@ -102,15 +103,22 @@ def test_moving_a_shift_keeps_the_order_and_stops_at_its_neighbours():
     assert study._moved(ring, at, 1, 3, True) is None  # onto the shift at point 1
 
 
-def test_the_dynamic_programme_beats_the_driver_model_on_fsg(fsg):
+@pytest.mark.slow  # the exact programme on fsg: about a minute of CPU
+def test_the_least_time_schedule_beats_the_driver_model_on_fsg(fsg):
     """Measured (docs/methods/shift-points.md): 23.482 s with the driver model's gears,
-    23.324 s on the programme's schedule; the programme is a heuristic, so this is a
-    regression figure with a tolerance, not a law."""
+    23.286 s on the least-time schedule (the two-label heuristic found 23.324 s)."""
     trk, car = fsg
     gears = study.global_schedule(trk, car)
     assert gears.shape == (len(trk.x),) and gears.min() >= 1
-    assert simulate_lap(trk, car, gears=gears).lap_time == pytest.approx(23.324, abs=0.02)
+    assert simulate_lap(trk, car, gears=gears).lap_time == pytest.approx(23.286, abs=0.002)
     assert simulate_lap(trk, car).lap_time == pytest.approx(23.482, abs=0.005)
+
+
+def test_the_quick_schedule_of_the_gearing_study_is_one_the_lap_drives(fsg):
+    trk, car = fsg
+    gears = study.heuristic_schedule(trk, car)
+    assert gears.shape == (len(trk.x),) and gears.min() >= 1
+    assert simulate_lap(trk, car, gears=gears).lap_time < simulate_lap(trk, car).lap_time
 
 
 def test_bad_search_settings_are_errors(fsg):
