@@ -1,6 +1,8 @@
 """Survey: does a strictly more capable car ever lap slower? (issue 9's property)
 
-Run with ``python benchmarks/bench_monotone.py [--schedule driver|optimal] [TRACK ...]``.
+Run with ``python benchmarks/bench_monotone.py [--schedule driver|optimal] [--step-m M]
+[--cars CAR,...] [TRACK ...]`` (``--step-m``: resample every track, for a quick survey of the
+optimal schedule, whose programme takes minutes on a fine step).
 For every bundled circuit and course (or those named) and every bundled car, the lap time of
 the car as it is against six improvements of it: rev limit +100 rpm, power +1 %, mass -1 %,
 shift time -10 %, friction +1 %, drag area -1 %. Prints each case that is slower by more than
@@ -33,6 +35,8 @@ def lap_time(track, car, schedule: str) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--schedule", choices=("driver", "optimal"), default="driver")
+    parser.add_argument("--step-m", type=float, default=None)
+    parser.add_argument("--cars", default=",".join(CARS))
     parser.add_argument("tracks", nargs="*")
     args = parser.parse_args()
     names = args.tracks or track_names()
@@ -40,8 +44,8 @@ def main() -> None:
     slower = total = skipped = 0
     worst = 0.0
     for name in names:
-        track = load_track(name)
-        for car_name in CARS:
+        track = load_track(name, step=args.step_m)
+        for car_name in args.cars.split(","):
             car = load_vehicle(car_name)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
