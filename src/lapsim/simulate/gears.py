@@ -629,7 +629,7 @@ def _programme(p, t, curvature, seg, back, closed, start, s0, rules, end_gear, a
         lab.last_dir[best],
         lab.dt_prev[best],
     )
-    begin = DriveState(
+    started = DriveState(
         s0.speed,
         lab.gear[root] if lab.point[root] == 0 else s0.gear,
         s0.torque,
@@ -640,7 +640,7 @@ def _programme(p, t, curvature, seg, back, closed, start, s0, rules, end_gear, a
         s0.last_dir,
         s0.dt_prev,
     )
-    return Plan(schedule, best_time, begin, end, shift_clock, shift_dir, used, widths)
+    return Plan(schedule, best_time, started, end, shift_clock, shift_dir, used, widths)
 
 
 @njit(cache=True, nogil=True)
