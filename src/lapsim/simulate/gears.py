@@ -8,12 +8,13 @@ torque for the shift time (the step in which it ends drives in the new gear for 
 arrives in the new gear some points later. Every step is the kernel's own
 :func:`lapsim.simulate.driving.drive_step`, taken exactly as
 :func:`lapsim.simulate.driving.forward_lap` takes it on a schedule, so the schedule's lap in
-the lap simulation is the programme's lap, to the last bit.
+the lap simulation is the programme's lap (to rounding, 1e-14 s measured).
 
 A state is dropped only when another at the same point and gear is no later, no slower, has
-no less delivered torque, no longer previous step (the throttle lag's first estimate: a
-shorter one builds more torque) and no tighter shift constraint; the argument, where it holds
-and what it leaves open: ``docs/methods/shift-points.md``.
+no less delivered torque and no longer previous step (the throttle lag's first estimate: a
+shorter one builds more torque), both within :data:`ROUNDING`, or both torques built up
+(:data:`SETTLED`), and is held by no driver's rule the other is free of; the argument, where
+it holds and what it leaves open: ``docs/methods/shift-points.md``.
 
 The decisions are the ones a driver's schedule can ask for (:func:`lapsim.simulate.driving.
 follow_schedule`), with the driver's rules: no shift reverses the previous one sooner than
@@ -22,10 +23,11 @@ follow_schedule`), with the driver's rules: no shift reverses the previous one s
 a gear above the rev limit, no up-shift into a gear below idle.
 
 A flying lap starts where the kernel starts it, at the slowest point of the braking profile,
-where the car arrives braking. The programme runs from there once for every gear the car can
-be in at that speed, each lap bound to arrive in the gear it began in, and again from the
-state it arrives in until that state repeats (:data:`MAX_ROUNDS`); the fastest of these
-periodic laps is the answer, the lap the lap simulation converges to on its schedule.
+where the car arrives braking. The programme runs from there in every gear the car can be
+in at that speed at once, the lap free to end in any gear; if the best lap arrives as it
+began it is periodic and the answer, else the programme runs again bound to arrive in the
+gear it began in (for its first and its last gear), from the state it arrives in until that
+state repeats (:data:`MAX_ROUNDS`): the lap the lap simulation converges to on its schedule.
 """
 
 from __future__ import annotations
