@@ -110,9 +110,11 @@ def optimize_shifts(
     """The shift points for the least lap time.
 
     ``method``: ``"local"``, the report's search from the driver model's gears (see the
-    module's text); ``"global"``, the same search from the schedule of the dynamic programme
-    (:func:`global_schedule`); ``"both"`` (default) runs the two and keeps the faster, so the
-    answer is never worse than the local search. ``ShiftResult.candidates`` has the lap time
+    module's text); ``"global"``, the same search from the least-time schedule of the exact
+    dynamic programme (:func:`global_schedule`), which it can improve only where that
+    schedule had to keep the driver's hold rule (the search does not check it);
+    ``"both"`` (default) runs the two and keeps the faster, so the answer is never worse than
+    the local search. ``ShiftResult.candidates`` has the lap time
     of each.
     """
     from lapsim.errors import SimulationError
@@ -346,9 +348,19 @@ def _lap_time(path: Path, vehicle: Vehicle, schedule: np.ndarray) -> float:
 
 
 def global_schedule(where: Any, vehicle: Vehicle, *, line: Any = None, line_label=None):
-    """The gear schedule (1 = first, one per point) of the dynamic programme of
-    :mod:`lapsim.simulate.gears`, from the same start as the lap simulation."""
-    from lapsim.simulate import braking, driving, gears
+    """The least-time gear schedule (1 = first, one per point) of the exact dynamic programme
+    (:func:`lapsim.simulate.gears.least_time_schedule`), from the same start as the lap
+    simulation."""
+    from lapsim.simulate.gears import least_time_schedule
+
+    return least_time_schedule(_path_of(where, line, line_label), vehicle).gears
+
+
+def heuristic_schedule(where: Any, vehicle: Vehicle, *, line: Any = None, line_label=None):
+    """A quick gear schedule (1 = first, one per point): the two-label heuristic programme of
+    :mod:`lapsim.simulate.two_label`, from the same start as the lap simulation (the gearing
+    study's per-candidate schedule)."""
+    from lapsim.simulate import braking, driving, two_label
     from lapsim.simulate.lap import kernel_arrays, packed
 
     path = _path_of(where, line, line_label)
@@ -360,7 +372,7 @@ def global_schedule(where: Any, vehicle: Vehicle, *, line: Any = None, line_labe
     back = braking.backward_pass(p, tab, curvature, seg, bound, closed)
     start = int(np.argmin(back)) if closed else 0
     state = driving.start_state(p, tab, back[start] if closed else 0.0)
-    schedule, _ = gears.optimal_schedule(
+    schedule, _ = two_label.optimal_schedule(
         p,
         tab,
         curvature,
