@@ -1,13 +1,16 @@
 """Survey: does a strictly more capable car ever lap slower? (issue 9's property)
 
 Run with ``python benchmarks/bench_monotone.py [--schedule driver|optimal|shared]
-[--line centerline|mincurv] [--study sensitivity|sweep|both] [TRACK ...]``. For every bundled
-circuit and course (or those named) and every bundled car, the car as it is against six
-improvements of it: rev limit +100 rpm, power +1 %, mass -1 %, shift time -10 %, friction
-+1 %, drag area -1 %. Prints each case that is slower by more than 1 ms, and the count.
+[--line centerline|mincurv] [--study sensitivity|sweep|both] [--step-m M] [--cars CAR,...]
+[TRACK ...]``. For every bundled circuit and course (or those named) and every bundled car
+(or those named), the car as it is against six improvements of it: rev limit +100 rpm,
+power +1 %, mass -1 %, shift time -10 %, friction +1 %, drag area -1 %. Prints each case
+that is slower by more than 1 ms, and the count. ``--step-m``: resample every track, for a
+quick survey of the optimal schedule, whose programme takes minutes on a fine step.
 
 - ``--schedule driver``: each lap in the driver model's gears (the lap simulation's own);
-  ``optimal``: on the shift study's dynamic-programme schedule. One lap per car, compared.
+  ``optimal``: on each car's own least-time schedule (``simulate_lap(..., gears="optimal")``,
+  the exact dynamic programme of :mod:`lapsim.simulate.gears`). One lap per car, compared.
 - ``--schedule shared``: the comparisons as the studies make them, gear schedules shared
   (:mod:`lapsim.studies.schedules`). ``--study sensitivity``: one table of the six steps
   (``lapsim sensitivity``): the plus car must not be slower than the car as it is, nor the
@@ -35,7 +38,6 @@ from lapsim.simulate.lap import simulate_lap
 from lapsim.studies.line import study_line
 from lapsim.studies.parameters import IMPROVEMENTS, parameter, with_value
 from lapsim.studies.sensitivity import parse_steps, sensitivity
-from lapsim.studies.shifts import global_schedule
 from lapsim.studies.sweep import Axis, run_sweep
 
 CARS = ("subaru-wrx-sti-2010", "fsae", "formula", "tum-research-car")
@@ -64,12 +66,10 @@ class Tally:
 
 
 def fixed(track, path, car, name, schedule: str, tally: Tally) -> None:
-    """One lap per car, on its own driver-model or programme schedule."""
+    """One lap per car, on its own driver-model or least-time schedule."""
 
     def lap_time(vehicle) -> float:
-        if schedule == "optimal":
-            return simulate_lap(path, vehicle, gears=global_schedule(path, vehicle)).lap_time
-        return simulate_lap(path, vehicle).lap_time
+        return simulate_lap(path, vehicle, gears=schedule).lap_time
 
     base = lap_time(car)
     for p_name, step_text in IMPROVEMENTS:
@@ -136,6 +136,8 @@ def main() -> None:
     parser.add_argument("--schedule", choices=("driver", "optimal", "shared"), default="driver")
     parser.add_argument("--line", choices=("centerline", "mincurv"), default="centerline")
     parser.add_argument("--study", choices=("sensitivity", "sweep", "both"), default="both")
+    parser.add_argument("--step-m", type=float, default=None)
+    parser.add_argument("--cars", default=",".join(CARS))
     parser.add_argument("tracks", nargs="*")
     args = parser.parse_args()
     names = args.tracks or track_names()
@@ -143,8 +145,8 @@ def main() -> None:
     tally = Tally()
     laps = 0
     for name in names:
-        track = load_track(name)
-        for car_name in CARS:
+        track = load_track(name, step=args.step_m)
+        for car_name in args.cars.split(","):
             car = load_vehicle(car_name)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")

@@ -18,16 +18,18 @@ import typer
 from lapsim import interrupt
 from lapsim.cli.options import (
     CarOption,
+    GearsOption,
     PlotsOption,
     SetOption,
     TrackOption,
     line_option,
     out_option,
     read_count,
+    read_gears,
     read_number,
     step_option,
 )
-from lapsim.cli.running import Interrupted, argv, compiled_first, stopped_before
+from lapsim.cli.running import Interrupted, argv, check_run, say_when_compiling, stopped_before
 from lapsim.errors import LapsimError
 
 #: Most sectors of ``simulate --sectors`` (the lap simulation's own limit).
@@ -77,46 +79,61 @@ def simulate(
             "driver's lap in summary.json.",
         ),
     ] = False,
+    gears: GearsOption = "driver",
 ) -> None:
     """Simulate the fastest lap along a line and write its speed, gear and pedal profile."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
 
     step = read_number("--step-m", step_m, "m")
     n_sectors = read_count("--sectors", sectors, MAX_SECTORS)
     sets = outputs.parse_sets(set_ or [])
+    check_run(out, track, car)
     from lapsim.simulate.drivability import parse_limits
 
     limits = parse_limits(driver or [])
-    check_target(out)
+    schedule = read_gears(gears)
     with figures.started(plots) as drawer:
-        _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits, drivable)
+        _simulate_into(
+            out, track, car, line, step, sets, n_sectors, drawer, limits, drivable, schedule
+        )
 
 
-def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits, drivable) -> None:
+def _simulate_into(
+    out, track, car, line, step, sets, n_sectors, drawer, limits, drivable, gears
+) -> None:
     """The body of :func:`simulate`, with its figures drawn by ``drawer``."""
     from lapsim.cli import outputs
     from lapsim.io.run_folder import RunFolder
 
-    compiled_first(out)
+    say_when_compiling()
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
-    from lapsim.simulate.lap import simulate_lap
 
     with RunFolder(out, command="simulate", argv=argv()) as folder:
         line_data = outputs.read_line_file(line)
         vehicle = load_vehicle(car, overrides=sets)
         trk = load_track(track, step=step)
         line_arg = outputs.line_for(line_data, line, trk)
-        lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line)
+        from lapsim.simulate.lap import simulate_lap  # the kernel: numba, after the inputs
+
+        lap = simulate_lap(
+            trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line, gears=gears
+        )
         perfect = lap
         if drivable and not interrupt.requested():
             lap = simulate_lap(
-                trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line, driver=limits
+                trk,
+                vehicle,
+                line=line_arg,
+                sectors=n_sectors,
+                line_label=line,
+                driver=limits,
+                gears=gears,
             )
         if interrupt.requested():
             raise stopped_before("the lap was simulated", out)
         summary = outputs.write_simulation(folder.path, lap, trk, line, drawer, limits)
+        summary["gears"] = gears
         if drivable:
             summary["drivable"] = outputs.drivable_summary(lap, perfect)
         status = "interrupted" if interrupt.requested() else "complete"
@@ -126,7 +143,7 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
     s = summary
     on = "on the centre line" if line is None else f"on the line of {line}"
     typer.echo(
-        f"{s['track']} / {s['car']} {on}: lap {s['lap_time_s']:.3f} s over "
+        f"{s['track']} / {s['car']} {on}: lap {s['lap_time_s']:.3f} s ({gears} gears) over "
         f"{s['length_m']:.0f} m, "
         f"top {s['speed_max_mps'] * 3.6:.1f} km/h, min {s['speed_min_mps'] * 3.6:.1f} km/h, "
         f"sectors {', '.join(f'{t:.2f}' for t in s['sector_times_s'])} s -> {out}"
@@ -204,10 +221,11 @@ def optimize(
         list[str] | None, typer.Option("--option", metavar="KEY=VALUE", help=_method_help())
     ] = None,
     plots: PlotsOption = True,
+    gears: GearsOption = "driver",
 ) -> None:
     """Find the fastest line (or compare every method with --method all)."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import RunFolder, check_target
+    from lapsim.io.run_folder import RunFolder
     from lapsim.optimize.methods import METHOD_NAMES, build_options
 
     step = read_number("--step-m", step_m, "m")
@@ -223,13 +241,15 @@ def optimize(
     # checked once, before any work: an unknown key or a bad value is a usage error
     options = build_options(method, keywords, where="--option") if keywords else None
     sets = outputs.parse_sets(set_ or [])
-    check_target(out)
+    schedule = read_gears(gears)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
-        compiled_first(out)
+        say_when_compiling()
         with RunFolder(out, command="optimize", argv=argv()) as folder:
             status = _optimize_into(
-                folder.path, track, car, methods, step, margin, sets, options, drawer, out
-            )
+                folder.path, track, car, methods, step, margin, sets, options, drawer, out,
+                schedule,
+            )  # fmt: skip
             folder.commit(status)
     if status == "interrupted":
         raise Interrupted(
@@ -238,21 +258,27 @@ def optimize(
         )
 
 
-def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options, draw, out) -> str:
+def _optimize_into(
+    folder, track, car, methods, step_m, margin_m, sets, options, draw, out, gears="driver"
+) -> str:
     """The body of :func:`optimize`: load, run the methods, write into ``folder`` (figures
     drawn by ``draw``, none if ``None``); returns the run's status ("complete" or
-    "interrupted")."""
+    "interrupted"). With ``gears`` "optimal" each method's line is driven on its
+    least-time gear schedule."""
     from rich.console import Console
 
     from lapsim.cli import outputs
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
-    from lapsim.optimize.api import optimize_line
-    from lapsim.optimize.result import LineStatus
     from lapsim.track.clearance import lateral_limits
 
     vehicle = load_vehicle(car, overrides=sets)
     trk = load_track(track, step=step_m)
+    from lapsim.optimize.api import (
+        optimize_line,
+    )  # the methods (and their kernels), after the inputs
+    from lapsim.optimize.result import LineStatus
+
     lateral_limits(trk, vehicle, margin_m)  # a car that does not fit fails here, for any method
     if interrupt.requested():
         raise stopped_before("the optimization started", out)
@@ -268,8 +294,11 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
                 progress=outputs.progress_to(spinner, name),
                 options=options,
             )
+        if gears != "driver":
+            result = _on_gears(result, trk, vehicle, gears)
         sub = folder / name if len(methods) > 1 else folder
         summary = outputs.write_line_run(sub, result, trk, draw)
+        summary["gears"] = gears
         if result.status == LineStatus.INTERRUPTED or interrupt.requested():
             status = "interrupted"
             if summary["status"] != "interrupted":  # the stop came after the method had ended
@@ -280,7 +309,7 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
         flag = "" if result.success else f" [{result.status}: {result.message}]"
         shown = f"{out}/{name}" if len(methods) > 1 else out
         typer.echo(
-            f"{trk.name} / {vehicle.name} / {name}: lap {result.lap_time:.3f} s, "
+            f"{trk.name} / {vehicle.name} / {name}: lap {result.lap_time:.3f} s ({gears} gears), "
             f"{result.iterations} iterations, {result.solve_time:.2f} s{flag} -> {shown}"
         )
         if status == "interrupted":  # the best line is saved; the remaining methods are skipped
@@ -290,25 +319,35 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     return status
 
 
+def _on_gears(result, trk, vehicle, gears):
+    """``result`` with its line's lap driven on the ``gears`` schedule."""
+    import dataclasses
+
+    from lapsim.simulate.lap import simulate_lap
+
+    lap = simulate_lap(result.path, vehicle, gears=gears, name=trk.name)
+    return dataclasses.replace(result, lap=lap)
+
+
 def tracks() -> None:
     """List the bundled tracks with length, width range and source."""
     from rich.console import Console
     from rich.markup import escape
     from rich.table import Table
 
-    from lapsim.io.track_catalog import list_tracks
+    from lapsim.cli import listings
 
     table = Table(title="bundled tracks")
     for col in ("name", "kind", "layout", "length [m]", "width [m]", "source"):
         table.add_column(escape(col), justify="right" if "[m]" in col else "left")
-    for info in list_tracks():
+    for info in listings.tracks():
         table.add_row(
-            info.name,
-            info.kind,
-            "closed" if info.closed else "open",
-            f"{info.length_m:.0f}",
-            f"{info.width_min_m:.1f}-{info.width_max_m:.1f}",
-            escape(info.source),
+            info["name"],
+            info["kind"],
+            "closed" if info["closed"] else "open",
+            f"{info['length_m']:.0f}",
+            f"{info['width_min_m']:.1f}-{info['width_max_m']:.1f}",
+            escape(info["source"]),
         )
     Console(width=160).print(table)
 
@@ -333,13 +372,16 @@ def cars(
     ] = None,
 ) -> None:
     """List the bundled cars, or print one car with every key and unit (--show)."""
+    from lapsim.cli import listings
     from lapsim.cli.outputs import parse_sets
-    from lapsim.io.vehicle_files import dump_vehicle_toml, list_vehicles, load_vehicle
 
     if show is not None:
-        typer.echo(
-            dump_vehicle_toml(load_vehicle(show, overrides=parse_sets(set_ or []))), nl=False
-        )
+        shown = None if set_ else listings.car_file(show)
+        if shown is None:
+            from lapsim.io.vehicle_files import dump_vehicle_toml, load_vehicle
+
+            shown = dump_vehicle_toml(load_vehicle(show, overrides=parse_sets(set_ or [])))
+        typer.echo(shown, nl=False)
         return
     if set_:
         raise LapsimError("--set applies to the car given with --show")
@@ -350,9 +392,12 @@ def cars(
     table = Table(title="bundled cars")
     for col in ("name", "mass [kg]", "peak power [kW]", "description"):
         table.add_column(escape(col), justify="right" if "[" in col else "left")
-    for info in list_vehicles():
+    for info in listings.cars():
         table.add_row(
-            info.name, f"{info.mass:.0f}", f"{info.power_peak / 1000:.0f}", escape(info.description)
+            info["name"],
+            f"{info['mass']:.0f}",
+            f"{info['power_peak'] / 1000:.0f}",
+            escape(info["description"]),
         )
     Console(width=160).print(table)
 
@@ -363,19 +408,22 @@ def warmup(
     ] = False,
 ) -> int:
     """Compile the kernels of the lap simulation and of every method once (numba caches them),
-    so that the first run of each is as quick as the next."""
+    so that the first run of each is as quick as the next; and keep the listings of 'lapsim
+    tracks' and 'lapsim cars'."""
     from lapsim import warmup as warm
+    from lapsim.cli import listings
 
     report, path = warm.run(force=force, notify=lambda text: typer.echo(text, err=True))
     where = f"recorded in {path}" if path else "nowhere writable to record it"
-    if report is None:
-        typer.echo(f"lapsim's kernels are compiled already ({where}); --force compiles again")
-        return 0
-    if report.interrupted:
+    if report is not None and report.interrupted:
         raise Interrupted(
             f"interrupted ({interrupt.reason()}) while compiling: nothing "
             "recorded; run 'lapsim warmup' again"
         )
+    listings.build()
+    if report is None:
+        typer.echo(f"lapsim's kernels are compiled already ({where}); --force compiles again")
+        return 0
     for step in report.failed:
         typer.echo(f"warm-up of {step.name} failed: {step.error}", err=True)
     done = ", ".join(s.name for s in report.steps if not s.error)

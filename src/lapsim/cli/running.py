@@ -1,5 +1,5 @@
-"""What every command that does work shares: how it stops, what it records of its command
-line, and the compile-on-first-use step before a kernel runs."""
+"""What every command that does work shares: its checks before any work, how it stops, what
+it records of its command line, and what it says when its first run compiles."""
 
 from __future__ import annotations
 
@@ -26,11 +26,31 @@ def stopped_before(what: str, out: str) -> Interrupted:
     )
 
 
-def compiled_first(out: str) -> None:
-    """Compile every method's kernels first if nothing has (a plain ``pip install``), saying
-    so on stderr; see :mod:`lapsim.warmup`."""
-    from lapsim.warmup import ensure_warm
+#: Said on stderr when a command's first run compiles its kernels.
+COMPILING = (
+    "compiling the kernels this command runs (once, on the first run after an install or an "
+    "upgrade; 'lapsim warmup' compiles every method's at once)..."
+)
 
-    report = ensure_warm(notify=lambda text: typer.echo(text, err=True))
-    if report is not None and report.interrupted:
-        raise stopped_before("the kernels were compiled", out)
+
+def say_when_compiling() -> None:
+    """Say :data:`COMPILING` on a terminal's stderr if numba compiles during this command (a
+    first run), when it starts to; nothing is said when the kernels load from numba's cache,
+    nor into a pipe or a file (a script's or a test's stderr stays the command's own)."""
+    from lapsim._jit import on_first_compile
+
+    if sys.stderr.isatty():
+        on_first_compile(lambda: typer.echo(COMPILING, err=True))
+
+
+def check_run(out: str, track: str, car: str) -> None:
+    """What a command checks before any work, after its options: an unknown ``--track`` or
+    ``--car`` name or a missing file (nothing is parsed yet, so this is quick), and the
+    ``--out`` folder (:func:`lapsim.io.run_folder.check_target`)."""
+    from lapsim.io.run_folder import check_target
+    from lapsim.io.track_catalog import check_track
+    from lapsim.io.vehicle_files import check_vehicle
+
+    check_track(track)
+    check_vehicle(car)
+    check_target(out)

@@ -23,7 +23,7 @@ from lapsim.cli.options import (
     read_number,
     study_line_option,
 )
-from lapsim.cli.running import Interrupted, stopped_before
+from lapsim.cli.running import Interrupted, check_run, stopped_before
 from lapsim.cli.study_run import line_summary, study_line, study_run, write_line, write_study
 from lapsim.errors import LapsimError
 
@@ -59,7 +59,6 @@ def sensitivity(
 ) -> None:
     """What one step of each car parameter is worth in lap time (central differences)."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
     from lapsim.studies.sensitivity import parse_steps
 
     step = read_number("--step-m", step_m, "m")
@@ -68,7 +67,7 @@ def sensitivity(
         raise LapsimError(f"--param is given {len(param)} times; at most {MAX_PARAMS}")
     steps = parse_steps(param) if param else None  # None: the default set
     spec = study_line_option(line, reoptimize_line=reoptimize_line)
-    check_target(out)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
         _sensitivity_into(out, track, car, steps, spec, reoptimize_line, step, sets, drawer)
 
@@ -203,7 +202,6 @@ def setup_shifts(
 ) -> None:
     """Shift points for the least lap time: where to shift, and what each shift is worth."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
     from lapsim.studies.shifts import METHODS
 
     step = read_number("--step-m", step_m, "m")
@@ -211,7 +209,7 @@ def setup_shifts(
     if method not in METHODS:
         raise LapsimError(f"--method {method!r}: expected one of {', '.join(METHODS)}")
     spec = study_line_option(line, optimize_line)
-    check_target(out)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
         _shifts_into(out, track, car, method, spec, step, sets, drawer)
 
@@ -330,7 +328,6 @@ def setup_gearing(
 ) -> None:
     """Final drive (and, with --ratios, every gear ratio) for the least lap time."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
     from lapsim.studies.gearing import SCHEDULES
     from lapsim.units import to_si
 
@@ -354,7 +351,7 @@ def setup_gearing(
     if schedule not in SCHEDULES:
         raise LapsimError(f"--schedule {schedule!r}: expected one of {', '.join(SCHEDULES)}")
     spec = study_line_option(line, optimize_line)
-    check_target(out)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
         _gearing_into(out, track, car, ratios, share, top, schedule, spec, step, sets, drawer)
 

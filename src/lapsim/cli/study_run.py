@@ -9,7 +9,7 @@ from contextlib import contextmanager
 from typing import Any
 
 from lapsim import interrupt
-from lapsim.cli.running import argv, compiled_first
+from lapsim.cli.running import argv, say_when_compiling
 
 
 @contextmanager
@@ -25,7 +25,7 @@ def study_run(out, command, track, car, sets, step, line, resume: str | None = N
     from lapsim.io.vehicle_files import load_vehicle
     from lapsim.studies.line import is_method
 
-    compiled_first(out)
+    say_when_compiling()
     with RunFolder(out, command=command, argv=argv(), resume=resume) as folder:
         line_data = None if line is None or is_method(line) else outputs.read_line_file(line)
         vehicle = load_vehicle(car, overrides=sets)
@@ -86,18 +86,18 @@ def write_study(folder, drawer, result, figure: tuple[str, str], track, car: boo
 
     write_line(folder, result.line, track)
     ev = result.evaluations
-    if ev:
-        write_rows(folder.path / "evaluations.csv", ev)
-    result.lap.to_csv(folder.path / "lap.csv")
-    outputs.write_corners(folder.path / "corners.csv", result.lap)
-    if car:
-        from lapsim.io.vehicle_files import dump_vehicle_toml
-
-        (folder.path / "car.toml").write_text(dump_vehicle_toml(result.vehicle), encoding="utf-8")
-    if drawer is not None:
+    with outputs.drawing(drawer) as draw:  # drawn by a worker while the tables are written
         if ev:
-            drawer.draw(figure[0], folder.path / figure[1], result)
+            draw(figure[0], folder.path / figure[1], result)
         words = result.line.headline if result.line is not None else ""
-        drawer.draw("plot_drive", folder.path / "speed.png", result.lap, words)
-        drawer.wait()
+        draw("plot_drive", folder.path / "speed.png", result.lap, words)
+        if ev:
+            write_rows(folder.path / "evaluations.csv", ev)
+        result.lap.to_csv(folder.path / "lap.csv")
+        outputs.write_corners(folder.path / "corners.csv", result.lap)
+        if car:
+            from lapsim.io.vehicle_files import dump_vehicle_toml
+
+            text = dump_vehicle_toml(result.vehicle)
+            (folder.path / "car.toml").write_text(text, encoding="utf-8")
     return result.status == "interrupted" or interrupt.requested()

@@ -24,7 +24,7 @@ from lapsim.cli.options import (
     read_number,
     study_line_option,
 )
-from lapsim.cli.running import Interrupted
+from lapsim.cli.running import Interrupted, check_run
 from lapsim.cli.study_run import line_summary, study_line, study_run, write_line
 from lapsim.errors import LapsimError
 
@@ -77,7 +77,6 @@ def sweep(
 ) -> None:
     """The lap over a grid or a Latin hypercube of car parameters."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
     from lapsim.studies.sweep import parse_axis, plan
 
     step = read_number("--step-m", step_m, "m")
@@ -88,7 +87,7 @@ def sweep(
     axes = [parse_axis(item) for item in param]
     points = plan(axes, samples, seed)
     spec = study_line_option(line, reoptimize_line=reoptimize_line)
-    check_target(out)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
         _sweep_into(
             out,

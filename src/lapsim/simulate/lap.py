@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from itertools import pairwise
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -125,11 +126,14 @@ def simulate_lap(
     line_label : str, optional
         What to call ``line`` in error messages, e.g. the file it was read from (the command
         line passes ``--line``); default "<track>: line".
-    gears : array of int, optional
-        The gear to be in at each point of the line (1 = first): a shift towards it begins
-        where it differs from the gear engaged, one gear at a time, and takes the car's shift
-        time (:mod:`lapsim.studies.shifts` moves the shift points). Default: the driver's own
-        choice at each point (:func:`lapsim.simulate.driving.choose_gear`).
+    gears : "driver", "optimal" or array of int, optional
+        ``"driver"`` (default; also None): the driver model's own choice at each point
+        (:func:`lapsim.simulate.driving.choose_gear`). ``"optimal"``: the least-time schedule
+        of the exact dynamic programme (:func:`lapsim.simulate.gears.least_time_schedule`,
+        with ``driver``'s shift interval and steering rate when given). An array: the gear to
+        be in at each point of the line (1 = first): a shift towards it begins where it
+        differs from the gear engaged, one gear at a time, and takes the car's shift time
+        (:mod:`lapsim.studies.shifts` moves the shift points).
     driver : DriverLimits, optional
         Drive the lap as a human with these limits can (:mod:`lapsim.simulate.driver`: the
         steering rate, pedal rates, pedal change and time between shifts); default: the
@@ -160,9 +164,14 @@ def simulate_lap(
     if path.x.shape[0] < 3:
         raise SimulationError(f"a path needs at least 3 points, got {path.x.shape[0]}")
     sectors = _check_sectors(sectors, int(path.x.shape[0]))
-    from lapsim.simulate import driving, kernel
+    from lapsim.simulate import kernel
+    from lapsim.simulate.codes import Status
 
     curvature, seg = kernel_arrays(path)
+    if isinstance(gears, str):
+        from lapsim.simulate.gears import named_schedule
+
+        gears = named_schedule(gears, path, vehicle, driver)
     schedule = _schedule(gears, vehicle, int(path.x.shape[0]), name)
     if driver is None:
         out = kernel.simulate(packed(vehicle), curvature, seg, bool(path.closed), schedule)
@@ -176,13 +185,13 @@ def simulate_lap(
         out = human.simulate_drivable(
             packed(vehicle), curvature, seg, closed, schedule, limits, cap
         )
-    if out.status == driving.STATUS_STALLED:
-        i = int(np.argmax(out.trace.dt == 0.0))
+    if out.status == Status.STALLED:
+        i = int(np.argmax(out.trace["dt"] == 0.0))
         raise SimulationError(
             f"the car cannot move at s = {path.distance[i]:.1f} m of {name or 'the path'}: no "
             "drive force at standstill (check the torque curve, launch speed and first gear)"
         )
-    if out.status == driving.STATUS_NOT_PERIODIC:
+    if out.status == Status.NOT_PERIODIC:
         warnings.warn(
             f"flying lap of {name or 'the path'}: the speed at the start still changed after "
             f"{out.passes} laps; the lap time may be off slightly",
@@ -194,9 +203,13 @@ def simulate_lap(
 
 def kernel_arrays(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """The kernel's inputs of a path: curvature per point [1/m] and the length of the segment
-    from each point to the next [m] (an open path's last entry 0)."""
-    curvature = np.ascontiguousarray(path.curvature, dtype=float)
-    seg = np.ascontiguousarray(path.segment_length, dtype=float)
+    from each point to the next [m] (an open path's last entry 0).
+
+    Copies, so always writable: numba compiles a kernel once per argument type, and a
+    read-only array (a Path's own) is another type than the writable ones of every other
+    caller (an open path's segments, the gates method's lines)."""
+    curvature = np.array(path.curvature, dtype=float)
+    seg = np.array(path.segment_length, dtype=float)
     if not path.closed:
         seg = np.append(seg, 0.0)
     return curvature, seg
@@ -235,16 +248,14 @@ def _build_result(path, vehicle, name, sectors, out, seg) -> LapResult:
     from lapsim.simulate import kernel
     from lapsim.simulate.result import LapResult
 
-    tr = out.trace
-    speed, dt = tr.speed, tr.dt
+    cols = kernel.lap_columns(out.trace, seg, bool(path.closed))
+    speed, time = cols.speed, cols.time
     n = speed.shape[0]
-    time, accel_long = kernel.time_and_accel(speed, dt, seg, bool(path.closed))
-    lap_time = float(dt.sum())
+    lap_time = float(cols.lap_time)
     length = float(path.length)
-    distance = np.asarray(path.distance, dtype=float)
+    distance = path.distance
     # sector boundaries: time at equal shares of the length (the lap ends at ``length``)
-    marks = np.empty(sectors + 1)
-    marks[0] = 0.0
+    marks = [0.0] * (sectors + 1)
     marks[-1] = lap_time
     if sectors > 1:
         at = np.linspace(0.0, length, sectors + 1)[1:-1]
@@ -252,33 +263,33 @@ def _build_result(path, vehicle, name, sectors, out, seg) -> LapResult:
         nxt_d = np.where(k + 1 < n, distance[np.minimum(k + 1, n - 1)], length)
         nxt_t = np.where(k + 1 < n, time[np.minimum(k + 1, n - 1)], lap_time)
         frac = (at - distance[k]) / np.maximum(nxt_d - distance[k], 1e-12)
-        marks[1:-1] = time[k] + frac * (nxt_t - time[k])
-    curvature = np.asarray(path.curvature, dtype=float)
+        marks[1:-1] = (time[k] + frac * (nxt_t - time[k])).tolist()
+    curvature = path.curvature
     travel = None
     if vehicle.suspension is not None:
         from lapsim.vehicle.params import GRAVITY
         from lapsim.vehicle.suspension import lap_travel
 
-        travel = lap_travel(vehicle, speed, accel_long, speed * speed * curvature, GRAVITY)
+        travel = lap_travel(vehicle, speed, cols.accel_long, speed * speed * curvature, GRAVITY)
     return LapResult(
         distance=distance,
         time=time,
-        x=np.asarray(path.x, dtype=float),
-        y=np.asarray(path.y, dtype=float),
+        x=path.x,
+        y=path.y,
         curvature=curvature,
         speed=speed,
         speed_bound=out.bound,
-        accel_long=accel_long,
-        gear=tr.gear + 1,
-        engine_speed=tr.engine_speed,
-        throttle=tr.throttle,
-        brake=tr.brake,
-        limit=tr.limit,
-        shift=tr.shift_dir,
-        shift_elapsed=tr.shift_elapsed,
-        engine_torque=tr.torque,
+        accel_long=cols.accel_long,
+        gear=cols.gear,
+        engine_speed=cols.engine_speed,
+        throttle=cols.throttle,
+        brake=cols.brake,
+        limit=cols.limit,
+        shift=cols.shift,
+        shift_elapsed=cols.shift_elapsed,
+        engine_torque=cols.torque,
         lap_time=lap_time,
-        sector_times=tuple(float(t) for t in np.diff(marks)),
+        sector_times=tuple(b - a for a, b in pairwise(marks)),
         length=length,
         closed=bool(path.closed),
         wheelbase=float(vehicle.chassis.wheelbase),

@@ -103,27 +103,27 @@ def drive(path: Path, vehicle: Vehicle, gears: np.ndarray) -> Drive | None:
     """The lap of ``vehicle`` along ``path`` in ``gears`` (1 = first, one per point), straight
     from the kernel (no result table built); None where the car cannot drive the schedule
     (see the module's text)."""
-    from lapsim.simulate import driving, kernel
+    from lapsim.simulate import kernel
+    from lapsim.simulate.codes import Status
     from lapsim.simulate.lap import kernel_arrays, packed
-    from lapsim.vehicle.powertrain import REV_LIMIT_TOL
+    from lapsim.vehicle.powertrain import past_rev_limit
 
     n_gears = len(vehicle.transmission.gear_ratios)
     if gears.shape != (path.x.shape[0],) or int(gears.max()) > n_gears or int(gears.min()) < 1:
         return None
+    car = packed(vehicle)
     curvature, seg = kernel_arrays(path)
-    out = kernel.simulate(
-        packed(vehicle), curvature, seg, bool(path.closed), gears.astype(np.int64) - 1
-    )
-    if out.status != driving.STATUS_OK:
+    out = kernel.simulate(car, curvature, seg, bool(path.closed), gears.astype(np.int64) - 1)
+    if out.status != Status.OK:
         return None
     tr = out.trace
-    if float(np.max(tr.engine_speed)) > vehicle.engine.rev_limit * (1.0 + REV_LIMIT_TOL):
+    if past_rev_limit(car.params, float(np.max(tr["engine_speed"]))):
         return None
     return Drive(
-        float(np.sum(tr.dt)),
-        float(np.max(tr.speed)),
-        float(np.min(tr.speed)),
-        gear_changes(tr.gear),
+        float(np.sum(tr["dt"])),
+        float(np.max(tr["speed"])),
+        float(np.min(tr["speed"])),
+        gear_changes(tr["gear"]),
     )
 
 

@@ -247,18 +247,23 @@ class Travel(NamedTuple):
 def lap_travel(vehicle: Vehicle, speed, accel_long, accel_lat, gravity: float) -> Travel:
     """Body roll and the travel of each wheel at each point of a lap (arrays [SI])."""
     from lapsim.vehicle.aero import downforce
+    from lapsim.vehicle.travel import wheel_travel
 
     s = vehicle.suspension
     assert s is not None
     model = roll_model(vehicle, gravity)
     ch, aero, m = vehicle.chassis, vehicle.aero, vehicle.mass
-    speed = np.asarray(speed, dtype=float)
-    lift = downforce(speed, aero.lift_area, aero.air_density)
-    pitch = m * np.asarray(accel_long, dtype=float) * ch.cg_height / ch.wheelbase
-    heave_f = 0.5 * (lift * aero.balance_front - pitch) / model.wheel_rate_front
-    heave_r = 0.5 * (lift * (1.0 - aero.balance_front) + pitch) / model.wheel_rate_rear
-    roll = model.gradient * np.asarray(accel_lat, dtype=float)
-    side_f = 0.5 * ch.track_front * roll
-    side_r = 0.5 * ch.track_rear * roll
-    wheels = np.vstack([heave_f - side_f, heave_f + side_f, heave_r - side_r, heave_r + side_r])
+    roll, wheels = wheel_travel(
+        np.ascontiguousarray(speed, dtype=float),
+        np.ascontiguousarray(accel_long, dtype=float),
+        np.ascontiguousarray(accel_lat, dtype=float),
+        downforce(1.0, aero.lift_area, aero.air_density),
+        aero.balance_front,
+        m * ch.cg_height / ch.wheelbase,
+        model.wheel_rate_front,
+        model.wheel_rate_rear,
+        model.gradient,
+        ch.track_front,
+        ch.track_rear,
+    )
     return Travel(roll, wheels, float(s.bump_travel), float(s.static_travel))
