@@ -120,7 +120,7 @@ def drive(path: Path, vehicle: Vehicle, gears: np.ndarray) -> Drive | None:
     if past_rev_limit(car.params, float(np.max(tr["engine_speed"]))):
         return None
     return Drive(
-        float(np.sum(tr["dt"])),
+        float(np.cumsum(tr["dt"])[-1]),  # summed in order, as the lap's result sums it
         float(np.max(tr["speed"])),
         float(np.min(tr["speed"])),
         gear_changes(tr["gear"]),
