@@ -82,6 +82,10 @@ def test_setup_springs_writes_a_whole_run(monkeypatch, capsys, tmp_path):
     assert car.chassis.weight_dist_front == pytest.approx(0.65)
     with open(out / "lap.csv", newline="") as handle:
         lap = list(csv.DictReader(handle))
+    # lap.csv is the lap of the optimum: its bump margin is the optimum weight's
+    found = summary["weights"][0]
+    assert found["weight_dist_front"] == pytest.approx(summary["optimum"]["weight_dist_front"])
+    margin = min(found["bump_left_front_m"], found["bump_left_rear_m"])
     assert min(float(r["bump_left_m"]) for r in lap) == pytest.approx(margin, abs=1e-9)
     assert "65% front: converged" in stdout
 
