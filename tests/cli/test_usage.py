@@ -103,6 +103,14 @@ def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
             ("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--gears", "fastest"),
             "--gears 'fastest': expected one of driver, optimal",
         ),
+        (
+            ("sensitivity", "--track", "fsg", "--car", "fsae", "--out", "o", "--line", "mincruv"),
+            "--line 'mincruv': no such file, and not a method; expected a line file or one of ",
+        ),
+        (
+            ("setup", "tire-pressure", "-t", "fsg", "-c", "fsae", "-o", "o", "--line", "x.csv"),
+            "--line 'x.csv': no such file, and not a method",
+        ),
     ],
 )
 def test_a_usage_error_is_one_line_and_exit_2(tmp_path, args, needle):

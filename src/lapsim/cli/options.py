@@ -155,9 +155,20 @@ def study_line_option(
         return None
     if optimize_line is not None:
         return optimize_line
-    if line is not None and not line.strip():
+    if line is None:
+        return STUDY_LINE_DEFAULT
+    if not line.strip():
         raise LapsimError("--line is empty: give a method (mincurv, centerline, ...) or a file")
-    return STUDY_LINE_DEFAULT if line is None else line
+    from pathlib import Path
+
+    from lapsim.optimize.methods import METHOD_NAMES
+
+    if line not in METHOD_NAMES and not Path(line).is_file():
+        raise LapsimError(
+            f"--line {line!r}: no such file, and not a method; expected a line file or one of "
+            f"{', '.join(METHOD_NAMES)}"
+        )
+    return line
 
 
 def check_engine_options(workers: int | None, scheduler: str | None) -> None:
