@@ -299,7 +299,11 @@ def plot_tornado(result, ax: Axes | None = None) -> Axes:
     rows = sorted(
         (r for r in result.rows if np.isfinite(r.sensitivity)), key=lambda r: abs(r.sensitivity)
     )
-    ax = _new_axes(ax, (9.0, 1.2 + 0.45 * max(len(rows), 1)), "tornado")
+    made = ax is None
+    height = 1.4 + 0.45 * max(len(rows), 1)  # [in]
+    ax = _new_axes(ax, (9.0, height), "tornado")
+    if made:  # room in inches for the two-line title and the axis label, however few rows
+        ax.figure.subplots_adjust(top=1.0 - 0.55 / height, bottom=0.5 / height)
     base = result.lap_time
     y = np.arange(len(rows))
     for k, r in enumerate(rows):
