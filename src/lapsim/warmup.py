@@ -87,11 +87,24 @@ def _drivable(i: Inputs) -> None:
 
 
 def _shifts(i: Inputs) -> None:
-    """The shift-point study's compiled parts: a lap on a schedule, the dynamic programme."""
+    """The shift-point study's compiled parts: a lap on a schedule, the exact least-time
+    schedule it starts from (also ``simulate --gears optimal``'s)."""
     from lapsim.studies.shifts import optimize_shifts
 
     for track in (i.track, i.open_track):
         optimize_shifts(track, i.car, max_sweeps=1)
+
+
+def _gearing(i: Inputs) -> None:
+    """The gearing study's quick schedule (the two-label heuristic) and the driver's rules
+    on the exact one (a shift interval)."""
+    from lapsim.simulate.drivability import DriverLimits
+    from lapsim.simulate.lap import simulate_lap
+    from lapsim.studies.shifts import heuristic_schedule
+
+    for track in (i.track, i.open_track):
+        heuristic_schedule(track, i.car)
+        simulate_lap(track, i.car, gears="optimal", driver=DriverLimits())
 
 
 def _method(method: str, **options: Any) -> Callable[[Inputs], None]:
@@ -112,6 +125,7 @@ CASES: tuple[Case, ...] = (
     Case("simulate", _simulate),
     Case("simulate --drivable", _drivable),
     Case("setup shifts", _shifts),
+    Case("gearing and optimal gears", _gearing),
     Case("gates", _method("gates", starts="centre", max_iter=1, workers=1)),
     Case("gates (many gates)", _method("gates", starts="centre", max_iter=1, gate_step=4.0)),
     Case("mintime", _method("mintime", max_iter=5)),

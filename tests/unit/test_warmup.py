@@ -244,7 +244,7 @@ _jit.load()
 event.register("numba:compile", Compiles())
 import lapsim
 from lapsim.simulate.drivability import DriverLimits
-from lapsim.studies.shifts import optimize_shifts
+from lapsim.studies.shifts import heuristic_schedule, optimize_shifts
 
 fsg, skidpad = both = lapsim.load_track("fsg"), lapsim.load_track("skidpad")
 sti, fsae = lapsim.load_vehicle("subaru-wrx-sti-2010"), lapsim.load_vehicle("fsae")
@@ -252,6 +252,10 @@ runs = {
     "simulate": lambda: [lapsim.simulate_lap(t, sti) for t in both],
     "drivable": lambda: [lapsim.simulate_lap(t, sti, driver=DriverLimits()) for t in both],
     "shifts": lambda: [optimize_shifts(t, sti, max_sweeps=1) for t in both],
+    "gearing": lambda: [heuristic_schedule(t, sti) for t in both],
+    "optimal gears": lambda: [
+        lapsim.simulate_lap(t, sti, gears="optimal", driver=DriverLimits()) for t in both
+    ],
     "gates": lambda: lapsim.optimize_line(fsg, fsae, "gates", max_iter=2),
     "mintime": lambda: lapsim.optimize_line(fsg, fsae, "mintime", max_iter=3),
     "mincurv": lambda: lapsim.optimize_line(fsg, fsae, "mincurv"),
@@ -280,7 +284,7 @@ def test_after_a_warm_up_from_an_empty_cache_no_first_run_compiles(tmp_path):
     res = subprocess.run([sys.executable, "-c", REAL_RUNS], capture_output=True, text=True, env=env)
     assert res.returncode == 0, res.stderr
     found = json.loads(res.stdout.rsplit("COMPILED ", 1)[1])
-    assert set(found) >= set(METHOD_NAMES) | {"simulate", "drivable", "shifts"}
+    assert set(found) >= set(METHOD_NAMES) | {"simulate", "drivable", "shifts", "gearing", "optimal gears"}
     assert {name: names for name, names in found.items() if names} == {}
 
 
