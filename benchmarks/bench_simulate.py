@@ -73,8 +73,11 @@ def measure(rounds: int) -> dict:
     from numba import njit
 
     import lapsim
-    from lapsim.vehicle.params import pack_vehicle
 
+    try:
+        from lapsim.vehicle.params import pack_vehicle
+    except ImportError:  # an older checkout (before the flat table): no packing to time
+        pack_vehicle = None
     baseline = njit(point_mass_profile)
     track = lapsim.load_track("Monza", step=1.0)
     path = track.centerline
@@ -83,7 +86,11 @@ def measure(rounds: int) -> dict:
     baseline(curvature, seg, 1.2, 9.80665, 9.0, 80.0)
     out: dict = {"points": int(len(curvature)), "cars": {}}
     for name in CARS:
-        car = lapsim.load_vehicle(name)
+        try:
+            car = lapsim.load_vehicle(name)
+        except Exception as exc:  # an older checkout without this car
+            out["cars"][name] = {"missing": f"{type(exc).__name__}: {exc}".splitlines()[0]}
+            continue
         lap = lapsim.simulate_lap(track, car)  # compiles and caches the packed car
         base, laps = [], []
         for _ in range(rounds):  # interleaved: the machine's load hits both alike
@@ -96,7 +103,8 @@ def measure(rounds: int) -> dict:
             "baseline_ms": 1e3 * min(base),
             "ratio": ratio,
         }
-        figures["pack_ms"] = 1e3 * _best(lambda car=car: pack_vehicle(car), 3, 3)
+        if pack_vehicle is not None:
+            figures["pack_ms"] = 1e3 * _best(lambda car=car: pack_vehicle(car), 3, 3)
         out["cars"][name] = figures
     return out
 
@@ -122,12 +130,15 @@ def first_call_cost(env=None) -> str:
 def _print(label: str, result: dict) -> None:
     print(f"{label}: Monza at 1 m, {result['points']} points")
     for name, f in result["cars"].items():
-        pack = f" | pack_vehicle {f['pack_ms']:.2f} ms"
+        if "missing" in f:
+            print(f"  {name:22s} not measured ({f['missing']})")
+            continue
+        pack = f" | pack_vehicle {f['pack_ms']:.2f} ms" if "pack_ms" in f else ""
         print(
             f"  {name:22s} lap {f['lap_time_s']:8.3f} s | simulate_lap {f['simulate_lap_ms']:7.3f}"
             f" ms | baseline {f['baseline_ms']:.3f} ms | {f['ratio']:5.1f}x the baseline{pack}"
         )
-    worst = max(f["ratio"] for f in result["cars"].values())
+    worst = max(f["ratio"] for f in result["cars"].values() if "ratio" in f)
     print(f"  worst {worst:.1f}x the baseline (target: 5x)")
 
 
@@ -150,8 +161,11 @@ def main() -> None:
             capture_output=True,
             text=True,
             env=env,
-            check=True,
         )
+        if run.returncode != 0:
+            last = (run.stderr.strip().splitlines() or ["no output"])[-1]
+            print(f"{src}: failed ({last})")
+            continue
         _print(src, json.loads(run.stdout.splitlines()[-1]))
 
 
