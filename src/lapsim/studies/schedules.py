@@ -43,6 +43,7 @@ if TYPE_CHECKING:
     from lapsim.track.path import Path
     from lapsim.track.track import Track
     from lapsim.vehicle.config import Vehicle
+    from lapsim.vehicle.params import PackedVehicle
 
 #: The label of a car's own schedule in the tables.
 OWN = "own"
@@ -99,10 +100,13 @@ class Schedule:
         return self.path is other.path and np.array_equal(self.gears, other.gears)
 
 
-def drive(path: Path, vehicle: Vehicle, gears: np.ndarray) -> Drive | None:
+def drive(
+    path: Path, vehicle: Vehicle, gears: np.ndarray, packed_car: PackedVehicle | None = None
+) -> Drive | None:
     """The lap of ``vehicle`` along ``path`` in ``gears`` (1 = first, one per point), straight
     from the kernel (no result table built); None where the car cannot drive the schedule
-    (see the module's text)."""
+    (see the module's text). ``packed_car``: ``vehicle`` packed, where the caller keeps it
+    (else :func:`lapsim.simulate.lap.packed`'s cache)."""
     from lapsim.simulate import kernel
     from lapsim.simulate.codes import Status
     from lapsim.simulate.lap import kernel_arrays, packed
@@ -111,7 +115,7 @@ def drive(path: Path, vehicle: Vehicle, gears: np.ndarray) -> Drive | None:
     n_gears = len(vehicle.transmission.gear_ratios)
     if gears.shape != (path.x.shape[0],) or int(gears.max()) > n_gears or int(gears.min()) < 1:
         return None
-    car = packed(vehicle)
+    car = packed(vehicle) if packed_car is None else packed_car
     curvature, seg = kernel_arrays(path)
     out = kernel.simulate(car, curvature, seg, bool(path.closed), gears.astype(np.int64) - 1)
     if out.status != Status.OK:
@@ -176,9 +180,12 @@ class Laps:
         lap = simulate_lap(self.line.path, car, name=self.name)
         return lap, Schedule.of(lap, origin)
 
-    def on(self, car: Vehicle, schedule: Schedule) -> Drive | None:
-        """The car's lap on ``schedule`` (and its line), or None if it cannot drive it."""
-        return drive(self._path(schedule), car, np.asarray(schedule.gears))
+    def on(
+        self, car: Vehicle, schedule: Schedule, packed: PackedVehicle | None = None
+    ) -> Drive | None:
+        """The car's lap on ``schedule`` (and its line), or None if it cannot drive it;
+        ``packed``: the car packed, where the caller keeps it."""
+        return drive(self._path(schedule), car, np.asarray(schedule.gears), packed)
 
     def lap(self, car: Vehicle, schedule: Schedule) -> LapResult:
         """The whole lap of the car on ``schedule`` (for its tables and plots)."""

@@ -87,14 +87,15 @@ class Found(NamedTuple):
     refused: int
 
 
-def try_origins(laps, car, work: Work, schedules, best: float) -> Found:
+def try_origins(laps, car, work: Work, schedules, best: float, packed=None) -> Found:
     """Drive ``car`` on the schedules of ``work.origins`` (in order; ``schedules[k]`` is car
-    ``k``'s); the first strictly fastest below ``best`` [s] wins."""
+    ``k``'s); the first strictly fastest below ``best`` [s] wins. ``packed``: the car
+    packed, where the caller keeps it."""
     origin, found, refused = -1, None, 0
     for k in work.origins:
         schedule = schedules[k]
         assert schedule is not None
-        d = laps.on(car, schedule)
+        d = laps.on(car, schedule, packed)
         if d is None:
             refused += 1
         elif d.lap_time < best:

@@ -26,6 +26,8 @@ from __future__ import annotations
 import contextlib
 import math
 import re
+import threading
+from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -40,6 +42,7 @@ from lapsim.units import from_si, to_si
 if TYPE_CHECKING:
     from lapsim.studies.schedules import Laps, Schedule
     from lapsim.vehicle.config import Vehicle
+    from lapsim.vehicle.params import PackedVehicle
 
 #: Most points of one sweep.
 MAX_POINTS = 100_000
@@ -48,6 +51,12 @@ MAX_AXIS_VALUES = 10_000
 #: Most points' cars a sweep keeps for its rounds of schedule sharing (about 15 kB each):
 #: more are built again when a round needs them.
 CARS_KEPT = 4096
+#: Most points' packed cars (:func:`lapsim.simulate.lap.packed`, with their limit envelope:
+#: 0.08-0.22 MB and 2-5 ms of CPU each for the bundled cars) a sweep keeps for its rounds,
+#: the least recently asked for dropped first. Packing each car again in every round that
+#: drives it was 70 % of the 1000-point Monza sweep's CPU time (2821 packs, 1000 with all
+#: kept; 1675 with 512 kept, as the own laps of all points come before the first round).
+PACKS_KEPT = 1024
 
 _RANGE = re.compile(r"^([^:]+):([^:]+):([^:]+)$")
 
@@ -249,14 +258,17 @@ class PointTask:
     axes: tuple[Axis, ...]
     points: tuple[tuple[float, ...], ...]  # [SI]
     cars: dict[int, Vehicle] = field(default_factory=dict, repr=False)
+    packs: OrderedDict[int, PackedVehicle] = field(default_factory=OrderedDict, repr=False)
+    lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
-        state["cars"] = {}
+        state["cars"], state["packs"] = {}, OrderedDict()
+        del state["lock"]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
+        self.__dict__.update(state, lock=threading.Lock())
 
     def car(self, index: int) -> Vehicle:
         """The car of point ``index`` (validated; an invalid one raises ConfigError), kept
@@ -272,6 +284,23 @@ class PointTask:
             self.cars[index] = car
         return car
 
+    def packed(self, index: int) -> PackedVehicle:
+        """The packed car of point ``index``, kept for the rounds (at most
+        :data:`PACKS_KEPT`, the least recently asked for dropped first)."""
+        from lapsim.simulate.lap import packed
+
+        with self.lock:
+            pv = self.packs.get(index)
+            if pv is not None:
+                self.packs.move_to_end(index)
+                return pv
+        pv = packed(self.car(index))  # outside the lock: other threads pack theirs meanwhile
+        with self.lock:
+            self.packs[index] = pv
+            while len(self.packs) > PACKS_KEPT:
+                self.packs.popitem(last=False)
+        return pv
+
     def _head(self, index: int) -> dict[str, Any]:
         row: dict[str, Any] = {"point": index + 1}
         for a, v in zip(self.axes, self.points[index], strict=True):
@@ -283,6 +312,7 @@ class PointTask:
 
         row = self._head(index)
         try:
+            self.packed(index)  # kept for the rounds; the own lap finds it in packed's cache
             lap, schedule = self.laps.own(self.car(index), f"point {index + 1}")
             d = figures(lap)
             row.update(

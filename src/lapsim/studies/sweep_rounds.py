@@ -40,8 +40,8 @@ class ShareTask:
 
     def __call__(self, k: int) -> Found:
         w = self.work[k]
-        car = self.point.car(w.node)
-        return try_origins(self.point.laps, car, w, self.schedules, self.best[k])
+        car, pv = self.point.car(w.node), self.point.packed(w.node)
+        return try_origins(self.point.laps, car, w, self.schedules, self.best[k], pv)
 
 
 def neighbours(design: str, axes: Sequence[Any], points: Sequence[Sequence[float]]):

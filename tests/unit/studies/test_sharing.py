@@ -112,7 +112,7 @@ class _TableLaps:
     def __init__(self, times):
         self.times = times
 
-    def on(self, car: int, schedule: Schedule) -> Drive | None:
+    def on(self, car: int, schedule: Schedule, packed=None) -> Drive | None:
         t = self.times[car][int(schedule.origin)]
         return None if t is None else Drive(t, 0.0, 0.0, 0)
 

@@ -169,3 +169,52 @@ def test_the_sharing_can_be_left_out():
     assert result.sharing == {} and all(r["schedule"] == "own" for r in result.done)
     with pytest.raises(ConfigError, match="schedules 'best'"):
         run_sweep(track, car, [axis], plan([axis]), schedules="best")
+
+
+def test_the_rounds_drive_each_point_kept_packed_car(small, monkeypatch):
+    """Packing a car (its limit envelope) costs several laps: the rounds drive each point's
+    kept packed car instead of packing it again in every round that drives it."""
+    from lapsim.studies import schedules
+
+    track, car = small
+    given = []
+    drive = schedules.drive
+
+    def recorded(path, vehicle, gears, packed_car=None):
+        given.append(packed_car)
+        return drive(path, vehicle, gears, packed_car)
+
+    monkeypatch.setattr(schedules, "drive", recorded)
+    axes = [
+        parse_axis("engine.rev_limit=6000rpm:7000rpm:250rpm"),
+        parse_axis("mass=1500kg:1600kg:50kg"),
+    ]
+    result = run_sweep(track, car, axes, plan(axes), line="centerline", workers=2)
+    assert result.sharing["laps"] == len(given) > 0  # points driven on other schedules
+    assert all(pv is not None for pv in given)
+
+
+def test_a_point_task_keeps_the_latest_packed_cars_and_pickles_without_them(small, monkeypatch):
+    import pickle
+
+    from lapsim.studies import sweep
+    from lapsim.studies.schedules import course
+
+    track, car = small
+    monkeypatch.setattr(sweep, "PACKS_KEPT", 2)
+    axes = (parse_axis("mass=1500kg:1600kg:50kg"),)
+    task = sweep.PointTask(
+        course(track, car, "centerline"), car, axes, tuple((v,) for v in axes[0].values)
+    )
+    first = task.packed(0)
+    assert task.packed(0) is first and first.params.mass == pytest.approx(1500.0)
+    task.packed(1)
+    task.packed(0)  # the latest asked for: 1 is the one dropped next
+    task.packed(2)
+    assert list(task.packs) == [0, 2] and task.packed(0) is first
+    copy = pickle.loads(pickle.dumps(task))  # for Dask workers: no cars, no packs
+    assert (
+        copy.cars == {}
+        and len(copy.packs) == 0
+        and copy.packed(1).params.mass == pytest.approx(1550.0)
+    )
