@@ -8,8 +8,9 @@ sweep`` does; its time is printed apart), the gear schedules shared between neig
 ``lapsim sweep`` shares them (:mod:`lapsim.studies.sweep_rounds`), on 1 and 2 local threads.
 Beside it, in the same run: one lap's time (the whole lap simulation, and the kernel alone on
 a given schedule, as the sharing rounds drive it), the laps each point took, and what the
-sweep costs beyond its laps (building and validating each point's car, each own lap's result
-table, the engine, the rounds' bookkeeping), per point; then the total projected for a lap of
+sweep costs beyond its laps (building and validating each point's car, packing it with its
+limit envelope, each own lap's result table, the engine, the rounds' bookkeeping), per point,
+with the time of packing one car apart; then the total projected for a lap of
 1.5 ms (the kernel's target) with these laps per point and this cost. The times are CPU times
 of the process where they are compared (other jobs on a shared machine are not counted), and
 wall-clock for the sweeps as run. Target (issue 18): under 10 s on 2 cores.
@@ -40,6 +41,7 @@ from lapsim.studies.line import study_line
 from lapsim.studies.parameters import with_values
 from lapsim.studies.schedules import drive
 from lapsim.studies.sweep import parse_axis, plan, run_sweep
+from lapsim.vehicle.params import pack_vehicle
 
 CAR = "subaru-wrx-sti-2010"
 AXES = ("tire.pressure=17psi:34.55psi:0.45psi", "mass=1450kg:1690kg:10kg")  # 40 x 25
@@ -77,12 +79,14 @@ def main() -> None:
     t_drive = _best_of(lambda: drive(line.path, car, gears))
     params = [a.param for a in axes]
     t_car = _best_of(lambda: with_values(car, list(zip(params, points[7], strict=True))), 3, 50)
+    t_pack = _best_of(lambda: pack_vehicle(car), 3, 5)  # once a point: the rounds keep it
     t_engine = _best_of(lambda: run_tasks(lambda i: i, 1000, workers=2), 3, 1) / 1000
     print(
         f"Monza / {car.name} on the mincurv line ({line_time:.2f} s to optimize, once): "
         f"{len(points)} points; CPU time of one lap {t_lap * 1e3:.2f} ms (the kernel alone on "
-        f"a schedule {t_drive * 1e3:.2f} ms), of a point's car {t_car * 1e3:.2f} ms, of the "
-        f"engine {t_engine * 1e3:.3f} ms a task (best of 3-5 repeats each)"
+        f"a schedule {t_drive * 1e3:.2f} ms), of a point's car {t_car * 1e3:.2f} ms, of "
+        f"packing it (its limit envelope) {t_pack * 1e3:.2f} ms, of the engine "
+        f"{t_engine * 1e3:.3f} ms a task (best of 3-5 repeats each)"
     )
     for workers in (1, 2):
         started, cpu = time.perf_counter(), time.process_time()
