@@ -284,7 +284,13 @@ def test_after_a_warm_up_from_an_empty_cache_no_first_run_compiles(tmp_path):
     res = subprocess.run([sys.executable, "-c", REAL_RUNS], capture_output=True, text=True, env=env)
     assert res.returncode == 0, res.stderr
     found = json.loads(res.stdout.rsplit("COMPILED ", 1)[1])
-    assert set(found) >= set(METHOD_NAMES) | {"simulate", "drivable", "shifts", "gearing", "optimal gears"}
+    assert set(found) >= set(METHOD_NAMES) | {
+        "simulate",
+        "drivable",
+        "shifts",
+        "gearing",
+        "optimal gears",
+    }
     assert {name: names for name, names in found.items() if names} == {}
 
 
