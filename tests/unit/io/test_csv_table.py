@@ -3,6 +3,8 @@
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from lapsim.io.csv_table import write_csv
 from lapsim.io.track_catalog import load_track
@@ -43,6 +45,43 @@ def test_awkward_values_as_pandas_writes_them(tmp_path):
     }
     for fmt in ("%.10g", "%.6f"):
         assert ours_bytes(tmp_path, columns, fmt) == pandas_bytes(tmp_path, columns, fmt)
+
+
+#: Text that csv must quote (delimiter, quote, line breaks) or not, and words as lapsim writes.
+TEXT = st.one_of(
+    st.sampled_from(["power", "braking", "rev limit", "", 'say "hi"', "a,b", "x\ny", "r\rs"]),
+    st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=6),
+)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(data=st.data(), n_rows=st.integers(0, 12), n_columns=st.integers(1, 5))
+def test_any_table_is_written_as_pandas_writes_it(tmp_path_factory, data, n_rows, n_columns):
+    """One or more columns of floats (NaN, infinities, subnormals), float32, integers, booleans
+    and text that needs quoting or not: the fast writer's bytes are pandas' bytes."""
+    tmp_path = tmp_path_factory.mktemp("csv")
+    floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
+    kinds = {
+        "float": lambda: np.array(data.draw(st.lists(floats, min_size=n_rows, max_size=n_rows))),
+        "float32": lambda: np.array(
+            data.draw(st.lists(st.floats(width=32), min_size=n_rows, max_size=n_rows)),
+            dtype=np.float32,
+        ),
+        "int": lambda: np.array(
+            data.draw(st.lists(st.integers(-(2**62), 2**62), min_size=n_rows, max_size=n_rows)),
+            dtype=np.int64,
+        ),
+        "bool": lambda: np.array(
+            data.draw(st.lists(st.booleans(), min_size=n_rows, max_size=n_rows)), dtype=bool
+        ),
+        "text": lambda: data.draw(st.lists(TEXT, min_size=n_rows, max_size=n_rows)),
+    }
+    names = data.draw(
+        st.lists(TEXT.filter(bool), min_size=n_columns, max_size=n_columns, unique=True)
+    )
+    columns = {name: kinds[data.draw(st.sampled_from(sorted(kinds)))]() for name in names}
+    fmt = data.draw(st.sampled_from(["%.10g", "%.6f", "%.3e"]))
+    assert ours_bytes(tmp_path, columns, fmt) == pandas_bytes(tmp_path, columns, fmt)
 
 
 def test_lap_csv_is_the_dataframe_written_by_pandas(tmp_path):
