@@ -15,14 +15,16 @@ numba code of other packages run in the same process caches there too.)
 Every lapsim module with compiled code imports ``njit`` and ``register_jitable`` from here.
 Importing this module does not import numba: numba is loaded, and the cache folder set, when
 the first function is compiled-decorated (:func:`njit`, which a kernel module calls when it
-is imported). A formula decorated with :func:`register_jitable` stays the plain Python
-function it is (numba's decorator returns it unchanged too) and is registered with numba when
-numba is loaded, or at once if it is loaded already; so a caller of the formulas in plain
-Python (loading a car, ``lapsim cars``) never imports numba.
+is imported; :func:`njit_when_called` on the kernel's first call). A formula decorated with
+:func:`register_jitable` stays the plain Python function it is (numba's decorator returns it
+unchanged too) and is registered with numba when numba is loaded, or at once if it is loaded
+already; so a caller of the formulas in plain Python (loading a car, ``lapsim cars``) never
+imports numba.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shutil
@@ -41,6 +43,7 @@ __all__ = [
     "load",
     "loaded",
     "njit",
+    "njit_when_called",
     "on_first_compile",
     "register_jitable",
     "source_key",
@@ -172,6 +175,28 @@ def njit(*args: Any, **options: Any) -> Any:
     """``numba.njit``, with numba loaded first (see the module's text): ``@njit`` or
     ``@njit(cache=True, ...)``."""
     return load().njit(*args, **options)
+
+
+def njit_when_called(**options: Any) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``@njit(**options)`` for a kernel that only Python code calls (no compiled function
+    calls it), compiled on its first call instead of when its module is imported: the module
+    can be imported without numba (the car's suspension model, whose wheel-travel kernel runs
+    after a lap). The function it returns calls the compiled kernel; ``.py_func`` is the plain
+    function, which numba's cache knows the kernel by, as it does a ``@njit`` one."""
+
+    def decorate(fn: Callable[..., Any]) -> Callable[..., Any]:
+        compiled: list[Any] = []
+
+        @functools.wraps(fn)
+        def call(*args: Any, **kwargs: Any) -> Any:
+            if not compiled:
+                compiled.append(njit(**options)(fn))
+            return compiled[0](*args, **kwargs)
+
+        call.py_func = fn  # type: ignore[attr-defined]
+        return call
+
+    return decorate
 
 
 def register_jitable(*args: Any, **options: Any) -> Any:

@@ -46,7 +46,7 @@ from typing import TYPE_CHECKING, Annotated, NamedTuple
 import numpy as np
 from pydantic import model_validator
 
-from lapsim._jit import njit
+from lapsim._jit import njit_when_called
 from lapsim.vehicle.aero import downforce
 from lapsim.vehicle.quantity import _LENGTH_HINTS, QuantityField, _fail, _Model, _num
 
@@ -246,7 +246,7 @@ class Travel(NamedTuple):
         )
 
 
-@njit(cache=True, nogil=True)
+@njit_when_called(cache=True, nogil=True)  # the car's model imports no numba
 def _wheel_travel(
     speed,
     accel_long,
