@@ -25,17 +25,18 @@ def user_cache_dir() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
 
 
-def cache_file(name: str, package_dir: Path = _PACKAGE_DIR) -> Path | None:
+def cache_file(name: str, package_dir: Path = _PACKAGE_DIR, suffix: str = ".json") -> Path | None:
     """Where lapsim keeps its file ``name`` (e.g. ``"warmup"``: ``lapsim-warmup.json``) for
     this install, beside numba's cache: under ``NUMBA_CACHE_DIR`` if set, else in the
     package's ``__pycache__`` if writable, else in the user's cache folder; None if none of
-    them can be written. Shared folders tell installs apart by a hash of the package's path."""
+    them can be written. Shared folders tell installs apart by a hash of the package's path.
+    ``suffix=""`` names a folder of lapsim's (which the caller makes)."""
     tag = hashlib.sha1(str(package_dir).encode()).hexdigest()[:12]
     user = os.environ.get("NUMBA_CACHE_DIR")
-    candidates = [Path(user) / f"lapsim-{name}-{tag}.json"] if user else []
+    candidates = [Path(user) / f"lapsim-{name}-{tag}{suffix}"] if user else []
     candidates += [
-        package_dir / "__pycache__" / f"lapsim-{name}.json",
-        user_cache_dir() / "lapsim" / f"{name}-{tag}.json",
+        package_dir / "__pycache__" / f"lapsim-{name}{suffix}",
+        user_cache_dir() / "lapsim" / f"{name}-{tag}{suffix}",
     ]
     return next((c for c in candidates if writable(c.parent)), None)
 

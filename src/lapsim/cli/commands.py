@@ -98,13 +98,12 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
     from lapsim.io.run_folder import RunFolder
 
     say_when_compiling()
-    from lapsim.io.track_catalog import load_track
-    from lapsim.io.vehicle_files import load_vehicle
+    from lapsim.io import input_cache
 
     with RunFolder(out, command="simulate", argv=argv()) as folder:
         line_data = outputs.read_line_file(line)
-        vehicle = load_vehicle(car, overrides=sets)
-        trk = load_track(track, step=step)
+        vehicle = input_cache.vehicle(car, overrides=sets)
+        trk = input_cache.track(track, step=step)
         line_arg = outputs.line_for(line_data, line, trk)
         from lapsim.simulate.lap import simulate_lap  # the kernel: numba, after the inputs
 
@@ -116,6 +115,7 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
             )
         if interrupt.requested():
             raise stopped_before("the lap was simulated", out)
+        input_cache.keep_packed(vehicle)
         summary = outputs.write_simulation(folder.path, lap, trk, line, drawer, limits)
         if drivable:
             summary["drivable"] = outputs.drivable_summary(lap, perfect)
@@ -243,12 +243,11 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     from rich.console import Console
 
     from lapsim.cli import outputs
-    from lapsim.io.track_catalog import load_track
-    from lapsim.io.vehicle_files import load_vehicle
+    from lapsim.io import input_cache
     from lapsim.track.clearance import lateral_limits
 
-    vehicle = load_vehicle(car, overrides=sets)
-    trk = load_track(track, step=step_m)
+    vehicle = input_cache.vehicle(car, overrides=sets)
+    trk = input_cache.track(track, step=step_m)
     from lapsim.optimize.api import (
         optimize_line,
     )  # the methods (and their kernels), after the inputs
@@ -269,6 +268,7 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
                 progress=outputs.progress_to(spinner, name),
                 options=options,
             )
+        input_cache.keep_packed(vehicle)
         sub = folder / name if len(methods) > 1 else folder
         summary = outputs.write_line_run(sub, result, trk, draw)
         if result.status == LineStatus.INTERRUPTED or interrupt.requested():

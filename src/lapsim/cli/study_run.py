@@ -18,15 +18,14 @@ def study_run(out, command, track, car, sets, step, line, resume: str | None = N
     ``resume`` (the file that marks a resumable run), the folder takes up an earlier run
     (:class:`~lapsim.io.run_folder.RunFolder`)."""
     from lapsim.cli import outputs
+    from lapsim.io import input_cache
     from lapsim.io.run_folder import RunFolder
-    from lapsim.io.track_catalog import load_track
-    from lapsim.io.vehicle_files import load_vehicle
 
     say_when_compiling()
     with RunFolder(out, command=command, argv=argv(), resume=resume) as folder:
         line_data = outputs.read_line_file(line)
-        vehicle = load_vehicle(car, overrides=sets)
-        trk = load_track(track, step=step)
+        vehicle = input_cache.vehicle(car, overrides=sets)
+        trk = input_cache.track(track, step=step)
         yield folder, vehicle, trk, line_data
 
 

@@ -263,6 +263,13 @@ def _find(name_or_path: str | os.PathLike) -> _Entry | FilePath:
     return path
 
 
+def track_file(name_or_path: str | os.PathLike) -> FilePath:
+    """The file :func:`load_track` reads for ``name_or_path`` (raises as it does for an unknown
+    name or a missing file)."""
+    found = _find(name_or_path)
+    return data_path(found.path) if isinstance(found, _Entry) else found
+
+
 def check_track(name_or_path: str | os.PathLike) -> None:
     """Raise the :class:`TrackError` of :func:`load_track` for an unknown name or a missing
     file, without reading anything: a command checks its ``--track`` before any work."""

@@ -44,6 +44,7 @@ __all__ = [
     "list_vehicles",
     "load_vehicle",
     "preset_names",
+    "vehicle_source",
 ]
 
 
@@ -147,6 +148,12 @@ def _read_source(name_or_path: str | Path) -> tuple[str, str]:
         name_or_path, max_bytes=MAX_TOML_BYTES, kind="vehicle file", error=ConfigError, label=label
     )
     return text, label
+
+
+def vehicle_source(name_or_path: str | Path) -> tuple[str, str]:
+    """``(text, label)`` of the file :func:`load_vehicle` reads for ``name_or_path`` (raises
+    as it does for an unknown preset or a file that cannot be read)."""
+    return _read_source(name_or_path)
 
 
 _TOML_POSITION = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")

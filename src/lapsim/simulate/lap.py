@@ -39,6 +39,14 @@ def packed(vehicle: Vehicle) -> PackedVehicle:
     return pv
 
 
+def remember_packed(vehicle: Vehicle, packed_vehicle: PackedVehicle) -> None:
+    """Make ``packed_vehicle`` what :func:`packed` gives for ``vehicle``: its packed form,
+    computed by an earlier run and kept (the command line's :mod:`lapsim.io.input_cache`)."""
+    if len(_PACK_CACHE) > 32:
+        _PACK_CACHE.clear()
+    _PACK_CACHE[id(vehicle)] = (vehicle, packed_vehicle)
+
+
 def _resolve_path(
     where: Track | Path, line: Any, line_label: str | None = None
 ) -> tuple[Path, str]:

@@ -148,7 +148,8 @@ class _Checked:
     ``float | None`` (a scalar), ``tuple[float, ...]`` or ``tuple[float, ...] | None`` (a list),
     ``tuple[float, float]`` (a pair). The schema is that of the same type with each float
     validated by ``spec``; None is let through only where the annotation allows it. Any other
-    annotation is a mistake in the model and raises TypeError when the model is defined.
+    annotation is a mistake in the model and raises TypeError when its validator is built (on
+    the model's first validation).
     """
 
     def __init__(self, spec: _QuantitySpec, shape: str) -> None:
@@ -322,4 +323,8 @@ def _strictly_increasing(values: Sequence[float]) -> bool:
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    """The base of every vehicle model: frozen, every key known. Its validator is built when
+    a model is first validated, not when it is defined (``defer_build``): a car read back from
+    :mod:`lapsim.io.input_cache` is never validated again, so a lap command builds none."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", defer_build=True)
