@@ -240,8 +240,6 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     """The body of :func:`optimize`: load, run the methods, write into ``folder`` (figures
     drawn by ``draw``, none if ``None``); returns the run's status ("complete" or
     "interrupted")."""
-    from rich.console import Console
-
     from lapsim.cli import outputs
     from lapsim.io import input_cache
     from lapsim.track.clearance import lateral_limits
@@ -256,10 +254,9 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     lateral_limits(trk, vehicle, margin_m)  # a car that does not fit fails here, for any method
     if interrupt.requested():
         raise stopped_before("the optimization started", out)
-    console = Console(stderr=True)
     rows, status = [], "complete"
     for name in methods:
-        with console.status(f"{name}: starting", spinner="dots") as spinner:
+        with outputs.status_line(f"{name}: starting") as spinner:
             result = optimize_line(
                 trk,
                 vehicle,

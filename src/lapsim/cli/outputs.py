@@ -227,8 +227,32 @@ def write_comparison(rows: list[dict[str, Any]], folder: Path) -> None:
     Console(width=140).print(table)
 
 
+#: What tells rich to draw on a console that is not a terminal (:func:`status_line`).
+RICH_TERMINAL_VARIABLES = ("FORCE_COLOR", "TTY_COMPATIBLE", "TTY_INTERACTIVE")
+
+
+@contextmanager
+def status_line(text: str) -> Iterator[Any]:
+    """A status line with a spinner on stderr (rich's ``Console.status``) for the block; on a
+    stderr that is not a terminal, where rich draws nothing (unless one of
+    :data:`RICH_TERMINAL_VARIABLES` says otherwise), None, and rich is not imported."""
+    import os
+    import sys
+
+    if not sys.stderr.isatty() and not any(v in os.environ for v in RICH_TERMINAL_VARIABLES):
+        yield None
+        return
+    from rich.console import Console
+
+    with Console(stderr=True).status(text, spinner="dots") as spinner:
+        yield spinner
+
+
 def progress_to(spinner, name: str):
-    """A progress callback that shows the iteration and lap time on a rich status line."""
+    """A progress callback that shows the iteration and lap time on a rich status line (none
+    without one: :func:`status_line`)."""
+    if spinner is None:
+        return lambda info: None
     from rich.markup import escape
 
     def progress(info: dict[str, Any]) -> None:
