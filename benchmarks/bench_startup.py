@@ -19,7 +19,15 @@ idle one):
 
 Targets (issue 18): a command that runs no kernel (``--version``, ``--help`` of a command,
 ``tracks``, ``cars``, ``cars --show``, a usage error) under 0.3 s; a kernel command
-(``simulate`` Monza / STI, with and without plots) under 0.25 s above the numba floor.
+(``simulate`` Monza / STI, with and without plots; ``optimize --method mincurv`` on
+berlin_2018 with the TUM car at 3 m) under 0.25 s above the numba floor, checked on the
+processor time (``cpu``) and on the wall time (``wall``): on a loaded machine the processor
+time is the steadier of the two. The untimed run also fills lapsim's kept cars and tracks
+(:mod:`lapsim.io.input_cache`), as any earlier run of the same command would.
+
+The commands run with Python's bytecode cache on (``PYTHONDONTWRITEBYTECODE`` is removed
+from their environment): an installed lapsim has its modules compiled, and a process that
+compiles every module from its source spends about a quarter of a second more.
 
 ``--versus SRC`` also runs every lapsim command with ``PYTHONPATH=SRC`` (the ``src`` folder
 of another checkout, e.g. the commit before a change), alternating with this one, and prints
@@ -43,6 +51,11 @@ import time
 from pathlib import Path
 
 SIMULATE = ["simulate", "--track", "Monza", "--car", "subaru-wrx-sti-2010"]
+MINCURV = [
+    "optimize",
+    *("--track", "berlin_2018", "--car", "tum-research-car"),
+    *("--method", "mincurv", "--step-m", "3"),
+]
 FIRST_USE_METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
 #: Seconds a command that runs no kernel may take, and a kernel command above the numba floor.
 QUICK_TARGET, KERNEL_TARGET = 0.3, 0.25
@@ -107,7 +120,20 @@ def kernel_cases(lapsim: list[str], out: Path) -> list[tuple[str, list[str]]]:
             [*lapsim, *SIMULATE, "--out", str(out / "s1"), "--no-plots"],
         ),
         ("simulate Monza STI (plots)", [*lapsim, *SIMULATE, "--out", str(out / "s2")]),
+        (
+            "optimize berlin TUM mincurv --no-plots",
+            [*lapsim, *MINCURV, "--out", str(out / "o1"), "--no-plots"],
+        ),
+        ("optimize berlin TUM mincurv (plots)", [*lapsim, *MINCURV, "--out", str(out / "o2")]),
     ]
+
+
+def child_env(env: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of a timed process: ``env`` (default this one's) with Python's
+    bytecode cache on."""
+    out = dict(os.environ if env is None else env)
+    out.pop("PYTHONDONTWRITEBYTECODE", None)
+    return out
 
 
 def run(argv: list[str], env: dict[str, str] | None = None, codes=(0,)) -> tuple[float, float]:
@@ -115,7 +141,9 @@ def run(argv: list[str], env: dict[str, str] | None = None, codes=(0,)) -> tuple
     used; raises if it ends with another exit code. [s]"""
     cpu = _children_cpu()
     started = time.perf_counter()
-    res = subprocess.run(argv, capture_output=True, text=True, env=env, cwd=tempfile.gettempdir())
+    res = subprocess.run(
+        argv, capture_output=True, text=True, env=child_env(env), cwd=tempfile.gettempdir()
+    )
     elapsed = time.perf_counter() - started
     if res.returncode not in codes:
         raise RuntimeError(f"{' '.join(argv)} exited {res.returncode}: {res.stderr.strip()}")
@@ -155,17 +183,17 @@ def _table(title, cases, envs, floor, floor_name, target, repeat, codes=(0,)) ->
     print(f"\n{title}")
     print(
         f"{'command':46s} {'best s':>7s} {'median':>7s} {'- ' + floor_name:>9s} {'cpu s':>6s} "
-        f"{'- ' + floor_name:>9s} {'target':>7s}"
+        f"{'- ' + floor_name:>9s} {'wall':>5s} {'cpu':>5s}"
     )
     for label, argv in cases:
         results, (base, base_cpu) = timed(argv, envs, floor, repeat, codes)
         for tag, (best, median, cpu) in results.items():
-            excess = best - base
-            shown = excess if floor_name == "numba" else best
-            ok = "ok" if shown < target else "OVER"
+            excess, cpu_excess = best - base, cpu - base_cpu
+            shown = (excess, cpu_excess) if floor_name == "numba" else (best, cpu)
+            ok = ["ok" if x < target else "OVER" for x in shown]
             print(
                 f"{label + tag:46s} {best:7.3f} {median:7.3f} {excess:9.3f} {cpu:6.3f} "
-                f"{cpu - base_cpu:9.3f} {ok:>7s}"
+                f"{cpu_excess:9.3f} {ok[0]:>5s} {ok[1]:>5s}"
             )
 
 
