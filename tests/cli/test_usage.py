@@ -195,3 +195,34 @@ def test_every_command_is_registered_once_in_the_app():
     assert list(one.commands) == ["setup"] and list(one.commands["setup"].commands) == ["springs"]
     assert list(get_command(app.build(["tracks"])).commands) == ["tracks"]
     assert set(get_command(app.build(["bogus"])).commands) == set(root.commands)
+
+
+#: The lapsim script with an exit function, an object the interpreter's teardown would free
+#: (saying so) and, with ``thread``, a thread still working.
+EXITING = """
+import atexit, sys, threading, time
+atexit.register(lambda: print("exit function ran", flush=True))
+class Freed:
+    def __del__(self):
+        print("freed at teardown", flush=True)
+kept = Freed()
+if sys.argv[1] == "thread":
+    threading.Thread(target=lambda: (time.sleep(0.5), print("thread done", flush=True))).start()
+sys.argv = ["lapsim", "--version"]
+from lapsim.cli import script
+script()
+"""
+
+
+@pytest.mark.parametrize("thread", ["none", "thread"])
+def test_the_script_ends_as_the_interpreter_would(thread):
+    """The lapsim script skips the interpreter's teardown (lapsim.cli.entry.exit_now), but its
+    output, its exit functions and the threads still running end as they always did (with a
+    thread still running, the interpreter exits as usual, teardown included)."""
+    res = subprocess.run(
+        [sys.executable, "-c", EXITING, thread], capture_output=True, text=True, timeout=60
+    )
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert lines[0].startswith("lapsim ") and "exit function ran" in lines
+    assert ("thread done" in lines) == ("freed at teardown" in lines) == (thread == "thread")

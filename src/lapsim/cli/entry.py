@@ -81,8 +81,40 @@ def main(*, process: bool = False) -> None:
                 code = 130
     except KeyboardInterrupt:  # before the handlers were in place, or a third signal
         _say("interrupted: stopped without saving; the --out folder is as it was")
-        sys.exit(130)
+        code = 130
+    if process:
+        exit_now(code)
     sys.exit(code)
+
+
+def exit_now(code: int) -> None:
+    """End the process with ``code``, as ``sys.exit`` would, without the interpreter's teardown.
+
+    What the interpreter does at exit that matters is done first: the exit functions run
+    (``atexit``: logging's, multiprocessing's, every ``weakref.finalize``), then stdout and
+    stderr are flushed. What is skipped is freeing every module and object one by one, a
+    fifth of a second of processor once numba has loaded a kernel (the floor of a numba
+    process, measured in benchmarks/bench_startup.py, pays it too); by then the run is written
+    and closed. Returns without ending the process when a thread other than this one is still
+    running (the interpreter waits for it) or stdout or stderr cannot be flushed (the
+    interpreter says so): the caller exits as usual then.
+    """
+    import atexit
+    import threading
+
+    if any(
+        t.is_alive() and not t.daemon
+        for t in threading.enumerate()
+        if t is not threading.current_thread()
+    ):
+        return
+    atexit._run_exitfuncs()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except Exception:  # a closed pipe, no stdout at all
+        return
+    os._exit(code)
 
 
 def _run() -> int:
