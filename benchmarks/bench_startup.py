@@ -12,7 +12,10 @@ idle one):
 - ``python -c pass``: the interpreter alone;
 - the numba floor: a process that imports numba and calls one cached ``@njit`` function
   (numba's import and its target's set-up, with SciPy's BLAS check): every command that runs
-  a kernel pays it;
+  a kernel pays it. Ending as any Python process does, it frees every object one by one
+  first, about a fifth of a second after numba; the ``lapsim`` script skips that teardown
+  (:func:`lapsim.cli.entry.exit_now`), so the kernel commands are also compared with the
+  floor that ends as the script does (``numba*``, its last line ``os._exit(0)``);
 - the matplotlib floor: ``import matplotlib.pyplot`` (Agg); the figures are drawn by a worker
   process started with the command (:mod:`lapsim.cli.figures`), so that import overlaps the
   computation.
@@ -83,9 +86,12 @@ one(1.0)
 def floors(out: Path) -> dict[str, list[str]]:
     floor = out / "numba_floor.py"
     floor.write_text(NUMBA_FLOOR, encoding="utf-8")
+    quick = out / "numba_floor_exit.py"
+    quick.write_text(NUMBA_FLOOR + "\nimport os\n\nos._exit(0)\n", encoding="utf-8")
     return {
         "python": [sys.executable, "-c", "pass"],
         "numba": [sys.executable, str(floor)],
+        "numba*": [sys.executable, str(quick)],
         "matplotlib": [
             sys.executable,
             "-c",
@@ -160,41 +166,43 @@ def wall(argv: list[str], env: dict[str, str] | None = None, codes=(0,)) -> floa
     return run(argv, env, codes)[0]
 
 
-def timed(argv, envs: dict[str, dict | None], floor: list[str], repeat: int, codes=(0,)):
+def timed(argv, envs: dict[str, dict | None], bases: list[list[str]], repeat: int, codes=(0,)):
     """Best wall time, median wall time and best processor time of ``argv`` in each
-    environment, and the best wall and processor times of ``floor``, each run alternating
-    with the others. [s]"""
+    environment, and the best wall and processor times of each floor of ``bases``, each run
+    alternating with the others. [s]"""
     for env in envs.values():
         run(argv, env, codes)  # untimed: fills the caches
     runs: dict[str, list[tuple[float, float]]] = {tag: [] for tag in envs}
-    base: list[tuple[float, float]] = []
+    base: list[list[tuple[float, float]]] = [[] for _ in bases]
     for _ in range(repeat):
-        base.append(run(floor))
+        for times, floor in zip(base, bases, strict=True):
+            times.append(run(floor))
         for tag, env in envs.items():
             runs[tag].append(run(argv, env, codes))
     results = {
         tag: (min(w for w, _ in t), statistics.median(w for w, _ in t), min(c for _, c in t))
         for tag, t in runs.items()
     }
-    return results, (min(w for w, _ in base), min(c for _, c in base))
+    return results, [(min(w for w, _ in t), min(c for _, c in t)) for t in base]
 
 
-def _table(title, cases, envs, floor, floor_name, target, repeat, codes=(0,)) -> None:
+def _table(title, cases, envs, floors, target, repeat, codes=(0,)) -> None:
+    """One row per case and environment: best and median wall time, best processor time, and
+    for each floor of ``floors`` (name -> argv) the wall and processor time above it (for
+    the python floor: the times themselves) against ``target``."""
     print(f"\n{title}")
-    print(
-        f"{'command':46s} {'best s':>7s} {'median':>7s} {'- ' + floor_name:>9s} {'cpu s':>6s} "
-        f"{'- ' + floor_name:>9s} {'wall':>5s} {'cpu':>5s}"
-    )
+    head = "".join(f" {'w-' + n:>8s} {'c-' + n:>8s} {'wall':>4s} {'cpu':>4s}" for n in floors)
+    print(f"{'command':46s} {'best s':>7s} {'median':>7s} {'cpu s':>6s}{head}")
     for label, argv in cases:
-        results, (base, base_cpu) = timed(argv, envs, floor, repeat, codes)
+        results, bases = timed(argv, envs, list(floors.values()), repeat, codes)
         for tag, (best, median, cpu) in results.items():
-            excess, cpu_excess = best - base, cpu - base_cpu
-            shown = (excess, cpu_excess) if floor_name == "numba" else (best, cpu)
-            ok = ["ok" if x < target else "OVER" for x in shown]
-            print(
-                f"{label + tag:46s} {best:7.3f} {median:7.3f} {excess:9.3f} {cpu:6.3f} "
-                f"{cpu_excess:9.3f} {ok[0]:>5s} {ok[1]:>5s}"
-            )
+            row = f"{label + tag:46s} {best:7.3f} {median:7.3f} {cpu:6.3f}"
+            for name, (base, base_cpu) in zip(floors, bases, strict=True):
+                excess, cpu_excess = best - base, cpu - base_cpu
+                shown = (best, cpu) if name == "python" else (excess, cpu_excess)
+                ok = ["ok" if x < target else "OVER" for x in shown]
+                row += f" {excess:8.3f} {cpu_excess:8.3f} {ok[0]:>4s} {ok[1]:>4s}"
+            print(row)
 
 
 def startup(repeat: int, versus: str | None) -> None:
@@ -218,18 +226,17 @@ def startup(repeat: int, versus: str | None) -> None:
             f"commands that run no kernel (target: under {QUICK_TARGET} s)",
             quick_cases(lapsim),
             envs,
-            floor["python"],
-            "python",
+            {"python": floor["python"]},
             QUICK_TARGET,
             repeat,
             codes=(0, 2),
         )
         _table(
-            f"kernel commands (target: under {KERNEL_TARGET} s above the numba floor)",
+            f"kernel commands (target: under {KERNEL_TARGET} s above the numba floor; numba*: "
+            "the floor ending without the interpreter's teardown, as the lapsim script does)",
             kernel_cases(lapsim, out),
             envs,
-            floor["numba"],
-            "numba",
+            {"numba": floor["numba"], "numba*": floor["numba*"]},
             KERNEL_TARGET,
             repeat,
         )
