@@ -43,6 +43,13 @@ SCHEDULER_HELP = (
     "Run on the Dask cluster of this scheduler (tcp://host:8786; the scheduler and "
     "its workers need lapsim installed) instead of on local threads."
 )
+GEARS_HELP = (
+    "Gear schedule: driver (the driver model's choice as it drives) or optimal (the least-time "
+    "schedule of the exact dynamic programme; with --driver, the driver's shift interval)."
+)
+#: The values of ``--gears`` (lapsim.simulate.gears.SCHEDULES, named here so that checking
+#: them imports no kernel).
+GEAR_SCHEDULES = ("driver", "optimal")
 #: Most local threads of ``--workers``.
 MAX_WORKERS = 256
 
@@ -74,6 +81,7 @@ OptimizeLineOption = Annotated[
 ReoptimizeLineOption = Annotated[
     str | None, typer.Option("--reoptimize-line", metavar="METHOD", help=REOPTIMIZE_LINE_HELP)
 ]
+GearsOption = Annotated[str, typer.Option("--gears", metavar="driver|optimal", help=GEARS_HELP)]
 WorkersOption = Annotated[int | None, typer.Option("--workers", metavar="N", help=WORKERS_HELP)]
 SchedulerOption = Annotated[
     str | None, typer.Option("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
@@ -82,6 +90,13 @@ SchedulerOption = Annotated[
 
 #: A plain decimal number: digits, an optional point and exponent (no "1_000", no hex).
 _NUMBER = r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?"
+
+
+def read_gears(value: str) -> str:
+    """The ``--gears`` value, checked before any work."""
+    if value not in GEAR_SCHEDULES:
+        raise LapsimError(f"--gears {value!r}: expected one of {', '.join(GEAR_SCHEDULES)}")
+    return value
 
 
 def read_number(flag: str, text: str | None, unit: str, *, zero: bool = False) -> float | None:
