@@ -22,10 +22,13 @@ say it again), nor one the file changed under while it was built. A read-only ar
 back read-only, and an array that is not contiguous is not kept (numba compiles a kernel per
 array layout: a copy of another layout would compile again). The kept entries live in lapsim's
 cache folder beside numba's compiled code (:func:`lapsim._paths.cache_file`), at most
-:data:`MAX_ENTRIES` of each kind, the least recently used removed first; an entry that cannot
-be read is built again, and where nothing can be written nothing is kept. Like numba's cache
-and Python's ``__pycache__``, the entries are pickles: whoever can write lapsim's cache folder
-can change what runs.
+:data:`MAX_ENTRIES` of each kind, the least recently used removed first (only files named as
+its entries are: nothing else in the folder is ever removed). An entry is written to a
+temporary file beside it and renamed over it, so a run that reads while another writes reads
+the old entry or the whole new one, never half; an entry that cannot be read is built again,
+and where nothing can be written nothing is kept (the run goes on as without the cache). Like
+numba's cache and Python's ``__pycache__``, the entries are pickles: whoever can write
+lapsim's cache folder can change what runs.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ import io
 import logging
 import os
 import pickle
+import re
 import stat
 import sys
 import warnings
@@ -186,7 +190,7 @@ def _cached(
         digest.update(part.encode() + b"\0")
     digest.update(seen)
     folder = _folder()
-    entry = None if folder is None else folder / f"{kind}-{digest.hexdigest()[:32]}.pickle"
+    entry = None if folder is None else folder / _entry_name(kind, digest.hexdigest())
     if entry is not None:
         kept = _read_entry(entry)
         if kept is not None and whole(kept):
@@ -200,6 +204,16 @@ def _cached(
         except Exception:  # not kept (an array pickling would change, a full disk)
             pass
     return value, None
+
+
+#: The name of every entry this module writes: its kind, 32 hex digits of its key.
+_ENTRY_NAME = re.compile(r"(car|track)-[0-9a-f]{32}\.pickle")
+
+
+def _entry_name(kind: str, key: str) -> str:
+    name = f"{kind}-{key[:32]}.pickle"
+    assert _ENTRY_NAME.fullmatch(name), name
+    return name
 
 
 def _read_entry(entry: Path) -> Any:
@@ -232,11 +246,18 @@ def _write_entry(entry: Path, value: Any) -> None:
 
 
 def _prune(folder: Path, kind: str) -> None:
-    """Remove the least recently used entries of ``kind`` beyond :data:`MAX_ENTRIES`."""
+    """Remove the least recently used entries of ``kind`` beyond :data:`MAX_ENTRIES`: only
+    regular files named as this module names them (:func:`_entry_name`), so nothing else in
+    the folder is ever removed. Another run may remove the same entry at the same time, or
+    read one as it goes (it keeps the file it opened): both are harmless."""
     entries = []
     for path in folder.glob(f"{kind}-*.pickle"):
+        if not _ENTRY_NAME.fullmatch(path.name) or not path.name.startswith(f"{kind}-"):
+            continue
         with contextlib.suppress(OSError):
-            entries.append((path.stat().st_mtime_ns, path))
+            info = path.lstat()
+            if stat.S_ISREG(info.st_mode):
+                entries.append((info.st_mtime_ns, path))
     for _, path in sorted(entries, reverse=True)[MAX_ENTRIES:]:
         with contextlib.suppress(OSError):
             path.unlink()

@@ -22,15 +22,6 @@ from lapsim.track.path import Path
 from lapsim.track.track import Track
 
 
-@pytest.fixture
-def folder(tmp_path, monkeypatch):
-    """The kept entries go to a folder of the test's own."""
-    where = tmp_path / "inputs"
-    monkeypatch.setattr(input_cache, "_folder", lambda: where)
-    monkeypatch.setattr(input_cache, "_UNPACKED", {})
-    return where
-
-
 def entries(folder, kind):
     return sorted(p.name for p in folder.glob(f"{kind}-*.pickle")) if folder.exists() else []
 
