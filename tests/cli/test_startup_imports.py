@@ -14,17 +14,17 @@ import sys
 
 import pytest
 
-#: Runs the command line on argv, then prints the imported top-level packages as JSON.
+#: Runs the command line on argv as the ``lapsim`` script does, then prints the imported
+#: top-level packages as JSON: from an exit function, the last to run, as the script ends
+#: either way (``sys.exit``, or :func:`lapsim.cli.entry.exit_now`, which runs them first).
 PROBE = """
-import json, sys
+import atexit, json, sys
 sys.argv = ["lapsim", *json.loads(sys.argv[1])]
+atexit.register(
+    lambda: print("\\nMODULES " + json.dumps(sorted({m.split(".")[0] for m in sys.modules})))
+)
 from lapsim.cli import script
-try:
-    script()
-except SystemExit as exc:
-    code = exc.code
-print("\\nMODULES " + json.dumps(sorted({m.split(".")[0] for m in sys.modules})))
-sys.exit(code)
+script()
 """
 
 
