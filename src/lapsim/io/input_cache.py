@@ -8,7 +8,8 @@ So the command line loads them through :func:`vehicle` and :func:`track`: the fi
 builds them as :func:`~lapsim.io.vehicle_files.load_vehicle` and
 :func:`~lapsim.io.track_catalog.load_track` do and keeps the result, pickled, under a key of
 all of the above (the text of the file itself, not its name or date, and the size and
-modification time of every module of lapsim, as the listings of ``lapsim tracks`` are kept);
+modification time of every module of lapsim, as the listings of ``lapsim tracks`` are kept;
+for a car, also of the numba and llvmlite that compute its packed form);
 later runs with the same key read it back instead (Monza's track in about a millisecond; a
 car still imports pydantic and its model's classes, but validates nothing). With the car, its
 packed form for the lap kernel is kept after the first lap (:func:`keep_packed`): packing
@@ -93,7 +94,7 @@ def vehicle(name_or_path: str | Path, overrides: Mapping[str, Any] | Sequence[st
     def whole(kept: Any) -> bool:
         return isinstance(kept, dict) and isinstance(kept.get("vehicle"), Vehicle)
 
-    options = [f"pydantic {VERSION}", repr(items)]
+    options = [f"pydantic {VERSION}", repr(items), *_compiler_stamps()]
     kept, entry = _cached("car", options, seen, source, build, whole)
     car = kept["vehicle"]
     if kept["packed"] is not None:
@@ -167,6 +168,24 @@ def _code_key() -> str:
 
     parts = [__version__, sys.version, f"numpy {np.__version__}", *module_stamps()]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()
+
+
+def _compiler_stamps() -> list[str]:
+    """``name:path:size:mtime`` of the ``__init__`` of the numba and the llvmlite this process
+    imports, found without importing them: a car's packed form is computed by their compiled
+    code, so a car is built and packed again when either is upgraded or another is found."""
+    import importlib.util
+
+    stamps = []
+    for name in ("numba", "llvmlite"):
+        shown = "not found"
+        with contextlib.suppress(ImportError, ValueError, OSError):
+            spec = importlib.util.find_spec(name)
+            if spec is not None and spec.origin:
+                info = os.stat(spec.origin)
+                shown = f"{spec.origin}:{info.st_size}:{info.st_mtime_ns}"
+        stamps.append(f"{name}:{shown}")
+    return stamps
 
 
 def _folder() -> Path | None:

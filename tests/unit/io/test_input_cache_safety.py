@@ -194,3 +194,17 @@ def test_two_runs_at_once_read_only_whole_entries(tmp_path):
     assert 1 <= len(names) <= 2 and all(input_cache._ENTRY_NAME.fullmatch(n) for n in names)
     for name in names:
         assert pickle.loads((where / name).read_bytes()) is not None
+
+
+def test_a_car_is_packed_again_for_another_numba(folder, monkeypatch):
+    """A kept car holds its packed form, computed by numba's compiled code: the numba and
+    llvmlite this process would import are in its key (found without importing them)."""
+    import numba
+
+    stamps = input_cache._compiler_stamps()
+    assert stamps[0].startswith(f"numba:{numba.__file__}:") and stamps[1].startswith("llvmlite:")
+    first = input_cache.vehicle("fsae")
+    assert input_cache.vehicle("fsae") is not first and len(entries(folder, "car")) == 1
+    monkeypatch.setattr(input_cache, "_compiler_stamps", lambda: ["numba:elsewhere", *stamps[1:]])
+    assert input_cache.vehicle("fsae") == first
+    assert len(entries(folder, "car")) == 2  # built and kept under the other numba's key
