@@ -106,13 +106,12 @@ def _simulate_into(
     from lapsim.io.run_folder import RunFolder
 
     say_when_compiling()
-    from lapsim.io.track_catalog import load_track
-    from lapsim.io.vehicle_files import load_vehicle
+    from lapsim.io import input_cache
 
     with RunFolder(out, command="simulate", argv=argv()) as folder:
         line_data = outputs.read_line_file(line)
-        vehicle = load_vehicle(car, overrides=sets)
-        trk = load_track(track, step=step)
+        vehicle = input_cache.vehicle(car, overrides=sets)
+        trk = input_cache.track(track, step=step)
         line_arg = outputs.line_for(line_data, line, trk)
         from lapsim.simulate.lap import simulate_lap  # the kernel: numba, after the inputs
 
@@ -132,6 +131,7 @@ def _simulate_into(
             )
         if interrupt.requested():
             raise stopped_before("the lap was simulated", out)
+        input_cache.keep_packed(vehicle)
         summary = outputs.write_simulation(folder.path, lap, trk, line, drawer, limits)
         summary["gears"] = gears
         if drivable:
@@ -265,15 +265,12 @@ def _optimize_into(
     drawn by ``draw``, none if ``None``); returns the run's status ("complete" or
     "interrupted"). With ``gears`` "optimal" each method's line is driven on its
     least-time gear schedule."""
-    from rich.console import Console
-
     from lapsim.cli import outputs
-    from lapsim.io.track_catalog import load_track
-    from lapsim.io.vehicle_files import load_vehicle
+    from lapsim.io import input_cache
     from lapsim.track.clearance import lateral_limits
 
-    vehicle = load_vehicle(car, overrides=sets)
-    trk = load_track(track, step=step_m)
+    vehicle = input_cache.vehicle(car, overrides=sets)
+    trk = input_cache.track(track, step=step_m)
     from lapsim.optimize.api import (
         optimize_line,
     )  # the methods (and their kernels), after the inputs
@@ -282,10 +279,9 @@ def _optimize_into(
     lateral_limits(trk, vehicle, margin_m)  # a car that does not fit fails here, for any method
     if interrupt.requested():
         raise stopped_before("the optimization started", out)
-    console = Console(stderr=True)
     rows, status = [], "complete"
     for name in methods:
-        with console.status(f"{name}: starting", spinner="dots") as spinner:
+        with outputs.status_line(f"{name}: starting") as spinner:
             result = optimize_line(
                 trk,
                 vehicle,
@@ -294,6 +290,7 @@ def _optimize_into(
                 progress=outputs.progress_to(spinner, name),
                 options=options,
             )
+        input_cache.keep_packed(vehicle)
         if gears != "driver":
             result = _on_gears(result, trk, vehicle, gears)
         sub = folder / name if len(methods) > 1 else folder
