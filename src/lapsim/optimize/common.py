@@ -60,17 +60,19 @@ def make_result(
     started: float,
     diagnostics: D,
     history=(),
+    gears=None,
 ) -> LineResult[D]:
     """Simulate the lap on the line through ``lam`` and wrap everything in a LineResult.
 
-    ``started`` is the ``time.perf_counter()`` value when the method began.
+    ``started`` is the ``time.perf_counter()`` value when the method began; ``gears`` the
+    gear schedule of the lap simulation (:func:`~lapsim.simulate.lap.simulate_lap`'s).
     """
     from lapsim.simulate.lap import simulate_lap
 
     status = LineStatus(status)
     lam = np.clip(np.asarray(lam, dtype=float), 0.0, 1.0)
     path = track.line(lam)
-    lap = simulate_lap(path, vehicle, name=track.name)
+    lap = simulate_lap(path, vehicle, name=track.name, gears=gears)
     return LineResult(
         method=method,
         status=status,

@@ -22,6 +22,7 @@ __all__ = [
     "LocalMinimum",
     "MincurvDiagnostics",
     "MintimeDiagnostics",
+    "ScheduleEnd",
     "ShortestDiagnostics",
     "StartStop",
     "StopReason",
@@ -171,17 +172,44 @@ class GatesDiagnostics(Diagnostics):
     workers: int | None = None
 
 
+class ScheduleEnd(StrEnum):
+    """How ``mintime``'s rounds of optimal control, lap simulation and gear schedule ended
+    (:attr:`MintimeDiagnostics.schedule`)."""
+
+    STABLE = "stable"  # the lap simulation of the line drives the schedule it was solved on
+    CYCLE = "cycle"  # the schedule came back to one solved on before
+    ROUND_LIMIT = "round_limit"  # still changing after max_rounds rounds
+    STOPPED = "stopped"  # a solve did not converge (see the status) or was interrupted
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class MintimeDiagnostics(Diagnostics):
     """``mintime``'s figures. A solve interrupted before IPOPT has only ``model``,
     ``warm_start`` and perhaps ``time_warm_start``; the ``point_mass`` figures are the first
-    stage of the load-transfer model."""
+    stage of the load-transfer model.
+
+    The lap time is the lap simulation's (:attr:`LineResult.lap_time
+    <lapsim.optimize.result.LineResult.lap_time>`, ``lap_time_s``); ``lap_time_ocp`` is the
+    optimal control's lap of the returned line, a check of their agreement, and ``ocp_gap``
+    the difference (optimal control minus lap simulation). The ``round_*`` figures are one per
+    round of the final model, in order.
+    """
 
     model: str
     step: float | None = field(default=None, metadata=METRES)  # of the optimization grid
     warm_start: str
-    # the optimal control lap time
+    gears: str | None = None  # the schedule source (MintimeOptions.gears)
+    # the optimal control lap time of the returned line
     lap_time_ocp: float | None = field(default=None, metadata=SECONDS)
+    ocp_gap: float | None = field(default=None, metadata=SECONDS)
+    rounds: int | None = None  # rounds of the final model
+    best_round: int | None = None  # the round whose line is returned, from 1
+    schedule: ScheduleEnd | None = None
+    shifts: int | None = None  # gear changes of the returned line's schedule on the grid
+    round_lap_times_ocp: tuple[float, ...] | None = field(default=None, metadata=SECONDS)
+    # the lap simulation of each round's line (None: it could not be driven)
+    round_lap_times: tuple[float | None, ...] | None = field(default=None, metadata=SECONDS)
+    round_iterations: tuple[int, ...] | None = None
     ipopt_iterations: int | None = None
     ipopt_status: str | None = None
     # the warm start's lap simulation
@@ -191,5 +219,3 @@ class MintimeDiagnostics(Diagnostics):
     time_build: float | None = field(default=None, metadata=SECONDS)
     ipopt_iterations_point_mass: int | None = None
     lap_time_ocp_point_mass: float | None = field(default=None, metadata=SECONDS)
-    # the lap simulation on the line
-    lap_time_sim: float | None = field(default=None, metadata=SECONDS)

@@ -1,11 +1,13 @@
 """Vehicle models of the minimum-lap-time optimal control problem, as CasADi expressions.
 
 Each model gives, at one station of the grid, dt/ds, the rates d/ds of its states and its path
-constraints, from CasADi ``SX`` symbols (or numbers); :mod:`lapsim.optimize.ocp_nlp`
-transcribes them. Every formula of the car comes from :mod:`lapsim.vehicle`, the functions the
-lap simulation's kernel runs compiled. :class:`PointMass` is the lap simulation's four-wheel
-quasi-steady model as smooth constraints; :class:`DoubleTrack` adds yaw inertia, side slip and
-Magic-Formula tyres. Equations and references: ``docs/methods/mintime.md``.
+constraints, from CasADi ``SX`` symbols (or numbers) and the station's data (the curvature and
+the gear schedule's figures); :mod:`lapsim.optimize.ocp_nlp` transcribes them. Every formula
+of the car comes from :mod:`lapsim.vehicle`, the functions the lap simulation's kernel runs
+compiled. :class:`PointMass` is the lap simulation's four-wheel quasi-steady model as smooth
+constraints; :class:`DoubleTrack` adds yaw inertia, side slip and Magic-Formula tyres. Both
+drive the lap simulation's gearbox (:mod:`lapsim.optimize.ocp_gearbox`). Equations and
+references: ``docs/methods/mintime.md``.
 """
 
 from __future__ import annotations
@@ -16,11 +18,13 @@ from typing import ClassVar
 import casadi as ca
 import numpy as np
 
+from lapsim.optimize.ocp_gearbox import Gearbox
 from lapsim.vehicle.aero import drag_force
 from lapsim.vehicle.brakes import brake_wheel_shares
 from lapsim.vehicle.loads import lateral_force_split, resistance, wheel_loads
 from lapsim.vehicle.params import VehicleParams, VehicleTables, pack_vehicle
-from lapsim.vehicle.powertrain import drive_force_envelope, drive_wheel_shares
+from lapsim.vehicle.powertrain import drive_wheel_shares
+from lapsim.vehicle.smooth import smooth_max
 from lapsim.vehicle.tire import (
     ellipse_excess,
     magic_formula,
@@ -30,10 +34,25 @@ from lapsim.vehicle.tire import (
     tire_grip,
 )
 
-#: Speed grid of the engine-force envelope given to the optimizer. [m s^-1]
-ENVELOPE_STEP = 0.25
 #: Lowest speed the optimizer may choose (the s-domain dynamics divide by it). [m s^-1]
 SPEED_MIN = 1.0
+#: Width, as a share of the car's weight, over which :func:`drive_and_brake` rounds the
+#: corner where the longitudinal force changes sign. [-]
+SPLIT_SMOOTHING = 1e-3
+
+
+def drive_and_brake(fx, weight, ops=ca):
+    """The drive force (>= 0) and the brake force (<= 0) of a longitudinal tyre force ``fx``
+    [N]: as in the lap simulation, the car drives or brakes, never both (with both, the
+    optimal control could move longitudinal force between the axles, which the fixed drive and
+    brake shares do not allow). The corner at 0 is rounded over :data:`SPLIT_SMOOTHING` of
+    the ``weight`` [N] (:func:`~lapsim.vehicle.smooth.smooth_max`). Returns ``(fd, fb)``. [N]
+
+    >>> [round(float(f), 6) for f in drive_and_brake(-500.0, 1000.0, np)]
+    [0.0005, -500.0005]
+    """
+    fd = smooth_max(fx, 0.0, SPLIT_SMOOTHING * weight, ops)
+    return fd, fx - fd
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,32 +96,44 @@ class PointMass:
     params, tables : VehicleParams, VehicleTables
         The car, as the lap simulation's kernel reads it
         (:func:`lapsim.vehicle.params.pack_vehicle`).
-    envelope_speed : ndarray
-        Speeds of the engine-force envelope, 0 to the top speed. [m s^-1]
-    envelope_force : ndarray
-        Largest drive force of the powertrain (best gear, full load) at those speeds. [N]
+    gearbox : Gearbox
+        Its powertrain as constraints on a given gear schedule
+        (:mod:`lapsim.optimize.ocp_gearbox`).
     """
 
     params: VehicleParams
     tables: VehicleTables
-    envelope_speed: np.ndarray
-    envelope_force: np.ndarray
+    gearbox: Gearbox
 
     @classmethod
     def from_vehicle(cls, vehicle) -> PointMass:
         """The point-mass model of a :class:`~lapsim.vehicle.config.Vehicle`."""
         p, t = pack_vehicle(vehicle)
-        speed, force = drive_force_envelope(p, t, ENVELOPE_STEP)
-        return cls(p, t, speed, force)
+        return cls(p, t, Gearbox.from_params(p, t))
 
     # --- the interface the transcription (lapsim.optimize.ocp_nlp) reads ------------------------
     name: ClassVar[str] = "point_mass"
     #: states, integrated along s
     states: ClassVar[tuple[str, ...]] = ("n", "xi", "v")
-    #: controls, free at every station: lateral acceleration, drive force, brake force (<= 0)
-    controls: ClassVar[tuple[str, ...]] = ("ay", "fd", "fb")
     #: weight of the squared rate of change of a control (per metre, in its scale) [s m]
-    smoothing: ClassVar[dict[str, float]] = {"ay": 2e-3, "fd": 2e-3, "fb": 2e-3}
+    smoothing: ClassVar[dict[str, float]] = {"ay": 2e-3, "fx": 2e-3}
+
+    @property
+    def controls(self) -> tuple[str, ...]:
+        """Free at every station: lateral acceleration, the longitudinal tyre force (drive if
+        > 0, brake if < 0: :func:`drive_and_brake`), and the gearbox's delivered torque where
+        it lags (:attr:`Gearbox.variables`)."""
+        return ("ay", "fx", *self.gearbox.variables)
+
+    @property
+    def links(self) -> tuple[tuple[str, str], ...]:
+        """Variables at the next station that equal another here (:attr:`Gearbox.links`)."""
+        return self.gearbox.links
+
+    @property
+    def data_names(self) -> tuple[str, ...]:
+        """The station data the equations read beyond the curvature."""
+        return Gearbox.data_names
 
     def scales(self) -> dict[str, float]:
         """Typical magnitude of each variable, for scaling the problem."""
@@ -112,52 +143,53 @@ class PointMass:
             "xi": 0.1,
             "v": max(0.5 * self.speed_cap, 10.0),
             "ay": g,
-            "fd": self.weight,
-            "fb": self.weight,
+            "fx": self.weight,
+            **self.gearbox.scales(),
         }
 
-    def bounds(self, n_min, n_max) -> dict[str, tuple]:
-        """Lower and upper bound of each variable (floats or one value per station)."""
+    def bounds(self, n_min, n_max, data) -> dict[str, tuple]:
+        """Lower and upper bound of each variable (floats or one value per station); the
+        speed at most the rev limit's in the scheduled gears (``data["speed_cap"]``)."""
         g = self.params.gravity
         return {
             "n": (n_min, n_max),
             "xi": (-1.2, 1.2),
-            "v": (SPEED_MIN, self.speed_cap),
+            "v": (SPEED_MIN, np.minimum(self.speed_cap, data["speed_cap"])),
             "ay": (-20.0 * g, 20.0 * g),
-            "fd": (0.0, 5.0 * self.weight),
-            "fb": (-self.brake_force, 0.0),
+            "fx": (-self.brake_force, 5.0 * self.weight),
+            **self.gearbox.bounds(),
         }
 
-    def equations(self, kappa, z: dict):
-        """dt/ds, the rate d/ds of each state and the path constraints at one station.
+    def equations(self, data: dict, z: dict):
+        """dt/ds, the rate d/ds of each state and the path constraints at one station with
+        the station's ``data`` (``kappa`` and :attr:`data_names`).
 
         Returns ``(time_rate, rates, constraints)``; each constraint is
-        ``(expression, lower, upper)``. See :func:`point_mass_dynamics` and
-        :func:`grip_constraints`.
+        ``(expression, lower, upper)``. See :func:`point_mass_dynamics`,
+        :func:`grip_constraints` and :meth:`Gearbox.constraints`.
         """
         v, gfac = z["v"], self.grip_factor(z["v"])
         res = self.cornering_resistance(v, z["ay"], gfac)
+        fd, fb = drive_and_brake(z["fx"], self.weight)
         time_rate, (dn, dxi, dv) = point_mass_dynamics(
-            self, kappa, z["n"], z["xi"], v, z["ay"], z["fd"] + z["fb"], res
+            self, data["kappa"], z["n"], z["xi"], v, z["ay"], z["fx"], res
         )
-        out = [
-            (c, -np.inf, 0.0)
-            for c in grip_constraints(self, v, z["ay"], z["fd"], z["fb"], gfac, res)
-        ]
-        out.append(((z["fd"] - self.drive_force(v)) / self.weight, -np.inf, 0.0))
+        out = [(c, -np.inf, 0.0) for c in grip_constraints(self, v, z["ay"], fd, fb, gfac, res)]
+        out.extend(self.gearbox.constraints(v, z["fx"], z, data, self.weight))
         return time_rate, {"n": dn, "xi": dxi, "v": dv}, out
 
-    def initial(self, guess: Guess) -> dict[str, np.ndarray]:
-        """Starting values of every variable from a :class:`Guess`."""
-        v = np.maximum(guess.speed, SPEED_MIN)
+    def initial(self, guess: Guess, data: dict) -> dict[str, np.ndarray]:
+        """Starting values of every variable from a :class:`Guess` on a schedule's ``data``."""
+        v = np.clip(guess.speed, SPEED_MIN, data["speed_cap"])
         fx = self.mass * guess.accel_long + resistance(self.params, v)
+        fx = np.clip(fx, -self.brake_force, self.gearbox.full_force_values(v, data))
         return {
             "n": guess.offset,
             "xi": guess.heading,
             "v": v,
             "ay": guess.accel_lat,
-            "fd": np.clip(fx, 0.0, None),
-            "fb": np.clip(fx, -self.brake_force, 0.0),
+            "fx": fx,
+            **self.gearbox.initial(v, fx, data),
         }
 
     # --- scalars ------------------------------------------------------------------------------
@@ -232,11 +264,6 @@ class PointMass:
         slip_r = slip(ca.fmin(force_r / (lat[2] + lat[3]), 1.0))
         return res + slip_drag(force_f, slip_f) + slip_drag(force_r, slip_r)
 
-    def drive_force(self, v):
-        """Largest drive force of the powertrain at ``v``, a cubic spline of the envelope. [N]"""
-        spline = ca.interpolant("drive", "bspline", [self.envelope_speed], self.envelope_force)
-        return spline(v)
-
 
 def grip_constraints(pm: PointMass, v, ay, fd, fb, gfac, res) -> list:
     """The friction ellipse of each wheel, ``<= 0`` when the tyres can give the forces. [-]
@@ -303,15 +330,16 @@ class DoubleTrack:
 
     States ``n, xi, v, beta, omega`` (offset, heading of the body relative to the reference
     line, speed of the centre of gravity, side-slip angle, yaw rate), controls ``delta``
-    (road-wheel steering angle), ``fd`` (drive force, >= 0, by the drive wheel shares),
-    ``fb`` (brake force, <= 0, by the brake wheel shares), and the algebraic ``ax, ay``
+    (road-wheel steering angle), ``fx`` (the longitudinal tyre force: drive force by the drive
+    wheel shares if > 0, brake force by the brake wheel shares if < 0, :func:`drive_and_brake`),
+    and the algebraic ``ax, ay``
     (body-frame accelerations; their equations close the loop between the tyre forces and the
     load transfer they cause). Per wheel: the normal load of
     :func:`~lapsim.vehicle.loads.wheel_loads`; the lateral force from the Magic Formula at
     the wheel's slip angle with the peak of :func:`~lapsim.vehicle.tire.tire_grip`; the
     longitudinal force from drive, brake and rolling resistance; the friction ellipse of the
-    tyre. Drag and downforce act at the centre of gravity. The powertrain and brake limits are
-    the point mass's (:class:`PointMass`).
+    tyre. Drag and downforce act at the centre of gravity. The powertrain (the gearbox on a
+    schedule) and brake limits are the point mass's (:class:`PointMass`).
     """
 
     pm: PointMass
@@ -323,8 +351,7 @@ class DoubleTrack:
 
     name: ClassVar[str] = "load_transfer"
     states: ClassVar[tuple[str, ...]] = ("n", "xi", "v", "beta", "omega")
-    controls: ClassVar[tuple[str, ...]] = ("delta", "fd", "fb", "ax", "ay")
-    smoothing: ClassVar[dict[str, float]] = {"delta": 2e-2, "fd": 2e-3, "fb": 2e-3}
+    smoothing: ClassVar[dict[str, float]] = {"delta": 2e-2, "fx": 2e-3}
     #: Steering limit when the car file gives none. [rad]
     STEER_DEFAULT: ClassVar[float] = 0.6
 
@@ -358,6 +385,25 @@ class DoubleTrack:
             mf.E,
         )
 
+    @property
+    def controls(self) -> tuple[str, ...]:
+        """Steering, drive and brake force, the body accelerations and the gearbox's
+        variables."""
+        return ("delta", "fx", "ax", "ay", *self.pm.gearbox.variables)
+
+    @property
+    def gearbox(self) -> Gearbox:
+        """The point mass's gearbox."""
+        return self.pm.gearbox
+
+    @property
+    def links(self) -> tuple[tuple[str, str], ...]:
+        return self.pm.links
+
+    @property
+    def data_names(self) -> tuple[str, ...]:
+        return self.pm.data_names
+
     def scales(self) -> dict[str, float]:
         """Typical magnitude of each variable, for scaling the problem."""
         g = self.pm.params.gravity
@@ -368,30 +414,31 @@ class DoubleTrack:
             "beta": 0.05,
             "omega": 0.5,
             "delta": 0.05,
-            "fd": self.pm.weight,
-            "fb": self.pm.weight,
+            "fx": self.pm.weight,
             "ax": g,
             "ay": g,
+            **self.pm.gearbox.scales(),
         }
 
-    def bounds(self, n_min, n_max) -> dict[str, tuple]:
+    def bounds(self, n_min, n_max, data) -> dict[str, tuple]:
         """Lower and upper bound of each variable (floats or one value per station)."""
         g = self.pm.params.gravity
         return {
             "n": (n_min, n_max),
             "xi": (-1.2, 1.2),
-            "v": (SPEED_MIN, self.pm.speed_cap),
+            "v": (SPEED_MIN, np.minimum(self.pm.speed_cap, data["speed_cap"])),
             "beta": (-0.5, 0.5),
             "omega": (-5.0, 5.0),
             "delta": (-self.steer_max, self.steer_max),
-            "fd": (0.0, 5.0 * self.pm.weight),
-            "fb": (-self.pm.brake_force, 0.0),
+            "fx": (-self.pm.brake_force, 5.0 * self.pm.weight),
             "ax": (-10.0 * g, 10.0 * g),
             "ay": (-10.0 * g, 10.0 * g),
+            **self.pm.gearbox.bounds(),
         }
 
-    def equations(self, kappa, z: dict):
+    def equations(self, data: dict, z: dict):
         """dt/ds, the rate d/ds of each state and the path constraints at one station."""
+        kappa = data["kappa"]
         pm = self.pm
         p = pm.params
         m = p.mass
@@ -411,13 +458,14 @@ class DoubleTrack:
         )
         drive_f, drive_r = drive_wheel_shares(p)
         brake_f, brake_r = brake_wheel_shares(p)
+        fd, fb = drive_and_brake(z["fx"], pm.weight)
         forces, out = [], []
         for i in range(4):
             front = i < 2
             fy = magic_formula(slips[i], peak_lat[i], self.b, self.c, self.e, ops=ca)
             fx = (
-                (drive_f if front else drive_r) * z["fd"]
-                + (brake_f if front else brake_r) * z["fb"]
+                (drive_f if front else drive_r) * fd
+                + (brake_f if front else brake_r) * fb
                 - rolling_resistance(p.rolling, loads[i])
             )
             # no separate fz > 0: the ellipse divides by the load, so with drive or brake
@@ -438,9 +486,9 @@ class DoubleTrack:
         )
         out.append(((m * z["ax"] - force_x) / pm.weight, 0.0, 0.0))
         out.append(((m * z["ay"] - force_y) / pm.weight, 0.0, 0.0))
-        out.append(((z["fd"] - pm.drive_force(v)) / pm.weight, -np.inf, 0.0))
         course = z["xi"] + beta
         time_rate = (1.0 - z["n"] * kappa) / (v * ca.cos(course))
+        out.extend(pm.gearbox.constraints(v, z["fx"], z, data, pm.weight))
         rates = {
             "n": time_rate * v * ca.sin(course),
             "xi": time_rate * omega - kappa,
@@ -451,12 +499,13 @@ class DoubleTrack:
         }
         return time_rate, rates, out
 
-    def initial(self, guess: Guess) -> dict[str, np.ndarray]:
-        """Starting values from a :class:`Guess`: steady-state slip angles for the lateral
-        acceleration of the line, split between the axles by the yaw-moment balance."""
+    def initial(self, guess: Guess, data: dict) -> dict[str, np.ndarray]:
+        """Starting values from a :class:`Guess` on a schedule's ``data``: steady-state slip
+        angles for the lateral acceleration of the line, split between the axles by the
+        yaw-moment balance."""
         pm = self.pm
         p = pm.params
-        v = np.maximum(guess.speed, SPEED_MIN)
+        v = np.clip(guess.speed, SPEED_MIN, data["speed_cap"])
         lf, lr = p.cg_to_front, p.cg_to_rear
         ay, ax = guess.accel_lat, guess.accel_long
         loads = [np.asarray(f, dtype=float) for f in wheel_loads(p, v, ax, ay)]
@@ -473,7 +522,7 @@ class DoubleTrack:
         beta = lr * kappa - slip_r
         delta = slip_f + beta + lf * kappa
         fx = pm.mass * ax + resistance(p, v)
-        drive = np.clip(fx, 0.0, pm.envelope_force.max())
+        fx = np.clip(fx, -pm.brake_force, pm.gearbox.full_force_values(v, data))
         return {
             "n": guess.offset,
             "xi": guess.heading - beta,
@@ -481,8 +530,8 @@ class DoubleTrack:
             "beta": beta,
             "omega": v * kappa,
             "delta": np.clip(delta, -self.steer_max, self.steer_max),
-            "fd": np.minimum(drive, np.interp(v, pm.envelope_speed, pm.envelope_force)),
-            "fb": np.clip(fx, -pm.brake_force, 0.0),
+            "fx": fx,
             "ax": ax,
             "ay": ay,
+            **pm.gearbox.initial(v, fx, data),
         }

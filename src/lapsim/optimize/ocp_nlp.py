@@ -63,9 +63,14 @@ class Problem:
     CasADi colouring the whole-lap graph.
     """
 
-    def __init__(self, ocp, grid, n_min, n_max, guess, fixed_start=None):
-        """``fixed_start`` maps state names to their values at the first station (open
-        courses: the start speed); a closed grid is periodic and fixes none."""
+    def __init__(self, ocp, grid, n_min, n_max, guess, fixed_start=None, data=None):
+        """``guess`` is a :class:`~lapsim.optimize.ocp_models.Guess` or the values of every
+        variable (a previous solution); ``data`` the station data the model reads beyond the
+        curvature (``ocp.data_names``, one value per station, and what its bounds read);
+        ``fixed_start`` maps state names to their values at the first station (open courses:
+        the start speed); a closed grid is periodic and fixes none."""
+        from lapsim.optimize.ocp_models import Guess
+
         began = time.perf_counter()
         self.model = ocp.name.replace("_", " ")
         self.names = ocp.states + ocp.controls
@@ -73,10 +78,17 @@ class Problem:
         self.count = count
         scales = ocp.scales()
         self.scales = np.array([scales[name] for name in self.names])
+        data = dict(data or {})
+        # the links: a variable at the next station equals another here (same scale)
+        links = [(self.names.index(a), self.names.index(b)) for a, b in ocp.links]
+        for a, b in ocp.links:
+            assert scales[a] == scales[b], (a, b)
+        nl = len(links)
         # --- one station, symbolically: out = [rates of the states; dt/ds; path constraints]
-        x, kappa = ca.SX.sym("x", nv), ca.SX.sym("kappa")
+        data_names = ("kappa", *ocp.data_names)
+        x, d = ca.SX.sym("x", nv), ca.SX.sym("d", len(data_names))
         z = {name: scales[name] * x[i] for i, name in enumerate(self.names)}
-        time_rate, rates, path = ocp.equations(kappa, z)
+        time_rate, rates, path = ocp.equations({name: d[i] for i, name in enumerate(data_names)}, z)
         out = ca.vertcat(
             *[rates[nm] / scales[nm] for nm in ocp.states],
             time_rate,
@@ -89,11 +101,11 @@ class Problem:
         def mapped(name, inputs, outputs):
             return ca.Function(name, inputs, outputs).map(count, "serial")
 
-        station = mapped("station", [x, kappa], [out])
-        station_rate = mapped("station_rate", [x, kappa], [time_rate])
-        station_time = mapped("station_time", [x, kappa], [time_rate, ca.gradient(time_rate, x)])
-        station_jac = mapped("station_jac", [x, kappa], [out, jac.nz[:]])
-        station_hess = mapped("station_hess", [x, kappa, weights], [hess.nz[:]])
+        station = mapped("station", [x, d], [out])
+        station_rate = mapped("station_rate", [x, d], [time_rate])
+        station_time = mapped("station_time", [x, d], [time_rate, ca.gradient(time_rate, x)])
+        station_jac = mapped("station_jac", [x, d], [out, jac.nz[:]])
+        station_hess = mapped("station_hess", [x, d, weights], [hess.nz[:]])
 
         # --- the whole lap ----------------------------------------------------------------
         # a closed grid's last station links to its first; an open course's last defect
@@ -104,19 +116,21 @@ class Problem:
         if not closed:
             quadrature[[0, -1]] *= 0.5
         quad_row = ca.DM(quadrature[None, :])
-        per, total = ns + len(path), nv * count
+        per, total = ns + nl + len(path), nv * count
         w, p = ca.MX.sym("w", total), ca.MX.sym("p", 0, 1)
         at = ca.reshape(w, nv, count)
-        kap = np.asarray(grid.curvature, dtype=float)[None, :]
+        columns = [grid.curvature] + [data[name] for name in ocp.data_names]
+        kap = ca.DM(np.vstack([np.broadcast_to(np.asarray(c, float), (count,)) for c in columns]))
 
-        def constraints(outs):  # defects and path constraints, station by station
+        def constraints(outs):  # defects, links and path constraints, station by station
             rate = outs[:ns, :]
             defect = (
                 ca.horzcat(at[:ns, 1:], at[:ns, :1])
                 - at[:ns, :]
                 - 0.5 * h * (rate + ca.horzcat(rate[:, 1:], rate[:, :1]))
             )
-            return ca.vec(ca.vertcat(defect, outs[ns + 1 :, :]))
+            linked = [ca.horzcat(at[a, 1:], at[a, :1]) - at[b, :] for a, b in links]
+            return ca.vec(ca.vertcat(defect, *linked, outs[ns + 1 :, :]))
 
         penalty = _penalty(ocp.smoothing, self.names, count, h, closed)
         pen = _casadi_matrix(penalty)
@@ -128,7 +142,7 @@ class Problem:
         lap_time, f = objective(station_rate(at, kap))
         rates_t, grads = station_time(at, kap)
         grad_f = ca.vec(grads * ca.repmat(quad_row, nv, 1)) + ca.mtimes(pen, w)
-        jac_sum, jac_const, jac_sp = _jacobian_layout(jac.sparsity(), ns, nv, per, count, h)
+        jac_sum, jac_const, jac_sp = _jacobian_layout(jac.sparsity(), ns, nv, per, count, h, links)
         outs_j, jac_nz = station_jac(at, kap)
         jac_g = ca.MX(jac_sp, ca.mtimes(jac_sum, ca.vec(jac_nz)) + jac_const)
         # Hessian of the Lagrangian: each station's block with weights on its outputs from
@@ -140,7 +154,7 @@ class Problem:
         station_weights = ca.vertcat(
             -0.5 * h * (lam_defect + ca.horzcat(lam_defect[:, -1:], lam_defect[:, :-1])),
             lam_f * quad_row,
-            lam[ns:, :],
+            lam[ns + nl :, :],
         )
         rows, cols = (np.asarray(a) for a in hess.sparsity().get_triplet())
         first = np.arange(count)[:, None] * nv
@@ -163,10 +177,10 @@ class Problem:
         self.lap_time_fn = ca.Function("lap_time", [w], [lap_time])
 
         # --- bounds and start -------------------------------------------------------------
-        lower = np.tile([0.0] * ns + [lo for _, lo, _ in path], count).astype(float)
-        upper = np.tile([0.0] * ns + [hi for _, _, hi in path], count).astype(float)
-        if not closed:  # no defect from the end back to the start
-            last = slice((count - 1) * per, (count - 1) * per + ns)
+        lower = np.tile([0.0] * (ns + nl) + [lo for _, lo, _ in path], count).astype(float)
+        upper = np.tile([0.0] * (ns + nl) + [hi for _, _, hi in path], count).astype(float)
+        if not closed:  # no defect or link from the end back to the start
+            last = slice((count - 1) * per, (count - 1) * per + ns + nl)
             lower[last], upper[last] = -np.inf, np.inf
         self.lbg, self.ubg = lower, upper
         values = ca.MX.sym("g", per * count)
@@ -180,7 +194,8 @@ class Problem:
                 )
             ],
         )
-        bounds, initial = ocp.bounds(n_min, n_max), ocp.initial(guess)
+        bounds = ocp.bounds(n_min, n_max, data)
+        initial = ocp.initial(guess, data) if isinstance(guess, Guess) else guess
         lo, hi, start = (np.empty((nv, count)) for _ in range(3))
         for i, name in enumerate(self.names):
             lo[i] = np.broadcast_to(np.asarray(bounds[name][0], dtype=float), (count,))
@@ -301,12 +316,14 @@ def _penalty(
     ).tocsc()
 
 
-def _jacobian_layout(station_sparsity, ns: int, nv: int, per: int, count: int, h: float):
+def _jacobian_layout(station_sparsity, ns: int, nv: int, per: int, count: int, h: float, links=()):
     """How the stations' Jacobian nonzeros (``out`` by ``x``) build the constraint Jacobian.
 
     Row ``r < ns`` of a station's ``out`` is a state's rate: it enters that station's defect
     and the one before, times ``-h/2``; row ``ns`` (dt/ds) is not a constraint; the rows after
-    it are the path constraints. The defects' ``w_{k+1} - w_k`` is the constant part.
+    it are the path constraints, which follow the station's links in its block of rows. The
+    defects' ``w_{k+1} - w_k`` and the links ``w_{k+1}[a] - w_k[b]`` (``links``, pairs of
+    variable indices) are the constant part.
     """
     rows, cols = (np.asarray(a) for a in station_sparsity.get_triplet())
     nnz = rows.size
@@ -322,21 +339,35 @@ def _jacobian_layout(station_sparsity, ns: int, nv: int, per: int, count: int, h
         )
         for defect in (stations, (stations - 1) % count)
     ]
+    nl = len(links)
     entries.append(
         (
-            (stations[:, None] * per + rows[constraint] - 1),
+            (stations[:, None] * per + rows[constraint] - 1 + nl),
             (stations[:, None] * nv + cols[constraint]),
             src[:, constraint],
             1.0,
         )
     )
     states = np.arange(ns)
+    link_rows = stations[:, None] * per + ns + np.arange(nl)
+    to = np.array([a for a, _ in links], dtype=int)
+    source = np.array([b for _, b in links], dtype=int)
     constant = (
-        np.concatenate([stations[:, None] * per + states] * 2),
+        np.concatenate([stations[:, None] * per + states] * 2 + [link_rows] * 2, axis=None),
         np.concatenate(
-            [stations[:, None] * nv + states, (stations + 1)[:, None] % count * nv + states]
+            [
+                stations[:, None] * nv + states,
+                (stations + 1)[:, None] % count * nv + states,
+                (stations + 1)[:, None] % count * nv + to,
+                stations[:, None] * nv + source,
+            ],
+            axis=None,
         ),
-        np.concatenate([-np.ones((count, ns)), np.ones((count, ns))]),
+        np.concatenate(
+            [-np.ones((count, ns)), np.ones((count, ns))]
+            + [np.ones((count, nl)), -np.ones((count, nl))],
+            axis=None,
+        ),
     )
     return _assemble(entries, constant, nnz * count, per * count, nv * count)
 

@@ -42,6 +42,10 @@ STARTS: tuple[Start, ...] = get_args(Start)
 DIRECTIONS: tuple[Direction, ...] = get_args(Direction)
 MODELS: tuple[Model, ...] = get_args(Model)
 WARM_STARTS: tuple[WarmStart, ...] = get_args(WarmStart)
+#: Where ``mintime`` takes the gear schedule its optimal control drives from: the name of the
+#: option value and the ``gears`` argument of :func:`lapsim.simulate.lap.simulate_lap` that
+#: drives the lap whose schedule it takes (None: the driver model's own gear choice).
+GEAR_SOURCES: dict[str, str | None] = {"driver": None}
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -286,9 +290,15 @@ class MintimeOptions(MethodOptions):
         :func:`lapsim.optimize.mintime.default_grid_step`). [m]
     warm_start : {"mincurv", "centerline"}
         The starting line; its simulated speed profile is the starting speed.
+    gears : {"driver"}
+        Whose gear schedule the optimal control drives and the lap simulation of its line
+        uses (:data:`GEAR_SOURCES`): the driver model's gear choice.
+    max_rounds : int
+        Most rounds of optimal control, lap simulation of its line and the schedule from that
+        lap, per model, >= 1 (see :func:`lapsim.optimize.mintime.optimize_mintime`).
     max_iter : int
-        IPOPT iteration limit (both stages of the load-transfer model together), >= 0;
-        stopping there gives status ``"max_iterations"``.
+        IPOPT iteration limit (every round of both stages of the load-transfer model
+        together), >= 0; stopping there gives status ``"max_iterations"``.
     tol : float
         IPOPT's convergence tolerance, > 0. [-]
     verbose : bool
@@ -300,6 +310,8 @@ class MintimeOptions(MethodOptions):
     model: Model = "point_mass"
     step: float | None = None
     warm_start: WarmStart = "mincurv"
+    gears: str = "driver"
+    max_rounds: int = 6
     max_iter: int = 1000
     tol: float = 1e-6
     verbose: bool = False
@@ -308,6 +320,8 @@ class MintimeOptions(MethodOptions):
         _choice(self, "model", MODELS)
         _number(self, "step", "m")
         _choice(self, "warm_start", WARM_STARTS)
+        _choice(self, "gears", tuple(GEAR_SOURCES))
+        _integer(self, "max_rounds", 1)
         _integer(self, "max_iter", 0)
         _number(self, "tol")
         _flag(self, "verbose")

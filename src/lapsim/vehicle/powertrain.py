@@ -13,13 +13,19 @@ torque curve, gearing and driveline efficiency).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lapsim._jit import register_jitable
 from lapsim.vehicle.params import DRIVEN_FRONT, DRIVEN_REAR
+from lapsim.vehicle.smooth import smooth_max
 
 #: An engine speed this close below the rev limit counts as at it. [-]
 REV_LIMIT_TOL = 1e-9
+#: Width over which :func:`engine_speed_slipping_smooth` rounds the corner at the launch
+#: speed. [rad s^-1]
+LAUNCH_SMOOTHING = 10.0
 
 
 @register_jitable
@@ -44,6 +50,20 @@ def engine_speed_from_road_speed(speed, overall_ratio, wheel_radius):
     1000.0
     """
     return speed / wheel_radius * overall_ratio
+
+
+def engine_speed_slipping_smooth(speed, overall_ratio, wheel_radius, launch, ops=math):
+    """Engine speed in first gear with the clutch slipping below the launch speed,
+    ``max(v / r * i, launch)`` as :func:`gear_force` and the lap simulation hold it, with the
+    corner rounded over :data:`LAUNCH_SMOOTHING` (:func:`~lapsim.vehicle.smooth.smooth_max`):
+    the optimal control's variant, plain arithmetic through ``ops`` (``math`` or ``casadi``).
+    [rad s^-1]
+
+    >>> round(engine_speed_slipping_smooth(30.0, 10.0, 0.3, 400.0), 3)  # well above launch
+    1000.042
+    """
+    w = engine_speed_from_road_speed(speed, overall_ratio, wheel_radius)
+    return smooth_max(w, launch, LAUNCH_SMOOTHING, ops)
 
 
 @register_jitable
