@@ -228,7 +228,7 @@ _GO_ON = (LineStatus.CONVERGED, LineStatus.SOLVER_FAILED)
 # --- the rounds: optimal control -> lap simulation -> schedule --------------------------------
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class Round:
     """One optimal control solve on a gear schedule, and the lap simulation of its line."""
 
@@ -273,7 +273,9 @@ class _Rounds:
         from lapsim.optimize.ocp_gearbox import schedule_on_grid
 
         along = along_line(self.grid, offset, lap.length)
-        return schedule_on_grid(lap, along, self.grid.distance, self.shift_time)
+        return schedule_on_grid(
+            lap, along, self.grid.distance, float(self.grid.length), self.shift_time
+        )
 
     def solve(self, ocp, guess, schedule: GridSchedule) -> Round:
         """One round: the optimal control on ``schedule``, the lap simulation of its line."""

@@ -15,8 +15,8 @@ At station ``k`` with gear ratio ``i`` (overall), coast share ``c``, engine spee
 ``T_f(w)``:
 
 * ``F_d <= (1 - c) F(T_f)``, ``F(T) = T i eta / r``
-  (:func:`~lapsim.vehicle.powertrain.wheel_force`); ``v <= w_max r / i`` of the gear and of
-  the one before it (the rev limit).
+  (:func:`~lapsim.vehicle.powertrain.wheel_force`); ``v <= w_max r / i`` of the gear (the
+  rev limit).
 * With a lag (:func:`~lapsim.vehicle.response.lags`): the delivered torque ``T_k`` at the
   station (a variable) builds up over the time the car takes to drive the station's cell,
   less the shift: ``F_d <= (1 - c) F(T_k + (T_f - T_k) b)`` with ``b`` the share of the gap
@@ -88,7 +88,7 @@ def _near(a: np.ndarray, b: np.ndarray, stations: int, closed: bool) -> bool:
     return bool(found.all())
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class GridSchedule:
     """A gear schedule on the stations of the optimization grid.
 
@@ -151,7 +151,11 @@ class GridSchedule:
 
 
 def schedule_on_grid(
-    lap: LapResult, along: np.ndarray, grid_distance: np.ndarray, shift_time: float
+    lap: LapResult,
+    along: np.ndarray,
+    grid_distance: np.ndarray,
+    grid_length: float,
+    shift_time: float,
 ) -> GridSchedule:
     """The schedule of a simulated lap on the grid's stations.
 
@@ -162,7 +166,9 @@ def schedule_on_grid(
     along : ndarray
         Distance along ``lap``'s path of each station of the grid, increasing from 0. [m]
     grid_distance : ndarray
-        Distance of each station along the grid, uniformly spaced from 0. [m]
+        Distance of each station along the grid, increasing from 0. [m]
+    grid_length : float
+        The grid's length (a closed one's to its first station again). [m]
     shift_time : float
         The car's shift time. [s]
 
@@ -182,7 +188,6 @@ def schedule_on_grid(
     at = np.clip(np.searchsorted(d, along, side="right") - 1, 0, n - 1)
     gear = np.asarray(lap.gear, dtype=np.int64)[at] - 1
     limiter = np.asarray(lap.limit)[at] == LIMIT_REV
-    h = float(grid_distance[1] - grid_distance[0])
     period = lap.length if closed else None
     speed = np.interp(along, d, lap.speed, period=period)
     # the time at each station (a closed lap's last stretch runs on to the lap time)
@@ -206,21 +211,25 @@ def schedule_on_grid(
         share = np.where(step_time > 0.0, np.minimum(left / np.maximum(step_time, 1e-300), 1.0), 0)
         # the coasting stretches on the path, then on the grid (``along`` maps the one onto
         # the other; a closed lap's path ends where the grid ends)
-        grid_end = grid_distance[-1] + h if closed else grid_distance[-1]
+        grid_end = grid_length if closed else grid_distance[-1]
         path_end = lap.length if closed else d[-1]
         knots_path = np.append(along, path_end) if closed else along
         knots_grid = np.append(grid_distance, grid_end) if closed else grid_distance
         start = np.interp(d[shifting], knots_path, knots_grid)
         end = np.interp(d[shifting] + share * seg[shifting], knots_path, knots_grid)
-        # each cell [s_k - h/2, s_k + h/2] takes the part of the stretches inside it (a closed
-        # lap's stretches are repeated one lap either side so that the wrap is counted)
-        edges = np.append(grid_distance, grid_distance[-1] + h) - 0.5 * h
+        # each station's cell, from half way to the station before to half way to the next,
+        # takes the part of the stretches inside it (a closed lap's stretches are repeated one
+        # lap either side so that the wrap is counted; an open one's end cells are halves)
+        middle = 0.5 * (grid_distance[1:] + grid_distance[:-1])
         if closed:
-            length = grid_end
-            start = np.concatenate([start - length, start, start + length])
-            end = np.concatenate([end - length, end, end + length])
+            first = 0.5 * (grid_distance[-1] - grid_length + grid_distance[0])
+            edges = np.concatenate([[first], middle, [first + grid_length]])
+            start = np.concatenate([start - grid_length, start, start + grid_length])
+            end = np.concatenate([end - grid_length, end, end + grid_length])
+        else:
+            edges = np.concatenate([grid_distance[:1], middle, grid_distance[-1:]])
         covered = np.clip(edges[:, None] - start[None, :], 0.0, (end - start)[None, :]).sum(axis=1)
-        coast = np.clip(np.diff(covered) / h, 0.0, 1.0)
+        coast = np.clip(np.diff(covered) / np.diff(edges), 0.0, 1.0)
     return GridSchedule(gear, coast, limiter, speed, cell_time, closed)
 
 
@@ -308,7 +317,7 @@ class Gearbox:
 
     def data(self, schedule: GridSchedule) -> dict[str, np.ndarray]:
         """The station data of a schedule, and ``speed_cap``, the rev limit's road speed in
-        the station's gear and in the previous station's (the speed bound). [m s^-1]
+        the station's gear (the speed bound). [m s^-1]
 
         ``build_up`` is the share of the gap to the full-load torque that the engine closes
         while the schedule's lap drives the cell in gear
@@ -332,7 +341,7 @@ class Gearbox:
             "driven": np.minimum((1.0 - coast) / SHIFT_END, 1.0),
             "limiter": np.asarray(schedule.limiter, dtype=float),
             "build_up": build_up,
-            "speed_cap": np.minimum(v_rev, np.roll(v_rev, 1)),
+            "speed_cap": v_rev,
         }
 
     # --- the physics ----------------------------------------------------------------------
@@ -355,6 +364,12 @@ class Gearbox:
         p = self.params
         return wheel_force(torque, data["ratio"], p.efficiency, p.wheel_radius)
 
+    def delivered(self, torque, ops=ca):
+        """The torque the engine delivers from the torque the step before left: ``max(T,
+        0)`` (a brake or a lift, a negative torque asked, cuts it), the corner rounded over
+        :data:`TORQUE_SMOOTHING` of the largest torque. [N m]"""
+        return smooth_max(torque, 0.0, TORQUE_SMOOTHING * self.torque_max, ops)
+
     def constraints(self, v, fx, z: dict, data: dict, weight: float) -> list:
         """The gearbox's constraints at one station, ``(expression, lower, upper)``: forces
         over ``weight`` [N], torques over the largest torque. ``v`` is the speed [m s^-1],
@@ -375,7 +390,7 @@ class Gearbox:
         if not self.lags:
             return out
         tq, tq_next = z["tq"], z["tq_next"]
-        delivered = smooth_max(tq, 0.0, TORQUE_SMOOTHING * self.torque_max, ca)
+        delivered = self.delivered(tq)
         available = delivered + (full - delivered) * data["build_up"]
         out.append(((fx - drive * self.force(available, data)) / weight, -np.inf, 0.0))
         asked = fx / self.force(1.0, data)

@@ -18,6 +18,7 @@ from lapsim.optimize import ocp_models as om
 from lapsim.optimize.api import optimize_line
 from lapsim.optimize.common import lambda_limits, lambda_to_offset, lateral_limits
 from lapsim.optimize.mintime import LIMIT_BUFFER
+from lapsim.optimize.ocp_gearbox import GridSchedule
 from lapsim.simulate import driving, limits
 from lapsim.track.track import Track
 from lapsim.vehicle import loads
@@ -137,9 +138,28 @@ def test_drive_force_envelope_is_the_kernels_best_gear_force(name):
     for v, f in zip(speed[5:-1:7], force[5:-1:7], strict=True):
         expected = gear_force(p, t, v, driving.best_gear(p, t, v))
         assert f == pytest.approx(expected, rel=1e-9)
+
+
+def _schedule(speed, gear, closed=True):
+    """A schedule of one gear at the given speeds, no shift (1 m cells)."""
+    return GridSchedule.constant(np.asarray(speed, dtype=float), 1.0, gear, closed)
+
+
+@pytest.mark.parametrize("name", CARS)
+def test_the_gearboxs_full_load_force_is_the_kernels_in_every_gear(name):
+    # away from the rev limit, idle and the launch speed (where the spline and the smooth
+    # clutch slip round the table's corners) the optimal control's force in a gear is
+    # gear_force's; the speed bound is the rev limit's road speed in the gear
     pm = om.PointMass.from_vehicle(load_vehicle(name))
-    spline = _numeric(pm.drive_force, float(speed[len(speed) // 2]))[0]
-    assert spline == pytest.approx(force[len(speed) // 2], rel=2e-3)
+    p, t, box = pm.params, pm.tables, pm.gearbox
+    for gear, ratio in enumerate(t.ratios):
+        v_rev = p.rev_limit * p.wheel_radius / ratio
+        v_low = max(p.idle, p.launch if gear == 0 else p.idle) * p.wheel_radius / ratio
+        speed = np.linspace(v_low * 1.05, v_rev * 0.97, 9)
+        data = box.data(_schedule(speed, gear))
+        expected = [gear_force(p, t, v, gear) for v in speed]
+        assert box.full_force_values(speed, data) == pytest.approx(expected, rel=2e-3)
+        assert np.allclose(data["speed_cap"], v_rev, rtol=1e-12)
 
 
 @pytest.mark.parametrize("overrides", [[], PER_AXLE])
@@ -158,10 +178,12 @@ def test_grip_factor_against_speed_follows_the_kernels(overrides):
 
 def test_research_car_drive_force_is_tums_limit():
     pm = om.PointMass.from_vehicle(load_vehicle("tum-research-car"))
-    v = pm.envelope_speed[1:]
+    v = np.linspace(2.0, 69.0, 68)
     expected = np.minimum(7000.0, 230e3 / v)
-    assert np.allclose(pm.envelope_force[1:], expected, rtol=5e-4)
+    force = pm.gearbox.full_force_values(v, pm.gearbox.data(_schedule(v, 0)))
+    assert np.allclose(force, expected, rtol=2e-3)
     assert pm.speed_cap == pytest.approx(70.0)
+    assert not pm.gearbox.lags and pm.gearbox.variables == ()
 
 
 # --- the load-transfer model's pieces ----------------------------------------------------------
@@ -297,9 +319,12 @@ def test_mintime_beats_mincurv_beats_centerline(berlin):
 
 def test_point_mass_lap_time_agrees_with_the_lap_simulation(berlin):
     _, _, result = berlin
-    ocp, sim = result.diagnostics.lap_time_ocp, result.diagnostics.lap_time_sim
-    assert sim == pytest.approx(result.lap_time)
+    ocp, sim = result.diagnostics.lap_time_ocp, result.lap_time
+    assert result.diagnostics.ocp_gap == pytest.approx(ocp - sim, abs=1e-12)
     assert abs(sim / ocp - 1.0) < 0.01
+    assert result.summary()["lap_time_s"] == sim and "lap_time_sim_s" not in result.summary()
+    # one gear, no shift, no lag: the first schedule is the last
+    assert result.diagnostics.rounds == 1 and result.diagnostics.schedule == "stable"
     assert result.diagnostics.model == "point_mass"
     assert result.solve_time_s == result.solve_time == result.summary()["solve_time_s"] > 0
     assert result.diagnostics.ipopt_iterations == result.iterations > 0
