@@ -16,7 +16,11 @@ Cases:
 - the TUM research car on berlin_2018 and modena_2019 with both models, with TUM's clearance
   (width_opt = 3.4 m: the 2.0 m car plus 0.7 m each side) and with lapsim's default (0.25 m).
   TUM reports 85.8 s on berlin_2018 for its double-track model of this car;
-- an open course, the skidpad (a figure eight), with the fsae car without shift time.
+- an open course, the skidpad (a figure eight), with the fsae car without shift time;
+- the cars with a gearbox, the STI (six gears, 0.35 s shifts, throttle and turbo lag) and the
+  FSAE car (six gears, 0.25 s shifts, throttle lag), on Monza, Norisring, the oval and fsg
+  (``--gearbox`` runs only these): the rounds of optimal control, lap simulation and gear
+  schedule, their IPOPT iterations and lap times, and the agreement.
 """
 
 from __future__ import annotations
@@ -55,7 +59,7 @@ def run(track, car, base, label, **options):
     result = optimize_line(track, car, "mintime", **options)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     e = result.extra
-    ocp, sim = e["lap_time_ocp_s"], e["lap_time_sim_s"]
+    ocp, sim = e["lap_time_ocp_s"], result.lap_time
     parts = ", ".join(
         f"{key[5:-2]} {e[key]:.2f} s"
         for key in ("time_warm_start_s", "time_build_s", "time_ipopt_s")
@@ -76,9 +80,19 @@ def run(track, car, base, label, **options):
         f"{e['step_m']:.2f} m grid"
     )
     print(
-        f"{'':<46} lap time: OCP {ocp:.3f} s, re-simulated {sim:.3f} s "
-        f"({100 * (sim / ocp - 1):+.2f} %), {e['warm_start']} start "
+        f"{'':<46} lap time {sim:.3f} s (lap simulation), optimal control {ocp:.3f} s "
+        f"({100 * (ocp / sim - 1):+.2f} %), {e['warm_start']} start "
         f"{e['lap_time_start_s']:.3f} s"
+    )
+    rounds = ", ".join(
+        f"{its} it. {o:.3f}/{'-' if t is None else f'{t:.3f}'} s"
+        for its, o, t in zip(
+            e["round_iterations"], e["round_lap_times_ocp_s"], e["round_lap_times_s"], strict=True
+        )
+    )
+    print(
+        f"{'':<46} {e['rounds']} rounds, schedule {e['schedule']}, {e['shifts']} shifts, "
+        f"round {e['best_round']} returned: [{rounds}] (optimal control/lap simulation)"
     )
     return result
 
@@ -88,6 +102,18 @@ def resimulated_fine(track, car, result, step=0.5) -> float:
     from lapsim.simulate.lap import simulate_lap
 
     return simulate_lap(track.line(result.lam, step=step), car).lap_time
+
+
+def gearbox_cases(load_track, load_vehicle) -> None:
+    """The STI and the FSAE car on Monza, Norisring, the oval and fsg."""
+    print("\n== cars with a gearbox: the optimal control drives the lap simulation's schedule ==")
+    for name in ("subaru-wrx-sti-2010", "fsae"):
+        car = load_vehicle(name)
+        for track_name in ("oval", "fsg", "Norisring", "Monza"):
+            track = load_track(track_name)
+            base = baseline(track, car)
+            print(f"baseline: simulate_lap of {track_name}'s reference line: {base * 1e3:.2f} ms")
+            run(track, car, base, f"{track_name}, {name}")
 
 
 def main() -> None:
@@ -100,6 +126,9 @@ def main() -> None:
     from lapsim.io.vehicle_files import load_vehicle
 
     print(f"import casadi in a fresh process: {imp * 1e3:.0f} ms")
+    if "--gearbox" in sys.argv[1:]:
+        gearbox_cases(load_track, load_vehicle)
+        return
     research, formula = load_vehicle("tum-research-car"), load_vehicle("formula")
 
     print("\n== point mass, ~5 km circuit at 2 m ==")
@@ -111,7 +140,7 @@ def main() -> None:
     )
     result = run(nurburg, research, base, "Nuerburgring, tum-research-car")
     print(f"{'':<46} re-simulated at 0.5 m: {resimulated_fine(nurburg, research, result):.3f} s")
-    run(nurburg, formula, base, "Nuerburgring, formula (shifts not in the OCP)")
+    run(nurburg, formula, base, "Nuerburgring, formula (8 gears, 0.03 s shifts)")
 
     for name in ("berlin_2018", "modena_2019"):
         track = load_track(name)
@@ -156,6 +185,7 @@ def main() -> None:
         f"time ==\nbaseline: simulate_lap of the reference line: {base * 1e3:.2f} ms"
     )
     run(skidpad, fsae, base, "point mass, skidpad")
+    gearbox_cases(load_track, load_vehicle)
 
 
 if __name__ == "__main__":

@@ -277,8 +277,10 @@ class _Rounds:
             lap, along, self.grid.distance, float(self.grid.length), self.shift_time
         )
 
-    def solve(self, ocp, guess, schedule: GridSchedule) -> Round:
-        """One round: the optimal control on ``schedule``, the lap simulation of its line."""
+    def solve(self, ocp, guess, schedule: GridSchedule, multipliers=None) -> Round:
+        """One round: the optimal control on ``schedule``, the lap simulation of its line;
+        ``guess`` and ``multipliers`` the start (see :meth:`Problem.solve
+        <lapsim.optimize.ocp_nlp.Problem.solve>`)."""
         from lapsim.optimize.ocp_models import SPEED_MIN
         from lapsim.optimize.ocp_nlp import Problem
 
@@ -292,6 +294,7 @@ class _Rounds:
             tol=self.opts.tol,
             verbose=self.opts.verbose,
             progress=_in_round(self.progress, ocp.name, number),
+            multipliers=multipliers,
         )
         lam = self.lam_of(outcome.values)
         try:
@@ -306,9 +309,9 @@ class _Rounds:
     def iterate(self, ocp, guess, schedule: GridSchedule) -> ScheduleEnd:
         """Rounds of ``ocp`` from ``guess`` on ``schedule`` until the schedule repeats, a
         solve does not converge, or ``max_rounds``; says which."""
-        seen = [schedule]
+        seen, multipliers = [schedule], None
         for _ in range(self.opts.max_rounds):
-            done = self.solve(ocp, guess, schedule)
+            done = self.solve(ocp, guess, schedule, multipliers)
             if done.outcome.status != LineStatus.CONVERGED or done.next_schedule is None:
                 return ScheduleEnd.STOPPED
             if interrupt.requested():
@@ -322,6 +325,7 @@ class _Rounds:
                 return ScheduleEnd.CYCLE
             seen.append(nxt)
             schedule, guess = nxt, done.outcome.values
+            multipliers = done.outcome.multipliers
         return ScheduleEnd.ROUND_LIMIT
 
 
@@ -352,8 +356,9 @@ def _result(track, vehicle, runner: _Rounds, final: str, ends, start, start_lap,
     ]
     if status is None and converged:
         status = LineStatus.CONVERGED
-        chosen: Round | None = min(converged, key=lambda r: r.lap_time)
-        lam, lap_time_ocp = chosen.lam, chosen.outcome.lap_time
+        best = min(converged, key=lambda r: r.lap_time)
+        chosen: Round | None = best
+        lam, lap_time_ocp = best.lam, best.outcome.lap_time
         which = ""
     else:
         if status is None:  # no round of the final model could be driven
@@ -463,7 +468,13 @@ def _best_line(runner: _Rounds, start, start_lap):
     """The fastest, by lap simulation, of the start line and of every round's last and best
     feasible iterate (the lap simulation's point-mass physics is the common yardstick).
     Returns ``(round or None, lam, its optimal control lap time or None, which)``."""
-    best = (None, start.lam, None, f"the {start.method} start", start_lap.lap_time)
+    best: tuple[Round | None, np.ndarray, float | None, str, float] = (
+        None,
+        start.lam,
+        None,
+        f"the {start.method} start",
+        start_lap.lap_time,
+    )
     for r in runner.done:
         label = f"the {r.model.replace('_', ' ')} stage's round {_number_of(runner.done, r)}"
         if r.lap_time < best[4]:

@@ -26,6 +26,9 @@ from lapsim.optimize.result import LineStatus
 #: An iterate counts as feasible when no constraint (in the problem's scaling) is violated by
 #: more than this. [-]
 FEASIBILITY_TOL = 1e-6
+#: IPOPT's barrier parameter, and how far it pushes the start inside the bounds, when a solve
+#: starts from a solution of the same problem with other data and its multipliers. [-]
+WARM_MU, WARM_PUSH = 1e-4, 1e-4
 
 _CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _MAX_ITER = ("Maximum_Iterations_Exceeded", "Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded")
@@ -47,6 +50,9 @@ class Outcome:
     build_time: float = 0.0  # [s] building the NLP and the solver
     solve_time: float = 0.0  # [s] inside IPOPT
     model: str = ""  # name of the model solved
+    # the multipliers of the bounds and the constraints at ``values`` (a converged solve's),
+    # to warm-start a solve of the same problem with other data
+    multipliers: tuple[np.ndarray, np.ndarray] | None = None
 
 
 class Problem:
@@ -215,9 +221,11 @@ class Problem:
         at = np.asarray(w, dtype=float).reshape((self.count, len(self.names)))
         return {name: at[:, i] * self.scales[i] for i, name in enumerate(self.names)}
 
-    def solve(self, *, max_iter, tol, verbose, progress) -> Outcome:
+    def solve(self, *, max_iter, tol, verbose, progress, multipliers=None) -> Outcome:
         """Run IPOPT from the start point; see :func:`~lapsim.optimize.mintime.optimize_mintime`
-        for the options."""
+        for the options. ``multipliers`` (an :class:`Outcome`'s, of a problem of the same
+        model on the same grid) warm-start the solve at that point: the start is then taken
+        as near the solution, with a small barrier parameter."""
         monitor = _Monitor(self, progress)
         options: dict[str, Any] = {
             "iteration_callback": monitor,
@@ -244,6 +252,21 @@ class Problem:
             "ipopt.acceptable_compl_inf_tol": 1e-6,
             "ipopt.acceptable_obj_change_tol": 1e-7,
         }
+        if multipliers is not None:
+            # a solution of the same problem with other station data (another gear schedule):
+            # start on it, with its multipliers, at a small barrier parameter (Monza with the
+            # STI: 20 to 40 iterations a round instead of 50 to 75)
+            options.update(
+                {
+                    "ipopt.warm_start_init_point": "yes",
+                    "ipopt.mu_init": WARM_MU,
+                    "ipopt.warm_start_bound_push": WARM_PUSH,
+                    "ipopt.warm_start_bound_frac": WARM_PUSH,
+                    "ipopt.warm_start_slack_bound_push": WARM_PUSH,
+                    "ipopt.warm_start_slack_bound_frac": WARM_PUSH,
+                    "ipopt.warm_start_mult_bound_push": WARM_PUSH,
+                }
+            )
         options.update(self.derivatives)
         began = time.perf_counter()
         if interrupt.requested():
@@ -253,14 +276,21 @@ class Problem:
         began = time.perf_counter()
         interrupted = False
         try:
-            sol = solver(x0=self.x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+            duals = {}
+            if multipliers is not None:
+                duals = {"lam_x0": multipliers[0], "lam_g0": multipliers[1]}
+            sol = solver(
+                x0=self.x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg, **duals
+            )
             w, stats = np.asarray(sol["x"]).ravel(), solver.stats()
+            found = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
             ipopt_status = str(stats.get("return_status", "unknown"))
             iterations = int(stats.get("iter_count", monitor.iteration))
         except KeyboardInterrupt:
             interrupted = True
             w = monitor.last if monitor.last is not None else self.x0
             ipopt_status, iterations = "interrupted", monitor.iteration
+            found = None
         solve_time = time.perf_counter() - began
         interrupted = interrupted or monitor.interrupted or ipopt_status == "User_Requested_Stop"
         if interrupted:
@@ -291,6 +321,7 @@ class Problem:
             build_time=build_time,
             solve_time=solve_time,
             model=self.model,
+            multipliers=found if status == LineStatus.CONVERGED else None,
         )
 
 
