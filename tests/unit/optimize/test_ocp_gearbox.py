@@ -187,3 +187,32 @@ def test_a_car_without_lag_has_no_torque_variables():
     pm = om.PointMass.from_vehicle(point_mass_car())
     box = og.Gearbox.from_params(pm.params, pm.tables)
     assert not box.lags and box.variables == () and box.links == ()
+
+
+# --- the rounds: a stop in a later round keeps the best line found -------------------------
+
+
+@pytest.mark.usefixtures("sigint_raises_keyboard_interrupt")
+def test_ctrl_c_in_a_later_round_returns_the_fastest_line_of_the_rounds_before():
+    # fsg with the FSAE car takes two rounds (the schedule of the first round's line differs
+    # from the warm start's); Ctrl-C in the second keeps the first round's line, which the
+    # lap simulation drives faster than the start
+    from lapsim.io.track_catalog import load_track
+    from lapsim.io.vehicle_files import load_vehicle
+
+    track, car = load_track("fsg"), load_vehicle("fsae")
+    seen = []
+
+    def progress(info):
+        seen.append(info["message"])
+        if info["message"].startswith("point mass round 2") and info["iteration"] == 3:
+            raise KeyboardInterrupt
+
+    result = optimize_line(track, car, "mintime", progress=progress)
+    assert result.status == "interrupted" and not result.success
+    assert "round 2" in result.message and "returning" in result.message
+    d = result.diagnostics
+    assert d.rounds == 2 and d.schedule == "stopped"
+    first = d.round_lap_times[0]
+    assert result.lap_time <= min(first, d.lap_time_start) + 1e-9
+    assert any(m.startswith("point mass round 1: IPOPT iteration") for m in seen)
