@@ -29,7 +29,7 @@ At station ``k`` with gear ratio ``i`` (overall), coast share ``c``, engine spee
   simulation was on the limiter (the limiter cuts what the engine gives, not the boost
   behind it).
 
-The torque curve is a cubic B-spline through :func:`~lapsim.vehicle.powertrain.engine_torque`
+The torque curve is a cubic B-spline through :func:`~lapsim.vehicle.powertrain.limiter_torque`
 sampled every :data:`TORQUE_STEP`, held at its first value below the table (the schedule never
 asks for a gear below idle: the driver shifts down there).
 """
@@ -43,9 +43,11 @@ import casadi as ca
 import numpy as np
 
 from lapsim.vehicle.powertrain import (
+    clutch_slip_smooth,
     engine_speed_from_road_speed,
-    engine_speed_slipping_smooth,
-    engine_torque,
+    engine_speed_in_gear,
+    limiter_torque,
+    rev_limit_speed,
     wheel_force,
 )
 from lapsim.vehicle.response import lags, torque_build_up
@@ -53,7 +55,7 @@ from lapsim.vehicle.smooth import smooth_max
 
 if TYPE_CHECKING:
     from lapsim.simulate.result import LapResult
-    from lapsim.vehicle.params import VehicleParams, VehicleTables
+    from lapsim.vehicle.params import PackedVehicle, VehicleParams
 
 #: Engine-speed spacing of the samples of the torque curve the spline goes through. [rad s^-1]
 TORQUE_STEP = 2.0
@@ -181,13 +183,13 @@ def schedule_on_grid(
         abreast of each station and the time from the middle of the cell before to that of
         the cell after.
     """
-    from lapsim.simulate.driving import LIMIT_REV
+    from lapsim.simulate.codes import Limit
 
     d, closed = np.asarray(lap.distance, dtype=float), bool(lap.closed)
     n, count = d.size, grid_distance.size
     at = np.clip(np.searchsorted(d, along, side="right") - 1, 0, n - 1)
     gear = np.asarray(lap.gear, dtype=np.int64)[at] - 1
-    limiter = np.asarray(lap.limit)[at] == LIMIT_REV
+    limiter = np.asarray(lap.limit)[at] == Limit.REV
     period = lap.length if closed else None
     speed = np.interp(along, d, lap.speed, period=period)
     # the time at each station (a closed lap's last stretch runs on to the lap time)
@@ -236,11 +238,13 @@ def schedule_on_grid(
 @dataclass(frozen=True, slots=True)
 class Gearbox:
     """The powertrain of the lap simulation as the optimal control's constraints (see the
-    module text). Build with :meth:`from_params`.
+    module text). Build with :meth:`from_packed`.
 
     Attributes
     ----------
     params : VehicleParams
+    table : ndarray
+        The car's flat table (:mod:`lapsim.vehicle.table`).
     ratios : ndarray
         Overall ratio of each gear. [-]
     torque_speed, torque_value : ndarray
@@ -248,6 +252,7 @@ class Gearbox:
     """
 
     params: VehicleParams
+    table: np.ndarray
     ratios: np.ndarray
     torque_speed: np.ndarray
     torque_value: np.ndarray
@@ -263,18 +268,14 @@ class Gearbox:
     )
 
     @classmethod
-    def from_params(cls, p: VehicleParams, t: VehicleTables) -> Gearbox:
-        """The gearbox of a packed car."""
+    def from_packed(cls, packed: PackedVehicle) -> Gearbox:
+        """The gearbox of a packed car (:func:`lapsim.vehicle.params.pack_vehicle`)."""
+        p, tab = packed.params, packed.table
         top = 1.05 * p.rev_limit
         w = np.linspace(0.0, top, max(int(np.ceil(top / TORQUE_STEP)), 16) + 1)
-        first = float(t.curve_speed[0])
-        torque = np.array(
-            [
-                engine_torque(min(max(x, first), p.rev_limit), t.curve_speed, t.curve_torque)
-                for x in w
-            ]
-        )
-        return cls(p, np.asarray(t.ratios, dtype=float), w, torque)
+        first = float(packed.tables.curve_speed[0])
+        torque = np.array([limiter_torque(p, tab, max(x, first)) for x in w])
+        return cls(p, tab, np.array(packed.tables.ratios, dtype=float), w, torque)
 
     # --- what the models add --------------------------------------------------------------
     @property
@@ -323,17 +324,18 @@ class Gearbox:
         while the schedule's lap drives the cell in gear
         (:func:`~lapsim.vehicle.response.torque_build_up` at its engine speed there). [-]
         """
-        p = self.params
+        p, tab = self.params, self.table
         gear = np.asarray(schedule.gear, dtype=np.int64)
         ratio = self.ratios[gear]
         coast = np.asarray(schedule.coast, dtype=float)
-        v_rev = p.rev_limit * p.wheel_radius / ratio
-        w = engine_speed_from_road_speed(
-            np.asarray(schedule.speed, dtype=float), ratio, p.wheel_radius
-        )
-        w = np.where(gear == 0, np.maximum(w, p.launch), w)
+        v_rev = np.array([rev_limit_speed(p, tab, int(g)) for g in gear])
         in_gear = np.asarray(schedule.cell_time, dtype=float) * (1.0 - coast)
-        build_up = np.array([torque_build_up(p, dt, x) for dt, x in zip(in_gear, w, strict=True)])
+        build_up = np.array(
+            [
+                torque_build_up(p, dt, engine_speed_in_gear(p, tab, float(v), int(g)))
+                for dt, v, g in zip(in_gear, schedule.speed, gear, strict=True)
+            ]
+        )
         return {
             "ratio": ratio,
             "first": (gear == 0).astype(float),
@@ -348,11 +350,10 @@ class Gearbox:
     def engine_speed(self, v, data, ops=ca):
         """Engine speed at road speed ``v`` in the station's gear, with the clutch slipping
         below the launch speed in first gear; ``ops`` as in
-        :func:`~lapsim.vehicle.powertrain.engine_speed_slipping_smooth`. [rad s^-1]"""
+        :func:`~lapsim.vehicle.powertrain.clutch_slip_smooth`. [rad s^-1]"""
         p, ratio = self.params, data["ratio"]
         w = engine_speed_from_road_speed(v, ratio, p.wheel_radius)
-        slipping = engine_speed_slipping_smooth(v, ratio, p.wheel_radius, p.launch, ops)
-        return w + data["first"] * (slipping - w)
+        return w + data["first"] * (clutch_slip_smooth(p, w, ops) - w)
 
     def full_torque(self, w):
         """Full-load engine torque at engine speed ``w``, the spline of the torque curve. [N m]"""

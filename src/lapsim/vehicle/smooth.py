@@ -1,7 +1,7 @@
 """A rounded corner for the optimal control: the smooth maximum.
 
 A rule of the lap simulation with a corner in it (the clutch slipping below the launch speed,
-:func:`lapsim.vehicle.powertrain.engine_speed_slipping_smooth`; drive or brake, never both,
+:func:`lapsim.vehicle.powertrain.clutch_slip_smooth`; drive or brake, never both,
 :func:`lapsim.optimize.ocp_models.drive_and_brake`) has a smooth variant for a solver that
 needs second derivatives (the minimum-time optimal control); :func:`smooth_max` rounds the
 corner. Plain arithmetic on its arguments through ``ops`` (``math``, ``numpy`` or ``casadi``).

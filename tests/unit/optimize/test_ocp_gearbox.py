@@ -17,6 +17,7 @@ from lapsim.optimize.api import optimize_line
 from lapsim.optimize.ocp_gearbox import GridSchedule, schedule_on_grid
 from lapsim.simulate.lap import simulate_lap
 from lapsim.track.track import Track
+from lapsim.vehicle.params import pack_vehicle
 from lapsim.vehicle.response import torque_build_up
 from tests.conftest import point_mass_car
 
@@ -184,8 +185,7 @@ def test_schedules_match_when_each_shift_moves_by_at_most_two_stations(shift, mo
 
 
 def test_a_car_without_lag_has_no_torque_variables():
-    pm = om.PointMass.from_vehicle(point_mass_car())
-    box = og.Gearbox.from_params(pm.params, pm.tables)
+    box = og.Gearbox.from_packed(pack_vehicle(point_mass_car()))
     assert not box.lags and box.variables == () and box.links == ()
 
 
