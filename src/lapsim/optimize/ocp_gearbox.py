@@ -10,24 +10,27 @@ share of each station's cell (half a step each side) that a shift in progress co
 from a lap simulation (:func:`schedule_on_grid`); :mod:`lapsim.optimize.mintime` repeats
 optimal control, lap simulation of its line, schedule until the schedule stops changing.
 
-At station ``k`` with gear ratio ``i`` (overall), coast share ``c``, engine speed
-``w = v i / r`` (held at the launch speed in first gear, clutch slip) and full-load torque
-``T_f(w)``:
+At station ``k`` with the overall ratio ``i`` of its gear, coast share ``c``, engine speed
+``w = v i / r`` (at least the launch speed in first gear: the clutch slips,
+:func:`~lapsim.vehicle.powertrain.clutch_slip_smooth`) and full-load torque ``T_f(w)``, for
+the longitudinal tyre force ``F_x`` (drive if positive):
 
-* ``F_d <= (1 - c) F(T_f)``, ``F(T) = T i eta / r``
-  (:func:`~lapsim.vehicle.powertrain.wheel_force`); ``v <= w_max r / i`` of the gear (the
-  rev limit).
-* With a lag (:func:`~lapsim.vehicle.response.lags`): the delivered torque ``T_k`` at the
-  station (a variable) builds up over the time the car takes to drive the station's cell,
-  less the shift: ``F_d <= (1 - c) F(T_k + (T_f - T_k) b)`` with ``b`` the share of the gap
-  that :func:`~lapsim.vehicle.response.torque_build_up` closes in that time at that engine
-  speed, both from the lap the schedule comes from (so the constraint is linear in ``T_k``;
-  when the rounds end, that lap is the optimal control's own to within their agreement); the
-  next station's delivered torque is the torque used here, ``T_{k+1} (1 - c) <= F^-1(F_d)``
-  (so a brake or a lift cuts it, as the kernel does), the torque kept through a shift where
-  the cell is all shift (``T_{k+1} <= T_k``), and the torque available where the lap
-  simulation was on the limiter (the limiter cuts what the engine gives, not the boost
-  behind it).
+* ``F_x <= (1 - c) F(T_f)``, ``F(T) = T i eta / r``
+  (:func:`~lapsim.vehicle.powertrain.wheel_force`): no drive over the distance a shift
+  takes; ``v <= w_max r / i``, the rev limit of the gear
+  (:func:`~lapsim.vehicle.powertrain.rev_limit_speed`).
+* With a lag (:func:`~lapsim.vehicle.response.lags`), the torque ``T_k`` left by the station
+  before is a variable: ``F_x <= (1 - c) F(A_k)`` with the torque available
+  ``A_k = D + (T_f - D) b_k``, ``D = max(T_k, 0)`` the torque delivered
+  (:meth:`Gearbox.delivered`) and ``b_k`` the share of the gap that
+  :func:`~lapsim.vehicle.response.torque_build_up` closes over the time the schedule's lap
+  drove the cell in gear, at its engine speed there (a number per station, so the constraint
+  is linear in ``T_k``; when the rounds end that lap is the optimal control's own to within
+  their agreement). The next station's ``T_{k+1} = c T_k + F_x / F(1)``: over the shift the
+  torque before it is kept, over the rest the torque the longitudinal force asks is left,
+  negative when it brakes (so that ``max(T, 0)`` delivers none: a brake or a lift cuts the
+  torque, as in the kernel); the torque available instead where the lap simulation was on the
+  limiter (the limiter cuts what the engine gives, not the boost behind it).
 
 The torque curve is a cubic B-spline through :func:`~lapsim.vehicle.powertrain.limiter_torque`
 sampled every :data:`TORQUE_STEP`, held at its first value below the table (the schedule never
@@ -322,7 +325,9 @@ class Gearbox:
 
         ``build_up`` is the share of the gap to the full-load torque that the engine closes
         while the schedule's lap drives the cell in gear
-        (:func:`~lapsim.vehicle.response.torque_build_up` at its engine speed there). [-]
+        (:func:`~lapsim.vehicle.response.torque_build_up` at its engine speed there);
+        ``driven`` the weight of the torque the longitudinal force asks in the torque left to
+        the next station, 1 but for the last :data:`SHIFT_END` of a cell in gear. [-]
         """
         p, tab = self.params, self.table
         gear = np.asarray(schedule.gear, dtype=np.int64)
@@ -378,11 +383,14 @@ class Gearbox:
         limits leave ``fx <= 0``: a coast or the brakes), ``z`` the variables (``tq``,
         ``tq_next`` with a lag).
 
-        ``tq_next`` is at most the torque ``fx`` asks of the engine (negative when braking),
-        and the torque delivered at the next station is ``max(tq, 0)``: a brake or a lift cuts
-        it. (Bounding the torque by the smooth drive part of ``fx`` and by 0 instead leaves a
-        sliver between the two where the car brakes, which the interior-point solver can only
-        keep open by braking less: five to ten times the iterations.)
+        ``tq_next`` is the torque left to the next station (an equality: more torque there
+        never hurts, so an upper bound would leave it to the barrier): the torque ``fx`` asks
+        of the engine, negative when braking, and the torque delivered there is
+        ``max(tq, 0)``, so a brake or a lift cuts it. (Bounding it by the smooth drive part of
+        ``fx`` from above and by 0 from below instead leaves a sliver between the two where
+        the car brakes, which the interior-point solver keeps open only by braking less; an
+        upper bound alone lets the barrier park it half way down, where ``max(tq, 0)`` has
+        no slope: a stationary point slower than the lap simulation.)
         """
         drive = 1.0 - data["coast"]
         w = self.engine_speed(v, data)
