@@ -364,7 +364,7 @@ def _result(track, vehicle, runner: _Rounds, final: str, ends, start, start_lap,
         if status is None:  # no round of the final model could be driven
             status = LineStatus.SOLVER_FAILED
         chosen, lam, lap_time_ocp, which = _best_line(runner, start, start_lap)
-    message = _message(runner, final, ends, chosen)
+    message = _message(runner, final, ends, chosen, lap_time_ocp)
     if which:
         message += f"; returning {which}"
     pm_rounds = [r for r in rounds if r.model == "point_mass"]
@@ -435,16 +435,18 @@ def _number_of(rounds: list[Round], chosen: Round) -> int:
     return [r for r in rounds if r.model == chosen.model].index(chosen) + 1
 
 
-def _message(runner: _Rounds, final: str, ends, chosen: Round | None) -> str:
-    """What the rounds did, stage by stage, and the agreement of the returned round."""
+def _message(runner: _Rounds, final: str, ends, chosen: Round | None, lap_time_ocp) -> str:
+    """What the rounds did, stage by stage, and the agreement of the returned round (when its
+    last iterate's line is returned: ``lap_time_ocp`` is its optimal control lap time)."""
     parts = []
     for model, end in ends.items():
         rounds = [r for r in runner.done if r.model == model]
         last = rounds[-1]
+        count = f"{len(rounds)} round{'s' if len(rounds) > 1 else ''}"
         text = {
-            ScheduleEnd.STABLE: f"gear schedule stable after {len(rounds)} rounds",
-            ScheduleEnd.CYCLE: f"gear schedule back to an earlier one after {len(rounds)} rounds",
-            ScheduleEnd.ROUND_LIMIT: f"gear schedule still changing after {len(rounds)} rounds",
+            ScheduleEnd.STABLE: f"gear schedule stable after {count}",
+            ScheduleEnd.CYCLE: f"gear schedule back to an earlier one after {count}",
+            ScheduleEnd.ROUND_LIMIT: f"gear schedule still changing after {count}",
             ScheduleEnd.STOPPED: f"round {len(rounds)}",
         }[end]
         parts.append(f"{model.replace('_', ' ')}: {text}; {last.outcome.message}")
@@ -455,8 +457,8 @@ def _message(runner: _Rounds, final: str, ends, chosen: Round | None) -> str:
             "load transfer solved again from the warm start after it failed from the "
             "point-mass solution"
         )
-    if chosen is not None and chosen.lap is not None:
-        ocp, sim = chosen.outcome.lap_time, chosen.lap_time
+    if chosen is not None and lap_time_ocp is not None:
+        ocp, sim = lap_time_ocp, chosen.lap_time
         parts.append(
             f"round {_number_of(runner.done, chosen)}'s optimal control lap {ocp:.3f} s, "
             f"{100.0 * (ocp / sim - 1.0):+.2f} % from the lap simulation of its line"
