@@ -99,6 +99,10 @@ def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
         ),
         (("optimize", "--track", "fsg", "--car", "fsae", "--out", ""), "--out is empty"),
         (("cars", "--set", "mass=3kg"), "--set applies to the car given with --show"),
+        (
+            ("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--gears", "fastest"),
+            "--gears 'fastest': expected one of driver, optimal",
+        ),
     ],
 )
 def test_a_usage_error_is_one_line_and_exit_2(tmp_path, args, needle):
@@ -169,3 +173,29 @@ def test_control_characters_never_reach_the_terminal(tmp_path):
     )
     assert res.returncode == 2
     assert "\x1b" not in res.stderr and len(res.stderr.splitlines()) == 1
+
+
+def test_every_command_is_registered_once_in_the_app():
+    """Commands are registered in lapsim.cli.app and nowhere else: every public function of the
+    command modules is one row of COMMANDS, and the command line has exactly those commands;
+    a command line that names one builds that one only."""
+    from typer.main import get_command
+
+    from lapsim.cli import app
+
+    modules = ("commands", "study_commands", "sweep_commands", "tire_commands", "spring_commands")
+    public = {
+        getattr(module, name)
+        for module in (import_module(f"lapsim.cli.{m}") for m in modules)
+        for name in module.__all__
+    }
+    functions = [app.function(target) for _, _, target in app.COMMANDS]
+    assert len(functions) == len(set(functions)) and set(functions) == public
+    root = get_command(app.build())
+    names = {("", n) for n in root.commands if n not in app.GROUPS}
+    names |= {(g, n) for g in app.GROUPS for n in root.commands[g].commands}
+    assert names == {(group, name) for group, name, _ in app.COMMANDS}
+    one = get_command(app.build(["--debug", "setup", "springs", "-t", "fsg"]))
+    assert list(one.commands) == ["setup"] and list(one.commands["setup"].commands) == ["springs"]
+    assert list(get_command(app.build(["tracks"])).commands) == ["tracks"]
+    assert set(get_command(app.build(["bogus"])).commands) == set(root.commands)

@@ -1,4 +1,6 @@
-"""The commands of ``lapsim``: parse, check, call the API, write one whole run, exit code.
+"""The lap and line commands of ``lapsim`` (``simulate``, ``optimize``, ``tracks``, ``cars``,
+``warmup``): parse, check, call the API, write one whole run, exit code. They are registered
+on the command line in :mod:`lapsim.cli.app`.
 
 Each command checks its arguments and its ``--out`` folder before any work, writes its files
 into a temporary folder beside ``--out`` and moves it into place when everything is written
@@ -9,136 +11,45 @@ or :class:`Interrupted` (exit 130) and turned into one line by :func:`lapsim.cli
 from __future__ import annotations
 
 import math
-import sys
 from typing import Annotated
 
 import typer
 
-from lapsim import __version__, interrupt
+from lapsim import interrupt
+from lapsim.cli.options import (
+    CarOption,
+    GearsOption,
+    PlotsOption,
+    SetOption,
+    TrackOption,
+    line_option,
+    out_option,
+    read_count,
+    read_gears,
+    read_number,
+    step_option,
+)
+from lapsim.cli.running import Interrupted, argv, check_run, say_when_compiling, stopped_before
 from lapsim.errors import LapsimError
 
-app = typer.Typer(
-    add_completion=False,
-    no_args_is_help=False,
-    pretty_exceptions_enable=False,
-    rich_markup_mode=None,  # help text is plain: "[m]" is a unit, not markup
-    context_settings={"help_option_names": ["--help", "-h"]},
-    help="Lap-time simulation on real circuits and Formula Student courses.",
-)
-
-
-class Interrupted(Exception):
-    """Ctrl-C or SIGTERM ended the command; the message says what was saved (exit 130)."""
-
-
-def _version(value: bool) -> None:
-    if value:
-        typer.echo(f"lapsim {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def _root(
-    version: Annotated[
-        bool, typer.Option("--version", callback=_version, is_eager=True, help="Show the version.")
-    ] = False,
-    debug: Annotated[
-        bool, typer.Option("--debug", help="On an internal error, show the traceback.")
-    ] = False,
-) -> None:
-    """lapsim: the fastest speed, gear and pedal inputs at every metre of a circuit."""
-
-
-TRACK_HELP = "Bundled track name (see 'lapsim tracks') or a track file (CSV, cone map)."
-CAR_HELP = "Bundled car name (see 'lapsim cars') or a car TOML file."
-SET_HELP = (
-    "Override a car field by its dotted path: KEY=VALUE with units, e.g. "
-    "engine.rev_limit=7100rpm; repeatable."
-)
-STEP_HELP = "Resampling step [m]; default 2 m on circuits, 0.5 m on Formula Student courses."
-PLOTS_HELP = "Write the PNG plots."
 #: Most sectors of ``simulate --sectors`` (the lap simulation's own limit).
 MAX_SECTORS = 1000
 
-# the options that several commands share
-TrackOption = Annotated[str, typer.Option("--track", "-t", metavar="NAME|FILE", help=TRACK_HELP)]
-CarOption = Annotated[str, typer.Option("--car", "-c", metavar="NAME|FILE", help=CAR_HELP)]
-SetOption = Annotated[list[str] | None, typer.Option("--set", metavar="KEY=VALUE", help=SET_HELP)]
-PlotsOption = Annotated[bool, typer.Option("--plots/--no-plots", help=PLOTS_HELP)]
 
-
-#: A plain decimal number: digits, an optional point and exponent (no "1_000", no hex).
-_NUMBER = r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?"
-
-
-def _number(flag: str, text: str | None, unit: str, *, zero: bool = False) -> float | None:
-    """A numeric option, finite and > 0 (>= 0 with ``zero``), or None if not given."""
-    import math
-    import re
-
-    if text is None:
-        return None
-    expected = ">= 0" if zero else "> 0"
-    if not re.fullmatch(_NUMBER, text.strip()):
-        raise LapsimError(f"{flag} must be a number {expected} in {unit}, got {text!r}")
-    value = float(text)
-    if not math.isfinite(value) or value < 0 or (value == 0 and not zero):
-        raise LapsimError(f"{flag} must be a finite number {expected} in {unit}, got {text}")
-    return value
-
-
-def _count(flag: str, text: str, most: int) -> int:
-    """A whole-number option from 1 to ``most``."""
-    import re
-
-    if not re.fullmatch(r"\+?\d{1,12}", text.strip()) or not 1 <= int(text) <= most:
-        raise LapsimError(f"{flag} must be a whole number from 1 to {most}, got {text!r}")
-    return int(text)
-
-
-def _argv() -> list[str]:
-    return list(sys.argv[1:])
-
-
-def _stopped_before(what: str, out: str) -> Interrupted:
-    return Interrupted(
-        f"interrupted ({interrupt.reason()}) before {what}: nothing written, {out} is as it was"
-    )
-
-
-def _compiled_first(out: str) -> None:
-    """Compile every method's kernels first if nothing has (a plain ``pip install``), saying
-    so on stderr; see :mod:`lapsim.warmup`."""
-    from lapsim.warmup import ensure_warm
-
-    report = ensure_warm(notify=lambda text: typer.echo(text, err=True))
-    if report is not None and report.interrupted:
-        raise _stopped_before("the kernels were compiled", out)
-
-
-@app.command()
 def simulate(
     track: TrackOption,
     car: CarOption,
     out: Annotated[
-        str,
-        typer.Option(
-            "--out",
-            "-o",
-            metavar="FOLDER",
-            help="Folder for lap.csv, summary.json and the plots (one whole run).",
-        ),
+        str, out_option("Folder for lap.csv, summary.json and the plots (one whole run).")
     ],
     line: Annotated[
         str | None,
-        typer.Option(
-            "--line",
-            metavar="FILE",
-            help="Line to drive: a line.csv of 'lapsim optimize' (lambda per gate) or any CSV with "
-            "x_m,y_m columns. Default: the track's reference line.",
+        line_option(
+            "Line to drive: a line.csv of 'lapsim optimize' (lambda per gate) or any CSV with "
+            "x_m,y_m columns. Default: the track's reference line."
         ),
     ] = None,
-    step_m: Annotated[str | None, typer.Option("--step-m", metavar="M", help=STEP_HELP)] = None,
+    step_m: Annotated[str | None, step_option()] = None,
     set_: SetOption = None,
     sectors: Annotated[
         str,
@@ -168,46 +79,61 @@ def simulate(
             "driver's lap in summary.json.",
         ),
     ] = False,
+    gears: GearsOption = "driver",
 ) -> None:
     """Simulate the fastest lap along a line and write its speed, gear and pedal profile."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import check_target
 
-    step = _number("--step-m", step_m, "m")
-    n_sectors = _count("--sectors", sectors, MAX_SECTORS)
+    step = read_number("--step-m", step_m, "m")
+    n_sectors = read_count("--sectors", sectors, MAX_SECTORS)
     sets = outputs.parse_sets(set_ or [])
+    check_run(out, track, car)
     from lapsim.simulate.drivability import parse_limits
 
     limits = parse_limits(driver or [])
-    check_target(out)
+    schedule = read_gears(gears)
     with figures.started(plots) as drawer:
-        _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits, drivable)
+        _simulate_into(
+            out, track, car, line, step, sets, n_sectors, drawer, limits, drivable, schedule
+        )
 
 
-def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits, drivable) -> None:
+def _simulate_into(
+    out, track, car, line, step, sets, n_sectors, drawer, limits, drivable, gears
+) -> None:
     """The body of :func:`simulate`, with its figures drawn by ``drawer``."""
     from lapsim.cli import outputs
     from lapsim.io.run_folder import RunFolder
 
-    _compiled_first(out)
+    say_when_compiling()
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
-    from lapsim.simulate.lap import simulate_lap
 
-    with RunFolder(out, command="simulate", argv=_argv()) as folder:
+    with RunFolder(out, command="simulate", argv=argv()) as folder:
         line_data = outputs.read_line_file(line)
         vehicle = load_vehicle(car, overrides=sets)
         trk = load_track(track, step=step)
         line_arg = outputs.line_for(line_data, line, trk)
-        lap = simulate_lap(trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line)
+        from lapsim.simulate.lap import simulate_lap  # the kernel: numba, after the inputs
+
+        lap = simulate_lap(
+            trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line, gears=gears
+        )
         perfect = lap
         if drivable and not interrupt.requested():
             lap = simulate_lap(
-                trk, vehicle, line=line_arg, sectors=n_sectors, line_label=line, driver=limits
+                trk,
+                vehicle,
+                line=line_arg,
+                sectors=n_sectors,
+                line_label=line,
+                driver=limits,
+                gears=gears,
             )
         if interrupt.requested():
-            raise _stopped_before("the lap was simulated", out)
+            raise stopped_before("the lap was simulated", out)
         summary = outputs.write_simulation(folder.path, lap, trk, line, drawer, limits)
+        summary["gears"] = gears
         if drivable:
             summary["drivable"] = outputs.drivable_summary(lap, perfect)
         status = "interrupted" if interrupt.requested() else "complete"
@@ -216,7 +142,8 @@ def _simulate_into(out, track, car, line, step, sets, n_sectors, drawer, limits,
         folder.commit(status)
     s = summary
     typer.echo(
-        f"{s['track']} / {s['car']}: lap {s['lap_time_s']:.3f} s over {s['length_m']:.0f} m, "
+        f"{s['track']} / {s['car']}: lap {s['lap_time_s']:.3f} s ({gears} gears) over "
+        f"{s['length_m']:.0f} m, "
         f"top {s['speed_max_mps'] * 3.6:.1f} km/h, min {s['speed_min_mps'] * 3.6:.1f} km/h, "
         f"sectors {', '.join(f'{t:.2f}' for t in s['sector_times_s'])} s -> {out}"
     )
@@ -257,18 +184,14 @@ def _method_help() -> str:
     )
 
 
-@app.command()
 def optimize(
     track: TrackOption,
     car: CarOption,
     out: Annotated[
         str,
-        typer.Option(
-            "--out",
-            "-o",
-            metavar="FOLDER",
-            help="Folder for line.csv, lap.csv, summary.json and the plots (with --method all: one "
-            "subfolder per method and comparison.csv).",
+        out_option(
+            "Folder for line.csv, lap.csv, summary.json and the plots (with --method all: one "
+            "subfolder per method and comparison.csv)."
         ),
     ],
     method: Annotated[
@@ -282,11 +205,7 @@ def optimize(
     ] = "mincurv",
     step_m: Annotated[
         str | None,
-        typer.Option(
-            "--step-m",
-            metavar="M",
-            help="Gate spacing [m]; default 2 m on circuits, 0.5 m on Formula Student courses.",
-        ),
+        step_option("Gate spacing [m]; default 2 m on circuits, 0.5 m on Formula Student courses."),
     ] = None,
     margin_m: Annotated[
         str | None,
@@ -301,14 +220,15 @@ def optimize(
         list[str] | None, typer.Option("--option", metavar="KEY=VALUE", help=_method_help())
     ] = None,
     plots: PlotsOption = True,
+    gears: GearsOption = "driver",
 ) -> None:
     """Find the fastest line (or compare every method with --method all)."""
     from lapsim.cli import figures, outputs
-    from lapsim.io.run_folder import RunFolder, check_target
+    from lapsim.io.run_folder import RunFolder
     from lapsim.optimize.methods import METHOD_NAMES, build_options
 
-    step = _number("--step-m", step_m, "m")
-    margin = _number("--margin-m", margin_m, "m", zero=True)
+    step = read_number("--step-m", step_m, "m")
+    margin = read_number("--margin-m", margin_m, "m", zero=True)
     if method != "all" and method not in METHOD_NAMES:
         raise LapsimError(
             f"--method {method!r} is not a method; expected one of {', '.join(METHOD_NAMES)} or all"
@@ -320,13 +240,15 @@ def optimize(
     # checked once, before any work: an unknown key or a bad value is a usage error
     options = build_options(method, keywords, where="--option") if keywords else None
     sets = outputs.parse_sets(set_ or [])
-    check_target(out)
+    schedule = read_gears(gears)
+    check_run(out, track, car)
     with figures.started(plots) as drawer:
-        _compiled_first(out)
-        with RunFolder(out, command="optimize", argv=_argv()) as folder:
+        say_when_compiling()
+        with RunFolder(out, command="optimize", argv=argv()) as folder:
             status = _optimize_into(
-                folder.path, track, car, methods, step, margin, sets, options, drawer, out
-            )
+                folder.path, track, car, methods, step, margin, sets, options, drawer, out,
+                schedule,
+            )  # fmt: skip
             folder.commit(status)
     if status == "interrupted":
         raise Interrupted(
@@ -335,24 +257,30 @@ def optimize(
         )
 
 
-def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options, draw, out) -> str:
+def _optimize_into(
+    folder, track, car, methods, step_m, margin_m, sets, options, draw, out, gears="driver"
+) -> str:
     """The body of :func:`optimize`: load, run the methods, write into ``folder`` (figures
     drawn by ``draw``, none if ``None``); returns the run's status ("complete" or
-    "interrupted")."""
+    "interrupted"). With ``gears`` "optimal" each method's line is driven on its
+    least-time gear schedule."""
     from rich.console import Console
 
     from lapsim.cli import outputs
     from lapsim.io.track_catalog import load_track
     from lapsim.io.vehicle_files import load_vehicle
-    from lapsim.optimize.api import optimize_line
-    from lapsim.optimize.result import LineStatus
     from lapsim.track.clearance import lateral_limits
 
     vehicle = load_vehicle(car, overrides=sets)
     trk = load_track(track, step=step_m)
+    from lapsim.optimize.api import (
+        optimize_line,
+    )  # the methods (and their kernels), after the inputs
+    from lapsim.optimize.result import LineStatus
+
     lateral_limits(trk, vehicle, margin_m)  # a car that does not fit fails here, for any method
     if interrupt.requested():
-        raise _stopped_before("the optimization started", out)
+        raise stopped_before("the optimization started", out)
     console = Console(stderr=True)
     rows, status = [], "complete"
     for name in methods:
@@ -365,8 +293,11 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
                 progress=outputs.progress_to(spinner, name),
                 options=options,
             )
+        if gears != "driver":
+            result = _on_gears(result, trk, vehicle, gears)
         sub = folder / name if len(methods) > 1 else folder
         summary = outputs.write_line_run(sub, result, trk, draw)
+        summary["gears"] = gears
         if result.status == LineStatus.INTERRUPTED or interrupt.requested():
             status = "interrupted"
             if summary["status"] != "interrupted":  # the stop came after the method had ended
@@ -377,7 +308,7 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
         flag = "" if result.success else f" [{result.status}: {result.message}]"
         shown = f"{out}/{name}" if len(methods) > 1 else out
         typer.echo(
-            f"{trk.name} / {vehicle.name} / {name}: lap {result.lap_time:.3f} s, "
+            f"{trk.name} / {vehicle.name} / {name}: lap {result.lap_time:.3f} s ({gears} gears), "
             f"{result.iterations} iterations, {result.solve_time:.2f} s{flag} -> {shown}"
         )
         if status == "interrupted":  # the best line is saved; the remaining methods are skipped
@@ -387,31 +318,39 @@ def _optimize_into(folder, track, car, methods, step_m, margin_m, sets, options,
     return status
 
 
-@app.command()
+def _on_gears(result, trk, vehicle, gears):
+    """``result`` with its line's lap driven on the ``gears`` schedule."""
+    import dataclasses
+
+    from lapsim.simulate.lap import simulate_lap
+
+    lap = simulate_lap(result.path, vehicle, gears=gears, name=trk.name)
+    return dataclasses.replace(result, lap=lap)
+
+
 def tracks() -> None:
     """List the bundled tracks with length, width range and source."""
     from rich.console import Console
     from rich.markup import escape
     from rich.table import Table
 
-    from lapsim.io.track_catalog import list_tracks
+    from lapsim.cli import listings
 
     table = Table(title="bundled tracks")
     for col in ("name", "kind", "layout", "length [m]", "width [m]", "source"):
         table.add_column(escape(col), justify="right" if "[m]" in col else "left")
-    for info in list_tracks():
+    for info in listings.tracks():
         table.add_row(
-            info.name,
-            info.kind,
-            "closed" if info.closed else "open",
-            f"{info.length_m:.0f}",
-            f"{info.width_min_m:.1f}-{info.width_max_m:.1f}",
-            escape(info.source),
+            info["name"],
+            info["kind"],
+            "closed" if info["closed"] else "open",
+            f"{info['length_m']:.0f}",
+            f"{info['width_min_m']:.1f}-{info['width_max_m']:.1f}",
+            escape(info["source"]),
         )
     Console(width=160).print(table)
 
 
-@app.command()
 def cars(
     show: Annotated[
         str | None,
@@ -432,13 +371,16 @@ def cars(
     ] = None,
 ) -> None:
     """List the bundled cars, or print one car with every key and unit (--show)."""
+    from lapsim.cli import listings
     from lapsim.cli.outputs import parse_sets
-    from lapsim.io.vehicle_files import dump_vehicle_toml, list_vehicles, load_vehicle
 
     if show is not None:
-        typer.echo(
-            dump_vehicle_toml(load_vehicle(show, overrides=parse_sets(set_ or []))), nl=False
-        )
+        shown = None if set_ else listings.car_file(show)
+        if shown is None:
+            from lapsim.io.vehicle_files import dump_vehicle_toml, load_vehicle
+
+            shown = dump_vehicle_toml(load_vehicle(show, overrides=parse_sets(set_ or [])))
+        typer.echo(shown, nl=False)
         return
     if set_:
         raise LapsimError("--set applies to the car given with --show")
@@ -449,33 +391,38 @@ def cars(
     table = Table(title="bundled cars")
     for col in ("name", "mass [kg]", "peak power [kW]", "description"):
         table.add_column(escape(col), justify="right" if "[" in col else "left")
-    for info in list_vehicles():
+    for info in listings.cars():
         table.add_row(
-            info.name, f"{info.mass:.0f}", f"{info.power_peak / 1000:.0f}", escape(info.description)
+            info["name"],
+            f"{info['mass']:.0f}",
+            f"{info['power_peak'] / 1000:.0f}",
+            escape(info["description"]),
         )
     Console(width=160).print(table)
 
 
-@app.command()
 def warmup(
     force: Annotated[
         bool, typer.Option("--force", help="Compile again even if the cache is warm already.")
     ] = False,
 ) -> int:
     """Compile the kernels of the lap simulation and of every method once (numba caches them),
-    so that the first run of each is as quick as the next."""
+    so that the first run of each is as quick as the next; and keep the listings of 'lapsim
+    tracks' and 'lapsim cars'."""
     from lapsim import warmup as warm
+    from lapsim.cli import listings
 
     report, path = warm.run(force=force, notify=lambda text: typer.echo(text, err=True))
     where = f"recorded in {path}" if path else "nowhere writable to record it"
-    if report is None:
-        typer.echo(f"lapsim's kernels are compiled already ({where}); --force compiles again")
-        return 0
-    if report.interrupted:
+    if report is not None and report.interrupted:
         raise Interrupted(
             f"interrupted ({interrupt.reason()}) while compiling: nothing "
             "recorded; run 'lapsim warmup' again"
         )
+    listings.build()
+    if report is None:
+        typer.echo(f"lapsim's kernels are compiled already ({where}); --force compiles again")
+        return 0
     for step in report.failed:
         typer.echo(f"warm-up of {step.name} failed: {step.error}", err=True)
     done = ", ".join(s.name for s in report.steps if not s.error)
@@ -483,5 +430,4 @@ def warmup(
     return 1 if report.failed else 0
 
 
-# the setup-study commands register themselves on ``app``
-from lapsim.cli import study_commands  # noqa: E402, F401
+__all__ = ["cars", "optimize", "simulate", "tracks", "warmup"]

@@ -126,11 +126,14 @@ def simulate_lap(
     line_label : str, optional
         What to call ``line`` in error messages, e.g. the file it was read from (the command
         line passes ``--line``); default "<track>: line".
-    gears : array of int, optional
-        The gear to be in at each point of the line (1 = first): a shift towards it begins
-        where it differs from the gear engaged, one gear at a time, and takes the car's shift
-        time (:mod:`lapsim.studies.shifts` moves the shift points). Default: the driver's own
-        choice at each point (:func:`lapsim.simulate.driving.choose_gear`).
+    gears : "driver", "optimal" or array of int, optional
+        ``"driver"`` (default; also None): the driver model's own choice at each point
+        (:func:`lapsim.simulate.driving.choose_gear`). ``"optimal"``: the least-time schedule
+        of the exact dynamic programme (:func:`lapsim.simulate.gears.least_time_schedule`,
+        with ``driver``'s shift interval and steering rate when given). An array: the gear to
+        be in at each point of the line (1 = first): a shift towards it begins where it
+        differs from the gear engaged, one gear at a time, and takes the car's shift time
+        (:mod:`lapsim.studies.shifts` moves the shift points).
     driver : DriverLimits, optional
         Drive the lap as a human with these limits can (:mod:`lapsim.simulate.driver`: the
         steering rate, pedal rates, pedal change and time between shifts); default: the
@@ -165,6 +168,10 @@ def simulate_lap(
     from lapsim.simulate.codes import Status
 
     curvature, seg = kernel_arrays(path)
+    if isinstance(gears, str):
+        from lapsim.simulate.gears import named_schedule
+
+        gears = named_schedule(gears, path, vehicle, driver)
     schedule = _schedule(gears, vehicle, int(path.x.shape[0]), name)
     if driver is None:
         out = kernel.simulate(packed(vehicle), curvature, seg, bool(path.closed), schedule)
@@ -196,9 +203,13 @@ def simulate_lap(
 
 def kernel_arrays(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """The kernel's inputs of a path: curvature per point [1/m] and the length of the segment
-    from each point to the next [m] (an open path's last entry 0)."""
-    curvature = np.ascontiguousarray(path.curvature, dtype=float)
-    seg = np.ascontiguousarray(path.segment_length, dtype=float)
+    from each point to the next [m] (an open path's last entry 0).
+
+    Copies, so always writable: numba compiles a kernel once per argument type, and a
+    read-only array (a Path's own) is another type than the writable ones of every other
+    caller (an open path's segments, the gates method's lines)."""
+    curvature = np.array(path.curvature, dtype=float)
+    seg = np.array(path.segment_length, dtype=float)
     if not path.closed:
         seg = np.append(seg, 0.0)
     return curvature, seg
