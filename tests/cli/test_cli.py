@@ -255,3 +255,36 @@ def test_simulate_on_the_optimal_gears_says_so(monkeypatch, capsys, tmp_path):
     assert summary["lap_time_s"] == pytest.approx(lap.lap_time, rel=0.0, abs=1e-12)
     assert "(optimal gears)" in stdout
     assert pd.read_csv(out / "lap.csv")["gear"].tolist() == lap.gear.tolist()
+
+
+def test_mintime_on_the_optimal_gears_drives_them_in_its_rounds(monkeypatch, capsys, tmp_path):
+    # the optimal control's rounds drive the least-time schedule (not the driver model's,
+    # with the line's lap driven on the optimal gears only afterwards): one lap time, on the
+    # optimal gears of the line returned
+    from lapsim.simulate.gears import least_time_schedule
+
+    out = tmp_path / "m"
+    args = ("optimize", "--track", "acceleration", "--car", "fsae", "--method", "mintime")
+    code, stdout, err = run_inprocess(
+        monkeypatch,
+        capsys,
+        *args,
+        "--step-m",
+        "2",
+        "--gears",
+        "optimal",
+        "--no-plots",
+        "-o",
+        str(out),
+    )
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["gears"] == "optimal" and summary["status"] == "converged"
+    assert summary["shifts"] == summary["gear_changes"] > 0
+    assert "(optimal gears)" in stdout
+    car = load_vehicle("fsae")
+    path = load_track("acceleration", step=2.0).line(pd.read_csv(out / "line.csv")["lambda"])
+    gears = least_time_schedule(path, car).gears
+    assert pd.read_csv(out / "lap.csv")["gear"].tolist() == gears.tolist()
+    lap = simulate_lap(path, car, gears="optimal")
+    assert summary["lap_time_s"] == pytest.approx(lap.lap_time, rel=0.0, abs=1e-9)

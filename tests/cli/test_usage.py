@@ -103,6 +103,11 @@ def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
             ("simulate", "--track", "fsg", "--car", "fsae", "--out", "o", "--gears", "fastest"),
             "--gears 'fastest': expected one of driver, optimal",
         ),
+        (
+            ("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--method", "mintime")
+            + ("--gears", "optimal", "--option", "gears=driver"),
+            "--option gears=driver contradicts --gears optimal: give one",
+        ),
     ],
 )
 def test_a_usage_error_is_one_line_and_exit_2(tmp_path, args, needle):

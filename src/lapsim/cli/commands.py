@@ -241,6 +241,12 @@ def optimize(
     options = build_options(method, keywords, where="--option") if keywords else None
     sets = outputs.parse_sets(set_ or [])
     schedule = read_gears(gears)
+    if "gears" in keywords:  # mintime's own option: the schedule its optimal control drives
+        if schedule not in ("driver", keywords["gears"]):
+            raise LapsimError(
+                f"--option gears={keywords['gears']} contradicts --gears {schedule}: give one"
+            )
+        schedule = str(keywords["gears"])
     check_run(out, track, car)
     with figures.started(plots) as drawer:
         say_when_compiling()
@@ -263,7 +269,7 @@ def _optimize_into(
     """The body of :func:`optimize`: load, run the methods, write into ``folder`` (figures
     drawn by ``draw``, none if ``None``); returns the run's status ("complete" or
     "interrupted"). With ``gears`` "optimal" each method's line is driven on its
-    least-time gear schedule."""
+    least-time gear schedule (mintime's optimal control drives it in its rounds)."""
     from rich.console import Console
 
     from lapsim.cli import outputs
@@ -276,6 +282,8 @@ def _optimize_into(
     from lapsim.optimize.api import (
         optimize_line,
     )  # the methods (and their kernels), after the inputs
+    from lapsim.optimize.methods import build_options
+    from lapsim.optimize.options import OPTION_CLASSES
     from lapsim.optimize.result import LineStatus
 
     lateral_limits(trk, vehicle, margin_m)  # a car that does not fit fails here, for any method
@@ -284,6 +292,9 @@ def _optimize_into(
     console = Console(stderr=True)
     rows, status = [], "complete"
     for name in methods:
+        # a method with a gears option (mintime) drives the schedule itself; another method's
+        # line is driven on it afterwards
+        own_gears = gears != "driver" and "gears" in OPTION_CLASSES[name].names()
         with console.status(f"{name}: starting", spinner="dots") as spinner:
             result = optimize_line(
                 trk,
@@ -291,9 +302,9 @@ def _optimize_into(
                 name,
                 margin=margin_m,
                 progress=outputs.progress_to(spinner, name),
-                options=options,
+                options=build_options(name, {"gears": gears}, options) if own_gears else options,
             )
-        if gears != "driver":
+        if gears != "driver" and not own_gears:
             result = _on_gears(result, trk, vehicle, gears)
         sub = folder / name if len(methods) > 1 else folder
         summary = outputs.write_line_run(sub, result, trk, draw)

@@ -70,7 +70,8 @@ def optimize_mintime(
     The optimal control drives a gear schedule (the gear at each station, the shifts' torque
     cuts, the rev limits and the torque lag, :mod:`lapsim.optimize.ocp_gearbox`), first that
     of the lap simulation of the warm start's line; the lap simulation of its line
-    (``gears``: the driver model's gear choice) gives the next schedule, and so on until the
+    (``gears``: the driver model's gear choice, or with ``"optimal"`` the least-time schedule
+    of the exact dynamic programme) gives the next schedule, and so on until the
     schedule repeats: the one it was solved on (stable), or an earlier one (a cycle), or
     ``max_rounds`` rounds. The line returned is the round's whose lap simulation is the
     fastest; the lap time is that lap simulation's.

@@ -44,8 +44,9 @@ MODELS: tuple[Model, ...] = get_args(Model)
 WARM_STARTS: tuple[WarmStart, ...] = get_args(WarmStart)
 #: Where ``mintime`` takes the gear schedule its optimal control drives from: the name of the
 #: option value and the ``gears`` argument of :func:`lapsim.simulate.lap.simulate_lap` that
-#: drives the lap whose schedule it takes (None: the driver model's own gear choice).
-GEAR_SOURCES: dict[str, str | None] = {"driver": None}
+#: drives the lap whose schedule it takes (None: the driver model's own gear choice;
+#: "optimal": the least-time schedule of :func:`lapsim.simulate.gears.least_time_schedule`).
+GEAR_SOURCES: dict[str, str | None] = {"driver": None, "optimal": "optimal"}
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -290,9 +291,10 @@ class MintimeOptions(MethodOptions):
         :func:`lapsim.optimize.mintime.default_grid_step`). [m]
     warm_start : {"mincurv", "centerline"}
         The starting line; its simulated speed profile is the starting speed.
-    gears : {"driver"}
+    gears : {"driver", "optimal"}
         Whose gear schedule the optimal control drives and the lap simulation of its line
-        uses (:data:`GEAR_SOURCES`): the driver model's gear choice.
+        uses (:data:`GEAR_SOURCES`): the driver model's gear choice, or the least-time
+        schedule of the exact dynamic programme (``lapsim optimize --gears optimal``).
     max_rounds : int
         Most rounds of optimal control, lap simulation of its line and the schedule from that
         lap, per model, >= 1 (see :func:`lapsim.optimize.mintime.optimize_mintime`).

@@ -216,3 +216,21 @@ def test_ctrl_c_in_a_later_round_returns_the_fastest_line_of_the_rounds_before()
     first = d.round_lap_times[0]
     assert result.lap_time <= min(first, d.lap_time_start) + 1e-9
     assert any(m.startswith("point mass round 1: IPOPT iteration") for m in seen)
+
+
+def test_on_the_optimal_schedule_the_rounds_drive_the_least_time_schedule(straight_runs):
+    # gears="optimal": the lap simulation of each round's line drives the least-time schedule
+    # of the exact programme; on the straight it is the driver model's (first gear to its rev
+    # limit, 6 kN beating 4 kN all the way), so the same hand-computed run
+    from lapsim.simulate.gears import least_time_schedule
+
+    track = _straight(600.0, 0.5)
+    car = point_mass_car(*TWO_GEARS, "transmission.shift_time=0.2 s")
+    result = optimize_line(track, car, "mintime", step=0.5, gears="optimal")
+    assert result.success, result.message
+    d = result.diagnostics
+    assert d.gears == "optimal" and d.shifts == 1 and d.schedule == "stable"
+    assert d.lap_time_ocp == pytest.approx(_straight_time(om.SPEED_MIN, 600.0, 0.2), rel=1e-3)
+    assert result.lap_time == pytest.approx(_straight_time(0.0, 600.0, 0.2), rel=1e-3)
+    np.testing.assert_array_equal(result.lap.gear, least_time_schedule(result.path, car).gears)
+    assert result.lap_time <= straight_runs[0.2].lap_time + 1e-9
