@@ -61,18 +61,22 @@ def make_result(
     diagnostics: D,
     history=(),
     gears=None,
+    lap=None,
 ) -> LineResult[D]:
     """Simulate the lap on the line through ``lam`` and wrap everything in a LineResult.
 
     ``started`` is the ``time.perf_counter()`` value when the method began; ``gears`` the
-    gear schedule of the lap simulation (:func:`~lapsim.simulate.lap.simulate_lap`'s).
+    gear schedule of the lap simulation (:func:`~lapsim.simulate.lap.simulate_lap`'s);
+    ``lap``, if given, that lap simulation already driven on ``track.line(lam)`` with
+    ``gears`` (a least-time schedule takes seconds to find, so it is not found twice).
     """
     from lapsim.simulate.lap import simulate_lap
 
     status = LineStatus(status)
     lam = np.clip(np.asarray(lam, dtype=float), 0.0, 1.0)
     path = track.line(lam)
-    lap = simulate_lap(path, vehicle, name=track.name, gears=gears)
+    if lap is None:
+        lap = simulate_lap(path, vehicle, name=track.name, gears=gears)
     return LineResult(
         method=method,
         status=status,

@@ -395,6 +395,8 @@ def _result(track, vehicle, runner: _Rounds, final: str, ends, start, start_lap,
     iterations = diagnostics.ipopt_iterations or 0
 
     def result_of(lam, status, message, diagnostics):
+        # the lap of a round's own line is driven already
+        driven = next((r.lap for r in rounds if r.lam is lam and r.lap is not None), None)
         out = make_result(
             track,
             vehicle,
@@ -407,6 +409,7 @@ def _result(track, vehicle, runner: _Rounds, final: str, ends, start, start_lap,
             history=history,
             diagnostics=diagnostics,
             gears=runner.gears,
+            lap=driven,
         )
         gap = None if diagnostics.lap_time_ocp is None else diagnostics.lap_time_ocp - out.lap_time
         return replace(out, diagnostics=replace(diagnostics, ocp_gap=gap))

@@ -233,4 +233,8 @@ def test_on_the_optimal_schedule_the_rounds_drive_the_least_time_schedule(straig
     assert d.lap_time_ocp == pytest.approx(_straight_time(om.SPEED_MIN, 600.0, 0.2), rel=1e-3)
     assert result.lap_time == pytest.approx(_straight_time(0.0, 600.0, 0.2), rel=1e-3)
     np.testing.assert_array_equal(result.lap.gear, least_time_schedule(result.path, car).gears)
+    # the returned lap (the round's own, not driven again) is the lap of the returned line
+    again = simulate_lap(result.path, car, gears="optimal")
+    assert result.lap_time == again.lap_time
+    np.testing.assert_array_equal(result.lap.speed, again.speed)
     assert result.lap_time <= straight_runs[0.2].lap_time + 1e-9
