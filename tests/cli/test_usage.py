@@ -111,6 +111,11 @@ def run(*args: str, cwd=None) -> subprocess.CompletedProcess:
             ("setup", "tire-pressure", "-t", "fsg", "-c", "fsae", "-o", "o", "--line", "x.csv"),
             "--line 'x.csv': no such file, and not a method",
         ),
+        (
+            ("optimize", "--track", "fsg", "--car", "fsae", "--out", "o", "--method", "mintime")
+            + ("--gears", "optimal", "--option", "gears=driver"),
+            "--option gears=driver contradicts --gears optimal: give one",
+        ),
     ],
 )
 def test_a_usage_error_is_one_line_and_exit_2(tmp_path, args, needle):

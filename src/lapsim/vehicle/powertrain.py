@@ -13,9 +13,12 @@ torque curve, gearing and driveline efficiency).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lapsim._jit import register_jitable
+from lapsim.vehicle.smooth import smooth_max
 from lapsim.vehicle.table import full_load_torque, gear_ratio, sorted_at
 
 #: Codes of the driven axle in :attr:`lapsim.vehicle.params.VehicleParams.driven`.
@@ -25,6 +28,9 @@ DRIVEN_ALL = 2
 
 #: An engine speed this close below the rev limit counts as at it. [-]
 REV_LIMIT_TOL = 1e-9
+#: Width over which :func:`clutch_slip_smooth` rounds the corner at the launch speed.
+#: [rad s^-1]
+LAUNCH_SMOOTHING = 10.0
 
 
 @register_jitable
@@ -123,6 +129,19 @@ def clutch_slip(p, engine_speed, gear):
     if gear == 0 and engine_speed < p.launch:
         return p.launch
     return engine_speed
+
+
+def clutch_slip_smooth(p, engine_speed, ops=math):
+    """:func:`clutch_slip` in first gear, ``max(w, launch)``, with the corner rounded over
+    :data:`LAUNCH_SMOOTHING` (:func:`~lapsim.vehicle.smooth.smooth_max`): the optimal
+    control's variant, plain arithmetic through ``ops`` (``math``, ``numpy`` or ``casadi``).
+    [rad s^-1]
+
+    >>> from types import SimpleNamespace
+    >>> round(clutch_slip_smooth(SimpleNamespace(launch=400.0), 1000.0), 3)  # well above
+    1000.042
+    """
+    return smooth_max(engine_speed, p.launch, LAUNCH_SMOOTHING, ops)
 
 
 @register_jitable
