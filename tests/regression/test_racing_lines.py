@@ -23,6 +23,13 @@ time and the driver model's down-shift rule (issue 9): fsg / fsae and Monza / fo
 (before: fsg / fsae 24.106, 23.979, 19.475, 19.425, 19.255 s; Monza / formula 95.789, 107.961,
 86.497, 86.19, 84.49 s); the TUM research car has one gear and did not move.
 
+Re-made at commit 0cf726c (2026-12-22, the same kind of machine) for issue 18: the driver
+model's gear rules (fsg / fsae centerline 23.482 -> 23.494, shortest 23.397 -> 23.409, mincurv
+19.136 -> 19.162, gates 19.12 -> 19.15 s; Monza / formula shortest 107.455 -> 107.437, gates
+85.77 -> 85.85 s, the rest within 0.01 s) and the optimal control driving the gearbox (mintime:
+fsg / fsae 18.925 -> 18.860 s, -0.35 %; Monza / formula 84.23 -> 84.207 s); the TUM research
+car (one gear) did not move.
+
 The previous goldens (point-mass lap simulation) for comparison: fsg / fsae 23.542, 23.449,
 18.657, 18.601, 18.572 s; berlin_2018 93.085, 95.219, 84.903, 83.85, 82.523 s; modena_2019
 85.480, 91.622, 84.292, 83.54, 82.573 s; Monza / formula 93.116, 105.971, 84.003, 83.37,
@@ -49,11 +56,11 @@ METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
 #: module docstring for how and where they were measured).
 GOLDEN = {
     ("fsg", "fsae"): {
-        "centerline": 23.482,
-        "shortest": 23.397,
-        "mincurv": 19.136,
-        "gates": 19.12,
-        "mintime": 18.925,
+        "centerline": 23.494,
+        "shortest": 23.409,
+        "mincurv": 19.162,
+        "gates": 19.15,
+        "mintime": 18.86,
     },
     ("berlin_2018", "tum-research-car"): {
         "centerline": 95.978,
@@ -70,11 +77,11 @@ GOLDEN = {
         "mintime": 85.636,
     },
     ("Monza", "formula"): {
-        "centerline": 95.323,
-        "shortest": 107.455,
-        "mincurv": 86.156,
-        "gates": 85.77,
-        "mintime": 84.23,
+        "centerline": 95.320,
+        "shortest": 107.437,
+        "mincurv": 86.155,
+        "gates": 85.85,
+        "mintime": 84.207,
     },
 }
 #: Tolerance of the golden times, relative to the lap time. The simulation's own steps are exact
