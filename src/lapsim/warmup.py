@@ -17,9 +17,10 @@ hold a file lock across each save (:func:`_lock_cache_saves`; where that is not 
 cases run one after another in this process). ``make install`` and ``make demo`` run the
 warm-up. From an empty cache on the project's 2-core machine, with other work keeping both
 cores busy (load average 7 to 10), it took 76 and 93 s, against 171 and 178 s for the
-one-process warm-up it replaced run alternately in the same stretch (measured at 54 s on the
-idle machine, issue 18): about half a minute on two idle cores (:data:`MEASURED_SECONDS`);
-``benchmarks/bench_startup.py --first-use`` measures it.
+one-process warm-up it replaced run alternately in the same stretch. With the exact gear
+schedule's programme and the gearing study's heuristic among its cases and the issue-18
+kernel, it took 81 and 98 s (148 and 181 s of processor) on the idle machine, 2026-12-22
+(:data:`MEASURED_SECONDS`); ``benchmarks/bench_startup.py --first-use`` measures it.
 
 Whether it has run is kept in a small marker file next to the cache, keyed on the lapsim
 version, the Python and numba installs and the size and modification time of every module of
@@ -139,10 +140,9 @@ METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
 TRACK, OPEN_TRACK, CAR = "oval", "acceleration", "fsae"
 #: Worker processes of a warm-up: the cores, at most 2 (more compete for the shared kernels).
 WORKERS = max(1, min(2, os.cpu_count() or 1))
-#: A warm-up from an empty cache on two idle cores: 54 s for the one-process warm-up measured
-#: on the idle machine, times 0.44 to 0.53, what the parallel one took of it in the same
-#: stretch on the loaded machine (see the module's text); said until one has run here. [s]
-MEASURED_SECONDS = 30.0
+#: A warm-up from an empty cache on two idle cores: 81 and 98 s measured (see the module's
+#: text); said until one has run here. [s]
+MEASURED_SECONDS = 90.0
 MARKER_NAME = "lapsim-warmup.json"
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
