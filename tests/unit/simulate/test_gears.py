@@ -159,8 +159,8 @@ def test_the_programme_equals_brute_force_on_random_short_courses(
     [
         ("small_track", "fsae", 1.0),
         ("acceleration", "fsae", 2.0),
-        pytest.param("oval", "subaru-wrx-sti-2010", None, marks=pytest.mark.slow),
-        pytest.param("fsg", "fsae", None, marks=pytest.mark.slow),
+        ("oval", "subaru-wrx-sti-2010", None),
+        ("fsg", "fsae", None),
     ],
 )
 def test_the_lap_on_the_optimal_gears_is_the_programmes_and_no_slower_than_the_drivers(

@@ -53,7 +53,6 @@ def test_a_bad_schedule_is_an_error_that_says_what_is_wrong(fsg, gears, word):
         simulate_lap(trk, car, gears=gears(len(trk.x)))
 
 
-@pytest.mark.slow  # the exact programme on fsg: about a minute of CPU
 def test_the_search_is_never_slower_and_its_lap_is_the_schedule_driven(fsg, fsg_result):
     trk, car = fsg
     r = fsg_result
@@ -104,7 +103,6 @@ def test_moving_a_shift_keeps_the_order_and_stops_at_its_neighbours():
     assert study._moved(ring, at, 1, 3, True) is None  # onto the shift at point 1
 
 
-@pytest.mark.slow  # the exact programme on fsg: about a minute of CPU
 def test_the_least_time_schedule_beats_the_driver_model_on_fsg(fsg):
     """Measured (docs/methods/shift-points.md): 23.494 s with the driver model's gears,
     23.286 s on the least-time schedule."""
