@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from lapsim.errors import LapsimError, terminal_safe
-from lapsim.io import cones, line_files, track_catalog, track_files, vehicle_files
+from lapsim.io import boundary_files, cones, line_files, track_catalog, track_files, vehicle_files
 from lapsim.units import to_si
 
 FUZZ = settings(
@@ -52,7 +52,7 @@ def _in_file(data: bytes, suffix: str, reader):
 
 READERS = {
     "centerline": (".csv", track_files.read_centerline_csv),
-    "boundary": (".csv", track_files.read_boundary_points_csv),
+    "boundary": (".csv", boundary_files.read_boundary_points_csv),
     "fssim": (".yaml", cones.read_fssim_yaml),
     "eufs": (".csv", cones.read_eufs_csv),
     "epfl": (".csv", cones.read_epfl_cones_csv),
@@ -112,7 +112,7 @@ def test_random_boundary_numbers(rows):
     _in_file(
         _table("x_left_m,y_left_m,x_right_m,y_right_m", rows),
         ".csv",
-        track_files.read_boundary_points_csv,
+        boundary_files.read_boundary_points_csv,
     )
 
 

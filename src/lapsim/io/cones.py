@@ -29,8 +29,9 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from lapsim.errors import TrackError
+from lapsim.io.boundary_files import track_from_boundaries
 from lapsim.io.text import MAX_TABLE_BYTES, MAX_YAML_BYTES, check_row_count, read_text_file
-from lapsim.io.track_files import MAX_COORDINATE, display_name, track_from_boundaries
+from lapsim.io.track_files import MAX_COORDINATE, display_name
 from lapsim.track.track import Track, default_step
 
 _JUMP_FACTOR = 3.0  # a chain step may be at most this times the typical cone spacing

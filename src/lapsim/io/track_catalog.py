@@ -197,7 +197,8 @@ def _read(path, reader: str, *, step, closed, name=None, source=None, kind=None)
         from lapsim.io.cones import read_cone_track
 
         return read_cone_track(path, step=step, closed=closed, name=name, source=source)
-    from lapsim.io.track_files import read_boundary_points_csv, read_centerline_csv
+    from lapsim.io.boundary_files import read_boundary_points_csv
+    from lapsim.io.track_files import read_centerline_csv
 
     read = read_boundary_points_csv if reader == "boundary" else read_centerline_csv
     return read(path, step=step, closed=closed, name=name, source=source, kind=kind)

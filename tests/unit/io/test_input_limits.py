@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from lapsim.errors import TrackError
-from lapsim.io import cones, line_files, text, track_files
+from lapsim.io import boundary_files, cones, line_files, text, track_files
 from lapsim.io.track_catalog import load_track
 
 HEADER = "x_m,y_m,w_tr_right_m,w_tr_left_m"
@@ -117,7 +117,7 @@ def test_boundary_files_need_six_rows(tmp_path):
     ]
     path = write(tmp_path, "b.csv", "\n".join(["x_left_m,y_left_m,x_right_m,y_right_m", *rows]))
     with pytest.raises(TrackError, match=r"b.csv: need at least 6 data rows .*, got 5"):
-        track_files.read_boundary_points_csv(path)
+        boundary_files.read_boundary_points_csv(path)
 
 
 @pytest.mark.parametrize(

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from lapsim.errors import TrackError
+from lapsim.io.boundary_files import read_boundary_points_csv
 from lapsim.io.track_catalog import data_path
-from lapsim.io.track_files import read_boundary_points_csv, read_centerline_csv
+from lapsim.io.track_files import read_centerline_csv
 
 # Polyline lengths from racetrack-database/SOURCE.md [m]
 RACETRACK_LENGTHS = {
