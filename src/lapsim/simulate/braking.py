@@ -11,7 +11,7 @@ from lapsim._jit import njit
 from lapsim.vehicle.envelope import bound_at, brake_force_in, envelope_cell, resistance_in
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def braking_reach(p, tab, speed, curvature, ds):
     """Highest speed at the start of a segment of length ``ds`` from which braking at the
     limit (brake force and resistance, both at ``speed``, from the car's limit envelope) ends
@@ -21,15 +21,33 @@ def braking_reach(p, tab, speed, curvature, ds):
     return math.sqrt(speed * speed + 2.0 * decel * ds)
 
 
+@njit(cache=True, nogil=True, _nrt=False)
+def _fill_bound(p, tab, curvature, out):
+    for i in range(curvature.shape[0]):
+        out[i] = bound_at(p, tab, abs(curvature[i]))
+
+
 @njit(cache=True, nogil=True)
 def speed_bound(p, tab, curvature):
     """Vehicle-dynamics speed bound at every point of a path, capped at the top speed
     (:func:`lapsim.vehicle.envelope.bound_at`). [m s^-1]"""
-    n = curvature.shape[0]
-    out = np.empty(n)
-    for i in range(n):
-        out[i] = bound_at(p, tab, abs(curvature[i]))
+    out = np.empty(curvature.shape[0])
+    _fill_bound(p, tab, curvature, out)
     return out
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def _brake_back(p, tab, curvature, seg, out, start):
+    n = out.shape[0]
+    j = start
+    for _ in range(n - 1):
+        i = j - 1 if j > 0 else n - 1
+        v = out[j]
+        if out[i] > v:
+            reach = braking_reach(p, tab, v, curvature[i], seg[i])
+            if reach < out[i]:
+                out[i] = reach
+        j = i
 
 
 @njit(cache=True, nogil=True)
@@ -43,13 +61,5 @@ def backward_pass(p, tab, curvature, seg, bound, closed):
     n = bound.shape[0]
     out = bound.copy()
     start = int(np.argmin(bound)) if closed else n - 1
-    j = start
-    for _ in range(n - 1):
-        i = j - 1 if j > 0 else n - 1
-        v = out[j]
-        if out[i] > v:
-            reach = braking_reach(p, tab, v, curvature[i], seg[i])
-            if reach < out[i]:
-                out[i] = reach
-        j = i
+    _brake_back(p, tab, curvature, seg, out, start)
     return out

@@ -302,7 +302,7 @@ def _holds_gear(p, tab, speed, gear, force):
     return (v_rev - speed) * p.mass >= force * (GEAR_HOLD_TIME + p.shift_time)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def gear_wanted(p, tab, s):
     """The gear the driver model wants for the next step, from the state ``s`` (not
     shifting): ``(gear, up)``, ``up`` whether it is an up-shift that the caller still checks
@@ -560,7 +560,7 @@ def _same_as_logged(log, i, s):
     )
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def forward_lap(p, tab, curvature, seg, back, closed, start, s, trace, log, compare, schedule):
     """One driving pass from point ``start`` in state ``s``; fills ``trace``.
 

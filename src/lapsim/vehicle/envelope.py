@@ -250,7 +250,7 @@ def _hermite(tab, at_v, at_s, n, x0, dx, x):
     return value, slope / dx
 
 
-@register_jitable
+@register_jitable(inline="always")
 def bound_at(p, tab, curvature_abs):
     """The vehicle-dynamics speed bound on a curvature (magnitude), capped at the top speed:
     the highest speed at which the car can coast through it. [m s^-1]"""
@@ -373,7 +373,7 @@ def brake_force_in(p, tab, cell):
     return min(max(min(front, rear), 0.0), p.brake_force)
 
 
-@register_jitable
+@register_jitable(inline="always")
 def drive_force_in(p, tab, cell):
     """The largest drive force in a cell (:func:`lapsim.vehicle.limits.traction_capacity`):
     the smaller of the driven axles' limits. [N]"""

@@ -188,7 +188,7 @@ def limiter_torque(p, tab, engine_speed):
     return full_load_torque(p, tab, min(engine_speed, p.rev_limit))
 
 
-@register_jitable
+@register_jitable(inline="always")
 def gear_force(p, tab, speed, gear):
     """Full-load drive force in ``gear`` (0 = first) at a road speed. [N]
 
