@@ -447,7 +447,7 @@ def record_step(trace, i, s, st, shifting):
     row.dt = st.dt
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def first_state(p, tab, curvature, seg, back, closed, schedule):
     """Where a pass starts and the state there: an open course from standstill; a closed lap
     at its slowest point of the braking profile, in the state the car arrives there in.
@@ -465,7 +465,7 @@ def first_state(p, tab, curvature, seg, back, closed, schedule):
     return start, _approach(p, tab, curvature, seg, back, start, schedule)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _approach(p, tab, curvature, seg, back, start, schedule):
     """The state in which the car reaches point ``start`` of a closed lap, driven from the
     beginning of the braking zone that ends there and ``GEAR_HOLD_TIME`` plus a second before

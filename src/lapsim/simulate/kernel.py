@@ -147,7 +147,7 @@ def simulate(car, curvature, seg, closed, schedule):
     start, state = first_state(p, tab, curvature, seg, back, closed, schedule)
     passes = 0
     status = Status.OK
-    log = np.zeros(n, dtype=STATE_DTYPE)
+    log = np.empty(n, dtype=STATE_DTYPE)  # each row written before a repeat pass reads it
     previous = state
     for _ in range(MAX_FLYING_PASSES):
         passes += 1

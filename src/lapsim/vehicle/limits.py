@@ -40,7 +40,7 @@ FORCE_ITERATIONS = 60
 FORCE_TOL = 1e-11
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _axle_capacities(p, fl, fr, rl, rr, gfac):
     """Lateral capacity of the front and of the rear axle from the four wheel loads and the
     axles' grip factors ``gfac = (front, rear)``. [N]"""
@@ -55,7 +55,7 @@ def _axle_capacities(p, fl, fr, rl, rr, gfac):
     return cap_f, cap_r
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def axle_lateral_margins(p, speed, accel_long, accel_lat, gfac):
     """Lateral capacity minus the lateral force needed, of the front and of the rear axle. [N]
 
@@ -67,7 +67,7 @@ def axle_lateral_margins(p, speed, accel_long, accel_lat, gfac):
     return cap_f - need_f, cap_r - need_r
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _axle_usage(need, margin):
     """Share of an axle's lateral capacity used, from the force needed and the margin. [-]"""
     cap = need + margin
@@ -76,7 +76,7 @@ def _axle_usage(need, margin):
     return need / cap
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def cornering_resistance(p, tab, speed, accel_lat, gfac):
     """Drag, rolling resistance and the slip drag of the tyres in a steady corner. [N]
 
@@ -95,7 +95,7 @@ def cornering_resistance(p, tab, speed, accel_lat, gfac):
     return res + slip_drag(need_f, slip_f) + slip_drag(need_r, slip_r)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def cornering_margin(p, tab, speed, accel_lat):
     """Margin of the tyres nearest their limit at ``speed`` with the lateral acceleration
     ``accel_lat`` (magnitude). [N]
@@ -111,7 +111,7 @@ def cornering_margin(p, tab, speed, accel_lat):
     return min(front, rear)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _margin_at(p, tab, fixed, x, in_speed):
     """:func:`cornering_margin` at u = v^2 ``x`` on the curvature ``fixed`` (``in_speed``), or
     at the lateral acceleration ``x`` at the speed ``fixed``. [N]"""
@@ -120,7 +120,7 @@ def _margin_at(p, tab, fixed, x, in_speed):
     return cornering_margin(p, tab, fixed, x)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _secant_root(p, tab, fixed, lo, hi, x0, in_speed):
     """Root of the cornering margin on (lo, hi) from the first guess ``x0`` by a safeguarded
     secant method: in u = v^2 at the curvature ``fixed`` (``in_speed``), or in the lateral
@@ -157,7 +157,7 @@ def _secant_root(p, tab, fixed, lo, hi, x0, in_speed):
     return lo
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _linear_guess(p, tab, curvature_abs):
     """Bound in v^2 for constant friction with downforce and no load transfer. [m^2 s^-2]"""
     mu = p.mu_lat * min(speed_grip(p, tab, 0.0))
@@ -165,7 +165,7 @@ def _linear_guess(p, tab, curvature_abs):
     return mu * p.mass * p.gravity / denom if denom > 0.0 else -1.0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def speed_bound_at(p, tab, curvature_abs, guess):
     """Highest speed at which the car can take the curvature ``curvature_abs`` (> 0) while
     coasting, at most its top speed: the root of :func:`cornering_margin` in v^2. ``guess`` a
@@ -178,7 +178,7 @@ def speed_bound_at(p, tab, curvature_abs, guess):
     return math.sqrt(_secant_root(p, tab, curvature_abs, 0.0, hi, u0, True))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def accel_lat_limit(p, tab, speed, guess):
     """Largest lateral acceleration the car can hold at ``speed`` while coasting: the root of
     :func:`cornering_margin` in the lateral acceleration. ``guess`` a first guess (<= 0:
@@ -190,7 +190,7 @@ def accel_lat_limit(p, tab, speed, guess):
     return _secant_root(p, tab, speed, 0.0, hi, a0, False)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def capped_curvature(p, tab):
     """Largest |kappa| on which the car can still corner at its top speed (the margin at top
     speed falls with |kappa| unless the load sensitivity is positive). [1/m]"""
@@ -216,7 +216,7 @@ FRONT = 0
 REAR = 1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False, inline="always")
 def _axle_slack(p, speed, accel_lat, gfac, axle, share, sign, res, force):
     """The smaller, over the two wheels of ``axle``, of the longitudinal force a wheel can
     still give (its axle's ellipse factor times its grip, with the rolling resistance) less
@@ -244,7 +244,7 @@ def _axle_slack(p, speed, accel_lat, gfac, axle, share, sign, res, force):
     return slack
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def _bracketed_root(p, speed, accel_lat, gfac, axle, share, sign, res, cap, lo, f_lo):
     """The root of :func:`_axle_slack` above ``lo`` (whose slack ``f_lo`` > 0), at most
     ``cap``: bracketed by doubling from a first estimate, then found by the Illinois variant
@@ -286,7 +286,7 @@ def _bracketed_root(p, speed, accel_lat, gfac, axle, share, sign, res, cap, lo, 
     return lo
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def axle_force_limit(p, speed, accel_lat, gfac, axle, share, sign, res, cap, guess):
     """Largest total force, shared ``share`` on each wheel of ``axle`` (FRONT or REAR), before
     one of its two wheels reaches its limit, at most ``cap``. [N]
@@ -326,7 +326,7 @@ def axle_force_limit(p, speed, accel_lat, gfac, axle, share, sign, res, cap, gue
     return _bracketed_root(p, speed, accel_lat, gfac, axle, share, sign, res, cap, 0.0, f_zero)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def brake_capacity(p, speed, accel_lat, gfac, res):
     """Largest brake force at ``speed`` with the lateral acceleration ``accel_lat``
     (magnitude): the brake system, and the first wheel to lock with the bias, the load
@@ -342,7 +342,7 @@ def brake_capacity(p, speed, accel_lat, gfac, res):
     return min(front, rear)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def traction_capacity(p, speed, accel_lat, gfac, res):
     """Largest drive force at ``speed`` with the lateral acceleration ``accel_lat``
     (magnitude) before a driven wheel spins: equal left and right, the load transfer of
