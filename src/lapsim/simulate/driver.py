@@ -33,17 +33,13 @@ import numpy as np
 from lapsim._jit import njit
 from lapsim.simulate.braking import backward_pass, speed_bound
 from lapsim.simulate.codes import Status
+from lapsim.simulate.drive_state import advance, finish_open, new_trace, record_step, same_state
 from lapsim.simulate.driving import (
-    advance,
     begin_shift,
     braking_ahead,
     choose_gear,
     drive_step,
-    finish_open,
     first_state,
-    new_trace,
-    record_step,
-    same_state,
 )
 from lapsim.simulate.kernel import MAX_FLYING_PASSES, KernelLap
 from lapsim.vehicle.envelope import brake_force_in, envelope_cell, resistance_in

@@ -17,6 +17,16 @@ import numpy as np
 
 from lapsim._jit import njit
 from lapsim.simulate.codes import Limit, Status
+from lapsim.simulate.drive_state import (
+    DriveState,
+    advance,
+    log_state,
+    record_step,
+    same_as_logged,
+)
+from lapsim.simulate.drive_state import (  # the exact gear programme's, from here
+    same_state as same_state,
+)
 from lapsim.simulate.gear_rules import (
     GEAR_HOLD_TIME,
     can_shift_down,
@@ -46,51 +56,6 @@ DOWNSHIFT_REV_SHARE = 0.95
 #: the shift would cost its time without drive and gain nothing after it. [-]
 UPSHIFT_LOOKAHEAD = 2.0
 
-#: One point of a driving pass's trace (:func:`new_trace`).
-TRACE_DTYPE = np.dtype(
-    [
-        ("speed", np.float64),  # at the point [m s^-1]
-        ("gear", np.int64),  # engaged, or the target of a shift in progress (0 = first)
-        ("engine_speed", np.float64),  # [rad s^-1]
-        ("throttle", np.float64),  # [-]
-        ("brake", np.float64),  # [-]
-        ("limit", np.int64),  # a Limit
-        ("shift_dir", np.int64),  # +1 up, -1 down, 0 not shifting
-        ("shift_elapsed", np.float64),  # time since the shift in progress began [s]
-        ("torque", np.float64),  # engine torque the step uses [N m]
-        ("dt", np.float64),  # time to drive the segment to the next point [s]
-    ]
-)
-
-#: The powertrain state at the start of a step, kept per point by a pass for a flying lap's
-#: repeat pass to stop where it meets it (:func:`forward_lap`).
-STATE_DTYPE = np.dtype(
-    [
-        ("speed", np.float64),
-        ("gear", np.int64),
-        ("torque", np.float64),
-        ("shift_remaining", np.float64),
-        ("shift_dir", np.int64),
-        ("since_shift", np.float64),  # clipped at GEAR_HOLD_TIME
-        ("last_dir", np.int64),
-        ("dt_prev", np.float64),
-    ]
-)
-
-
-class DriveState(NamedTuple):
-    """The powertrain state at the start of a step."""
-
-    speed: float  # [m s^-1]
-    gear: int  # 0 = first
-    torque: float  # delivered engine torque [N m]
-    shift_remaining: float  # time left of the shift in progress [s]
-    shift_dir: int  # +1 up, -1 down, 0 none
-    shift_elapsed: float  # time since the shift in progress began [s]
-    since_shift: float  # time since the last shift began [s]
-    last_dir: int  # direction of the last shift
-    dt_prev: float  # previous step's time (first estimate for the throttle lag) [s]
-
 
 class Step(NamedTuple):
     """What one step of the driving pass gives."""
@@ -103,12 +68,6 @@ class Step(NamedTuple):
     brake: float  # [-]
     torque_used: float  # engine torque the step needs [N m]
     engine_speed: float  # [rad s^-1]
-
-
-@njit(cache=True, nogil=True)
-def new_trace(n):
-    """A trace of ``n`` points (:data:`TRACE_DTYPE`), zeros."""
-    return np.zeros(n, dtype=TRACE_DTYPE)
 
 
 @njit(cache=True, nogil=True)
@@ -414,39 +373,6 @@ def drive_point(p, tab, curvature, seg, back, closed, schedule, i, j, s):
     return s, st, shifting
 
 
-@njit(cache=True, nogil=True)
-def advance(s, st, shifting):
-    """The powertrain state after the step ``st`` from ``s`` (a shift in progress counts
-    down)."""
-    return DriveState(
-        st.speed,
-        s.gear,
-        st.torque,
-        s.shift_remaining - st.dt if shifting else s.shift_remaining,
-        s.shift_dir,
-        s.shift_elapsed + st.dt if shifting else s.shift_elapsed,
-        s.since_shift + st.dt,
-        s.last_dir,
-        st.dt if st.dt > 0.0 else s.dt_prev,
-    )
-
-
-@njit(cache=True, nogil=True)
-def record_step(trace, i, s, st, shifting):
-    """Write the step ``st`` from state ``s`` at point ``i`` into ``trace``."""
-    row = trace[i]
-    row.speed = s.speed
-    row.gear = s.gear
-    row.engine_speed = st.engine_speed
-    row.throttle = st.throttle
-    row.brake = st.brake
-    row.limit = st.limit
-    row.shift_dir = s.shift_dir if shifting else 0
-    row.shift_elapsed = s.shift_elapsed if shifting else 0.0
-    row.torque = st.torque_used
-    row.dt = st.dt
-
-
 @njit(cache=True, nogil=True, _nrt=False)
 def first_state(p, tab, curvature, seg, back, closed, schedule):
     """Where a pass starts and the state there: an open course from standstill; a closed lap
@@ -504,62 +430,6 @@ def _approach(p, tab, curvature, seg, back, start, schedule):
     return start_state(p, tab, back[start])
 
 
-@njit(cache=True, nogil=True)
-def finish_open(p, tab, trace, state):
-    """The last point of an open course's trace: its speed, the rest as the last step's."""
-    last = trace.shape[0] - 1
-    row, prev = trace[last], trace[last - 1]
-    row.speed = state.speed
-    row.gear = prev.gear
-    row.engine_speed = engine_speed_from_road_speed(
-        state.speed, gear_ratio(p, tab, prev.gear), p.wheel_radius
-    )
-    row.throttle = prev.throttle
-    row.brake = prev.brake
-    row.limit = prev.limit
-    row.torque = prev.torque
-
-
-@njit(cache=True, nogil=True)
-def shift_memory(s):
-    """What the state remembers of the last shift for the gear rules: ``(time since it began,
-    clipped at the hold time; its direction, 0 once the hold time has passed)``: states that
-    agree in it allow the same shifts (:func:`lapsim.simulate.gear_rules.may_shift`)."""
-    if s.since_shift >= GEAR_HOLD_TIME:
-        return GEAR_HOLD_TIME, 0
-    return s.since_shift, s.last_dir
-
-
-@njit(cache=True, nogil=True)
-def _log_state(log, i, s):
-    since, last_dir = shift_memory(s)
-    row = log[i]
-    row.speed = s.speed
-    row.gear = s.gear
-    row.torque = s.torque
-    row.shift_remaining = s.shift_remaining
-    row.shift_dir = s.shift_dir
-    row.since_shift = since
-    row.last_dir = last_dir
-    row.dt_prev = s.dt_prev
-
-
-@njit(cache=True, nogil=True)
-def _same_as_logged(log, i, s):
-    since, last_dir = shift_memory(s)
-    row = log[i]
-    return (
-        abs(row.speed - s.speed) <= 1e-12 * max(s.speed, 1.0)
-        and row.gear == s.gear
-        and abs(row.torque - s.torque) <= 1e-9 * max(abs(s.torque), 1.0)
-        and abs(max(row.shift_remaining, 0.0) - max(s.shift_remaining, 0.0)) <= 1e-12
-        and row.shift_dir == s.shift_dir
-        and abs(row.since_shift - since) <= 1e-12
-        and row.last_dir == last_dir
-        and abs(row.dt_prev - s.dt_prev) <= 1e-12 * s.dt_prev
-    )
-
-
 @njit(cache=True, nogil=True, _nrt=False)
 def forward_lap(p, tab, curvature, seg, back, closed, start, s, trace, log, compare, schedule):
     """One driving pass from point ``start`` in state ``s``; fills ``trace``.
@@ -568,9 +438,10 @@ def forward_lap(p, tab, curvature, seg, back, closed, start, s, trace, log, comp
     where it differs from the gear engaged); an empty array lets :func:`choose_gear` pick the
     gears as it goes.
 
-    ``log`` (:data:`STATE_DTYPE`, one row per point) keeps the state at the start of each
-    step. With ``compare`` (a repeat pass of a flying lap) the pass stops as soon as its state
-    equals the previous pass's at the same point: from there on that pass's results stand.
+    ``log`` (:data:`~lapsim.simulate.drive_state.STATE_DTYPE`, one row per point) keeps the
+    state at the start of each step. With ``compare`` (a repeat pass of a flying lap) the pass
+    stops as soon as its state equals the previous pass's at the same point: from there on
+    that pass's results stand.
 
     Returns ``(state at the end, status, synced)``.
     """
@@ -580,9 +451,9 @@ def forward_lap(p, tab, curvature, seg, back, closed, start, s, trace, log, comp
     i = start
     for _ in range(steps):
         j = i + 1 if i + 1 < n else 0
-        if compare and _same_as_logged(log, i, s):
+        if compare and same_as_logged(log, i, s):
             return s, status, True
-        _log_state(log, i, s)
+        log_state(log, i, s)
         s, st, shifting = drive_point(p, tab, curvature, seg, back, closed, schedule, i, j, s)
         if s.speed + st.speed <= 1e-9:
             status = Status.STALLED
@@ -592,19 +463,3 @@ def forward_lap(p, tab, curvature, seg, back, closed, start, s, trace, log, comp
         s = advance(s, st, shifting)
         i = j
     return s, status, False
-
-
-@njit(cache=True, nogil=True)
-def same_state(a, b):
-    """Whether two powertrain states at the start line lead to the same lap."""
-    if abs(a.speed - b.speed) > 1e-9 * max(a.speed, 1.0):
-        return False
-    since_a, dir_a = shift_memory(a)
-    since_b, dir_b = shift_memory(b)
-    if a.gear != b.gear or a.shift_dir != b.shift_dir or dir_a != dir_b:
-        return False
-    if abs(a.torque - b.torque) > 1e-6 * max(abs(a.torque), 1.0):
-        return False
-    if abs(max(a.shift_remaining, 0.0) - max(b.shift_remaining, 0.0)) > 1e-9:
-        return False
-    return abs(since_a - since_b) <= 1e-9

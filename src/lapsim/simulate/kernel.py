@@ -17,14 +17,8 @@ import numpy as np
 from lapsim._jit import njit
 from lapsim.simulate.braking import backward_pass, speed_bound
 from lapsim.simulate.codes import Status
-from lapsim.simulate.driving import (
-    STATE_DTYPE,
-    finish_open,
-    first_state,
-    forward_lap,
-    new_trace,
-    same_state,
-)
+from lapsim.simulate.drive_state import STATE_DTYPE, finish_open, new_trace, same_state
+from lapsim.simulate.driving import first_state, forward_lap
 
 #: Driving passes at most for the flying lap's start state to repeat.
 MAX_FLYING_PASSES = 12
