@@ -51,7 +51,7 @@ from lapsim.vehicle.limits import (
     speed_bound_at,
 )
 from lapsim.vehicle.loads import resistance
-from lapsim.vehicle.powertrain import DRIVEN_FRONT, DRIVEN_REAR, drive_wheel_shares
+from lapsim.vehicle.powertrain import drive_wheel_shares
 from lapsim.vehicle.table import speed_grip
 
 #: Tightest curvature of the bound table; tighter points are solved exactly. [1/m]
@@ -376,11 +376,14 @@ def brake_force_in(p, tab, cell):
 @register_jitable(inline="always")
 def drive_force_in(p, tab, cell):
     """The largest drive force in a cell (:func:`lapsim.vehicle.limits.traction_capacity`):
-    the smaller of the driven axles' limits. [N]"""
+    the smaller of the driven axles' limits. [N]
+
+    Both axles' tables are read: an axle that is not driven has the force limit
+    :data:`_NO_LIMIT` at every node, with slopes 0 (its wheels' share of the drive force is 0,
+    :func:`~lapsim.vehicle.limits.axle_force_limit` gives the cap), so the other axle's limit
+    is the smaller. (No branch: numba inlines this into the driving pass, and a value set in a
+    branch of an inlined function trips its inliner's scope check.)"""
     lay = p.layout
-    force = _NO_LIMIT
-    if p.driven != DRIVEN_REAR:
-        force = envelope_value(p, tab, lay.drive_front, cell)
-    if p.driven != DRIVEN_FRONT:
-        force = min(force, envelope_value(p, tab, lay.drive_rear, cell))
-    return max(force, 0.0)
+    front = envelope_value(p, tab, lay.drive_front, cell)
+    rear = envelope_value(p, tab, lay.drive_rear, cell)
+    return max(min(front, rear), 0.0)
