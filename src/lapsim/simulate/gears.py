@@ -12,9 +12,17 @@ the lap simulation is the programme's lap (to rounding, 1e-14 s measured).
 
 A state is dropped only when another at the same point and gear is no later, no slower, has
 no less delivered torque and no longer previous step (the throttle lag's first estimate: a
-shorter one builds more torque), both within :data:`ROUNDING`, or both torques built up
-(:data:`SETTLED`), and is held by no driver's rule the other is free of; the argument, where
-it holds and what it leaves open: ``docs/methods/shift-points.md``.
+shorter one builds more torque), both within
+:data:`~lapsim.simulate.gear_states.ROUNDING`, or both torques built up
+(:data:`~lapsim.simulate.gear_states.SETTLED`), and is held by no driver's rule the other is
+free of (the state store: :mod:`lapsim.simulate.gear_states`); the argument, where it holds
+and what it leaves open: ``docs/methods/shift-points.md``. Or when it cannot be on a pass
+faster than one already found (:func:`_bounded`): a quick run that keeps only the
+:data:`BEAM` earliest states of each front finds a pass, and the exact run keeps no state
+whose time plus a lower bound on the rest of the pass (:mod:`lapsim.simulate.gear_bound`)
+exceeds that pass's time. That drops nothing the least time needs; it only ends earlier
+what the comparison would keep to the end (on fsg's minimum-curvature line half the states
+were more than a second behind the earliest at their point).
 
 The decisions are the ones a driver's schedule can ask for (:func:`lapsim.simulate.driving.
 follow_schedule`), with the driver's rules: no shift reverses the previous one sooner than
@@ -40,14 +48,20 @@ import numpy as np
 
 from lapsim._jit import njit
 from lapsim.simulate.driving import DriveState, drive_step, same_state, start_state
+from lapsim.simulate.gear_bound import SLACK, least_rest, rest_times, speed_ceiling
 from lapsim.simulate.gear_rules import GEAR_HOLD_TIME, SHIFT_GAP, can_shift_down, can_shift_up
-from lapsim.vehicle.powertrain import (
-    at_rev_limit,
-    below_idle,
-    engine_speed_from_road_speed,
-    engine_speed_in_gear,
-    limiter_torque,
+from lapsim.simulate.gear_states import (
+    FRONT_START,
+    LABEL_DTYPE,
+    Plan,
+    Rules,
+    append,
+    offer,
+    plan_of,
+    room,
+    wide,
 )
+from lapsim.vehicle.powertrain import at_rev_limit, below_idle, engine_speed_from_road_speed
 from lapsim.vehicle.response import lags
 from lapsim.vehicle.table import gear_ratio
 
@@ -58,55 +72,8 @@ if TYPE_CHECKING:
 
 #: Programmes at most for a flying lap's start state to repeat.
 MAX_ROUNDS = 6
-#: Delivered torques and previous steps' times this close (relative) count as equal when one
-#: state is compared with another: differences of rounding, which change the lap by far less
-#: than a nanosecond. [-]
-ROUNDING = 1e-6
-#: A delivered torque within this share of the full-load torque counts as built up: two
-#: such states are compared on time and speed alone. [-]
-SETTLED = 1e-3
-#: States a front holds before it grows (it grows as needed: nothing is capped).
-_FRONT_START = 16
-
-
-class Rules(NamedTuple):
-    """A driver's rules for the schedule (0: none)."""
-
-    hold: float  # no shift reverses the last sooner than this after it began [s]
-    interval: float  # no shift begins sooner than this after the last began [s]
-
-
-#: Every state the programme kept, one row a state (see :func:`_programme`).
-LABEL_DTYPE = np.dtype(
-    [
-        ("time", np.float64),  # since the start of the pass [s]
-        ("speed", np.float64),  # [m s^-1]
-        ("torque", np.float64),  # delivered engine torque [N m]
-        ("dt_prev", np.float64),  # previous step's time [s]
-        ("since", np.float64),  # time since the last shift began [s]
-        ("last_dir", np.int64),  # direction of the last shift: +1, -1, 0 none
-        ("gear", np.int64),  # 0 = first
-        ("point", np.int64),  # step of the pass it arrives at (0 = the pass's first point)
-        ("parent", np.int64),  # the state it came from (-1: the first)
-        ("shift_left", np.float64),  # a pass that ends in a shift: its time still to run [s]
-        ("shift_elapsed", np.float64),  # ... and its time run [s]
-        ("held", np.bool_),  # a driver's rule forbids a shift it could begin (see _held)
-        ("settled", np.bool_),  # its delivered torque is the full-load torque (SETTLED)
-    ]
-)
-
-
-class Plan(NamedTuple):
-    """What :func:`_programme` finds from one start state."""
-
-    schedule: np.ndarray  # gear to be in (or shift to) at each point, 0 = first
-    time: float  # the pass's time on it [s] (inf: every way stalls)
-    begin: DriveState  # the state the pass starts in
-    end: DriveState  # the state at the end of the pass
-    shift_clock: np.ndarray  # when each shift of the pass begins [s]
-    shift_dir: np.ndarray  # and its direction (+1 up, -1 down)
-    kept: int  # states kept
-    widths: np.ndarray  # states at each step of the pass, all gears
+#: States a front keeps in the quick run that finds the pass the exact one must beat. [-]
+BEAM = 2
 
 
 class GearPlan(NamedTuple):
@@ -120,164 +87,6 @@ class GearPlan(NamedTuple):
     bound: float  # the least time without the driver's rules (with certify; else nan) [s]
     kept: int  # states kept by the last programme
     widths: np.ndarray  # its states at each step of the pass, all gears
-
-
-@njit(cache=True, nogil=True)
-def _room(lab, used, need):
-    """``lab`` with room for ``need`` more states after its first ``used`` (doubled until
-    there is). Only :func:`_programme` grows its arrays, before a step: the functions it
-    calls write into them and never replace them."""
-    size = lab.shape[0]
-    if used + need <= size:
-        return lab
-    while used + need > size:
-        size *= 2
-    new = np.empty(size, dtype=LABEL_DTYPE)
-    for k in range(used):
-        new[k] = lab[k]
-    return new
-
-
-@njit(cache=True, nogil=True)
-def _wide(front, count, need):
-    """``front`` with room for ``need`` more states in every slot and gear (see :func:`_room`)."""
-    most = 0
-    for r in range(count.shape[0]):
-        for g in range(count.shape[1]):
-            most = max(most, count[r, g])
-    width = front.shape[2]
-    if most + need <= width:
-        return front
-    while most + need > width:
-        width *= 2
-    wider = np.empty((front.shape[0], front.shape[1], width), dtype=np.int64)
-    for r in range(count.shape[0]):
-        for g in range(count.shape[1]):
-            for k in range(count[r, g]):
-                wider[r, g, k] = front[r, g, k]
-    return wider
-
-
-@njit(cache=True, nogil=True)
-def _append(lab, used, time, speed, torque, dt_prev, since, last_dir, gear, point, parent):
-    """Write a state into ``lab`` at ``used`` (:func:`_room` made room for it)."""
-    row = lab[used]
-    row.time = time
-    row.speed = speed
-    row.torque = torque
-    row.dt_prev = dt_prev
-    row.since = since
-    row.last_dir = last_dir
-    row.gear = gear
-    row.point = point
-    row.parent = parent
-    row.shift_left = 0.0
-    row.shift_elapsed = 0.0
-    row.held = False
-    row.settled = False
-
-
-@njit(cache=True, nogil=True)
-def _no_worse(lab, a, time, speed, torque, dt_prev, last_dir, held, settled, lagging):
-    """Whether state ``a`` is at least as good as the one given: no later, no slower, no
-    less torque and no longer previous step (where the torque lags, unless both have their
-    full torque within :data:`SETTLED`; within :data:`ROUNDING`), and no driver's rule that
-    forbids it a shift the other may begin (see :func:`_held`; which of two held states is
-    freed first is not compared)."""
-    if lab[a].time > time or lab[a].speed < speed:
-        return False
-    if (
-        lagging
-        and not (settled and lab[a].settled)
-        and (
-            lab[a].torque < torque * (1.0 - ROUNDING) or lab[a].dt_prev > dt_prev * (1.0 + ROUNDING)
-        )
-    ):
-        return False
-    return not lab[a].held or (held and lab[a].last_dir == last_dir)
-
-
-@njit(cache=True, nogil=True)
-def _held(p, tab, speed, gear, since, last_dir, rules):
-    """Whether a driver's rule (:class:`Rules`) forbids a shift the car could otherwise
-    begin here: any shift sooner than the interval after the last, or the reversal of a
-    shift younger than the hold time."""
-    if since < rules.interval:
-        return True
-    if since >= rules.hold or last_dir == 0:
-        return False
-    if last_dir > 0:
-        return can_shift_down(p, tab, speed, gear)
-    return can_shift_up(p, tab, speed, gear)
-
-
-@njit(cache=True, nogil=True)
-def _offer(
-    p,
-    tab,
-    front,
-    count,
-    r,
-    g,
-    lab,
-    used,
-    time,
-    speed,
-    torque,
-    dt_prev,
-    since,
-    last_dir,
-    point,
-    parent,
-    lagging,
-    rules,
-):
-    """Offer a state to the front of slot ``r`` and gear ``g``: kept unless a state there is
-    no worse, and then every state it is no worse than is dropped. Returns ``(used,
-    index)`` with ``index`` -1 if it was not kept (:func:`_room` and :func:`_wide` made
-    room for it)."""
-    held = _held(p, tab, speed, g, since, last_dir, rules)
-    settled = torque >= full_torque(p, tab, speed, g) * (1.0 - SETTLED)
-    m = count[r, g]
-    for k in range(m):
-        if _no_worse(
-            lab, front[r, g, k], time, speed, torque, dt_prev, last_dir, held, settled, lagging
-        ):
-            return used, -1
-    _append(lab, used, time, speed, torque, dt_prev, since, last_dir, g, point, parent)
-    lab[used].held = held
-    lab[used].settled = settled
-    idx = used
-    used += 1
-    k = 0
-    while k < m:
-        b = front[r, g, k]
-        if _no_worse(
-            lab,
-            idx,
-            lab[b].time,
-            lab[b].speed,
-            lab[b].torque,
-            lab[b].dt_prev,
-            lab[b].last_dir,
-            lab[b].held,
-            lab[b].settled,
-            lagging,
-        ):
-            m -= 1
-            front[r, g, k] = front[r, g, m]
-        else:
-            k += 1
-    front[r, g, m] = idx
-    count[r, g] = m + 1
-    return used, idx
-
-
-@njit(cache=True, nogil=True)
-def full_torque(p, tab, speed, gear):
-    """The engine's full-load torque at ``speed`` in ``gear`` (0 = first: clutch slip up to
-    the launch speed), held at the rev limit: what the torque lag builds up to. [N m]"""
-    return limiter_torque(p, tab, engine_speed_in_gear(p, tab, speed, gear))
 
 
 @njit(cache=True, nogil=True)
@@ -358,90 +167,45 @@ def _shift_run(p, tab, curvature, seg, back, start, steps, s, target, shared_onl
 
 
 @njit(cache=True, nogil=True)
-def _plan_of(lab, best, best_time, s0, start, n, closed, used, widths):
-    """The :class:`Plan` that ends in state ``best`` of ``lab``: its schedule and shifts
-    walked back to the first state.
-
-    Every field of ``lab`` that :func:`_programme` returns is read here, in a function
-    ``lab`` is passed to: numba keeps no reference to an array for the records read from
-    it, so a function that owns the array (and frees it after its last use) must not read
-    a record after it.
-    """
-    schedule = np.full(n, s0.gear, dtype=np.int64)
-    if best < 0:
-        return Plan(
-            schedule, np.inf, s0, s0, np.zeros(0), np.zeros(0, dtype=np.int64), used, widths
-        )
-    # the schedule and its shifts, walked back from the best state to the first
-    shifts = 0
-    c = best
-    while c >= 0:
-        par = lab[c].parent
-        if par >= 0 and lab[par].gear != lab[c].gear:
-            shifts += 1
-        c = par
-    shift_clock = np.empty(shifts)
-    shift_dir = np.empty(shifts, dtype=np.int64)
-    c = best
-    root = best
-    while c >= 0:
-        root = c
-        par = lab[c].parent
-        q0 = lab[par].point if par >= 0 else 0
-        for k in range(q0, lab[c].point):
-            schedule[(start + k) % n] = lab[c].gear
-        if par >= 0 and lab[par].gear != lab[c].gear:
-            shifts -= 1
-            shift_clock[shifts] = lab[par].time
-            shift_dir[shifts] = lab[c].gear - lab[par].gear
-        c = par
-    if not closed:
-        schedule[n - 1] = schedule[n - 2]
-    left = lab[best].shift_left
-    end = DriveState(
-        lab[best].speed,
-        lab[best].gear,
-        lab[best].torque,
-        left,
-        lab[best].last_dir if left > 0.0 else 0,
-        lab[best].shift_elapsed if left > 0.0 else 0.0,
-        lab[best].since,
-        lab[best].last_dir,
-        lab[best].dt_prev,
-    )
-    started = DriveState(
-        s0.speed,
-        lab[root].gear if lab[root].point == 0 else s0.gear,
-        s0.torque,
-        s0.shift_remaining,
-        s0.shift_dir,
-        s0.shift_elapsed,
-        s0.since_shift,
-        s0.last_dir,
-        s0.dt_prev,
-    )
-    return Plan(schedule, best_time, started, end, shift_clock, shift_dir, used, widths)
-
-
-@njit(cache=True, nogil=True)
-def _programme(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear, any_gear):
+def _programme(
+    p,
+    tab,
+    curvature,
+    seg,
+    back,
+    closed,
+    start,
+    s0,
+    rules,
+    end_gear,
+    any_gear,
+    limit,
+    beam,
+    ceiling,
+    rest,
+):
     """The least-time schedule of one pass from point ``start`` in state ``s0`` (a
     :class:`~lapsim.simulate.driving.DriveState`; it may be in the middle of a shift), with
     the driver's :class:`Rules`, ending in ``end_gear`` (or a shift into it; -1: any gear).
     With ``any_gear`` (``s0`` not shifting) the pass may start in any gear the car can be in
-    at ``s0``'s speed, ``s0`` otherwise. Returns a :class:`Plan`."""
+    at ``s0``'s speed, ``s0`` otherwise. States that cannot make a pass faster than
+    ``limit`` are not kept (on the speed ``ceiling`` of the pass and the ``rest`` of its
+    time from each point: :mod:`lapsim.simulate.gear_bound`), and with ``beam`` > 0 a
+    front keeps only its earliest (:func:`lapsim.simulate.gear_states.offer`). Returns
+    ``(plan, above)``, a :class:`Plan` and whether a state was faster than the ceiling."""
     n = curvature.shape[0]
     steps = n if closed else n - 1
     n_gears = p.layout.n_gears
     lagging = lags(p)
     ring = _ring_size(p, curvature, seg, back, s0.speed, steps)
-    front = np.empty((ring, n_gears, _FRONT_START), dtype=np.int64)
+    front = np.empty((ring, n_gears, FRONT_START), dtype=np.int64)
     count = np.zeros((ring, n_gears), dtype=np.int64)
     lab = np.empty(4096, dtype=LABEL_DTYPE)
     used = 0
     best = -1
     best_time = np.inf
     widths = np.zeros(steps, dtype=np.int64)
+    above = False
     # the first state: the pass's start, or where the shift it starts in ends
     v, tq, dtp, time, since = s0.speed, s0.torque, s0.dt_prev, 0.0, s0.since_shift
     rem = s0.shift_remaining if s0.shift_remaining > 0.0 else 0.0
@@ -464,7 +228,7 @@ def _programme(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear,
             dtp = st.dt
         q += 1
     if stalled:
-        return Plan(
+        stop = Plan(
             np.full(n, s0.gear, dtype=np.int64),
             np.inf,
             s0,
@@ -474,7 +238,8 @@ def _programme(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear,
             0,
             widths,
         )
-    _append(lab, used, time, v, tq, dtp, since, s0.last_dir, s0.gear, q, -1)
+        return stop, above
+    append(lab, used, time, v, tq, dtp, since, s0.last_dir, s0.gear, q, -1)
     used = 1
     if q >= steps and end_gear in (-1, s0.gear):
         best, best_time = 0, time
@@ -488,7 +253,7 @@ def _programme(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear,
                 w = engine_speed_from_road_speed(v, gear_ratio(p, tab, g), p.wheel_radius)
                 if g == s0.gear or below_idle(p, w, g) or at_rev_limit(p, w):
                     continue
-                _append(lab, used, time, v, tq, dtp, since, s0.last_dir, g, 0, -1)
+                append(lab, used, time, v, tq, dtp, since, s0.last_dir, g, 0, -1)
                 front[0, g, 0] = used
                 count[0, g] = 1
                 used += 1
@@ -500,8 +265,8 @@ def _programme(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear,
         for g in range(n_gears):
             widths[q] += count[r, g]
         # each state here adds at most three (in gear, a shift up, a shift down)
-        lab = _room(lab, used, 3 * widths[q])
-        front = _wide(front, count, 3 * widths[q])
+        lab = room(lab, used, 3 * widths[q])
+        front = wide(front, count, 3 * widths[q])
         for g in range(n_gears):
             k_label = 0
             while k_label < count[r, g]:
@@ -519,7 +284,7 @@ def _programme(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear,
                     dt_next = st.dt if st.dt > 0.0 else dtp
                     if q + 1 == steps:
                         if time + st.dt < best_time and end_gear in (-1, g):
-                            _append(
+                            append(
                                 lab,
                                 used,
                                 time + st.dt,
@@ -535,7 +300,8 @@ def _programme(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear,
                             best, best_time = used, time + st.dt
                             used += 1
                     else:
-                        used, _ = _offer(
+                        above |= st.speed > ceiling[q + 1] + SLACK
+                        used, _ = offer(
                             p,
                             tab,
                             front,
@@ -554,6 +320,9 @@ def _programme(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear,
                             a,
                             lagging,
                             rules,
+                            least_rest(seg, start, ceiling, rest, q + 1, st.speed, steps),
+                            limit,
+                            beam,
                         )
                 if since < rules.interval:
                     continue
@@ -599,7 +368,7 @@ def _programme(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear,
                     target = g + direction
                     if ends.point >= steps:
                         if ends.time < best_time and end_gear in (-1, target):
-                            _append(
+                            append(
                                 lab,
                                 used,
                                 ends.time,
@@ -617,7 +386,8 @@ def _programme(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear,
                             best, best_time = used, ends.time
                             used += 1
                     else:
-                        used, _ = _offer(
+                        above |= st.speed > ceiling[q + 1] + SLACK
+                        used, _ = offer(
                             p,
                             tab,
                             front,
@@ -636,9 +406,79 @@ def _programme(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear,
                             a,
                             lagging,
                             rules,
+                            least_rest(seg, start, ceiling, rest, ends.point, ends.speed, steps),
+                            limit,
+                            beam,
                         )
             count[r, g] = 0
-    return _plan_of(lab, best, best_time, s0, start, n, closed, used, widths)
+    return plan_of(lab, best, best_time, s0, start, n, closed, used, widths), above
+
+
+@njit(cache=True, nogil=True)
+def _bounded(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear, any_gear):
+    """:func:`_programme`, exact, with a bound: a quick run that keeps the :data:`BEAM`
+    earliest states of a front finds a pass, and the exact run keeps no state that cannot
+    beat it (:mod:`lapsim.simulate.gear_bound`); where a state beats the speed ceiling the
+    bound rests on, or the bounded run finds nothing, the exact run again without it.
+    Returns a :class:`Plan`."""
+    steps = curvature.shape[0] if closed else curvature.shape[0] - 1
+    ceiling = speed_ceiling(p, tab, curvature, seg, back, start, s0.speed, steps)
+    rest = rest_times(seg, start, ceiling, steps)
+    quick, _ = _programme(
+        p,
+        tab,
+        curvature,
+        seg,
+        back,
+        closed,
+        start,
+        s0,
+        rules,
+        end_gear,
+        any_gear,
+        np.inf,
+        BEAM,
+        ceiling,
+        rest,
+    )
+    limit = quick.time + SLACK
+    if limit < np.inf:
+        plan, above = _programme(
+            p,
+            tab,
+            curvature,
+            seg,
+            back,
+            closed,
+            start,
+            s0,
+            rules,
+            end_gear,
+            any_gear,
+            limit,
+            0,
+            ceiling,
+            rest,
+        )
+        if not above and plan.time < np.inf:
+            return plan
+    return _programme(
+        p,
+        tab,
+        curvature,
+        seg,
+        back,
+        closed,
+        start,
+        s0,
+        rules,
+        end_gear,
+        any_gear,
+        np.inf,
+        0,
+        ceiling,
+        rest,
+    )[0]
 
 
 @njit(cache=True, nogil=True)
@@ -674,13 +514,13 @@ def _in_gear(p, tab, curvature, seg, back, start, s0, rules):
     """The least-time flying lap that starts at ``start`` in state ``s0`` and arrives there
     in the same gear, repeated from the state it arrives in until that repeats. Returns
     ``(plan, rounds, periodic)``."""
-    plan = _programme(p, tab, curvature, seg, back, True, start, s0, rules, s0.gear, False)
+    plan = _bounded(p, tab, curvature, seg, back, True, start, s0, rules, s0.gear, False)
     rounds = 1
     while rounds < MAX_ROUNDS and plan.time < np.inf:
         if _repeats(s0, plan.end) and _keeps(plan, rules, True):
             return plan, rounds, True
         s0 = plan.end
-        plan = _programme(p, tab, curvature, seg, back, True, start, s0, rules, s0.gear, False)
+        plan = _bounded(p, tab, curvature, seg, back, True, start, s0, rules, s0.gear, False)
         rounds += 1
     return plan, rounds, False
 
@@ -693,7 +533,8 @@ def flying_lap_plan(p, tab, curvature, seg, back, closed, rules):
     rounds, periodic)``."""
     if not closed:
         s0 = start_state(p, tab, 0.0)
-        return _programme(p, tab, curvature, seg, back, closed, 0, s0, rules, -1, False), 1, True
+        plan = _bounded(p, tab, curvature, seg, back, closed, 0, s0, rules, -1, False)
+        return plan, 1, True
     n = curvature.shape[0]
     start = int(np.argmin(back))
     before = start - 1 if start > 0 else n - 1
@@ -704,7 +545,7 @@ def flying_lap_plan(p, tab, curvature, seg, back, closed, rules):
     s0 = DriveState(v, 0, 0.0, 0.0, 0, 0.0, 1e9, 0, dt_in)
     # every gear at once, and the lap may end in any: no periodic lap is faster than this one,
     # and if it ends in the gear it began in, arriving as it began, it is periodic itself
-    free = _programme(p, tab, curvature, seg, back, True, start, s0, rules, -1, True)
+    free = _bounded(p, tab, curvature, seg, back, True, start, s0, rules, -1, True)
     if free.time == np.inf or (_repeats(free.begin, free.end) and _keeps(free, rules, True)):
         return free, 1, free.time < np.inf
     # else: the lap bound to arrive in the gear it began in, for both of those gears

@@ -203,3 +203,38 @@ def test_the_command_line_knows_the_same_schedules():
     from lapsim.cli.options import GEAR_SCHEDULES
 
     assert GEAR_SCHEDULES == gears.SCHEDULES
+
+
+@pytest.mark.parametrize(("track", "car"), [("fsg", "fsae"), ("oval", "subaru-wrx-sti-2010")])
+def test_the_bound_drops_no_state_the_least_time_needs(track, car):
+    from lapsim.simulate import gear_bound
+    from lapsim.simulate.braking import backward_pass, speed_bound
+    from lapsim.simulate.driving import DriveState
+
+    trk, vehicle = load_track(track), load_vehicle(car)
+    packed_car = packed(vehicle)
+    p, t = packed_car.params, packed_car.table
+    curvature, seg = kernel_arrays(trk.centerline)
+    back = backward_pass(p, t, curvature, seg, speed_bound(p, t, curvature), True)
+    n = curvature.shape[0]
+    start = int(np.argmin(back))
+    s0 = DriveState(back[start], 0, 0.0, 0.0, 0, 0.0, 1e9, 0, 0.1)
+    rules = gears.Rules(GEAR_HOLD_TIME, SHIFT_GAP)
+    args = (p, t, curvature, seg, back, True, start, s0, rules, -1, True)
+    ceiling = gear_bound.speed_ceiling(p, t, curvature, seg, back, start, s0.speed, n)
+    rest = gear_bound.rest_times(seg, start, ceiling, n)
+    exact, above = gears._programme(*args, math.inf, 0, ceiling, rest)
+    bounded = gears._bounded(*args)
+    quick, _ = gears._programme(*args, math.inf, gears.BEAM, ceiling, rest)
+    # the same least time and schedule, from fewer states (no state of the programme beat
+    # the ceiling); the quick run is no faster
+    assert not above
+    assert bounded.time == exact.time
+    np.testing.assert_array_equal(bounded.schedule, exact.schedule)
+    assert bounded.kept < exact.kept
+    assert quick.time >= exact.time
+    # the lap on the schedule is not faster than the ceiling anywhere, nor its time less
+    lap = simulate_lap(trk, vehicle, gears=bounded.schedule + 1)
+    speeds = np.roll(lap.speed, -start)
+    assert np.all(speeds <= ceiling[:n] + 1e-9)
+    assert rest[0] <= lap.lap_time
