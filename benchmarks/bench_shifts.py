@@ -1,12 +1,15 @@
 """Benchmark: the least-time gear schedule and the shift-point study.
 
-Run with ``python benchmarks/bench_shifts.py [--study] [TRACK:CAR ...]`` (default Monza with
-the STI at the default 2 m step, Norisring with the STI, fsg with the FSAE car). Prints, for
-each, the lap on the driver model's gears and on the programme's least-time schedule, the
-programme's wall time (best of three) beside one lap simulation's (best of five, same run) and
-their ratio, which is what compares across machines (issue 18's targets: Monza/STI under
-0.5 s, fsg under 0.1 s). ``--study`` also runs ``setup shifts`` (local, and both searches).
-Asserts nothing.
+Run with ``python benchmarks/bench_shifts.py [--study] [TRACK:CAR[:LINE] ...]`` (default
+Monza with the STI at the default 2 m step, Norisring with the STI, fsg with the FSAE car on
+the reference line and on its minimum-curvature line). ``LINE`` is a line method of
+:func:`lapsim.optimize.api.optimize_line` (``mincurv``, ``shortest``, ...), run for the car
+first; without it the track's reference line. Prints, for each, the lap on the driver model's
+gears and on the programme's least-time schedule, the programme's wall time (best of three)
+beside one lap simulation's (best of five, same run) and their ratio, which is what compares
+across machines (issue 18's targets: Monza/STI under 0.5 s, fsg under 0.1 s), and the states
+the programme kept. ``--study`` also runs ``setup shifts`` (local, and both searches; the
+reference line only). Asserts nothing.
 """
 
 from __future__ import annotations
@@ -16,11 +19,17 @@ import time
 
 from lapsim.io.track_catalog import load_track
 from lapsim.io.vehicle_files import load_vehicle
+from lapsim.optimize.api import optimize_line
 from lapsim.simulate.gears import least_time_schedule
 from lapsim.simulate.lap import simulate_lap
 from lapsim.studies.shifts import optimize_shifts
 
-CASES = ("Monza:subaru-wrx-sti-2010", "Norisring:subaru-wrx-sti-2010", "fsg:fsae")
+CASES = (
+    "Monza:subaru-wrx-sti-2010",
+    "Norisring:subaru-wrx-sti-2010",
+    "fsg:fsae",
+    "fsg:fsae:mincurv",
+)
 
 
 def best_of(repeats: int, run) -> float:
@@ -38,15 +47,17 @@ def main() -> None:
     parser.add_argument("cases", nargs="*", metavar="TRACK:CAR")
     args = parser.parse_args()
     for case in args.cases or CASES:
-        name, car_name = case.split(":")
+        name, car_name, *method = case.split(":")
         track, car = load_track(name), load_vehicle(car_name)
-        plan = least_time_schedule(track.centerline, car)  # compiled and warm
-        driver = simulate_lap(track, car)
-        one = best_of(5, lambda: simulate_lap(track, car))  # noqa: B023
-        dp = best_of(3, lambda: least_time_schedule(track.centerline, car))  # noqa: B023
-        lap = simulate_lap(track, car, gears=plan.gears)
+        line = optimize_line(track, car, method[0]).path if method else track.centerline
+        plan = least_time_schedule(line, car)  # compiled and warm
+        driver = simulate_lap(line, car)
+        one = best_of(5, lambda: simulate_lap(line, car))  # noqa: B023
+        dp = best_of(3, lambda: least_time_schedule(line, car))  # noqa: B023
+        lap = simulate_lap(line, car, gears=plan.gears)
+        where = f"{name} ({method[0]} line)" if method else name
         print(
-            f"{name} / {car.name}: {len(track.x)} points; driver model {driver.lap_time:.3f} s "
+            f"{where} / {car.name}: {len(line.x)} points; driver model {driver.lap_time:.3f} s "
             f"({_shifts(driver.gear)} shifts), optimal {lap.lap_time:.3f} s "
             f"({lap.lap_time - driver.lap_time:+.3f} s, {_shifts(plan.gears)} shifts; "
             f"programme {plan.time:.6f} s, bound {plan.bound:.6f} s, "
@@ -54,9 +65,11 @@ def main() -> None:
         )
         print(
             f"  one lap {one * 1e3:.2f} ms; programme {dp:.3f} s = {dp / one:.0f} laps' time; "
-            f"states per point {plan.widths.mean():.0f} mean, {plan.widths.max()} most"
+            f"states per point {plan.widths.mean():.0f} mean, {plan.widths.max()} most, "
+            f"{plan.kept} kept; the lap on the schedule - the programme's: "
+            f"{lap.lap_time - plan.time:+.1e} s"
         )
-        if args.study:
+        if args.study and not method:
             for method in ("local", "both"):
                 started = time.perf_counter()
                 r = optimize_shifts(track, car, method=method)

@@ -415,15 +415,15 @@ def _programme(
 
 
 @njit(cache=True, nogil=True)
-def _bounded(p, tab, curvature, seg, back, closed, start, s0, rules, end_gear, any_gear):
+def _bounded(
+    p, tab, curvature, seg, back, closed, start, s0, rules, end_gear, any_gear, ceiling, rest
+):
     """:func:`_programme`, exact, with a bound: a quick run that keeps the :data:`BEAM`
     earliest states of a front finds a pass, and the exact run keeps no state that cannot
-    beat it (:mod:`lapsim.simulate.gear_bound`); where a state beats the speed ceiling the
-    bound rests on, or the bounded run finds nothing, the exact run again without it.
+    beat it (on the speed ``ceiling`` of passes from ``start`` no faster than ``s0`` and
+    the ``rest`` of its time: :mod:`lapsim.simulate.gear_bound`); where a state beats the
+    ceiling, or the bounded run finds nothing, the exact run again without the bound.
     Returns a :class:`Plan`."""
-    steps = curvature.shape[0] if closed else curvature.shape[0] - 1
-    ceiling = speed_ceiling(p, tab, curvature, seg, back, start, s0.speed, steps)
-    rest = rest_times(seg, start, ceiling, steps)
     quick, _ = _programme(
         p,
         tab,
@@ -510,17 +510,22 @@ def _keeps(plan, rules, closed):
 
 
 @njit(cache=True, nogil=True)
-def _in_gear(p, tab, curvature, seg, back, start, s0, rules):
+def _in_gear(p, tab, curvature, seg, back, start, s0, rules, ceiling, rest):
     """The least-time flying lap that starts at ``start`` in state ``s0`` and arrives there
-    in the same gear, repeated from the state it arrives in until that repeats. Returns
-    ``(plan, rounds, periodic)``."""
-    plan = _bounded(p, tab, curvature, seg, back, True, start, s0, rules, s0.gear, False)
+    in the same gear, repeated from the state it arrives in until that repeats (every
+    pass's speed under ``ceiling``, see :func:`_bounded`). Returns ``(plan, rounds,
+    periodic)``."""
+    plan = _bounded(
+        p, tab, curvature, seg, back, True, start, s0, rules, s0.gear, False, ceiling, rest
+    )
     rounds = 1
     while rounds < MAX_ROUNDS and plan.time < np.inf:
         if _repeats(s0, plan.end) and _keeps(plan, rules, True):
             return plan, rounds, True
         s0 = plan.end
-        plan = _bounded(p, tab, curvature, seg, back, True, start, s0, rules, s0.gear, False)
+        plan = _bounded(
+            p, tab, curvature, seg, back, True, start, s0, rules, s0.gear, False, ceiling, rest
+        )
         rounds += 1
     return plan, rounds, False
 
@@ -531,12 +536,17 @@ def flying_lap_plan(p, tab, curvature, seg, back, closed, rules):
     the driver's ``rules``: an open course from standstill; a closed lap from its slowest
     point, as the kernel starts it, arriving there as it began (periodic). Returns ``(plan,
     rounds, periodic)``."""
+    n = curvature.shape[0]
     if not closed:
         s0 = start_state(p, tab, 0.0)
-        plan = _bounded(p, tab, curvature, seg, back, closed, 0, s0, rules, -1, False)
+        ceiling = speed_ceiling(p, tab, curvature, seg, back, 0, s0.speed, n - 1)
+        rest = rest_times(seg, 0, ceiling, n - 1)
+        plan = _bounded(p, tab, curvature, seg, back, False, 0, s0, rules, -1, False, ceiling, rest)
         return plan, 1, True
-    n = curvature.shape[0]
     start = int(np.argmin(back))
+    # every round starts here no faster than the braking profile: one ceiling for them all
+    ceiling = speed_ceiling(p, tab, curvature, seg, back, start, back[start], n)
+    rest = rest_times(seg, start, ceiling, n)
     before = start - 1 if start > 0 else n - 1
     # the car arrives at the slowest point braking on the profile: no torque, the profile's
     # last step (the next rounds start from the state the lap arrives in)
@@ -545,15 +555,17 @@ def flying_lap_plan(p, tab, curvature, seg, back, closed, rules):
     s0 = DriveState(v, 0, 0.0, 0.0, 0, 0.0, 1e9, 0, dt_in)
     # every gear at once, and the lap may end in any: no periodic lap is faster than this one,
     # and if it ends in the gear it began in, arriving as it began, it is periodic itself
-    free = _bounded(p, tab, curvature, seg, back, True, start, s0, rules, -1, True)
+    free = _bounded(p, tab, curvature, seg, back, True, start, s0, rules, -1, True, ceiling, rest)
     if free.time == np.inf or (_repeats(free.begin, free.end) and _keeps(free, rules, True)):
         return free, 1, free.time < np.inf
     # else: the lap bound to arrive in the gear it began in, for both of those gears
-    best, rounds, periodic = _in_gear(p, tab, curvature, seg, back, start, free.begin, rules)
+    best, rounds, periodic = _in_gear(
+        p, tab, curvature, seg, back, start, free.begin, rules, ceiling, rest
+    )
     rounds += 1
     if free.end.gear != free.begin.gear:
         s1 = DriveState(v, free.end.gear, 0.0, 0.0, 0, 0.0, 1e9, 0, dt_in)
-        plan, more, ok = _in_gear(p, tab, curvature, seg, back, start, s1, rules)
+        plan, more, ok = _in_gear(p, tab, curvature, seg, back, start, s1, rules, ceiling, rest)
         rounds += more
         if plan.time < best.time:
             best, periodic = plan, ok

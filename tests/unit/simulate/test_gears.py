@@ -224,7 +224,7 @@ def test_the_bound_drops_no_state_the_least_time_needs(track, car):
     ceiling = gear_bound.speed_ceiling(p, t, curvature, seg, back, start, s0.speed, n)
     rest = gear_bound.rest_times(seg, start, ceiling, n)
     exact, above = gears._programme(*args, math.inf, 0, ceiling, rest)
-    bounded = gears._bounded(*args)
+    bounded = gears._bounded(*args, ceiling, rest)
     quick, _ = gears._programme(*args, math.inf, gears.BEAM, ceiling, rest)
     # the same least time and schedule, from fewer states (no state of the programme beat
     # the ceiling); the quick run is no faster
