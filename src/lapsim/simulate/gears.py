@@ -50,6 +50,7 @@ from lapsim._jit import njit
 from lapsim.simulate.driving import DriveState, drive_step, same_state, start_state
 from lapsim.simulate.gear_bound import SLACK, least_rest, rest_times, speed_ceiling
 from lapsim.simulate.gear_rules import GEAR_HOLD_TIME, SHIFT_GAP, can_shift_down, can_shift_up
+from lapsim.simulate.gear_shifts import ShiftEnd, shift_run
 from lapsim.simulate.gear_states import (
     FRONT_START,
     LABEL_DTYPE,
@@ -99,71 +100,6 @@ def _ring_size(p, curvature, seg, back, speed, steps):
             ds_min = seg[k]
     span = 1 if ds_min == np.inf else int(math.ceil(v_max * p.shift_time / ds_min))
     return min(span + 3, steps + 2)
-
-
-class ShiftEnd(NamedTuple):
-    """The state of a car in a shift (and after it, once ``remaining`` <= 0)."""
-
-    speed: float  # [m s^-1]
-    torque: float  # delivered engine torque, kept through the shift [N m]
-    dt_prev: float  # previous step's time [s]
-    time: float  # since the start of the pass [s]
-    since: float  # since the shift began [s]
-    remaining: float  # of the shift's time [s]
-    elapsed: float  # of the shift's time [s]
-    point: int  # step of the pass it is at
-    stalled: bool  # the car stopped on the way
-
-
-@njit(cache=True, nogil=True)
-def _shift_run(p, tab, curvature, seg, back, start, steps, s, target, shared_only, fresh):
-    """Drive the shift in state ``s`` into gear ``target`` (0 = first) as
-    :func:`lapsim.simulate.driving.forward_lap` does, until its time has run (or the pass
-    ends; ``fresh``: it has not begun, so a shift of no time still takes its one step). With
-    ``shared_only``, also where the steps still coast the whole segment (no drive
-    in either gear: the same steps for a shift up and down). Returns ``(shared, end)``."""
-    n = curvature.shape[0]
-    shared = s
-    while s.point < steps and (fresh or s.remaining > 0.0):
-        fresh = False
-        i = (start + s.point) % n
-        j = (i + 1) % n
-        rem = s.remaining if s.remaining > 0.0 else 0.0
-        st = drive_step(
-            p,
-            tab,
-            s.speed,
-            s.torque,
-            s.dt_prev,
-            curvature[i],
-            seg[i],
-            back[j],
-            target,
-            rem,
-            1.0,
-            0.0,
-        )
-        if s.speed + st.speed <= 1e-9:
-            return shared, ShiftEnd(0.0, 0.0, 0.0, np.inf, 0.0, 0.0, 0.0, s.point, True)
-        # a step no longer than the shift's time left coasts the whole segment (the driven
-        # share is found from the coast's time, which is no longer than the step's)
-        whole = st.dt <= rem
-        s = ShiftEnd(
-            st.speed,
-            st.torque,
-            st.dt if st.dt > 0.0 else s.dt_prev,
-            s.time + st.dt,
-            s.since + st.dt,
-            s.remaining - st.dt if rem > 0.0 else s.remaining,
-            s.elapsed + st.dt if rem > 0.0 else s.elapsed,
-            s.point + 1,
-            False,
-        )
-        if shared_only and whole:
-            shared = s
-        else:
-            shared_only = False
-    return shared, s
 
 
 @njit(cache=True, nogil=True)
@@ -333,7 +269,7 @@ def _programme(
                 # the shift as forward_lap drives it; the steps without any drive are the
                 # same for both directions, so they are driven once
                 begin = ShiftEnd(v, tq, dtp, time, 0.0, p.shift_time, 0.0, q, False)
-                shared, ends = _shift_run(
+                shared, ends = shift_run(
                     p,
                     tab,
                     curvature,
@@ -350,7 +286,7 @@ def _programme(
                     if (direction > 0 and not up) or (direction < 0 and not down):
                         continue
                     if direction < 0 and up:
-                        _, ends = _shift_run(
+                        _, ends = shift_run(
                             p,
                             tab,
                             curvature,
@@ -424,25 +360,8 @@ def _bounded(
     the ``rest`` of its time: :mod:`lapsim.simulate.gear_bound`); where a state beats the
     ceiling, or the bounded run finds nothing, the exact run again without the bound.
     Returns a :class:`Plan`."""
-    quick, _ = _programme(
-        p,
-        tab,
-        curvature,
-        seg,
-        back,
-        closed,
-        start,
-        s0,
-        rules,
-        end_gear,
-        any_gear,
-        np.inf,
-        BEAM,
-        ceiling,
-        rest,
-    )
-    limit = quick.time + SLACK
-    if limit < np.inf:
+    limit, beam = np.inf, BEAM
+    for _ in range(3):
         plan, above = _programme(
             p,
             tab,
@@ -456,29 +375,16 @@ def _bounded(
             end_gear,
             any_gear,
             limit,
-            0,
+            beam,
             ceiling,
             rest,
         )
-        if not above and plan.time < np.inf:
+        if beam == 0 and (limit == np.inf or (not above and plan.time < np.inf)):
             return plan
-    return _programme(
-        p,
-        tab,
-        curvature,
-        seg,
-        back,
-        closed,
-        start,
-        s0,
-        rules,
-        end_gear,
-        any_gear,
-        np.inf,
-        0,
-        ceiling,
-        rest,
-    )[0]
+        # next the exact run, bounded by the quick run's pass; else without the bound
+        limit = plan.time + SLACK if beam > 0 else np.inf
+        beam = 0
+    return plan
 
 
 @njit(cache=True, nogil=True)
