@@ -1,22 +1,28 @@
 """Survey: does a strictly more capable car ever lap slower? (issue 9's property)
 
-Run with ``python benchmarks/bench_monotone.py [--schedule driver|optimal|shared]
-[--line centerline|mincurv] [--study sensitivity|sweep|both] [--step-m M] [--cars CAR,...]
-[TRACK ...]``. For every bundled circuit and course (or those named) and every bundled car
-(or those named), the car as it is against six improvements of it: rev limit +100 rpm,
-power +1 %, mass -1 %, shift time -10 %, friction +1 %, drag area -1 %. Prints each case
-that is slower by more than 1 ms, and the count. ``--step-m``: resample every track, for a
-quick survey of the optimal schedule, whose programme takes minutes on a fine step.
+Run with ``python benchmarks/bench_monotone.py [--schedule own|shared] [--gears
+driver|optimal] [--line centerline|mincurv] [--study sensitivity|sweep|both] [--step-m M]
+[--cars CAR,...] [TRACK ...]``. For every bundled circuit and course (or those named) and
+every bundled car (or those named), the car as it is against six improvements of it: rev
+limit +100 rpm, power +1 %, mass -1 %, shift time -10 %, friction +1 %, drag area -1 %.
+Prints each case that is slower by more than 1 ms, and the count. ``--step-m``: resample
+every track, for a quick survey of the optimal schedule, whose programme is slow on a fine
+step.
 
-- ``--schedule driver``: each lap in the driver model's gears (the lap simulation's own);
-  ``optimal``: on each car's own least-time schedule (``simulate_lap(..., gears="optimal")``,
-  the exact dynamic programme of :mod:`lapsim.simulate.gears`). One lap per car, compared.
+- ``--gears driver`` (default): each car's own schedule is the driver model's gears (the lap
+  simulation's own); ``optimal``: its least-time schedule (``simulate_lap(...,
+  gears="optimal")``, the exact dynamic programme of :mod:`lapsim.simulate.gears`; the
+  studies' ``--gears optimal``).
+- ``--schedule own`` (default): one lap per car, on its own schedule, compared
+  (``--schedule driver`` and ``--schedule optimal`` are ``own`` with those ``--gears``).
 - ``--schedule shared``: the comparisons as the studies make them, gear schedules shared
-  (:mod:`lapsim.studies.schedules`). ``--study sensitivity``: one table of the six steps
-  (``lapsim sensitivity``): the plus car must not be slower than the car as it is, nor the
-  car as it is than the minus car. ``--study sweep``: per improvement a 5-point sweep along
-  its axis, two steps either way (``lapsim sweep``): of two neighbours the more capable must
-  not be the slower. ``both`` (default) runs the two.
+  (:mod:`lapsim.studies.schedules`), each car's own schedule as ``--gears`` says (with
+  ``optimal``: what ``lapsim sensitivity|sweep --gears optimal`` compares).
+- ``--study sensitivity``: one table of the six steps (``lapsim sensitivity``): the plus car
+  must not be slower than the car as it is, nor the car as it is than the minus car.
+  ``--study sweep``: per improvement a 5-point sweep along its axis, two steps either way
+  (``lapsim sweep``): of two neighbours the more capable must not be the slower. ``both``
+  (default) runs the two.
 
 ``--line``: the line every lap drives, the track's centre line (default) or the car's
 minimum-curvature line (optimized once per track and car, as the studies do). Asserts
@@ -96,10 +102,10 @@ def improvements(car, tally: Tally) -> list[tuple[str, str]]:
     return out
 
 
-def shared_sensitivity(track, line, car, name, tally: Tally) -> int:
+def shared_sensitivity(track, line, car, name, tally: Tally, gears: str = "driver") -> int:
     """The six improvements as one sensitivity table; returns the laps it ran."""
     steps = parse_steps([f"{p}={s}" for p, s in improvements(car, tally)])
-    result = sensitivity(track, car, steps, line=line, skip_invalid=True)
+    result = sensitivity(track, car, steps, line=line, skip_invalid=True, gears=gears)
     for row in result.rows:
         where = f"{track.name:24s} {name:20s} {row.param} {row.step:8s}"
         tally.compare(f"{where} plus ", row.lap_time_plus, result.lap_time)
@@ -107,7 +113,7 @@ def shared_sensitivity(track, line, car, name, tally: Tally) -> int:
     return result.laps
 
 
-def shared_sweep(track, line, car, name, tally: Tally) -> int:
+def shared_sweep(track, line, car, name, tally: Tally, gears: str = "driver") -> int:
     """Per improvement a sweep along its axis; returns the laps it ran."""
     laps = 0
     for p_name, step_text in improvements(car, Tally()):
@@ -118,7 +124,7 @@ def shared_sweep(track, line, car, name, tally: Tally) -> int:
         width = (ends[1] - ends[0]) / (2 * SWEEP_STEPS)
         axis = Axis(p, ends[0], ends[1], width, f"{p_name} {step_text} x{SWEEP_STEPS} each way")
         points = [[v] for v in axis.values]
-        result = run_sweep(track, car, [axis], points, line=line, workers=1)
+        result = run_sweep(track, car, [axis], points, line=line, workers=1, gears=gears)
         rows = result.rows
         laps += round(result.sharing.get("laps_per_point", 1.0) * len(result.done))
         up = step.amount > 0  # whether a larger value is the more capable car
@@ -133,13 +139,16 @@ def shared_sweep(track, line, car, name, tally: Tally) -> int:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--schedule", choices=("driver", "optimal", "shared"), default="driver")
+    parser.add_argument("--schedule", choices=("own", "shared", "driver", "optimal"), default="own")
+    parser.add_argument("--gears", choices=("driver", "optimal"), default="driver")
     parser.add_argument("--line", choices=("centerline", "mincurv"), default="centerline")
     parser.add_argument("--study", choices=("sensitivity", "sweep", "both"), default="both")
     parser.add_argument("--step-m", type=float, default=None)
     parser.add_argument("--cars", default=",".join(CARS))
     parser.add_argument("tracks", nargs="*")
     args = parser.parse_args()
+    if args.schedule in ("driver", "optimal"):  # the older spelling: own, with those gears
+        args.schedule, args.gears = "own", args.schedule
     names = args.tracks or track_names()
     started = time.perf_counter()
     tally = Tally()
@@ -152,13 +161,14 @@ def main() -> None:
                 warnings.simplefilter("ignore")
                 line = study_line(track, car, args.line)
                 if args.schedule != "shared":
-                    fixed(track, line.path, car, car_name, args.schedule, tally)
+                    fixed(track, line.path, car, car_name, args.gears, tally)
                     continue
                 if args.study in ("sensitivity", "both"):
-                    laps += shared_sensitivity(track, line, car, car_name, tally)
+                    laps += shared_sensitivity(track, line, car, car_name, tally, args.gears)
                 if args.study in ("sweep", "both"):
-                    laps += shared_sweep(track, line, car, car_name, tally)
-    what = f"{args.schedule} gears on the {args.line} line"
+                    laps += shared_sweep(track, line, car, car_name, tally, args.gears)
+            print(f"  done {name} / {car_name}: {time.perf_counter() - started:.0f} s", flush=True)
+    what = f"{args.schedule} schedules, {args.gears} gears on the {args.line} line"
     if args.schedule == "shared":
         what += f" ({args.study}; {laps} laps)"
     print(

@@ -69,7 +69,7 @@ def test_sensitivity_writes_the_table_the_evaluations_the_summary_and_the_tornad
     for e in evaluations:
         assert float(e["lap_time_s"]) <= float(e["own_schedule_lap_time_s"])
     assert "mass" in stdout and "s/lap" in stdout
-    assert "small_track / Subaru Impreza WRX STI (2010, US) on the mincurv line:" in stdout
+    assert "small_track / Subaru Impreza WRX STI (2010, US) on the mincurv line (driver gears):" in stdout
 
 
 def test_sensitivity_on_the_centre_line_says_so(monkeypatch, capsys, tmp_path):
@@ -95,7 +95,7 @@ def test_sensitivity_on_the_centre_line_says_so(monkeypatch, capsys, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["line"] == "centerline"
     assert summary["line_description"] == "the centre line"
-    assert " on the centre line: base lap" in stdout
+    assert " on the centre line (driver gears): base lap" in stdout
 
 
 @pytest.mark.parametrize(
@@ -221,7 +221,7 @@ def test_setup_gearing_writes_one_whole_study(monkeypatch, capsys, tmp_path):
         "fsg",
         "--car",
         "fsae",
-        "--schedule",
+        "--gears",
         "driver",
         "--out",
         str(out),
@@ -246,7 +246,8 @@ def test_setup_gearing_writes_one_whole_study(monkeypatch, capsys, tmp_path):
 
     found = load_vehicle(out / "car.toml")  # the car found loads as a car file
     assert found.transmission.final_drive == pytest.approx(summary["optimum"]["final_drive"])
-    assert "final drive" in stdout and " on the mincurv line:" in stdout
+    assert "final drive" in stdout and " on the mincurv line (driver gears):" in stdout
+    assert summary["gears"] == "driver"
     assert summary["line"] == "mincurv" and summary["lap_schedule"] in ("own", "the car as it is")
 
 
@@ -256,7 +257,9 @@ def test_setup_gearing_writes_one_whole_study(monkeypatch, capsys, tmp_path):
         (["--bounds", "0"], ["--bounds", "30%"]),
         (["--min-top-speed", "300kg"], ["--min-top-speed", "speed"]),
         (["--min-top-speed", "300km/h"], ["below the minimum top speed"]),
-        (["--schedule", "best"], ["--schedule 'best'"]),
+        (["--gears", "best"], ["--gears 'best'", "driver, heuristic, optimal"]),
+        (["--schedule", "best"], ["--schedule 'best'", "now --gears"]),
+        (["--schedule", "optimal"], ["--schedule optimal is now --gears heuristic"]),
     ],
 )
 def test_setup_gearing_bad_input_is_one_line(monkeypatch, capsys, tmp_path, args, words):

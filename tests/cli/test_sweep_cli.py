@@ -53,7 +53,7 @@ def test_sweep_writes_the_table_the_summary_and_the_plot(monkeypatch, capsys, tm
     assert "best:" in stdout
     # on the mincurv line of the car as it is, each point the fastest over the schedules shared
     assert summary["line"] == "mincurv" and summary["line_file"] == "line.csv"
-    assert " on the mincurv line: 12 of 12 points" in stdout
+    assert " on the mincurv line (driver gears): 12 of 12 points" in stdout
     assert list(rows[0])[3:6] == ["lap_time_s", "own_schedule_lap_time_s", "schedule"]
     for r in rows:
         assert float(r["lap_time_s"]) <= float(r["own_schedule_lap_time_s"])

@@ -54,9 +54,17 @@ GEARS_HELP = (
     "Gear schedule: driver (the driver model's choice as it drives) or optimal (the least-time "
     "schedule of the exact dynamic programme; with --driver, the driver's shift interval)."
 )
-#: The values of ``--gears`` (lapsim.simulate.gears.SCHEDULES, named here so that checking
-#: them imports no kernel).
+STUDY_GEARS_HELP = (
+    "Each car's own gear schedule: driver (the driver model's choice as it drives) or optimal "
+    "(its least-time schedule of the exact dynamic programme); either way shared with the "
+    "cars it is compared with, the fastest counting."
+)
+#: The values of ``--gears`` (lapsim.simulate.gears.SCHEDULES and lapsim.studies.schedules.
+#: GEARS, named here so that checking them imports no kernel).
 GEAR_SCHEDULES = ("driver", "optimal")
+#: The values of ``setup gearing --gears`` (lapsim.studies.gearing.GEARS): also the quick
+#: two-label heuristic schedule, its default.
+GEARING_GEARS = ("driver", "heuristic", "optimal")
 #: Most local threads of ``--workers``.
 MAX_WORKERS = 256
 
@@ -92,6 +100,9 @@ ReoptimizeLineOption = Annotated[
     str | None, typer.Option("--reoptimize-line", metavar="METHOD", help=REOPTIMIZE_LINE_HELP)
 ]
 GearsOption = Annotated[str, typer.Option("--gears", metavar="driver|optimal", help=GEARS_HELP)]
+StudyGearsOption = Annotated[
+    str, typer.Option("--gears", metavar="driver|optimal", help=STUDY_GEARS_HELP)
+]
 WorkersOption = Annotated[int | None, typer.Option("--workers", metavar="N", help=WORKERS_HELP)]
 SchedulerOption = Annotated[
     str | None, typer.Option("--scheduler", metavar="ADDRESS", help=SCHEDULER_HELP)
@@ -102,10 +113,10 @@ SchedulerOption = Annotated[
 _NUMBER = r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?"
 
 
-def read_gears(value: str) -> str:
-    """The ``--gears`` value, checked before any work."""
-    if value not in GEAR_SCHEDULES:
-        raise LapsimError(f"--gears {value!r}: expected one of {', '.join(GEAR_SCHEDULES)}")
+def read_gears(value: str, known: tuple[str, ...] = GEAR_SCHEDULES) -> str:
+    """The ``--gears`` value, one of ``known``, checked before any work."""
+    if value not in known:
+        raise LapsimError(f"--gears {value!r}: expected one of {', '.join(known)}")
     return value
 
 

@@ -17,16 +17,18 @@ from lapsim.cli.options import (
     SchedulerOption,
     SetOption,
     StepOption,
+    StudyGearsOption,
     StudyLineOption,
     TrackOption,
     WorkersOption,
     check_engine_options,
     out_option,
+    read_gears,
     read_number,
     study_line_option,
 )
 from lapsim.cli.running import Interrupted, check_run
-from lapsim.cli.study_run import line_summary, study_line, study_run, write_study
+from lapsim.cli.study_run import gears_words, line_summary, study_line, study_run, write_study
 from lapsim.errors import LapsimError
 from lapsim.units import from_si, to_si
 
@@ -136,6 +138,7 @@ def setup_springs(
     step_m: StepOption = None,
     set_: SetOption = None,
     plots: PlotsOption = True,
+    gears: StudyGearsOption = "driver",
 ) -> None:
     """Front and rear spring rates that keep the suspension off the bump stops."""
     from lapsim.cli import figures, outputs
@@ -156,6 +159,7 @@ def setup_springs(
         "grid_points": grid,
         "workers": workers,
         "scheduler": scheduler,
+        "gears": read_gears(gears),
     }
     spec = study_line_option(line, optimize_line)
     check_run(out, track, car)
@@ -230,7 +234,8 @@ def _springs_into(out, track, car, options, spec, step, sets, drawer):
             folder, drawer, result, ("plot_springs", "springs.png"), trk, True
         )
         if drawer is not None and result.lap.suspension is not None:
-            drawer.draw("plot_travel", folder.path / "travel.png", result.lap, None, line.headline)
+            words = f"{line.headline} {gears_words(result.gears)}"
+            drawer.draw("plot_travel", folder.path / "travel.png", result.lap, None, words)
             drawer.wait()
         first = result.weights[0]
         found = first.found
@@ -247,6 +252,7 @@ def _springs_into(out, track, car, options, spec, step, sets, drawer):
             "track": trk.name,
             "car": vehicle.name,
             **line_summary(line),
+            "gears": result.gears,
             "step_m": float(trk.step),
             "objective": result.objective,
             "optimum": optimum,
@@ -279,7 +285,8 @@ def _springs_into(out, track, car, options, spec, step, sets, drawer):
         )
     )
     typer.echo(
-        f"{trk.name} / {vehicle.name} {line.headline}, {first.weight_front:.0%} front: "
+        f"{trk.name} / {vehicle.name} {line.headline} {gears_words(result.gears)}, "
+        f"{first.weight_front:.0%} front: "
         f"{found_text}; the car "
         f"as it is {result.baseline.lap_time:.3f} s ({len(result.evaluations)} laps) -> {out}"
     )

@@ -10,6 +10,7 @@ import typer
 
 from lapsim import interrupt
 from lapsim.cli.options import (
+    GEARING_GEARS,
     STUDY_OUT_HELP,
     CarOption,
     OptimizeLineOption,
@@ -17,14 +18,23 @@ from lapsim.cli.options import (
     ReoptimizeLineOption,
     SetOption,
     StepOption,
+    StudyGearsOption,
     StudyLineOption,
     TrackOption,
     out_option,
+    read_gears,
     read_number,
     study_line_option,
 )
 from lapsim.cli.running import Interrupted, check_run, stopped_before
-from lapsim.cli.study_run import line_summary, study_line, study_run, write_line, write_study
+from lapsim.cli.study_run import (
+    gears_words,
+    line_summary,
+    study_line,
+    study_run,
+    write_line,
+    write_study,
+)
 from lapsim.errors import LapsimError
 
 PARAM_HELP = (
@@ -56,6 +66,7 @@ def sensitivity(
     step_m: StepOption = None,
     set_: SetOption = None,
     plots: PlotsOption = True,
+    gears: StudyGearsOption = "driver",
 ) -> None:
     """What one step of each car parameter is worth in lap time (central differences)."""
     from lapsim.cli import figures, outputs
@@ -67,12 +78,15 @@ def sensitivity(
         raise LapsimError(f"--param is given {len(param)} times; at most {MAX_PARAMS}")
     steps = parse_steps(param) if param else None  # None: the default set
     spec = study_line_option(line, reoptimize_line=reoptimize_line)
+    own = read_gears(gears)
     check_run(out, track, car)
     with figures.started(plots) as drawer:
-        _sensitivity_into(out, track, car, steps, spec, reoptimize_line, step, sets, drawer)
+        _sensitivity_into(
+            out, track, car, steps, spec, reoptimize_line, step, sets, drawer, own
+        )  # fmt: skip
 
 
-def _sensitivity_into(out, track, car, steps, spec, reoptimize, step, sets, drawer) -> None:
+def _sensitivity_into(out, track, car, steps, spec, reoptimize, step, sets, drawer, gears) -> None:
     from rich.console import Console
 
     from lapsim.cli import outputs
@@ -95,6 +109,7 @@ def _sensitivity_into(out, track, car, steps, spec, reoptimize, step, sets, draw
                 line=line,
                 reoptimize=reoptimize,
                 progress=lambda text: spinner.update(f"sensitivity: {text}"),
+                gears=gears,
             )
         if interrupt.requested():
             raise stopped_before("the table was complete", out)
@@ -124,6 +139,7 @@ def _sensitivity_into(out, track, car, steps, spec, reoptimize, step, sets, draw
             "track": result.track,
             "car": result.vehicle,
             **line_summary(line, reoptimize),
+            "gears": gears,
             "step_m": float(trk.step),
             "lap_time_s": result.lap_time,
             "baseline_lap_time_s": result.lap_time,
@@ -172,7 +188,7 @@ def _sensitivity_into(out, track, car, steps, spec, reoptimize, step, sets, draw
         flag = "" if r.smooth else "  (not smooth)"
         typer.echo(f"{r.param:32s} {r.step:>10s}  {r.sensitivity:+8.3f} s/lap{flag}")
     typer.echo(
-        f"{result.track} / {result.vehicle} {result.line_headline}: base lap "
+        f"{result.track} / {result.vehicle} {result.line_headline} {gears_words(gears)}: base lap "
         f"{result.lap_time:.3f} s, {result.laps} laps (gear schedules shared) -> {out}"
     )
 
@@ -199,6 +215,16 @@ def setup_shifts(
     step_m: StepOption = None,
     set_: SetOption = None,
     plots: PlotsOption = True,
+    gears: Annotated[
+        str,
+        typer.Option(
+            "--gears",
+            metavar="driver|optimal",
+            help="The baseline the time gained is measured against: the driver model's gears "
+            "(default) or the least-time schedule of the exact dynamic programme (the global "
+            "search starts from it either way).",
+        ),
+    ] = "driver",
 ) -> None:
     """Shift points for the least lap time: where to shift, and what each shift is worth."""
     from lapsim.cli import figures, outputs
@@ -209,12 +235,13 @@ def setup_shifts(
     if method not in METHODS:
         raise LapsimError(f"--method {method!r}: expected one of {', '.join(METHODS)}")
     spec = study_line_option(line, optimize_line)
+    own = read_gears(gears)
     check_run(out, track, car)
     with figures.started(plots) as drawer:
-        _shifts_into(out, track, car, method, spec, step, sets, drawer)
+        _shifts_into(out, track, car, method, spec, step, sets, drawer, own)
 
 
-def _shifts_into(out, track, car, method, spec, step, sets, drawer) -> None:
+def _shifts_into(out, track, car, method, spec, step, sets, drawer, gears) -> None:
     from rich.console import Console
 
     from lapsim.cli import outputs
@@ -240,6 +267,7 @@ def _shifts_into(out, track, car, method, spec, step, sets, drawer) -> None:
                     f"{info['shift']}, lap {info['lap_time']:.3f} s"
                 ),
                 stop=interrupt.requested,
+                gears=gears,
             )
         write_csv(folder.path / "shifts.csv", result.table())
         ev = result.evaluations
@@ -253,6 +281,7 @@ def _shifts_into(out, track, car, method, spec, step, sets, drawer) -> None:
             "track": trk.name,
             "car": vehicle.name,
             **line_summary(line),
+            "gears": gears,
             "step_m": float(trk.step),
             "optimum": {
                 "shift_points_m": locations,
@@ -273,13 +302,14 @@ def _shifts_into(out, track, car, method, spec, step, sets, drawer) -> None:
                 "interrupted: the best schedule so far is saved"
                 if interrupted
                 else f"{result.method} search {result.status}: {result.time_gained:.3f} s "
-                f"faster than the driver model's gears"
+                f"faster than the {_BASELINES[gears]}"
             ),
         }
         outputs.write_json(folder.path / "summary.json", summary)
         folder.commit(status)
     typer.echo(
-        f"{trk.name} / {vehicle.name} {line.headline}: {result.baseline.lap_time:.3f} s -> "
+        f"{trk.name} / {vehicle.name} {line.headline}: {result.baseline.lap_time:.3f} s "
+        f"{gears_words(gears)} -> "
         f"{result.lap.lap_time:.3f} s ({result.time_gained:+.3f} s gained, {result.method} "
         f"search, {len(result.shifts)} shifts, {len(ev)} laps) -> {out}"
     )
@@ -311,15 +341,21 @@ def setup_gearing(
             help="Road speed at the rev limit in top gear at least this (e.g. 250km/h).",
         ),
     ] = None,
-    schedule: Annotated[
+    gears: Annotated[
         str,
         typer.Option(
-            "--schedule",
-            metavar="optimal|driver",
-            help="The gears each candidate is driven in: the shift study's schedule "
-            "(default) or the driver model's.",
+            "--gears",
+            metavar="heuristic|optimal|driver",
+            help="Each candidate's own gear schedule: heuristic (default: the quick two-label "
+            "programme's), optimal (the least-time schedule of the exact dynamic programme; "
+            "slower per candidate) or driver (the driver model's); shared with the car as "
+            "it is's, the fastest counting.",
         ),
-    ] = "optimal",
+    ] = "heuristic",
+    schedule: Annotated[
+        str | None,
+        typer.Option("--schedule", metavar="GEARS", hidden=True, help="Renamed --gears."),
+    ] = None,
     line: StudyLineOption = None,
     optimize_line: OptimizeLineOption = None,
     step_m: StepOption = None,
@@ -328,7 +364,6 @@ def setup_gearing(
 ) -> None:
     """Final drive (and, with --ratios, every gear ratio) for the least lap time."""
     from lapsim.cli import figures, outputs
-    from lapsim.studies.gearing import SCHEDULES
     from lapsim.units import to_si
 
     step = read_number("--step-m", step_m, "m")
@@ -348,15 +383,16 @@ def setup_gearing(
         top = to_si(min_top_speed, "m/s", where="--min-top-speed")
         if not top > 0.0:
             raise LapsimError(f"--min-top-speed must be a speed > 0, got {min_top_speed!r}")
-    if schedule not in SCHEDULES:
-        raise LapsimError(f"--schedule {schedule!r}: expected one of {', '.join(SCHEDULES)}")
+    if schedule is not None:
+        raise LapsimError(_renamed_schedule(schedule))
+    own = read_gears(gears, GEARING_GEARS)
     spec = study_line_option(line, optimize_line)
     check_run(out, track, car)
     with figures.started(plots) as drawer:
-        _gearing_into(out, track, car, ratios, share, top, schedule, spec, step, sets, drawer)
+        _gearing_into(out, track, car, ratios, share, top, own, spec, step, sets, drawer)
 
 
-def _gearing_into(out, track, car, ratios, share, top, schedule, spec, step, sets, drawer) -> None:
+def _gearing_into(out, track, car, ratios, share, top, gears, spec, step, sets, drawer) -> None:
     from rich.console import Console
 
     from lapsim.cli import outputs
@@ -377,7 +413,7 @@ def _gearing_into(out, track, car, ratios, share, top, schedule, spec, step, set
                 ratios=ratios,
                 bounds=share,
                 min_top_speed=top,
-                schedule=schedule,
+                gears=gears,
                 line=line,
                 progress=lambda info: spinner.update(
                     f"setup gearing: {info['evaluations']} laps, best {info['lap_time']:.3f} s"
@@ -395,7 +431,7 @@ def _gearing_into(out, track, car, ratios, share, top, schedule, spec, step, set
             "car": vehicle.name,
             **line_summary(line),
             "step_m": float(trk.step),
-            "schedule": schedule,
+            "gears": gears,
             "lap_schedule": result.schedule,
             "optimum": {"final_drive": result.final_drive, "gear_ratios": list(result.gear_ratios)},
             "baseline": {
@@ -420,7 +456,7 @@ def _gearing_into(out, track, car, ratios, share, top, schedule, spec, step, set
         folder.commit(status)
     ratios_text = ", ".join(f"{g:.3f}" for g in result.gear_ratios)
     typer.echo(
-        f"{trk.name} / {vehicle.name} {line.headline}: final drive "
+        f"{trk.name} / {vehicle.name} {line.headline} {gears_words(gears)}: final drive "
         f"{result.baseline_final_drive:.3f} -> "
         f"{result.final_drive:.3f}, gears {ratios_text}; {result.baseline.lap_time:.3f} s -> "
         f"{result.lap.lap_time:.3f} s ({len(ev)} laps) -> {out}"
@@ -429,6 +465,28 @@ def _gearing_into(out, track, car, ratios, share, top, schedule, spec, step, set
         raise Interrupted(
             f"interrupted ({interrupt.reason()}): the best gearing so far is saved in {out}"
         )
+
+
+#: What ``setup shifts`` measures the time gained against, per ``--gears``.
+_BASELINES = {"driver": "driver model's gears", "optimal": "least-time schedule"}
+
+
+def _renamed_schedule(value: str) -> str:
+    """The error of the gearing study's old ``--schedule`` option: what to give instead
+    (its ``optimal`` was the two-label heuristic, not the exact programme ``--gears
+    optimal`` runs)."""
+    instead = {"optimal": "heuristic", "driver": "driver"}.get(value)
+    if instead is None:
+        return f"--schedule {value!r}: the option is now --gears, one of {', '.join(GEARING_GEARS)}"
+    return (
+        f"--schedule {value} is now --gears {instead}"
+        + (
+            " (the quick two-label schedule; --gears optimal is the exact least-time schedule)"
+            if value == "optimal"
+            else ""
+        )
+        + ": give that instead"
+    )
 
 
 __all__ = ["sensitivity", "setup_gearing", "setup_shifts"]

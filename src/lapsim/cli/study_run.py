@@ -68,6 +68,14 @@ def line_summary(line, reoptimize: str | None = None) -> dict[str, Any]:
     return out
 
 
+def gears_words(gears: str) -> str:
+    """What a headline says of the gears driven, ``"(optimal gears)"``
+    (:func:`lapsim.studies.schedules.gears_words`, imported when a study runs)."""
+    from lapsim.studies.schedules import gears_words as words
+
+    return words(gears)
+
+
 def write_rows(path, rows: list[dict]) -> None:
     """A list of same-keyed dicts as a CSV table."""
     from lapsim.io.csv_table import write_csv
@@ -89,6 +97,8 @@ def write_study(folder, drawer, result, figure: tuple[str, str], track, car: boo
         if ev:
             draw(figure[0], folder.path / figure[1], result)
         words = result.line.headline if result.line is not None else ""
+        gears = getattr(result, "baseline_gears", None) or result.gears  # shifts: its baseline's
+        words = f"{words} {gears_words(gears)}".strip()
         draw("plot_drive", folder.path / "speed.png", result.lap, words)
         if ev:
             write_rows(folder.path / "evaluations.csv", ev)

@@ -16,16 +16,18 @@ from lapsim.cli.options import (
     SchedulerOption,
     SetOption,
     StepOption,
+    StudyGearsOption,
     StudyLineOption,
     TrackOption,
     WorkersOption,
     check_engine_options,
     out_option,
+    read_gears,
     read_number,
     study_line_option,
 )
 from lapsim.cli.running import Interrupted, check_run
-from lapsim.cli.study_run import line_summary, study_line, study_run, write_line
+from lapsim.cli.study_run import gears_words, line_summary, study_line, study_run, write_line
 from lapsim.errors import LapsimError
 
 SWEEP_PARAM_HELP = (
@@ -74,6 +76,7 @@ def sweep(
     step_m: StepOption = None,
     set_: SetOption = None,
     plots: PlotsOption = True,
+    gears: StudyGearsOption = "driver",
 ) -> None:
     """The lap over a grid or a Latin hypercube of car parameters."""
     from lapsim.cli import figures, outputs
@@ -87,6 +90,7 @@ def sweep(
     axes = [parse_axis(item) for item in param]
     points = plan(axes, samples, seed)
     spec = study_line_option(line, reoptimize_line=reoptimize_line)
+    own = read_gears(gears)
     check_run(out, track, car)
     with figures.started(plots) as drawer:
         _sweep_into(
@@ -95,7 +99,7 @@ def sweep(
             car,
             axes,
             points,
-            _Design(samples, seed, workers, scheduler, resume),
+            _Design(samples, seed, workers, scheduler, resume, own),
             spec,
             reoptimize_line,
             step,
@@ -112,6 +116,7 @@ class _Design(NamedTuple):
     workers: int | None
     scheduler: str | None
     resume: bool
+    gears: str  # each point's own schedule
 
 
 def _sweep_into(out, track, car, axes, points, design, spec, reoptimize, step, sets, drawer):
@@ -145,6 +150,7 @@ def _sweep_into(out, track, car, axes, points, design, spec, reoptimize, step, s
             vehicle=vehicle,
             line=line,
             reoptimize=reoptimize,
+            gears=design.gears,
         )
         earlier: dict[int, dict] = {}
         shared = None
@@ -180,6 +186,7 @@ def _sweep_into(out, track, car, axes, points, design, spec, reoptimize, step, s
                 on_row=state.add,
                 shared=shared,
                 on_round=round_done,
+                gears=design.gears,
             )
         state.save()
         write_csv(folder.path / "sweep.csv", result.table())
@@ -196,6 +203,7 @@ def _sweep_into(out, track, car, axes, points, design, spec, reoptimize, step, s
             "track": trk.name,
             "car": vehicle.name,
             **line_summary(line, reoptimize),
+            "gears": design.gears,
             "step_m": float(trk.step),
             "params": [{"param": a.param.path, "column": a.column, "range": a.text} for a in axes],
             "design": result.design,
@@ -230,7 +238,8 @@ def _sweep_into(out, track, car, axes, points, design, spec, reoptimize, step, s
             f"{result.sharing['laps_per_point']:.2f} laps a point"
         )
     typer.echo(
-        f"{trk.name} / {vehicle.name} {result.line_headline}: {len(result.done)} of "
+        f"{trk.name} / {vehicle.name} {result.line_headline} {gears_words(design.gears)}: "
+        f"{len(result.done)} of "
         f"{len(points)} points ({len(failed)} failed{carried}){shared_text}, car as it is "
         f"{result.baseline_lap_time:.3f} s -> {out}"
     )

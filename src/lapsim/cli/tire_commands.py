@@ -17,16 +17,18 @@ from lapsim.cli.options import (
     SchedulerOption,
     SetOption,
     StepOption,
+    StudyGearsOption,
     StudyLineOption,
     TrackOption,
     WorkersOption,
     check_engine_options,
     out_option,
+    read_gears,
     read_number,
     study_line_option,
 )
 from lapsim.cli.running import Interrupted, check_run
-from lapsim.cli.study_run import line_summary, study_line, study_run, write_study
+from lapsim.cli.study_run import gears_words, line_summary, study_line, study_run, write_study
 from lapsim.errors import LapsimError
 from lapsim.units import from_si
 
@@ -113,6 +115,7 @@ def setup_tire_pressure(
     step_m: StepOption = None,
     set_: SetOption = None,
     plots: PlotsOption = True,
+    gears: StudyGearsOption = "driver",
 ) -> None:
     """Tyre pressure for the least lap time: a sweep, then a bounded search from each guess."""
     from lapsim.cli import figures, outputs
@@ -132,6 +135,7 @@ def setup_tire_pressure(
             )
     spec = study_line_option(line, optimize_line)
     check_engine_options(workers, scheduler)
+    own = read_gears(gears)
     check_run(out, track, car)
     with figures.started(plots) as drawer:
         _pressure_into(
@@ -144,7 +148,7 @@ def setup_tire_pressure(
             step,
             sets,
             drawer,
-            {"workers": workers, "scheduler": scheduler},
+            {"workers": workers, "scheduler": scheduler, "gears": own},
         )
 
 
@@ -179,6 +183,7 @@ def _pressure_into(out, track, car, starts, limits, spec, step, sets, drawer, en
             "track": trk.name,
             "car": vehicle.name,
             **line_summary(line),
+            "gears": result.gears,
             "step_m": float(trk.step),
             "per_axle": per_axle,
             **(_axle_summary(result) if per_axle else _one_summary(result)),
@@ -203,7 +208,7 @@ def _pressure_into(out, track, car, starts, limits, spec, step, sets, drawer, en
 
         found, own = result.pressure, result.baseline_pressure
     typer.echo(
-        f"{trk.name} / {vehicle.name} {line.headline}: "
+        f"{trk.name} / {vehicle.name} {line.headline} {gears_words(result.gears)}: "
         f"{'flat, no optimum' if found is None else shown(found)}; "
         f"{result.baseline.lap_time:.3f} s at {shown(own)} -> {result.lap.lap_time:.3f} s "
         f"({len(result.evaluations)} laps) -> {out}"

@@ -194,11 +194,17 @@ def plot_pedals(lap: LapResult, ax: Axes | None = None) -> Axes:
 
 
 def line_words(result) -> str:
-    """What a study's plot title says of its line: ``" on the mincurv line"`` (from the
-    result's ``line_headline`` or its :class:`~lapsim.studies.line.StudyLine`), or ""."""
+    """What a study's plot title says of its line and its gears: ``" on the mincurv line
+    (optimal gears)"`` (from the result's ``line_headline`` or its
+    :class:`~lapsim.studies.line.StudyLine`, and its ``gears``), or ""."""
     words = getattr(result, "line_headline", "")
     if not words and getattr(result, "line", None) is not None:
         words = getattr(result.line, "headline", "")
+    gears = getattr(result, "baseline_gears", getattr(result, "gears", None))  # shifts: its
+    if isinstance(gears, str):  # baseline's (its ``gears`` is the schedule found)
+        from lapsim.studies.schedules import gears_words
+
+        words = f"{words} {gears_words(gears)}".strip()
     return f" {words}" if words else ""
 
 

@@ -86,6 +86,7 @@ class AxlePressureResult:
     grid: list[tuple[float, float, float]] = field(default_factory=list)  # (front, rear, time)
     line: StudyLine | None = None  # the line every lap drove
     schedule: str = "own"  # whose gear schedule ``lap`` is on ("own", the car as it is)
+    gears: str = "driver"  # each car's own schedule: "driver" or "optimal"
 
     @property
     def time_gained(self) -> float:
@@ -232,11 +233,12 @@ def optimize_axle_pressures(
     workers: int | None = None,
     scheduler: str | None = None,
     schedules: str = "faster",
+    gears: str = "driver",
 ) -> AxlePressureResult:
     """The front and rear tyre pressures of ``vehicle`` for the least lap time on ``where``
     (see the module's text). ``bounds`` [Pa] hold for both axles (default the grip surface's
     valid range); ``guesses`` are (front, rear) pairs [Pa]; the rest as
-    :func:`lapsim.studies.tire_pressure.optimize_pressure`."""
+    :func:`lapsim.studies.tire_pressure.optimize_pressure` (``gears`` too)."""
     from lapsim.studies.engine import run_tasks
     from lapsim.studies.schedules import against
 
@@ -256,7 +258,9 @@ def optimize_axle_pressures(
                 f"starting guess {pair_text(g)}: expected a front and a rear pressure from "
                 f"{psi(lo)} to {psi(hi)}"
             )
-    shared, baseline = against(where, vehicle, line, line_label=line_label, mode=schedules)
+    shared, baseline = against(
+        where, vehicle, line, line_label=line_label, mode=schedules, gears=gears
+    )
     laps = _Laps(shared, vehicle, lo, hi)
     own = (float(tire.axle_pressure()), float(tire.axle_pressure(rear=True)))
     axis = np.linspace(lo, hi, GRID_POINTS)
@@ -325,6 +329,7 @@ def optimize_axle_pressures(
             evaluations,
             grid,
             shared.laps.line,
+            gears=shared.laps.gears,
         )
     known_grid = tuple((p, t) for p, t in known.values())
     # guesses whose descents on the grid end at the same pair share one search
@@ -367,6 +372,7 @@ def _ended(
             evaluations,
             grid,
             laps.shared.laps.line,
+            gears=laps.shared.laps.gears,
         )
     pair, lap_time = min(known.values(), key=lambda v: v[1])
     text = f"{pair_text(pair)}: {lap_time:.3f} s"
@@ -412,4 +418,5 @@ def _ended(
         grid,
         laps.shared.laps.line,
         won,
+        laps.shared.laps.gears,
     )

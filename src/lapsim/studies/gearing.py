@@ -15,12 +15,14 @@ Every candidate respects: the bounds (a factor of the car's own value each way),
 strictly falling from first to top by at least :data:`MIN_RATIO_GAP`, and, with
 ``min_top_speed``, the road speed at the rev limit in top gear. The rev limit itself is always
 respected (the lap simulation holds the engine at it). The lap of each candidate is driven on
-the two-label heuristic schedule (:func:`lapsim.studies.shifts.heuristic_schedule`,
-``schedule="optimal"``, the default; about eight laps' time per candidate; the exact
-programme of ``setup shifts`` is too slow per candidate yet), or in the driver model's
-gears (``"driver"``). The driver model's gears reward a gearing for needing fewer of its
-poorly placed shifts: on Monza with the STI they ask for a final drive 28 % shorter, worth
-1.4 s, where on the optimal schedule the same change is worth 0.09 s.
+its own schedule as ``gears`` says: ``"heuristic"`` (the default), the two-label heuristic
+schedule (:func:`lapsim.studies.shifts.heuristic_schedule`, about eight laps' time per
+candidate); ``"optimal"``, its least-time schedule of the exact dynamic programme
+(:func:`lapsim.simulate.gears.least_time_schedule`, the command line's ``--gears optimal``:
+exact, and slower per candidate today); or ``"driver"``, the driver model's gears. The
+driver model's gears reward a gearing for needing fewer of its poorly placed shifts: on
+Monza with the STI they ask for a final drive 28 % shorter, worth 1.4 s, where on the
+heuristic schedule the same change is worth 0.09 s.
 
 Every lap drives the study's one line (default the minimum-curvature line of the car as it is,
 :mod:`lapsim.studies.line`), and a candidate's lap is the fastest on its own schedule (as
@@ -52,8 +54,11 @@ FIRST_STEP = 0.04
 MIN_STEP = 0.0025
 #: Each gear at least this share shorter than the one below it. [-]
 MIN_RATIO_GAP = 0.01
-#: The schedules a candidate's lap is driven on.
-SCHEDULES = ("driver", "optimal")
+#: The own schedules a candidate's lap is driven on (``--gears``): the driver model's, the
+#: two-label heuristic's, the exact programme's.
+GEARS = ("driver", "heuristic", "optimal")
+#: The default of :data:`GEARS` (the exact programme is the slower per candidate).
+DEFAULT_GEARS = "heuristic"
 
 
 @dataclass
@@ -71,6 +76,7 @@ class GearingResult:
     evaluations: list[dict[str, Any]] = field(default_factory=list)
     line: StudyLine | None = None  # the line every lap drove
     schedule: str = "own"  # whose gear schedule ``lap`` is on ("own", the car as it is)
+    gears: str = DEFAULT_GEARS  # each candidate's own schedule (GEARS)
 
     @property
     def time_gained(self) -> float:
@@ -85,7 +91,7 @@ def optimize_gearing(
     ratios: bool = False,
     bounds: float = 0.3,
     min_top_speed: float | None = None,
-    schedule: str = "optimal",
+    gears: str = DEFAULT_GEARS,
     line: Any = None,
     line_label: str | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
@@ -102,8 +108,8 @@ def optimize_gearing(
         Each ratio stays within a factor ``1 +- bounds`` of the car's own. [-]
     min_top_speed : float, optional
         The road speed at the rev limit in top gear must stay at least this. [m/s]
-    schedule : {"optimal", "driver"}
-        The gears each candidate's lap is driven in (see the module's text).
+    gears : {"heuristic", "optimal", "driver"}
+        Each candidate's own gear schedule (see the module's text).
     stop : callable, optional
         Asked between candidates: ``True`` ends the search ("interrupted"; the best so far is
         kept).
@@ -113,13 +119,12 @@ def optimize_gearing(
     """
     from lapsim.errors import ConfigError
     from lapsim.simulate.lap import simulate_lap
-    from lapsim.studies.schedules import BASELINE, Against, Schedule, course
+    from lapsim.studies.schedules import BASELINE, Against, Schedule, check_gears, course
     from lapsim.studies.sharing import check_mode
 
     if not (isinstance(bounds, (int, float)) and 0.0 < bounds < 0.9):
         raise ConfigError(f"bounds must be a share between 0 and 0.9, got {bounds!r}")
-    if schedule not in SCHEDULES:
-        raise ConfigError(f"schedule must be one of {', '.join(SCHEDULES)}, got {schedule!r}")
+    own_gears = check_gears(gears, GEARS)  # ``gears`` below: a candidate's ratios
     if min_top_speed is not None and not (math.isfinite(min_top_speed) and min_top_speed > 0):
         raise ConfigError(f"min_top_speed must be a speed > 0 m/s, got {min_top_speed!r}")
     check_mode(schedules)
@@ -144,13 +149,12 @@ def optimize_gearing(
     path = laps.line.path
 
     def own_of(car: Vehicle) -> LapResult:
-        """The car's lap on its own schedule: the programme's, or the driver model's."""
-        if schedule == "optimal":
+        """The car's lap on its own schedule, as ``gears`` says."""
+        if own_gears == "heuristic":
             from lapsim.studies.shifts import heuristic_schedule
 
-            gears = heuristic_schedule(path, car)
-            return simulate_lap(path, car, name=laps.name, gears=gears)
-        return simulate_lap(path, car, name=laps.name)
+            return simulate_lap(path, car, name=laps.name, gears=heuristic_schedule(path, car))
+        return simulate_lap(path, car, name=laps.name, gears=own_gears)
 
     base_lap = own_of(vehicle)
     shared = Against(laps, Schedule.of(base_lap, BASELINE), schedules)
@@ -193,31 +197,32 @@ def optimize_gearing(
     )
     status = "converged"
     fd, status = _scan_and_refine(evaluate, base_fd, base_ratios, bounds, stop)
-    gears = base_ratios
+    found_ratios = base_ratios
     if ratios and status != "interrupted":
-        if not math.isfinite(evaluate(fd, gears)):
+        if not math.isfinite(evaluate(fd, found_ratios)):
             fd = start_fd
-        fd, gears, status = _pattern_search(evaluate, fd, base_ratios, stop)
+        fd, found_ratios, status = _pattern_search(evaluate, fd, base_ratios, stop)
     if not math.isfinite(min(cache.values())):
         raise ConfigError(
             f"no gearing within the bounds ({bounds:.0%}) meets the minimum top speed"
         )
-    best = _with_gearing(vehicle, fd, gears)
+    best = _with_gearing(vehicle, fd, found_ratios)
     lap, won = lap_of(best)
     if own_ok and lap.lap_time > baseline.lap_time:  # the car's own was never beaten
-        best, lap, fd, gears, won = vehicle, baseline, base_fd, base_ratios, "own"
+        best, lap, fd, found_ratios, won = vehicle, baseline, base_fd, base_ratios, "own"
     return GearingResult(
         best,
         lap,
         baseline,
         fd,
-        tuple(float(g) for g in gears),
+        tuple(float(g) for g in found_ratios),
         status,
         base_fd,
         tuple(float(g) for g in base_ratios),
         evaluations,
         laps.line,
         won,
+        own_gears,
     )
 
 

@@ -141,6 +141,7 @@ class Laps:
     line: StudyLine | None = None  # None with reoptimize
     reoptimize: str | None = None
     margin: float | None = None
+    gears: str = "driver"  # each car's own schedule: "driver" or "optimal" (GEARS)
 
     @property
     def name(self) -> str:
@@ -162,14 +163,25 @@ class Laps:
         assert self.line is not None
         return self.line.headline
 
+    @property
+    def gears_headline(self) -> str:
+        """What a headline says of the gears: :func:`gears_words` of :attr:`gears`."""
+        return gears_words(self.gears)
+
     def own(self, car: Vehicle, origin: str) -> tuple[LapResult, Schedule]:
-        """The car's own lap (its line, the driver model's gears) and its schedule."""
+        """The car's own lap (its line; the driver model's gears, or with ``gears``
+        "optimal" its least-time schedule, :func:`lapsim.simulate.gears.
+        least_time_schedule`) and its schedule."""
+        from lapsim.simulate.lap import simulate_lap
+
         if self.reoptimize is not None:
             from lapsim.optimize.api import optimize_line
 
             result = optimize_line(self.where, car, self.reoptimize, margin=self.margin)
-            return result.lap, Schedule.of(result.lap, origin, result.path, result.lam)
-        from lapsim.simulate.lap import simulate_lap
+            lap = result.lap
+            if self.gears != "driver":  # the method's line, on the car's own least-time gears
+                lap = simulate_lap(result.path, car, name=self.name, gears=self.gears)
+            return lap, Schedule.of(lap, origin, result.path, result.lam)
         from lapsim.track.track import Track
 
         assert self.line is not None
@@ -177,7 +189,7 @@ class Laps:
             from lapsim.track.clearance import lateral_limits  # simulate_lap checks it
 
             lateral_limits(self.where, car, margin=0.0)
-        lap = simulate_lap(self.line.path, car, name=self.name)
+        lap = simulate_lap(self.line.path, car, name=self.name, gears=self.gears)
         return lap, Schedule.of(lap, origin)
 
     def on(
@@ -208,12 +220,16 @@ def course(
     line_label: str | None = None,
     reoptimize: str | None = None,
     margin: float | None = None,
+    gears: str = "driver",
 ) -> Laps:
     """The :class:`Laps` of a study: its line resolved once (:func:`lapsim.studies.line.
-    study_line`; default the baseline car's minimum-curvature line), or ``reoptimize``."""
+    study_line`; default the baseline car's minimum-curvature line), or ``reoptimize``;
+    each car's own schedule ``gears`` (:data:`GEARS`: ``"driver"``, the driver model's, or
+    ``"optimal"``, its least-time schedule)."""
     from lapsim.errors import ConfigError
     from lapsim.studies.line import study_line
 
+    check_gears(gears)
     if reoptimize is not None:
         from lapsim.optimize.methods import METHOD_NAMES
 
@@ -225,8 +241,29 @@ def course(
             raise ConfigError(
                 "a fixed line and a line re-optimized for each car exclude each other"
             )
-        return Laps(where, None, reoptimize, margin)
-    return Laps(where, study_line(where, vehicle, line, line_label=line_label, margin=margin))
+        return Laps(where, None, reoptimize, margin, gears)
+    line = study_line(where, vehicle, line, line_label=line_label, margin=margin)
+    return Laps(where, line, gears=gears)
+
+
+#: The own schedules a study's cars can be driven on (the command line's ``--gears``,
+#: lapsim.cli.options.GEAR_SCHEDULES): the driver model's gears, or each car's least-time
+#: schedule of the exact dynamic programme.
+GEARS = ("driver", "optimal")
+
+
+def check_gears(gears: Any, known: tuple[str, ...] = GEARS) -> str:
+    """``gears``, one of ``known``; else a ConfigError naming it."""
+    if not isinstance(gears, str) or gears not in known:
+        from lapsim.errors import ConfigError
+
+        raise ConfigError(f"gears must be one of {', '.join(known)}, got {gears!r}")
+    return gears
+
+
+def gears_words(gears: str) -> str:
+    """What a headline or a plot title says of the gears driven: ``"(optimal gears)"``."""
+    return f"({gears} gears)"
 
 
 @dataclass(frozen=True)
@@ -336,19 +373,21 @@ def against(
     *,
     line_label: str | None = None,
     mode: str = "faster",
+    gears: str = "driver",
 ) -> tuple[Against, LapResult]:
-    """A setup study's :class:`Against` (its line resolved once, :func:`course`) and the lap
-    of the car as it is on its own schedule."""
+    """A setup study's :class:`Against` (its line resolved once, :func:`course`; each car's
+    own schedule ``gears``) and the lap of the car as it is on its own schedule."""
     from lapsim.studies.sharing import check_mode
 
     check_mode(mode)
-    laps = course(where, vehicle, line, line_label=line_label)
+    laps = course(where, vehicle, line, line_label=line_label, gears=gears)
     lap, schedule = laps.own(vehicle, BASELINE)
     return Against(laps, schedule, mode), lap
 
 
 __all__ = [
     "BASELINE",
+    "GEARS",
     "OWN",
     "Against",
     "Drive",
@@ -357,6 +396,7 @@ __all__ = [
     "Shared",
     "Timed",
     "against",
+    "check_gears",
     "course",
     "decode",
     "drive",
@@ -364,6 +404,7 @@ __all__ = [
     "fastest",
     "figures",
     "gear_changes",
+    "gears_words",
 ]
 
 

@@ -81,6 +81,7 @@ class SensitivityResult:
     own_schedule_lap_time: float = float("nan")  # [s] the car as it is on its own schedule
     schedule: str = OWN  # whose schedule the car as it is laps fastest on
     line_headline: str = ""  # "on the mincurv line", for headlines and titles
+    gears: str = "driver"  # each car's own schedule: "driver" or "optimal"
     study_line: StudyLine | None = None  # the line driven (None: re-optimized for each car)
     laps: int = 0  # laps run, the shared schedules' included
     refused: int = 0  # schedules a car could not drive (lapsim.studies.schedules)
@@ -137,6 +138,7 @@ def sensitivity(
     progress: Callable[[str], None] | None = None,
     skip_invalid: bool | None = None,
     schedules: str = "faster",
+    gears: str = "driver",
 ) -> SensitivityResult:
     """The lap-time sensitivity table of ``vehicle`` on ``track``.
 
@@ -161,6 +163,9 @@ def sensitivity(
     schedules : {"faster", "all", "own"}
         How the gear schedules are shared (:class:`~lapsim.studies.sharing.Sharing`'s mode),
         or ``"own"``: each car on its own schedule only.
+    gears : {"driver", "optimal"}
+        Each car's own schedule: the driver model's gears, or its least-time schedule
+        (:func:`lapsim.simulate.gears.least_time_schedule`); shared as above either way.
     """
     from lapsim.errors import ConfigError
     from lapsim.studies.schedules import course, figures
@@ -172,7 +177,15 @@ def sensitivity(
         skip_invalid = steps is None
     if steps is None:
         steps = parse_steps([f"{p}={s}" for p, s in DEFAULT_STEPS])
-    laps = course(track, vehicle, line, line_label=line_label, reoptimize=reoptimize, margin=margin)
+    laps = course(
+        track,
+        vehicle,
+        line,
+        line_label=line_label,
+        reoptimize=reoptimize,
+        margin=margin,
+        gears=gears,
+    )
     # the cars: the car as it is, then each parameter's minus and plus car
     cars: list[Vehicle] = [vehicle]
     names = [BASE]
@@ -257,6 +270,7 @@ def sensitivity(
         own_schedule_lap_time=figures(owns[0][0]).lap_time,
         schedule=_winner_name(shared, 0, names),
         line_headline=laps.headline,
+        gears=laps.gears,
         study_line=laps.line,
         laps=len(cars) + shared.laps,
         refused=shared.refused,

@@ -14,6 +14,12 @@ moves of that shift gained. A move the car cannot drive (a down-shift moved to w
 gear would take the engine past its rev limit: :func:`lapsim.studies.schedules.drive`) is not
 taken.
 
+The study's baseline, what the time gained is measured against, is the lap on the driver
+model's gears (``gears="driver"``, the default) or on the least-time schedule of the exact
+dynamic programme (``gears="optimal"``, the command line's ``--gears optimal``). The
+``"global"`` search starts from that exact schedule either way (``"both"``, the default, runs
+it), so the study's answer is never slower than the least-time schedule.
+
 The laps drive the study's one line, by default the minimum-curvature line of the car as it is
 (:mod:`lapsim.studies.line`). The study compares schedules of one car, so there are no other
 cars' schedules to share: its candidates are schedules already.
@@ -71,6 +77,7 @@ class ShiftResult:
     candidates: dict[str, float] = field(default_factory=dict)  # [s] lap time per search
     seed_lap_time: float = float("nan")  # [s] the lap on the schedule the search began from
     line: StudyLine | None = None  # the line every lap drove
+    baseline_gears: str = "driver"  # the baseline's schedule: "driver" or "optimal"
 
     @property
     def time_gained(self) -> float:
@@ -115,6 +122,7 @@ def optimize_shifts(
     max_sweeps: int = MAX_SWEEPS,
     progress: Callable[[dict[str, Any]], None] | None = None,
     stop: Callable[[], bool] | None = None,
+    gears: str = "driver",
 ) -> ShiftResult:
     """The shift points for the least lap time.
 
@@ -124,19 +132,27 @@ def optimize_shifts(
     schedule had to keep the driver's hold rule (the search does not check it);
     ``"both"`` (default) runs the two and keeps the faster, so the answer is never worse than
     the local search. ``ShiftResult.candidates`` has the lap time
-    of each.
+    of each. ``gears``: the baseline the time gained is measured against, the lap on the
+    driver model's gears (``"driver"``) or on the exact least-time schedule (``"optimal"``).
     """
     from lapsim.errors import SimulationError
     from lapsim.simulate.lap import simulate_lap
 
     if method not in METHODS:
         raise SimulationError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    from lapsim.studies.schedules import course
+    from lapsim.studies.schedules import check_gears, course
 
+    check_gears(gears)
     laps = course(where, vehicle, line, line_label=line_label)
     assert laps.line is not None
     where, line, line_label = laps.line.path, None, None  # the line resolved once
-    baseline = simulate_lap(where, vehicle, line=line, line_label=line_label, name=laps.name)
+    exact = None  # the least-time schedule, computed once: the baseline's or the seed's
+    if gears == "optimal" or method in ("global", "both"):
+        exact = global_schedule(where, vehicle)
+    driven = simulate_lap(where, vehicle, name=laps.name)  # the driver model's gears
+    baseline = driven
+    if gears == "optimal":
+        baseline = simulate_lap(where, vehicle, name=laps.name, gears=exact)
     found: list[ShiftResult] = []
     if method in ("local", "both"):
         found.append(
@@ -144,7 +160,7 @@ def optimize_shifts(
                 where,
                 vehicle,
                 baseline,
-                baseline.gear,
+                driven.gear,
                 "local",
                 line,
                 line_label,
@@ -155,13 +171,13 @@ def optimize_shifts(
             )
         )
     if method in ("global", "both") and not (found and found[0].status == "interrupted"):
-        seed = global_schedule(where, vehicle, line=line, line_label=line_label)
+        assert exact is not None
         found.append(
             _search(
                 where,
                 vehicle,
                 baseline,
-                seed,
+                exact,
                 "global",
                 line,
                 line_label,
@@ -174,6 +190,7 @@ def optimize_shifts(
     best = min(found, key=lambda r: r.lap.lap_time)
     best.candidates = {r.method: r.lap.lap_time for r in found}
     best.line = laps.line
+    best.baseline_gears = gears
     for r in found:
         if r is not best:
             best.evaluations.extend(r.evaluations)

@@ -170,6 +170,7 @@ class SpringsResult:
     message: str
     line: StudyLine | None = None  # the line every lap drove
     schedule: str = "own"  # whose gear schedule ``lap`` is on ("own", the car as it is)
+    gears: str = "driver"  # each car's own schedule: "driver" or "optimal"
 
     @functools.cached_property
     def evaluations(self) -> list[dict[str, Any]]:
@@ -276,6 +277,7 @@ def study_springs(
     progress: Callable[[int, int], None] | None = None,
     stop: Callable[[], bool] | None = None,
     schedules: str = "faster",
+    gears: str = "driver",
 ) -> SpringsResult:
     """The spring rates of ``vehicle`` for ``track`` (see the module's text).
 
@@ -303,6 +305,9 @@ def study_springs(
     schedules : {"faster", "all", "own"}
         How a lap shares the schedule of the car as it is
         (:func:`lapsim.studies.schedules.fastest`).
+    gears : {"driver", "optimal"}
+        Each car's own gear schedule (:func:`lapsim.studies.schedules.course`): the driver
+        model's gears, or its least-time schedule.
     """
     from lapsim.studies.engine import run_tasks
     from lapsim.studies.schedules import against
@@ -342,7 +347,9 @@ def study_springs(
     for w in weights:  # a weight distribution that makes an invalid car fails before any lap
         _car(vehicle, w, *own)
 
-    shared, baseline = against(track, vehicle, line, line_label=line_label, mode=schedules)
+    shared, baseline = against(
+        track, vehicle, line, line_label=line_label, mode=schedules, gears=gears
+    )
     # geometric steps: the travel goes with 1 / k, so the margins are near linear in log k
     axes = [np.geomspace(lo, hi, grid_points) for lo, hi in limits]
     pairs = [(float(a), float(b)) for b in axes[1] for a in axes[0]]
@@ -411,7 +418,17 @@ def study_springs(
     overall = "interrupted" if status == "interrupted" else first.status
     message = "; ".join(f"{w.weight_front:.0%} front: {w.message}" for w in studies)
     return SpringsResult(
-        objective, limits, studies, car, lap, baseline, overall, message, shared.laps.line, won
+        objective,
+        limits,
+        studies,
+        car,
+        lap,
+        baseline,
+        overall,
+        message,
+        shared.laps.line,
+        won,
+        shared.laps.gears,
     )
 
 

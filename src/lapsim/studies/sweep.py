@@ -196,6 +196,7 @@ class SweepResult:
     line: str = ""  # the line's name (lapsim.studies.schedules.Laps.label)
     line_headline: str = ""  # "on the mincurv line"
     sharing: dict[str, Any] = field(default_factory=dict)  # see run_sweep
+    gears: str = "driver"  # each point's own schedule: "driver" or "optimal"
 
     @property
     def done(self) -> list[dict[str, Any]]:
@@ -382,6 +383,7 @@ def run_sweep(
     shared: Mapping[str, Any] | None = None,
     on_round: Callable[[dict[str, Any], dict[int, dict[str, Any]]], None] | None = None,
     schedules: str = "faster",
+    gears: str = "driver",
 ) -> SweepResult:
     """Run every point of ``points`` (one value per axis each [SI]) on ``track``.
 
@@ -402,7 +404,8 @@ def run_sweep(
     or ``"own"`` for none (each point on its own schedule only);
     ``shared`` is the rounds' progress of an interrupted run, ``on_round(progress, rows)``
     is called after each whole round with the rows it changed. :attr:`SweepResult.sharing`
-    says how many rounds and laps it took.
+    says how many rounds and laps it took. ``gears``: each point's own schedule, the driver
+    model's gears (``"driver"``) or its least-time schedule (``"optimal"``).
 
     A point lost with its Dask worker is a failed row saying so; a cluster lost altogether
     ends the sweep as interrupted, with :attr:`SweepResult.message` saying why.
@@ -413,7 +416,7 @@ def run_sweep(
     from lapsim.studies.sweep_rounds import neighbours, share_rounds
 
     check_mode(schedules)
-    laps = course(track, vehicle, line, line_label=line_label, reoptimize=reoptimize)
+    laps = course(track, vehicle, line, line_label=line_label, reoptimize=reoptimize, gears=gears)
     task = PointTask(laps, vehicle, tuple(axes), tuple(tuple(float(v) for v in p) for p in points))
     baseline = laps.own(vehicle, "the car as it is")[0].lap_time
     kept = dict(earlier or {})
@@ -464,4 +467,5 @@ def run_sweep(
         laps.label,
         laps.headline,
         sharing,
+        laps.gears,
     )

@@ -63,7 +63,11 @@ _FLAGS = {
     "line_sha": "--line (the line's points)",
     "reoptimize_line": "--reoptimize-line",
     "schedules": "the sharing of gear schedules",
+    "gears": "--gears",
 }
+#: Entries of the plan added since :data:`STATE_FORMAT` 2 began, with the value a state
+#: written before them meant (a sweep then drove the driver model's gears).
+_ADDED = {"gears": "driver"}
 
 
 def _sha(*arrays: Any) -> str:
@@ -84,6 +88,7 @@ def plan_record(
     line: Any,
     reoptimize: str | None,
     schedules: str = "faster",
+    gears: str = "driver",
 ) -> dict[str, Any]:
     """Everything that makes a sweep's points and laps, as plain JSON values (in the order in
     which a difference is reported: what the user gave before what it makes). ``line`` is
@@ -104,6 +109,7 @@ def plan_record(
         "line_sha": None if line is None else _sha(line.path.x, line.path.y),
         "reoptimize_line": reoptimize,
         "schedules": schedules,
+        "gears": gears,
     }
 
 
@@ -205,7 +211,7 @@ def read_state(path: Path, plan: dict[str, Any], columns: Sequence[str], shown: 
     if not isinstance(before, dict):
         raise LapsimError(f"--resume: {shown}/{STATE_FILE} holds no plan")
     for key, now in plan.items():
-        was = before.get(key)
+        was = before.get(key, _ADDED.get(key))
         if was != now:
             raise LapsimError(
                 f"--resume: the sweep in {shown} was planned with another {_FLAGS.get(key, key)}"

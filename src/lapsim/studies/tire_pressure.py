@@ -83,6 +83,7 @@ class PressureResult:
     evaluations: list[dict[str, Any]] = field(default_factory=list)
     line: StudyLine | None = None  # the line every lap drove
     schedule: str = "own"  # whose gear schedule ``lap`` is on ("own", the car as it is)
+    gears: str = "driver"  # each car's own schedule: "driver" or "optimal"
 
     @property
     def time_gained(self) -> float:
@@ -133,6 +134,7 @@ def optimize_pressure(
     workers: int | None = None,
     scheduler: str | None = None,
     schedules: str = "faster",
+    gears: str = "driver",
 ) -> PressureResult:
     """The tyre pressure of ``vehicle`` for the least lap time on ``where`` (see the module's
     text).
@@ -158,6 +160,9 @@ def optimize_pressure(
     schedules : {"faster", "all", "own"}
         Each pressure's lap is the fastest on its own gear schedule and the car as it is's
         (:class:`lapsim.studies.schedules.Against`; ``"own"``: its own only).
+    gears : {"driver", "optimal"}
+        Each car's own gear schedule (:func:`lapsim.studies.schedules.course`): the driver
+        model's gears, or its least-time schedule.
     """
     from lapsim.errors import ConfigError
     from lapsim.studies.engine import run_tasks
@@ -173,7 +178,9 @@ def optimize_pressure(
             )
     if not starts:
         raise ConfigError("give at least one starting guess")
-    shared, baseline = against(where, vehicle, line, line_label=line_label, mode=schedules)
+    shared, baseline = against(
+        where, vehicle, line, line_label=line_label, mode=schedules, gears=gears
+    )
     laps = _PressureLaps(shared, vehicle, lo, hi)
     baseline_p = float(vehicle.tire.pressure)
     grid = np.linspace(lo, hi, SWEEP_POINTS)
@@ -233,6 +240,7 @@ def optimize_pressure(
             message=message,
             evaluations=evaluations,
             line=shared.laps.line,
+            gears=gears,
         )
 
     def searched(index: int, found: _Search) -> None:
@@ -388,6 +396,7 @@ def _ended(vehicle, baseline, laps, known, evaluations, guesses, status) -> Pres
             guesses=list(guesses),
             evaluations=evaluations,
             line=laps.shared.laps.line,
+            gears=laps.shared.laps.gears,
         )
     best = min(known.values(), key=lambda known_lap: known_lap[1])[0]  # [Pa]
     car = laps.car(best)
@@ -423,5 +432,6 @@ def _ended(vehicle, baseline, laps, known, evaluations, guesses, status) -> Pres
         guesses=list(guesses),
         evaluations=evaluations,
         line=laps.shared.laps.line,
+        gears=laps.shared.laps.gears,
         schedule=won,
     )

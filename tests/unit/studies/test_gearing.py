@@ -21,11 +21,11 @@ def fsg():
 
 
 @pytest.mark.parametrize("ratios", [False, True])
-@pytest.mark.parametrize("schedule", ["driver", "optimal"])
+@pytest.mark.parametrize("schedule", ["driver", "heuristic"])
 def test_the_gearing_found_is_bounded_ordered_and_never_slower(fsg, ratios, schedule):
     trk, car = fsg
     r = study.optimize_gearing(
-        trk, car, ratios=ratios, schedule=schedule, bounds=0.3, line="centerline"
+        trk, car, ratios=ratios, gears=schedule, bounds=0.3, line="centerline"
     )
     assert r.status == "converged"
     assert r.lap.lap_time <= r.baseline.lap_time
@@ -51,7 +51,7 @@ def test_a_minimum_top_speed_is_met(fsg):
     trk, car = fsg
     wanted = 140 / 3.6
     assert car.top_speed < wanted  # the car's own is too short for it
-    r = study.optimize_gearing(trk, car, min_top_speed=wanted, schedule="driver")
+    r = study.optimize_gearing(trk, car, min_top_speed=wanted, gears="driver")
     assert r.vehicle.top_speed >= wanted
     assert all(e["top_speed_mps"] >= wanted for e in r.evaluations if e["feasible"])
 
@@ -67,7 +67,7 @@ def test_a_top_speed_out_of_reach_is_an_error_that_says_how_far(fsg):
     [
         ({"bounds": 0.0}, "bounds"),
         ({"bounds": 0.95}, "bounds"),
-        ({"schedule": "fast"}, "schedule"),
+        ({"gears": "fast"}, "gears"),
         ({"min_top_speed": -1.0}, "min_top_speed"),
         ({"min_top_speed": math.nan}, "min_top_speed"),
     ],
@@ -86,6 +86,6 @@ def test_an_interrupted_search_keeps_the_best_so_far(fsg):
         asked.append(1)
         return len(asked) > 5
 
-    r = study.optimize_gearing(trk, car, schedule="driver", stop=stop)
+    r = study.optimize_gearing(trk, car, gears="driver", stop=stop)
     assert r.status == "interrupted"
     assert r.lap.lap_time <= r.baseline.lap_time
