@@ -69,7 +69,10 @@ def test_sensitivity_writes_the_table_the_evaluations_the_summary_and_the_tornad
     for e in evaluations:
         assert float(e["lap_time_s"]) <= float(e["own_schedule_lap_time_s"])
     assert "mass" in stdout and "s/lap" in stdout
-    assert "small_track / Subaru Impreza WRX STI (2010, US) on the mincurv line (driver gears):" in stdout
+    assert (
+        "small_track / Subaru Impreza WRX STI (2010, US) on the mincurv line (driver gears):"
+        in stdout
+    )
 
 
 def test_sensitivity_on_the_centre_line_says_so(monkeypatch, capsys, tmp_path):

@@ -308,8 +308,8 @@ def _shifts_into(out, track, car, method, spec, step, sets, drawer, gears) -> No
         outputs.write_json(folder.path / "summary.json", summary)
         folder.commit(status)
     typer.echo(
-        f"{trk.name} / {vehicle.name} {line.headline}: {result.baseline.lap_time:.3f} s "
-        f"{gears_words(gears)} -> "
+        f"{trk.name} / {vehicle.name} {line.headline} {gears_words(gears)}: "
+        f"{result.baseline.lap_time:.3f} s -> "
         f"{result.lap.lap_time:.3f} s ({result.time_gained:+.3f} s gained, {result.method} "
         f"search, {len(result.shifts)} shifts, {len(ev)} laps) -> {out}"
     )
