@@ -167,7 +167,11 @@ def main() -> None:
                     laps += shared_sensitivity(track, line, car, car_name, tally, args.gears)
                 if args.study in ("sweep", "both"):
                     laps += shared_sweep(track, line, car, car_name, tally, args.gears)
-            print(f"  done {name} / {car_name}: {time.perf_counter() - started:.0f} s", flush=True)
+            print(
+                f"  done {name} / {car_name}: {tally.slower} of {tally.total} slower so far, "
+                f"{time.perf_counter() - started:.0f} s",
+                flush=True,
+            )
     what = f"{args.schedule} schedules, {args.gears} gears on the {args.line} line"
     if args.schedule == "shared":
         what += f" ({args.study}; {laps} laps)"
