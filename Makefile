@@ -40,7 +40,7 @@ $(VENV)/.dev-installed: pyproject.toml $(VENV)/.lock-installed
 	touch $(VENV)/.installed $@
 
 # numba compiles each method's kernels on their first call; compile them all now, once, in one
-# process per core (about 1.5 minutes on 2 free cores; a quick check when the cache is warm
+# process per core (about 2 minutes on 2 free cores; a quick check when the cache is warm
 # already), so that the first run of any method is quick.
 install: $(VENV)/.installed
 	$(BIN)/lapsim warmup

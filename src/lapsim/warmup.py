@@ -19,8 +19,10 @@ warm-up. From an empty cache on the project's 2-core machine, with other work ke
 cores busy (load average 7 to 10), it took 76 and 93 s, against 171 and 178 s for the
 one-process warm-up it replaced run alternately in the same stretch. With the exact gear
 schedule's programme and the gearing study's heuristic among its cases and the issue-18
-kernel, it took 81 and 98 s (148 and 181 s of processor) on the idle machine, 2026-12-22
-(:data:`MEASURED_SECONDS`); ``benchmarks/bench_startup.py --first-use`` measures it.
+kernel, it took 81 and 98 s (148 and 181 s of processor) on the idle machine, 2026-12-22;
+with the lap kernel's helpers inlined and compiled without reference counting (a lap 1.6-1.9x
+faster) and the programme's bound, 116 s (216 s of processor), the same machine idle, the
+same day (:data:`MEASURED_SECONDS`); ``benchmarks/bench_startup.py --first-use`` measures it.
 
 Whether it has run is kept in a small marker file next to the cache, keyed on the lapsim
 version, the Python and numba installs and the size and modification time of every module of
@@ -140,9 +142,9 @@ METHODS = ("centerline", "shortest", "mincurv", "gates", "mintime")
 TRACK, OPEN_TRACK, CAR = "oval", "acceleration", "fsae"
 #: Worker processes of a warm-up: the cores, at most 2 (more compete for the shared kernels).
 WORKERS = max(1, min(2, os.cpu_count() or 1))
-#: A warm-up from an empty cache on two idle cores: 81 and 98 s measured (see the module's
-#: text); said until one has run here. [s]
-MEASURED_SECONDS = 90.0
+#: A warm-up from an empty cache on two idle cores: 116 s measured (see the module's text);
+#: said until one has run here. [s]
+MEASURED_SECONDS = 115.0
 MARKER_NAME = "lapsim-warmup.json"
 
 _PACKAGE_DIR = Path(__file__).resolve().parent

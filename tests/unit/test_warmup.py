@@ -135,7 +135,7 @@ def test_a_cold_cache_is_warmed_up_once_with_one_line_said(stubbed):
     first, path = warmup.run(notify=said.append)
     assert first is not None and len(calls) == 1 and path == marker
     assert said == [warmup.message(warmup.MEASURED_SECONDS)]
-    assert said[0].startswith("compiling lapsim's kernels once (about 90 s on ")
+    assert said[0].startswith("compiling lapsim's kernels once (about 115 s on ")
     assert json.loads(marker.read_text())["key"] == "key-1"
     assert warmup.run(notify=said.append) == (None, marker)  # warm now: nothing more
     assert len(calls) == 1 and len(said) == 1
