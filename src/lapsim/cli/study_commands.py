@@ -81,9 +81,7 @@ def sensitivity(
     own = read_gears(gears)
     check_run(out, track, car)
     with figures.started(plots) as drawer:
-        _sensitivity_into(
-            out, track, car, steps, spec, reoptimize_line, step, sets, drawer, own
-        )  # fmt: skip
+        _sensitivity_into(out, track, car, steps, spec, reoptimize_line, step, sets, drawer, own)
 
 
 def _sensitivity_into(out, track, car, steps, spec, reoptimize, step, sets, drawer, gears) -> None:

@@ -97,8 +97,11 @@ def write_study(folder, drawer, result, figure: tuple[str, str], track, car: boo
         if ev:
             draw(figure[0], folder.path / figure[1], result)
         words = result.line.headline if result.line is not None else ""
-        gears = getattr(result, "baseline_gears", None) or result.gears  # shifts: its baseline's
-        words = f"{words} {gears_words(gears)}".strip()
+        from lapsim.studies.schedules import driven_gears
+
+        gears = driven_gears(result)
+        if gears is not None:
+            words = f"{words} {gears_words(gears)}".strip()
         draw("plot_drive", folder.path / "speed.png", result.lap, words)
         if ev:
             write_rows(folder.path / "evaluations.csv", ev)

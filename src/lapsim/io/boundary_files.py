@@ -15,13 +15,13 @@ from lapsim.errors import TrackError
 from lapsim.io.track_files import (
     BOUNDARY_COLUMNS,
     MIN_BOUNDARY_ROWS,
-    _check_rows,
-    _infer_kind,
     building,
     check_extent,
+    check_rows,
     check_step,
     decide_closed,
     display_name,
+    infer_kind,
     read_table,
     read_text,
 )
@@ -52,14 +52,14 @@ def read_boundary_points_csv(
     n = len(mid_kept)
     left, right, rows = left[:n], right[:n], rows[:n]
     for what, pts in (("left ", left), ("right ", right), ("gate mid", 0.5 * (left + right))):
-        _check_rows(fname, pts, rows, closed, what)
+        check_rows(fname, pts, rows, closed, what)
     gate = np.hypot(*(right - left).T)
     bad = np.flatnonzero(gate < 1e-6)
     if len(bad):
         raise TrackError(f"{fname} row {rows[bad[0]]}: the left and right points coincide")
     if len(mid_kept) < MIN_BOUNDARY_ROWS:
         raise TrackError(f"{fname}: need at least {MIN_BOUNDARY_ROWS} gates, got {len(mid_kept)}")
-    kind = _infer_kind(gate, kind)
+    kind = infer_kind(gate, kind)
     step = check_step(step, fname, kind)
     ahead = np.roll(mid_kept, -1, axis=0) - np.roll(mid_kept, 1, axis=0)
     if not closed:

@@ -264,9 +264,12 @@ def decide_closed(points: np.ndarray, closed: bool | None) -> tuple[np.ndarray, 
     return points, bool(closed)
 
 
-def _check_rows(
+def check_rows(
     name: str, points: np.ndarray, rows: np.ndarray, closed: bool, what: str = ""
 ) -> None:
+    """Check a file's points (``what``: which of them, in the message): at least
+    :data:`MIN_CENTERLINE_ROWS`, no two consecutive alike; each error names the file ``name``
+    and the 1-based lines of ``rows``."""
     if len(points) < MIN_CENTERLINE_ROWS:
         raise TrackError(f"{name}: need at least {MIN_CENTERLINE_ROWS} points, got {len(points)}")
     seg = geometry.segment_lengths(points, closed)
@@ -280,7 +283,9 @@ def _check_rows(
         )
 
 
-def _infer_kind(total_width: np.ndarray, kind: str | None) -> str:
+def infer_kind(total_width: np.ndarray, kind: str | None) -> str:
+    """``kind``, else ``"fs"`` when the median total width is under :data:`FS_WIDTH_LIMIT`,
+    else ``"circuit"``."""
     if kind is not None:
         return kind
     return "fs" if float(np.median(total_width)) < FS_WIDTH_LIMIT else "circuit"
@@ -322,8 +327,8 @@ def read_centerline_csv(
             )
     points, closed = decide_closed(values[:, :2], closed)
     values, rows = values[: len(points)], rows[: len(points)]
-    _check_rows(fname, points, rows, closed)
-    kind = _infer_kind(values[:, 2] + values[:, 3], kind)
+    check_rows(fname, points, rows, closed)
+    kind = infer_kind(values[:, 2] + values[:, 3], kind)
     return track_from_centerline(
         points[:, 0],
         points[:, 1],

@@ -200,10 +200,10 @@ def line_words(result) -> str:
     words = getattr(result, "line_headline", "")
     if not words and getattr(result, "line", None) is not None:
         words = getattr(result.line, "headline", "")
-    gears = getattr(result, "baseline_gears", getattr(result, "gears", None))  # shifts: its
-    if isinstance(gears, str):  # baseline's (its ``gears`` is the schedule found)
-        from lapsim.studies.schedules import gears_words
+    from lapsim.studies.schedules import driven_gears, gears_words
 
+    gears = driven_gears(result)
+    if gears is not None:
         words = f"{words} {gears_words(gears)}".strip()
     return f" {words}" if words else ""
 

@@ -360,31 +360,13 @@ def _bounded(
     the ``rest`` of its time: :mod:`lapsim.simulate.gear_bound`); where a state beats the
     ceiling, or the bounded run finds nothing, the exact run again without the bound.
     Returns a :class:`Plan`."""
-    limit, beam = np.inf, BEAM
-    for _ in range(3):
-        plan, above = _programme(
-            p,
-            tab,
-            curvature,
-            seg,
-            back,
-            closed,
-            start,
-            s0,
-            rules,
-            end_gear,
-            any_gear,
-            limit,
-            beam,
-            ceiling,
-            rest,
-        )
-        if beam == 0 and (limit == np.inf or (not above and plan.time < np.inf)):
+    at = (p, tab, curvature, seg, back, closed, start, s0, rules, end_gear, any_gear)
+    quick, _ = _programme(*at, np.inf, BEAM, ceiling, rest)
+    if quick.time < np.inf:  # the exact run, bounded by the quick run's pass
+        plan, above = _programme(*at, quick.time + SLACK, 0, ceiling, rest)
+        if not above and plan.time < np.inf:
             return plan
-        # next the exact run, bounded by the quick run's pass; else without the bound
-        limit = plan.time + SLACK if beam > 0 else np.inf
-        beam = 0
-    return plan
+    return _programme(*at, np.inf, 0, ceiling, rest)[0]  # the exact run without the bound
 
 
 @njit(cache=True, nogil=True)

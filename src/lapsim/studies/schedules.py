@@ -266,6 +266,14 @@ def gears_words(gears: str) -> str:
     return f"({gears} gears)"
 
 
+def driven_gears(result: Any) -> str | None:
+    """The own schedule a study's ``result`` drove its cars on (:data:`GEARS`, or the gearing
+    study's ``"heuristic"``): its ``gears``, or a shift study's ``baseline_gears`` (its
+    ``gears`` is the schedule it found); None for a result that names none."""
+    gears = getattr(result, "baseline_gears", None) or getattr(result, "gears", None)
+    return gears if isinstance(gears, str) else None
+
+
 @dataclass(frozen=True)
 class Shared:
     """A car's fastest lap over the schedules it was driven on."""
@@ -400,6 +408,7 @@ __all__ = [
     "course",
     "decode",
     "drive",
+    "driven_gears",
     "encode",
     "fastest",
     "figures",
